@@ -1,0 +1,20 @@
+//! # stovsg-perception
+//!
+//! The sensor-agnostic half of stovsg: RGB-D frame and camera types, 3D lifting, and (in later
+//! issues) detectors, features and the spatio-temporal open-vocabulary scene graph (ST-OVSG).
+//!
+//! This crate knows nothing of Rapier or wgpu: a frame from the simulator and a frame from a real
+//! Intel RealSense D435i look the same here.
+//!
+//! Conventions (ROS REP-103): SI units everywhere (metres, seconds, radians); the world frame is
+//! x forward, y left, z up; the camera *optical* frame is z forward, x right, y down. Maths is done
+//! with [`glam`] (the same version Rapier uses, so poses cross crate boundaries unchanged).
+
+pub mod camera;
+pub mod frame;
+pub mod pose;
+pub mod recording;
+
+pub use camera::{CameraError, Intrinsics, Resolution};
+pub use frame::RgbdFrame;
+pub use pose::Pose;

@@ -1,0 +1,52 @@
+//! `stovsg render`: step a scene and write its RGB-D frames to a recording folder.
+
+use std::path::{Path, PathBuf};
+
+use stovsg_perception::Intrinsics;
+use stovsg_perception::recording::RecordingManifest;
+use stovsg_sim::{RecordingWriter, Renderer, RgbdSensor, Scene, SensorNoise, SimResult, SimWorld};
+
+/// What to render.
+#[derive(Clone, Debug)]
+pub struct RenderJob {
+    /// Scene file.
+    pub scene: PathBuf,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Number of frames, at the camera's rate from t = 0.
+    pub frames: u64,
+    /// Image size override (D435i-like intrinsics for that size).
+    pub size: Option<(u32, u32)>,
+    /// Sensor model on or off.
+    pub noise: bool,
+    /// Seed override (default: the scene's).
+    pub seed: Option<u64>,
+}
+
+/// Runs a render job; `progress` is called after each frame with (done, total).
+pub fn run(job: &RenderJob, mut progress: impl FnMut(u64, u64)) -> SimResult<RecordingManifest> {
+    let scene = Scene::load(&job.scene)?;
+    let mut world = SimWorld::from_scene(&scene)?;
+    let mut camera = scene.camera;
+    if let Some((w, h)) = job.size {
+        camera.intrinsics = Intrinsics::d435i_like(w, h).map_err(|e| {
+            stovsg_sim::SimError::invalid(Path::new("--width/--height"), "size", e.to_string())
+        })?;
+    }
+    let noise = if job.noise {
+        SensorNoise::default()
+    } else {
+        SensorNoise::off()
+    };
+    let sensor = RgbdSensor::new(camera, noise, job.seed.unwrap_or(scene.seed));
+    let mut renderer = Renderer::new(camera.intrinsics)?;
+    let mut writer = RecordingWriter::create(&job.out, &scene.name, &sensor)?;
+    for n in 0..job.frames {
+        world.step_until(camera.frame_time(n));
+        let frame = sensor.capture(&mut renderer, &world, n)?;
+        writer.write(&frame)?;
+        progress(n + 1, job.frames);
+    }
+    tracing::info!(adapter = %renderer.adapter().name, frames = job.frames, "render done");
+    writer.finish(&world)
+}

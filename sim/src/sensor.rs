@@ -1,0 +1,66 @@
+//! The simulated D435i: camera model + renderer + sensor model, producing perception's frames.
+
+use stovsg_perception::RgbdFrame;
+
+use crate::camera::SimCamera;
+use crate::error::SimResult;
+use crate::noise::SensorNoise;
+use crate::render::{RenderOutput, Renderer};
+use crate::world::SimWorld;
+
+/// A camera with its sensor model, seeded for an episode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RgbdSensor {
+    /// Intrinsics, mount pose, range, rate.
+    pub camera: SimCamera,
+    /// Sensor model.
+    pub noise: SensorNoise,
+    /// Episode seed.
+    pub seed: u64,
+}
+
+impl RgbdSensor {
+    /// A sensor for `camera` with the default noise model.
+    pub fn new(camera: SimCamera, noise: SensorNoise, seed: u64) -> Self {
+        Self {
+            camera,
+            noise,
+            seed,
+        }
+    }
+
+    /// Renders the world now and applies the sensor model: frame `index`, captured at the world's
+    /// current time, with ground-truth ids attached.
+    pub fn capture(
+        &self,
+        renderer: &mut Renderer,
+        world: &SimWorld,
+        index: u64,
+    ) -> SimResult<RgbdFrame> {
+        if renderer.intrinsics() != self.camera.intrinsics {
+            renderer.set_intrinsics(self.camera.intrinsics)?;
+        }
+        let mut out = renderer.render(world, &self.camera.world_from_camera)?;
+        self.apply(&mut out, index);
+        Ok(RgbdFrame {
+            index,
+            capture_time: world.time(),
+            latency: 0.0,
+            intrinsics: self.camera.intrinsics,
+            world_from_camera: self.camera.world_from_camera,
+            color: out.color,
+            depth: out.depth,
+            ids: Some(out.ids),
+        })
+    }
+
+    /// Applies the sensor model to an ideal render of frame `index`.
+    pub fn apply(&self, out: &mut RenderOutput, index: u64) {
+        self.noise.apply(
+            out,
+            (self.camera.depth_min, self.camera.depth_max),
+            self.seed,
+            index,
+        );
+    }
+}

@@ -1,0 +1,315 @@
+//! Object shapes as written in the object library, and their collision shapes.
+//!
+//! Every shape is expressed in the object's body frame with its centre at the origin and, for
+//! the round shapes, its axis along body z (upright on the table when the body is not rotated).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::Vec3;
+use rapier3d::prelude::{ColliderBuilder, SharedShape};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{SimError, SimResult};
+use crate::mesh::TriMesh;
+
+/// A shape as written in TOML: `shape = { type = "cylinder", radius = 0.04, height = 0.1 }`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    /// A box with full extents `size = [x, y, z]` (m).
+    Box {
+        /// Full extents along body x, y, z (m).
+        size: [f32; 3],
+    },
+    /// A solid cylinder along body z.
+    Cylinder {
+        /// Radius (m).
+        radius: f32,
+        /// Full height (m).
+        height: f32,
+    },
+    /// A sphere.
+    Sphere {
+        /// Radius (m).
+        radius: f32,
+    },
+    /// A capsule along body z; `height` is the full length from tip to tip (≥ 2·radius).
+    Capsule {
+        /// Radius (m).
+        radius: f32,
+        /// Full length, tip to tip (m).
+        height: f32,
+    },
+    /// A triangle mesh from an STL or OBJ file, in metres unless scaled, re-centred on its bounding
+    /// box. Dynamic and kinematic bodies collide with the mesh's convex hull, fixed bodies with the
+    /// mesh itself.
+    Mesh {
+        /// Path of the `.stl` or `.obj` file, relative to the file that names it.
+        path: PathBuf,
+        /// Scale applied to the file's coordinates, per axis (default 1).
+        #[serde(default = "unit_scale")]
+        scale: [f32; 3],
+    },
+}
+
+fn unit_scale() -> [f32; 3] {
+    [1.0; 3]
+}
+
+/// A validated shape, ready for physics and rendering (meshes loaded).
+#[derive(Clone, Debug)]
+pub enum Shape {
+    /// Box with half extents (m).
+    Cuboid {
+        /// Half extents (m).
+        half: Vec3,
+    },
+    /// Cylinder along z.
+    Cylinder {
+        /// Radius (m).
+        radius: f32,
+        /// Half height (m).
+        half_height: f32,
+    },
+    /// Sphere.
+    Sphere {
+        /// Radius (m).
+        radius: f32,
+    },
+    /// Capsule along z.
+    Capsule {
+        /// Radius (m).
+        radius: f32,
+        /// Half of the full tip-to-tip length (m).
+        half_height: f32,
+    },
+    /// Triangle mesh centred on its bounding box.
+    Mesh(Arc<TriMesh>),
+}
+
+fn positive(file: &Path, field: &str, v: f32) -> SimResult<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::invalid(
+            file,
+            field,
+            format!("must be a finite length > 0 m, got {v}"),
+        ))
+    }
+}
+
+impl ShapeSpec {
+    /// Validates the spec and loads any mesh. `file` is the file that holds the spec (mesh paths
+    /// are relative to its folder) and `field` the spec's dotted path in it, for error messages.
+    pub fn resolve(&self, file: &Path, field: &str) -> SimResult<Shape> {
+        match self {
+            ShapeSpec::Box { size } => {
+                for (k, v) in size.iter().enumerate() {
+                    positive(file, &format!("{field}.size[{k}]"), *v)?;
+                }
+                Ok(Shape::Cuboid {
+                    half: Vec3::from(*size) / 2.0,
+                })
+            }
+            ShapeSpec::Cylinder { radius, height } => {
+                positive(file, &format!("{field}.radius"), *radius)?;
+                positive(file, &format!("{field}.height"), *height)?;
+                Ok(Shape::Cylinder {
+                    radius: *radius,
+                    half_height: height / 2.0,
+                })
+            }
+            ShapeSpec::Sphere { radius } => {
+                positive(file, &format!("{field}.radius"), *radius)?;
+                Ok(Shape::Sphere { radius: *radius })
+            }
+            ShapeSpec::Capsule { radius, height } => {
+                positive(file, &format!("{field}.radius"), *radius)?;
+                positive(file, &format!("{field}.height"), *height)?;
+                if *height < 2.0 * radius {
+                    return Err(SimError::invalid(
+                        file,
+                        format!("{field}.height"),
+                        format!(
+                            "a capsule's full height {height} m must be at least twice its radius {radius} m"
+                        ),
+                    ));
+                }
+                Ok(Shape::Capsule {
+                    radius: *radius,
+                    half_height: height / 2.0,
+                })
+            }
+            ShapeSpec::Mesh { path, scale } => {
+                for (k, v) in scale.iter().enumerate() {
+                    positive(file, &format!("{field}.scale[{k}]"), *v)?;
+                }
+                let base = file.parent().unwrap_or(Path::new("."));
+                let full = base.join(path);
+                let mesh =
+                    TriMesh::load(&full, Vec3::from(*scale)).map_err(|message| SimError::Mesh {
+                        file: file.to_path_buf(),
+                        field: format!("{field}.path"),
+                        mesh: full.clone(),
+                        message,
+                    })?;
+                Ok(Shape::Mesh(Arc::new(mesh.centred())))
+            }
+        }
+    }
+}
+
+impl Shape {
+    /// Half extents of the shape's axis-aligned bounding box in its own frame (m).
+    pub fn half_extents(&self) -> Vec3 {
+        match self {
+            Shape::Cuboid { half } => *half,
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => Vec3::new(*radius, *radius, *half_height),
+            Shape::Sphere { radius } => Vec3::splat(*radius),
+            Shape::Capsule {
+                radius,
+                half_height,
+            } => Vec3::new(*radius, *radius, *half_height),
+            Shape::Mesh(m) => m.half_extents(),
+        }
+    }
+
+    /// Volume in m³ (a mesh's convex hull is not computed: its bounding box volume is used only as
+    /// a fallback when the mesh is not closed).
+    pub fn volume(&self) -> f32 {
+        use std::f32::consts::PI;
+        match self {
+            Shape::Cuboid { half } => 8.0 * half.x * half.y * half.z,
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => PI * radius * radius * 2.0 * half_height,
+            Shape::Sphere { radius } => 4.0 / 3.0 * PI * radius.powi(3),
+            Shape::Capsule {
+                radius,
+                half_height,
+            } => {
+                let cyl = 2.0 * (half_height - radius);
+                PI * radius * radius * cyl + 4.0 / 3.0 * PI * radius.powi(3)
+            }
+            Shape::Mesh(m) => m.volume().unwrap_or_else(|| {
+                let h = m.half_extents();
+                8.0 * h.x * h.y * h.z
+            }),
+        }
+    }
+
+    /// The Rapier collision shape. `solid_mesh` selects the mesh itself (for fixed bodies) rather
+    /// than its convex hull (for moving bodies, where Rapier's triangle-mesh contacts are poor).
+    pub fn collider(&self, solid_mesh: bool) -> Result<ColliderBuilder, String> {
+        use rapier3d::math::{Pose, Rotation, Vector};
+        Ok(match self {
+            Shape::Cuboid { half } => ColliderBuilder::cuboid(half.x, half.y, half.z),
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => {
+                // Rapier's cylinders run along y; ours along z.
+                let rot = Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2);
+                ColliderBuilder::new(SharedShape::compound(vec![(
+                    Pose::from_parts(Vector::ZERO, rot),
+                    SharedShape::cylinder(*half_height, *radius),
+                )]))
+            }
+            Shape::Sphere { radius } => ColliderBuilder::ball(*radius),
+            Shape::Capsule {
+                radius,
+                half_height,
+            } => ColliderBuilder::capsule_z(half_height - radius, *radius),
+            Shape::Mesh(m) => {
+                let verts: Vec<Vector> = m.positions.clone();
+                if solid_mesh {
+                    ColliderBuilder::trimesh(verts, m.indices.clone())
+                        .map_err(|e| format!("not a valid triangle mesh: {e}"))?
+                } else {
+                    ColliderBuilder::convex_hull(&verts).ok_or_else(|| {
+                        "its convex hull is degenerate (flat or too few points)".to_string()
+                    })?
+                }
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn negative_and_degenerate_sizes_name_the_field() {
+        let f = Path::new("lib.toml");
+        let err = ShapeSpec::Sphere { radius: -0.1 }
+            .resolve(f, "object[2].shape")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("lib.toml") && err.contains("object[2].shape.radius"),
+            "{err}"
+        );
+        let err = ShapeSpec::Capsule {
+            radius: 0.05,
+            height: 0.05,
+        }
+        .resolve(f, "s")
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("s.height"), "{err}");
+        let err = ShapeSpec::Box {
+            size: [0.1, f32::NAN, 0.1],
+        }
+        .resolve(f, "s")
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("s.size[1]"), "{err}");
+    }
+
+    #[test]
+    fn missing_mesh_names_file_field_and_path() {
+        let err = ShapeSpec::Mesh {
+            path: "nope/missing.stl".into(),
+            scale: [1.0; 3],
+        }
+        .resolve(Path::new("/tmp/lib.toml"), "object[0].shape")
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("/tmp/lib.toml"), "{err}");
+        assert!(err.contains("object[0].shape.path"), "{err}");
+        assert!(err.contains("missing.stl"), "{err}");
+    }
+
+    #[test]
+    fn unknown_shape_type_is_a_parse_error() {
+        #[derive(Deserialize, Debug)]
+        #[allow(dead_code)]
+        struct W {
+            shape: ShapeSpec,
+        }
+        let e = toml::from_str::<W>("shape = { type = \"cone\", radius = 1.0 }").unwrap_err();
+        assert!(e.to_string().contains("cone"), "{e}");
+        let e = toml::from_str::<W>("shape = { type = \"sphere\" }").unwrap_err();
+        assert!(e.to_string().contains("radius"), "{e}");
+        let e = toml::from_str::<W>("shape = { type = \"sphere\", radius = 1.0, colour = 2 }")
+            .unwrap_err();
+        assert!(e.to_string().contains("colour"), "{e}");
+    }
+
+    #[test]
+    fn volumes_are_those_of_the_solids() {
+        let s = Shape::Capsule {
+            radius: 0.1,
+            half_height: 0.1,
+        };
+        let sphere = Shape::Sphere { radius: 0.1 };
+        assert!((s.volume() - sphere.volume()).abs() < 1e-7);
+    }
+}

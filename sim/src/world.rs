@@ -1,0 +1,293 @@
+//! The simulated tabletop: a Rapier world stepped at a fixed rate, with scripted kinematic bodies.
+
+use glam::Vec3;
+use rapier3d::math::Pose as RPose;
+use rapier3d::prelude::*;
+use stovsg_perception::Pose;
+
+use crate::error::{SimError, SimResult};
+use crate::ground_truth::ObjectState;
+use crate::instance::{Instance, InstanceId};
+use crate::scene::{BodyKind, Scene};
+use crate::shape::Shape;
+
+/// Converts a perception pose to Rapier's.
+pub fn to_rapier(p: &Pose) -> RPose {
+    RPose::from_parts(p.translation, p.rotation)
+}
+
+/// Converts a Rapier pose to perception's.
+pub fn from_rapier(p: &RPose) -> Pose {
+    Pose::new(p.translation, p.rotation)
+}
+
+/// The world: physics state, instances by id, and the simulation clock.
+pub struct SimWorld {
+    physics: PhysicsWorld,
+    instances: Vec<Instance>,
+    time: f64,
+    steps: u64,
+    seed: u64,
+}
+
+impl SimWorld {
+    /// Builds the world of a scene: the table (id 1) and its objects (ids 2, 3, … in file order).
+    pub fn from_scene(scene: &Scene) -> SimResult<SimWorld> {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vec3::from(scene.physics.gravity);
+        physics.integration_parameters.dt = scene.physics.timestep;
+        let mut world = SimWorld {
+            physics,
+            instances: Vec::new(),
+            time: 0.0,
+            steps: 0,
+            seed: scene.seed,
+        };
+        let t = &scene.table;
+        let half = Vec3::from(t.size) / 2.0;
+        world
+            .add_body(
+                InstanceSpec {
+                    name: "table".into(),
+                    label: "table".into(),
+                    synonyms: vec!["desk".into(), "tabletop".into()],
+                    shape: Shape::Cuboid { half },
+                    colour: t.colour,
+                    mass: 1.0,
+                    friction: t.friction,
+                    body_kind: BodyKind::Fixed,
+                },
+                Pose::new(
+                    Vec3::new(t.centre[0], t.centre[1], -half.z),
+                    glam::Quat::IDENTITY,
+                ),
+                None,
+            )
+            .map_err(|m| SimError::invalid(&scene.source, "table", m))?;
+        for (k, o) in scene.objects.iter().enumerate() {
+            world
+                .add_body(
+                    InstanceSpec {
+                        name: o.name.clone(),
+                        label: o.kind.label.clone(),
+                        synonyms: o.kind.synonyms.clone(),
+                        shape: o.kind.shape.clone(),
+                        colour: o.kind.colour,
+                        mass: o.kind.mass,
+                        friction: o.kind.friction,
+                        body_kind: o.body,
+                    },
+                    o.pose,
+                    o.motion.clone(),
+                )
+                .map_err(|m| SimError::invalid(&scene.source, format!("object[{k}].kind"), m))?;
+        }
+        world.refresh_queries();
+        Ok(world)
+    }
+
+    /// Adds a body and returns its id. The error is a reason (e.g. a degenerate mesh hull).
+    pub fn add_body(
+        &mut self,
+        spec: InstanceSpec,
+        pose: Pose,
+        motion: Option<crate::motion::PoseTrack>,
+    ) -> Result<InstanceId, String> {
+        let id = InstanceId(self.instances.len() as u32 + 1);
+        let builder = match spec.body_kind {
+            BodyKind::Dynamic => RigidBodyBuilder::dynamic(),
+            BodyKind::Kinematic => RigidBodyBuilder::kinematic_position_based(),
+            BodyKind::Fixed => RigidBodyBuilder::fixed(),
+        };
+        let body = self
+            .physics
+            .bodies
+            .insert(builder.pose(to_rapier(&pose)).user_data(id.0 as u128));
+        let collider = spec
+            .shape
+            .collider(spec.body_kind == BodyKind::Fixed)?
+            .mass(spec.mass)
+            .friction(spec.friction)
+            .restitution(0.0)
+            .user_data(id.0 as u128);
+        let collider =
+            self.physics
+                .colliders
+                .insert_with_parent(collider, body, &mut self.physics.bodies);
+        self.instances.push(Instance {
+            id,
+            name: spec.name,
+            label: spec.label,
+            synonyms: spec.synonyms,
+            shape: spec.shape,
+            colour: spec.colour,
+            body_kind: spec.body_kind,
+            motion,
+            body,
+            collider,
+        });
+        Ok(id)
+    }
+
+    /// Updates broad and narrow phases without advancing time, so queries see every body now.
+    pub fn refresh_queries(&mut self) {
+        self.physics.detect_collisions(&(), &());
+    }
+
+    /// Advances the clock by one fixed step: kinematic bodies move to their scripted pose at the
+    /// end of the step, then physics integrates.
+    pub fn step(&mut self) {
+        let t_next = (self.steps + 1) as f64 * self.timestep() as f64;
+        for inst in &self.instances {
+            if let Some(track) = &inst.motion {
+                let target = to_rapier(&track.sample(t_next));
+                if let Some(b) = self.physics.bodies.get_mut(inst.body) {
+                    b.set_next_kinematic_position(target);
+                }
+            }
+        }
+        self.physics.step();
+        self.steps += 1;
+        self.time = t_next;
+    }
+
+    /// Steps until the clock reaches `t` (s); does nothing if it is already there.
+    pub fn step_until(&mut self, t: f64) {
+        let dt = self.timestep() as f64;
+        while self.time + 0.5 * dt < t {
+            self.step();
+        }
+    }
+
+    /// Simulation time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Number of steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The fixed step (s).
+    pub fn timestep(&self) -> f32 {
+        self.physics.integration_parameters.dt
+    }
+
+    /// The scene's seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// All instances, by id order.
+    pub fn instances(&self) -> &[Instance] {
+        &self.instances
+    }
+
+    /// The instance with this id.
+    pub fn instance(&self, id: InstanceId) -> Option<&Instance> {
+        id.0.checked_sub(1)
+            .and_then(|i| self.instances.get(i as usize))
+    }
+
+    /// The instance called `name`.
+    pub fn find(&self, name: &str) -> Option<&Instance> {
+        self.instances.iter().find(|i| i.name == name)
+    }
+
+    /// Current pose of an instance's body (world frame).
+    pub fn pose(&self, id: InstanceId) -> Option<Pose> {
+        let inst = self.instance(id)?;
+        self.physics
+            .bodies
+            .get(inst.body)
+            .map(|b| from_rapier(b.position()))
+    }
+
+    /// Ground truth of one instance now.
+    pub fn state(&self, id: InstanceId) -> SimResult<ObjectState> {
+        let inst = self.instance(id).ok_or(SimError::UnknownInstance(id.0))?;
+        let body = &self.physics.bodies[inst.body];
+        let collider = &self.physics.colliders[inst.collider];
+        let aabb = collider.compute_aabb();
+        let mut contacts: Vec<InstanceId> = self
+            .physics
+            .narrow_phase
+            .contact_pairs_with(inst.collider)
+            .filter(|p| p.has_any_active_contact())
+            .filter_map(|p| {
+                let other = if p.collider1 == inst.collider {
+                    p.collider2
+                } else {
+                    p.collider1
+                };
+                self.physics
+                    .colliders
+                    .get(other)
+                    .map(|c| InstanceId(c.user_data as u32))
+            })
+            .collect();
+        contacts.sort();
+        contacts.dedup();
+        Ok(ObjectState {
+            id,
+            name: inst.name.clone(),
+            label: inst.label.clone(),
+            pose: from_rapier(body.position()),
+            aabb_min: aabb.mins,
+            aabb_max: aabb.maxs,
+            linvel: body.linvel(),
+            angvel: body.angvel(),
+            contacts,
+            sleeping: body.is_sleeping(),
+        })
+    }
+
+    /// Ground truth of every instance now, by id.
+    pub fn states(&self) -> Vec<ObjectState> {
+        self.instances
+            .iter()
+            .filter_map(|i| self.state(i.id).ok())
+            .collect()
+    }
+
+    /// The first body hit by a ray from `origin` along `dir` (need not be normalised) within
+    /// `max_dist` (in units of `dir`'s length): its id and the hit parameter.
+    pub fn cast_ray(&self, origin: Vec3, dir: Vec3, max_dist: f32) -> Option<(InstanceId, f32)> {
+        let ray = Ray::new(origin, dir);
+        self.physics
+            .cast_ray(&ray, max_dist, true, QueryFilter::default())
+            .and_then(|(h, toi)| {
+                self.physics
+                    .colliders
+                    .get(h)
+                    .map(|c| (InstanceId(c.user_data as u32), toi))
+            })
+    }
+
+    /// Read access to the Rapier state, for advanced queries.
+    pub fn physics(&self) -> &PhysicsWorld {
+        &self.physics
+    }
+}
+
+/// What [`SimWorld::add_body`] needs to know about a new body.
+#[derive(Clone, Debug)]
+pub struct InstanceSpec {
+    /// Unique instance name.
+    pub name: String,
+    /// Open-vocabulary label.
+    pub label: String,
+    /// Synonyms.
+    pub synonyms: Vec<String>,
+    /// Geometry.
+    pub shape: Shape,
+    /// Linear RGB colour.
+    pub colour: [f32; 3],
+    /// Mass (kg).
+    pub mass: f32,
+    /// Friction coefficient.
+    pub friction: f32,
+    /// How it moves.
+    pub body_kind: BodyKind,
+}
