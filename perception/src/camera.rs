@@ -198,11 +198,13 @@ mod tests {
 
     #[test]
     fn validate_rejects_non_physical_parameters() {
-        let mut k = Intrinsics::default();
-        k.fx = -1.0;
-        assert!(k.validate().is_err());
-        k.fx = f32::NAN;
-        assert!(k.validate().is_err());
+        for fx in [-1.0, 0.0, f32::NAN] {
+            let k = Intrinsics {
+                fx,
+                ..Intrinsics::default()
+            };
+            assert!(k.validate().is_err(), "fx = {fx} accepted");
+        }
     }
 
     proptest! {

@@ -182,8 +182,12 @@ mod tests {
     #[test]
     fn npy_errors_name_the_byte() {
         let bytes = encode_npy_u32(&[1, 2, 3, 4], 2, 2);
+        let data_at = bytes.len() - 16;
         let e = decode_npy_u32(&bytes[..bytes.len() - 1]).unwrap_err();
-        assert!(e.to_string().starts_with("byte 64:"), "{e}");
+        assert!(
+            e.to_string().starts_with(&format!("byte {data_at}:")),
+            "{e}"
+        );
         assert_eq!(decode_npy_u32(b"hello").unwrap_err(), NpyError::Magic(0));
     }
 

@@ -58,7 +58,7 @@ pub fn id_colour(id: u32) -> [u8; 3] {
         return [0, 0, 0];
     }
     let hue = (id as f32 * 0.618_034).fract() * 6.0;
-    let (s, v) = (0.75, if id % 2 == 0 { 0.95 } else { 0.75 });
+    let (s, v) = (0.75, if id.is_multiple_of(2) { 0.95 } else { 0.75 });
     let c = v * s;
     let x = c * (1.0 - (hue % 2.0 - 1.0).abs());
     let (r, g, b) = match hue as u32 {

@@ -56,15 +56,15 @@ struct SceneHeader {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PhysicsSpec {
-    /// Fixed step (s), default 1/240.
+    /// Fixed step (s), default 1/240. The clock runs in f64 (`steps × timestep`).
     #[serde(default = "default_dt")]
-    pub timestep: f32,
+    pub timestep: f64,
     /// Gravity (m/s²), default (0, 0, −9.81).
     #[serde(default = "default_gravity")]
     pub gravity: [f32; 3],
 }
 
-fn default_dt() -> f32 {
+fn default_dt() -> f64 {
     1.0 / 240.0
 }
 fn default_gravity() -> [f32; 3] {

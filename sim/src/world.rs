@@ -27,6 +27,7 @@ pub struct SimWorld {
     instances: Vec<Instance>,
     time: f64,
     steps: u64,
+    dt: f64,
     seed: u64,
 }
 
@@ -35,12 +36,13 @@ impl SimWorld {
     pub fn from_scene(scene: &Scene) -> SimResult<SimWorld> {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vec3::from(scene.physics.gravity);
-        physics.integration_parameters.dt = scene.physics.timestep;
+        physics.integration_parameters.dt = scene.physics.timestep as f32;
         let mut world = SimWorld {
             physics,
             instances: Vec::new(),
             time: 0.0,
             steps: 0,
+            dt: scene.physics.timestep,
             seed: scene.seed,
         };
         let t = &scene.table;
@@ -130,14 +132,20 @@ impl SimWorld {
     }
 
     /// Updates broad and narrow phases without advancing time, so queries see every body now.
+    ///
+    /// This is a physics step of zero duration: Rapier 0.36's `detect_collisions` would refresh the
+    /// queries too, but bodies added before it then never wake up in later steps.
     pub fn refresh_queries(&mut self) {
-        self.physics.detect_collisions(&(), &());
+        let dt = self.physics.integration_parameters.dt;
+        self.physics.integration_parameters.dt = 0.0;
+        self.physics.step();
+        self.physics.integration_parameters.dt = dt;
     }
 
     /// Advances the clock by one fixed step: kinematic bodies move to their scripted pose at the
     /// end of the step, then physics integrates.
     pub fn step(&mut self) {
-        let t_next = (self.steps + 1) as f64 * self.timestep() as f64;
+        let t_next = (self.steps + 1) as f64 * self.dt;
         for inst in &self.instances {
             if let Some(track) = &inst.motion {
                 let target = to_rapier(&track.sample(t_next));
@@ -153,7 +161,7 @@ impl SimWorld {
 
     /// Steps until the clock reaches `t` (s); does nothing if it is already there.
     pub fn step_until(&mut self, t: f64) {
-        let dt = self.timestep() as f64;
+        let dt = self.dt;
         while self.time + 0.5 * dt < t {
             self.step();
         }
@@ -170,8 +178,8 @@ impl SimWorld {
     }
 
     /// The fixed step (s).
-    pub fn timestep(&self) -> f32 {
-        self.physics.integration_parameters.dt
+    pub fn timestep(&self) -> f64 {
+        self.dt
     }
 
     /// The scene's seed.

@@ -1,6 +1,6 @@
 //! The headless RGB-D + instance-id renderer.
 
-use glam::{DMat4, DQuat, DVec3, Mat4, Vec3};
+use glam::{DMat4, DVec3, Mat4, Vec3};
 use stovsg_perception::{Intrinsics, Pose};
 
 use super::gpu::{AdapterDescription, Gpu};
@@ -647,8 +647,5 @@ fn analytic(kind: u32, half: Vec3, radius: f32, half_height: f32) -> DrawItem {
 }
 
 fn dpose(p: &Pose) -> DMat4 {
-    DMat4::from_rotation_translation(
-        DQuat::from(p.rotation.as_dquat()).normalize(),
-        p.translation.as_dvec3(),
-    )
+    DMat4::from_rotation_translation(p.rotation.as_dquat().normalize(), p.translation.as_dvec3())
 }

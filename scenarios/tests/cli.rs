@@ -1,0 +1,196 @@
+//! The `stovsg` binary: render output layout, the benchmark's JSON, and clear errors on bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use stovsg_perception::recording::{RecordingManifest, decode_npy_u32};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn stovsg(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_stovsg"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("run stovsg")
+}
+
+fn png_info(path: &Path) -> (u32, u32, png::ColorType, png::BitDepth) {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let reader = dec.read_info().unwrap();
+    let i = reader.info();
+    (i.width, i.height, i.color_type, i.bit_depth)
+}
+
+#[test]
+fn render_writes_the_documented_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rec");
+    let o = stovsg(&[
+        "render",
+        "--scene",
+        "assets/scenes/tabletop.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "3",
+        "--width",
+        "848",
+        "--height",
+        "480",
+        "--noise",
+        "off",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: RecordingManifest =
+        serde_json::from_str(&std::fs::read_to_string(out.join("camera.json")).unwrap()).unwrap();
+    assert_eq!(m.frames.len(), 3);
+    assert_eq!((m.intrinsics.width, m.intrinsics.height), (848, 480));
+    assert!((m.frames[2].capture_time - 2.0 / 30.0).abs() < 1e-9);
+    assert!(!m.noise);
+    assert_eq!(
+        png_info(&out.join("color_000002.png")),
+        (848, 480, png::ColorType::Rgb, png::BitDepth::Eight)
+    );
+    assert_eq!(
+        png_info(&out.join("depth_000002.png")),
+        (848, 480, png::ColorType::Grayscale, png::BitDepth::Sixteen)
+    );
+    let (ids, w, h) = decode_npy_u32(&std::fs::read(out.join("ids_000002.npy")).unwrap()).unwrap();
+    assert_eq!((w, h), (848, 480));
+    let inst: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(out.join("instances.json")).unwrap())
+            .unwrap();
+    assert_eq!(inst.len(), 21);
+    assert_eq!(inst[0]["label"], "table");
+    // Every id in the image is a listed instance, and the table is in view.
+    let max = inst.len() as u32;
+    assert!(ids.iter().all(|i| *i <= max));
+    assert!(ids.contains(&1));
+}
+
+#[test]
+fn bench_render_json_has_the_three_sizes_and_the_adapter() {
+    let o = stovsg(&["bench", "render", "--frames", "3", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let sizes: Vec<(u64, u64)> = v["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| (r["width"].as_u64().unwrap(), r["height"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(sizes, [(640, 480), (848, 480), (1280, 720)]);
+    assert!(v["results"][0]["fps"].as_f64().unwrap() > 0.0);
+    assert!(!v["adapter"]["name"].as_str().unwrap().is_empty());
+    assert!(!v["adapter"]["backend"].as_str().unwrap().is_empty());
+}
+
+/// Writes a library and a scene into a temp folder, each with one text replacement applied.
+fn bad_setup(lib_edit: (&str, &str), scene_edit: (&str, &str)) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let lib = r#"
+[[object]]
+name = "cube"
+label = "block"
+shape = { type = "box", size = [0.05, 0.05, 0.05] }
+mass = 0.1
+colour = [0.5, 0.5, 0.5]
+"#
+    .replacen(lib_edit.0, lib_edit.1, 1);
+    std::fs::write(dir.path().join("lib.toml"), lib).unwrap();
+    let scene = r#"
+[scene]
+name = "bad"
+libraries = ["lib.toml"]
+[table]
+size = [1.0, 1.0, 0.04]
+[camera]
+position = [1.0, 0.0, 0.5]
+look_at = [0.0, 0.0, 0.0]
+[[object]]
+name = "c1"
+kind = "cube"
+position = [0.0, 0.0]
+"#
+    .replacen(scene_edit.0, scene_edit.1, 1);
+    let p = dir.path().join("scene.toml");
+    std::fs::write(&p, scene).unwrap();
+    (dir, p)
+}
+
+#[test]
+fn bad_scene_files_give_an_error_naming_the_file_and_field() {
+    let shape = "type = \"box\", size = [0.05, 0.05, 0.05]";
+    let cases = [
+        (
+            (shape, "type = \"cone\", radius = 0.05"),
+            ("", ""),
+            "lib.toml",
+            "cone",
+        ),
+        (("mass = 0.1\n", ""), ("", ""), "lib.toml", "mass"),
+        (
+            ("size = [0.05, 0.05, 0.05]", "size = [0.05, -0.05, 0.05]"),
+            ("", ""),
+            "lib.toml",
+            "object[0].shape.size[1]",
+        ),
+        (
+            (shape, "type = \"mesh\", path = \"meshes/gone.stl\""),
+            ("", ""),
+            "lib.toml",
+            "object[0].shape.path",
+        ),
+        (
+            ("", ""),
+            ("size = [1.0, 1.0, 0.04]", "size = [1.0, 0.0, 0.04]"),
+            "scene.toml",
+            "table.size[1]",
+        ),
+        (
+            ("", ""),
+            ("look_at = [0.0, 0.0, 0.0]\n", ""),
+            "scene.toml",
+            "camera.look_at",
+        ),
+        (
+            ("", ""),
+            ("kind = \"cube\"", "kind = \"sphere\""),
+            "scene.toml",
+            "object[0].kind",
+        ),
+    ];
+    for (lib_edit, scene_edit, file, field) in cases {
+        let (dir, scene) = bad_setup(lib_edit, scene_edit);
+        let out = dir.path().join("o");
+        let o = stovsg(&[
+            "render",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--frames",
+            "1",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "accepted a bad file ({field})");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            err.contains(file) && err.contains(field),
+            "expected {file} and `{field}` in: {err}"
+        );
+    }
+    let o = stovsg(&["render", "--scene", "does/not/exist.toml", "--frames", "1"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("does/not/exist.toml") && !err.contains("panicked"),
+        "{err}"
+    );
+}

@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# The test command (README, CI): set-up, formatting, lints, and every test of the workspace.
+# Tests run in release mode: the renderer and ray-cast references are heavy in debug builds, and
+# the release build is shared with `scripts/run.sh`.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh
+cargo fmt --all -- --check
+cargo clippy --release --workspace --all-targets -- -D warnings
+cargo test --release --workspace
