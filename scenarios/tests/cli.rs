@@ -194,3 +194,22 @@ fn bad_scene_files_give_an_error_naming_the_file_and_field() {
         "{err}"
     );
 }
+
+#[test]
+fn without_an_adapter_the_error_names_the_packages_to_install() {
+    // Metal is not compiled in on Linux: asking only for it leaves wgpu without any adapter.
+    let o = Command::new(env!("CARGO_BIN_EXE_stovsg"))
+        .args(["render", "--frames", "1", "--out"])
+        .arg(tempfile::tempdir().unwrap().path())
+        .env("WGPU_BACKEND", "metal")
+        .current_dir(root())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("mesa-vulkan-drivers") && err.contains("libegl-mesa0"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}

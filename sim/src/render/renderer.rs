@@ -137,6 +137,7 @@ impl Renderer {
             .validate()
             .map_err(|e| SimError::Render(e.to_string()))?;
         let gpu = Gpu::open()?;
+        check_size(&gpu.device, &intrinsics)?;
         let device = &gpu.device;
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("stovsg shader"),
@@ -327,6 +328,7 @@ impl Renderer {
     /// Changes the output image size and intrinsics (reallocates the targets).
     pub fn set_intrinsics(&mut self, k: Intrinsics) -> SimResult<()> {
         k.validate().map_err(|e| SimError::Render(e.to_string()))?;
+        check_size(&self.gpu.device, &k)?;
         if k.width != self.targets.intrinsics.width || k.height != self.targets.intrinsics.height {
             self.targets = Self::make_targets(&self.gpu.device, k);
         }
@@ -634,6 +636,18 @@ impl Renderer {
         }
         Ok(())
     }
+}
+
+/// Refuses image sizes the device cannot render to (instead of a wgpu validation panic).
+fn check_size(device: &wgpu::Device, k: &Intrinsics) -> SimResult<()> {
+    let max = device.limits().max_texture_dimension_2d;
+    if k.width > max || k.height > max {
+        return Err(SimError::Render(format!(
+            "image size {}x{} exceeds this adapter's largest texture side, {max} pixels",
+            k.width, k.height
+        )));
+    }
+    Ok(())
 }
 
 fn analytic(kind: u32, half: Vec3, radius: f32, half_height: f32) -> DrawItem {
