@@ -1,0 +1,100 @@
+//! Typed errors of the robot crate.
+
+use std::path::PathBuf;
+
+/// Loading a robot description failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The file could not be read.
+    #[error("{}: {source}", file.display())]
+    Io {
+        /// The URDF file.
+        file: PathBuf,
+        /// The reason.
+        source: std::io::Error,
+    },
+    /// Not valid URDF.
+    #[error("{}: malformed URDF: {message}", file.display())]
+    Malformed {
+        /// The URDF file.
+        file: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// Valid URDF that does not describe a usable arm.
+    #[error("{}: {message}", file.display())]
+    Invalid {
+        /// The URDF file.
+        file: PathBuf,
+        /// What is wrong (names the link or joint).
+        message: String,
+    },
+    /// A mesh a link refers to could not be found or loaded.
+    #[error("{}: link `{link}`: mesh `{filename}` ({}): {message}", file.display(), resolved.display())]
+    Mesh {
+        /// The URDF file.
+        file: PathBuf,
+        /// The link.
+        link: String,
+        /// The filename as written.
+        filename: String,
+        /// Where it was looked for.
+        resolved: PathBuf,
+        /// The reason.
+        message: String,
+    },
+}
+
+/// Kinematics failed.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum KinematicsError {
+    /// Wrong number of joint values.
+    #[error("expected {expected} joint values, got {got}")]
+    JointCount {
+        /// The arm's DoF.
+        expected: usize,
+        /// Values given.
+        got: usize,
+    },
+    /// A joint value outside its limits.
+    #[error("joint `{joint}` = {value:.6} rad is outside its limits [{lower:.6}, {upper:.6}]")]
+    OutOfLimits {
+        /// Joint name.
+        joint: String,
+        /// The value.
+        value: f64,
+        /// Lower limit.
+        lower: f64,
+        /// Upper limit.
+        upper: f64,
+    },
+    /// A target that is not a finite pose with a unit quaternion.
+    #[error("invalid target pose: {0}")]
+    BadTarget(String),
+    /// The target is farther from the shoulder than the arm can reach.
+    #[error(
+        "target at {distance:.3} m from the shoulder is out of reach (the arm reaches {reach:.3} m)"
+    )]
+    Unreachable {
+        /// Distance of the target from the shoulder joint.
+        distance: f64,
+        /// Longest reach.
+        reach: f64,
+    },
+    /// No solution to tolerance from any seed.
+    #[error(
+        "IK found no solution within {position_tol} m and {angle_tol} rad after {attempts} attempts (best: {best_position:.2e} m, {best_angle:.2e} rad)"
+    )]
+    NoSolution {
+        /// Seeds tried.
+        attempts: usize,
+        /// Position tolerance (m).
+        position_tol: f64,
+        /// Orientation tolerance (rad).
+        angle_tol: f64,
+        /// Best position error reached (m).
+        best_position: f64,
+        /// Best orientation error reached (rad).
+        best_angle: f64,
+    },
+}
