@@ -4,12 +4,18 @@
 //! `k` (openrr's kinematics crate: FK of every link, Jacobian IK with seeded restarts), joint
 //! limits, and (further modules) the simulated arm, the robot-backend trait and the skill executor.
 
+pub mod backend;
 pub mod error;
 pub mod kinematics;
 pub mod limits;
 pub mod model;
+pub mod sim_arm;
+pub mod trajectory;
 
+pub use backend::{GripperState, RobotBackend, RobotError};
 pub use error::{KinematicsError, ModelError};
 pub use kinematics::{IkConfig, Isometry, Kinematics, pose_error};
 pub use limits::JointLimit;
 pub use model::{GripperInfo, JointInfo, RobotModel};
+pub use sim_arm::{ArmGains, SimArm};
+pub use trajectory::{JointTrajectory, TrajectoryError, TrajectoryPoint};

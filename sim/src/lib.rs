@@ -40,4 +40,7 @@ pub use render::{RenderOutput, Renderer};
 pub use scene::{BodyKind, PlacedObject, Scene};
 pub use sensor::RgbdSensor;
 pub use shape::{Shape, ShapeSpec};
-pub use world::{InstanceSpec, SimWorld};
+pub use world::{InstanceSpec, SimWorld, groups};
+
+/// The Rapier version this crate is built on, for crates that add bodies and joints.
+pub use rapier3d;

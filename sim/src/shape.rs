@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, SimResult};
 use crate::mesh::TriMesh;
+use stovsg_perception::Pose;
 
 /// A shape as written in TOML: `shape = { type = "cylinder", radius = 0.04, height = 0.1 }`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -86,6 +87,9 @@ pub enum Shape {
     },
     /// Triangle mesh centred on its bounding box.
     Mesh(Arc<TriMesh>),
+    /// Several of the shapes above, each at a pose in the body frame (robot links). Parts must not
+    /// be compounds themselves.
+    Compound(Vec<(Pose, Shape)>),
 }
 
 fn positive(file: &Path, field: &str, v: f32) -> SimResult<()> {
@@ -176,7 +180,28 @@ impl Shape {
                 half_height,
             } => Vec3::new(*radius, *radius, *half_height),
             Shape::Mesh(m) => m.half_extents(),
+            Shape::Compound(parts) => {
+                let (lo, hi) = self.local_bounds_of(parts);
+                lo.abs().max(hi.abs())
+            }
         }
+    }
+
+    fn local_bounds_of(&self, parts: &[(Pose, Shape)]) -> (Vec3, Vec3) {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for (pose, shape) in parts {
+            let h = shape.half_extents();
+            let m = glam::Mat3::from_quat(pose.rotation);
+            let e = Vec3::new(
+                m.row(0).abs().dot(h),
+                m.row(1).abs().dot(h),
+                m.row(2).abs().dot(h),
+            );
+            lo = lo.min(pose.translation - e);
+            hi = hi.max(pose.translation + e);
+        }
+        (lo, hi)
     }
 
     /// Volume in m³ (a mesh's convex hull is not computed: its bounding box volume is used only as
@@ -201,41 +226,71 @@ impl Shape {
                 let h = m.half_extents();
                 8.0 * h.x * h.y * h.z
             }),
+            Shape::Compound(parts) => parts.iter().map(|(_, s)| s.volume()).sum(),
         }
     }
 
     /// The Rapier collision shape. `solid_mesh` selects the mesh itself (for fixed bodies) rather
     /// than its convex hull (for moving bodies, where Rapier's triangle-mesh contacts are poor).
     pub fn collider(&self, solid_mesh: bool) -> Result<ColliderBuilder, String> {
-        use rapier3d::math::{Pose, Rotation, Vector};
+        let mut parts = self.shared_parts(solid_mesh)?;
+        Ok(match parts.len() {
+            1 if parts[0].0 == rapier3d::math::Pose::IDENTITY => {
+                ColliderBuilder::new(parts.pop().expect("one part").1)
+            }
+            _ => ColliderBuilder::new(SharedShape::compound(parts)),
+        })
+    }
+
+    /// The shape as Rapier shapes at poses in the body frame (one for a primitive).
+    fn shared_parts(
+        &self,
+        solid_mesh: bool,
+    ) -> Result<Vec<(rapier3d::math::Pose, SharedShape)>, String> {
+        use rapier3d::math::{Pose as RPose, Rotation, Vector};
+        let id = RPose::IDENTITY;
         Ok(match self {
-            Shape::Cuboid { half } => ColliderBuilder::cuboid(half.x, half.y, half.z),
+            Shape::Cuboid { half } => vec![(id, SharedShape::cuboid(half.x, half.y, half.z))],
             Shape::Cylinder {
                 radius,
                 half_height,
             } => {
                 // Rapier's cylinders run along y; ours along z.
                 let rot = Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2);
-                ColliderBuilder::new(SharedShape::compound(vec![(
-                    Pose::from_parts(Vector::ZERO, rot),
+                vec![(
+                    RPose::from_parts(Vector::ZERO, rot),
                     SharedShape::cylinder(*half_height, *radius),
-                )]))
+                )]
             }
-            Shape::Sphere { radius } => ColliderBuilder::ball(*radius),
+            Shape::Sphere { radius } => vec![(id, SharedShape::ball(*radius))],
             Shape::Capsule {
                 radius,
                 half_height,
-            } => ColliderBuilder::capsule_z(half_height - radius, *radius),
+            } => vec![(id, SharedShape::capsule_z(half_height - radius, *radius))],
             Shape::Mesh(m) => {
                 let verts: Vec<Vector> = m.positions.clone();
-                if solid_mesh {
-                    ColliderBuilder::trimesh(verts, m.indices.clone())
+                let shape = if solid_mesh {
+                    SharedShape::trimesh(verts, m.indices.clone())
                         .map_err(|e| format!("not a valid triangle mesh: {e}"))?
                 } else {
-                    ColliderBuilder::convex_hull(&verts).ok_or_else(|| {
+                    SharedShape::convex_hull(&verts).ok_or_else(|| {
                         "its convex hull is degenerate (flat or too few points)".to_string()
                     })?
+                };
+                vec![(id, shape)]
+            }
+            Shape::Compound(parts) => {
+                let mut out = Vec::new();
+                for (pose, shape) in parts {
+                    if matches!(shape, Shape::Compound(_)) {
+                        return Err("a compound part cannot itself be a compound".into());
+                    }
+                    let outer = RPose::from_parts(pose.translation, pose.rotation);
+                    for (inner, s) in shape.shared_parts(solid_mesh)? {
+                        out.push((outer * inner, s));
+                    }
                 }
+                out
             }
         })
     }

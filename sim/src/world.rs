@@ -95,27 +95,41 @@ impl SimWorld {
         pose: Pose,
         motion: Option<crate::motion::PoseTrack>,
     ) -> Result<InstanceId, String> {
-        let id = InstanceId(self.instances.len() as u32 + 1);
         let builder = match spec.body_kind {
             BodyKind::Dynamic => RigidBodyBuilder::dynamic(),
             BodyKind::Kinematic => RigidBodyBuilder::kinematic_position_based(),
             BodyKind::Fixed => RigidBodyBuilder::fixed(),
         };
-        let body = self
-            .physics
-            .bodies
-            .insert(builder.pose(to_rapier(&pose)).user_data(id.0 as u128));
         let collider = spec
             .shape
             .collider(spec.body_kind == BodyKind::Fixed)?
             .mass(spec.mass)
             .friction(spec.friction)
             .restitution(0.0)
-            .user_data(id.0 as u128);
-        let collider =
-            self.physics
-                .colliders
-                .insert_with_parent(collider, body, &mut self.physics.bodies);
+            .collision_groups(InteractionGroups::new(
+                groups::OBJECTS,
+                Group::ALL,
+                InteractionTestMode::And,
+            ));
+        Ok(self.add_custom(spec, builder.pose(to_rapier(&pose)), collider, motion))
+    }
+
+    /// Adds a body built by the caller (robot links: multibody members, collision groups, friction
+    /// rules). The id is written into the body's and collider's `user_data`.
+    pub fn add_custom(
+        &mut self,
+        spec: InstanceSpec,
+        body: RigidBodyBuilder,
+        collider: ColliderBuilder,
+        motion: Option<crate::motion::PoseTrack>,
+    ) -> InstanceId {
+        let id = InstanceId(self.instances.len() as u32 + 1);
+        let body = self.physics.bodies.insert(body.user_data(id.0 as u128));
+        let collider = self.physics.colliders.insert_with_parent(
+            collider.user_data(id.0 as u128),
+            body,
+            &mut self.physics.bodies,
+        );
         self.instances.push(Instance {
             id,
             name: spec.name,
@@ -128,7 +142,23 @@ impl SimWorld {
             body,
             collider,
         });
-        Ok(id)
+        id
+    }
+
+    /// The Rapier body of an instance.
+    pub fn body_handle(&self, id: InstanceId) -> Option<RigidBodyHandle> {
+        self.instance(id).map(|i| i.body)
+    }
+
+    /// The Rapier collider of an instance.
+    pub fn collider_handle(&self, id: InstanceId) -> Option<ColliderHandle> {
+        self.instance(id).map(|i| i.collider)
+    }
+
+    /// Mutable access to the Rapier state (joints, motors); ids stay valid as long as bodies are
+    /// not removed.
+    pub fn physics_mut(&mut self) -> &mut PhysicsWorld {
+        &mut self.physics
     }
 
     /// Updates broad and narrow phases without advancing time, so queries see every body now.
@@ -277,6 +307,17 @@ impl SimWorld {
     pub fn physics(&self) -> &PhysicsWorld {
         &self.physics
     }
+}
+
+/// Collision-group memberships used across the project.
+pub mod groups {
+    use rapier3d::prelude::Group;
+    /// The table and scene objects.
+    pub const OBJECTS: Group = Group::GROUP_1;
+    /// Robot links that are not fingers.
+    pub const ARM: Group = Group::GROUP_2;
+    /// Gripper fingers.
+    pub const FINGERS: Group = Group::GROUP_3;
 }
 
 /// What [`SimWorld::add_body`] needs to know about a new body.

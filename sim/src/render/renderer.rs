@@ -76,9 +76,13 @@ struct InstanceRaw {
     _pad: [u32; 2],
 }
 
-/// How an instance is drawn.
+/// How one part of an instance is drawn.
 #[derive(Clone, Copy, Debug)]
 struct DrawItem {
+    /// Index of the instance in the world.
+    instance: usize,
+    /// Pose of the part in the body frame (compounds), `None` for the body frame itself.
+    local: Option<Pose>,
     mesh: usize,
     kind: u32,
     params: [f32; 4],
@@ -116,6 +120,7 @@ pub struct Renderer {
     instance_capacity: usize,
     meshes: Vec<GpuMesh>,
     items: Vec<DrawItem>,
+    synced: usize,
     targets: Targets,
     lighting: Lighting,
     raw: Vec<InstanceRaw>,
@@ -262,6 +267,7 @@ impl Renderer {
             instance_capacity: 64,
             meshes: Vec::new(),
             items: Vec::new(),
+            synced: 0,
             targets,
             lighting: Lighting::default(),
             raw: Vec::new(),
@@ -376,42 +382,63 @@ impl Renderer {
     /// Uploads the geometry of instances the renderer has not seen yet (all of them the first
     /// time). Called by [`Renderer::render`]; geometry of known instances is never re-uploaded.
     pub fn sync(&mut self, world: &SimWorld) {
-        for inst in &world.instances()[self.items.len().min(world.instances().len())..] {
-            let item = match &inst.shape {
-                Shape::Cuboid { half } => DrawItem {
-                    mesh: self.upload_mesh(&TriMesh::cuboid(*half)),
-                    kind: 0,
-                    params: [0.0; 4],
-                    half_height: 0.0,
-                },
-                Shape::Mesh(m) => DrawItem {
-                    mesh: self.upload_mesh(m),
-                    kind: 0,
-                    params: [0.0; 4],
-                    half_height: 0.0,
-                },
-                Shape::Sphere { radius } => analytic(1, Vec3::splat(*radius), *radius, 0.0),
-                Shape::Cylinder {
-                    radius,
-                    half_height,
-                } => analytic(
-                    2,
-                    Vec3::new(*radius, *radius, *half_height),
-                    *radius,
-                    *half_height,
-                ),
-                Shape::Capsule {
-                    radius,
-                    half_height,
-                } => analytic(
-                    3,
-                    Vec3::new(*radius, *radius, *half_height),
-                    *radius,
-                    *half_height,
-                ),
-            };
-            self.items.push(item);
+        let instances = world.instances();
+        for (index, inst) in instances.iter().enumerate().skip(self.synced) {
+            match &inst.shape {
+                Shape::Compound(parts) => {
+                    for (pose, shape) in parts {
+                        self.push_item(index, Some(*pose), shape);
+                    }
+                }
+                shape => self.push_item(index, None, shape),
+            }
         }
+        self.synced = instances.len();
+    }
+
+    fn push_item(&mut self, instance: usize, local: Option<Pose>, shape: &Shape) {
+        let item = |mesh, kind, params, half_height| DrawItem {
+            instance,
+            local,
+            mesh,
+            kind,
+            params,
+            half_height,
+        };
+        let it = match shape {
+            Shape::Cuboid { half } => {
+                item(self.upload_mesh(&TriMesh::cuboid(*half)), 0, [0.0; 4], 0.0)
+            }
+            Shape::Mesh(m) => item(self.upload_mesh(m), 0, [0.0; 4], 0.0),
+            Shape::Sphere { radius } => {
+                analytic(instance, local, 1, Vec3::splat(*radius), *radius, 0.0)
+            }
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => analytic(
+                instance,
+                local,
+                2,
+                Vec3::new(*radius, *radius, *half_height),
+                *radius,
+                *half_height,
+            ),
+            Shape::Capsule {
+                radius,
+                half_height,
+            } => analytic(
+                instance,
+                local,
+                3,
+                Vec3::new(*radius, *radius, *half_height),
+                *radius,
+                *half_height,
+            ),
+            // Nested compounds are refused when the collider is built; draw nothing for them.
+            Shape::Compound(_) => return,
+        };
+        self.items.push(it);
     }
 
     /// The projection from the optical frame to wgpu clip space for intrinsics `k`.
@@ -463,9 +490,19 @@ impl Renderer {
         let cam = dpose(world_from_camera);
         let cam_from_world = cam.inverse();
         self.raw.clear();
-        for (inst, item) in world.instances().iter().zip(&self.items) {
-            let pose = world.pose(inst.id).unwrap_or_default();
-            let m = cam_from_world * dpose(&pose);
+        let instances = world.instances();
+        let body_poses: Vec<DMat4> = instances
+            .iter()
+            .map(|i| dpose(&world.pose(i.id).unwrap_or_default()))
+            .collect();
+        for item in &self.items {
+            let inst = &instances[item.instance];
+            let body = body_poses[item.instance];
+            let world_from_part = match &item.local {
+                Some(local) => body * dpose(local),
+                None => body,
+            };
+            let m = cam_from_world * world_from_part;
             let cam_local = m.inverse().transform_point3(DVec3::ZERO);
             let c = inst.colour;
             self.raw.push(InstanceRaw {
@@ -650,9 +687,18 @@ fn check_size(device: &wgpu::Device, k: &Intrinsics) -> SimResult<()> {
     Ok(())
 }
 
-fn analytic(kind: u32, half: Vec3, radius: f32, half_height: f32) -> DrawItem {
+fn analytic(
+    instance: usize,
+    local: Option<Pose>,
+    kind: u32,
+    half: Vec3,
+    radius: f32,
+    half_height: f32,
+) -> DrawItem {
     let h = half * PROXY_MARGIN;
     DrawItem {
+        instance,
+        local,
         mesh: 0,
         kind,
         params: [h.x, h.y, h.z, radius],

@@ -1,0 +1,635 @@
+//! The arm and gripper in the Rapier world: a reduced-coordinate multibody rooted at a fixed base,
+//! with acceleration-based joint motors that track a time-parameterised joint trajectory, and
+//! force-limited prismatic finger motors that grasp by friction.
+//!
+//! The real xArm controller compensates gravity; here the arm links have gravity switched off
+//! (gravity scale 0), which models perfect compensation. Fingers are in their own collision group
+//! (they touch the table and objects); the other links touch objects only.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use glam::{Mat3, Quat, Vec3};
+use stovsg_perception::Pose;
+use stovsg_sim::rapier3d::math::Pose as RPose;
+use stovsg_sim::rapier3d::prelude::*;
+use stovsg_sim::{BodyKind, InstanceId, InstanceSpec, Shape, SimWorld, TriMesh, groups};
+
+use crate::error::ModelError;
+use crate::kinematics::Kinematics;
+use crate::model::{RobotModel, to_pose};
+use crate::trajectory::JointTrajectory;
+
+/// Motor gains of the simulated arm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmGains {
+    /// Arm joint stiffness (acceleration-based: 1/s²).
+    pub stiffness: f32,
+    /// Arm joint damping (1/s).
+    pub damping: f32,
+    /// Finger position stiffness (N/m).
+    pub finger_stiffness: f32,
+    /// Finger damping (N·s/m).
+    pub finger_damping: f32,
+    /// Finger closing/opening speed of the commanded position (m/s).
+    pub finger_speed: f64,
+}
+
+impl Default for ArmGains {
+    fn default() -> Self {
+        Self {
+            stiffness: 4000.0,
+            damping: 130.0,
+            finger_stiffness: 4000.0,
+            finger_damping: 60.0,
+            finger_speed: 0.08,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct FingerJoint {
+    handle: MultibodyJointHandle,
+    multiplier: f64,
+    offset: f64,
+}
+
+/// The simulated arm: handles into the world's multibody and the controller state.
+pub struct SimArm {
+    joint_names: Vec<String>,
+    joints: Vec<MultibodyJointHandle>,
+    fingers: Vec<FingerJoint>,
+    finger_ids: Vec<InstanceId>,
+    links: Vec<(String, InstanceId)>,
+    trajectory: Option<(JointTrajectory, f64)>,
+    hold: Vec<f64>,
+    finger_goal: f64,
+    finger_command: f64,
+    finger_force: f32,
+    finger_max: f64,
+    /// Motor gains.
+    pub gains: ArmGains,
+}
+
+fn colour_of(model: &RobotModel, link: &urdf_rs::Link) -> [f32; 3] {
+    let from = |m: &urdf_rs::Material| {
+        m.color
+            .as_ref()
+            .map(|c| [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32])
+    };
+    for v in &link.visual {
+        if let Some(m) = &v.material {
+            if let Some(c) = from(m) {
+                return c;
+            }
+            if let Some(c) = model
+                .urdf
+                .materials
+                .iter()
+                .find(|g| g.name == m.name)
+                .and_then(from)
+            {
+                return c;
+            }
+        }
+    }
+    [0.6, 0.6, 0.62]
+}
+
+fn urdf_pose(p: &urdf_rs::Pose) -> Pose {
+    let xyz = [p.xyz[0] as f32, p.xyz[1] as f32, p.xyz[2] as f32];
+    let rpy = [p.rpy[0] as f32, p.rpy[1] as f32, p.rpy[2] as f32];
+    Pose::from_xyz_rpy(xyz, rpy)
+}
+
+fn geometry_shape(
+    model: &RobotModel,
+    link: &str,
+    g: &urdf_rs::Geometry,
+) -> Result<Shape, ModelError> {
+    Ok(match g {
+        urdf_rs::Geometry::Box { size } => Shape::Cuboid {
+            half: Vec3::new(size[0] as f32, size[1] as f32, size[2] as f32) / 2.0,
+        },
+        urdf_rs::Geometry::Cylinder { radius, length } => Shape::Cylinder {
+            radius: *radius as f32,
+            half_height: *length as f32 / 2.0,
+        },
+        urdf_rs::Geometry::Capsule { radius, length } => Shape::Capsule {
+            radius: *radius as f32,
+            half_height: (*length / 2.0 + *radius) as f32,
+        },
+        urdf_rs::Geometry::Sphere { radius } => Shape::Sphere {
+            radius: *radius as f32,
+        },
+        urdf_rs::Geometry::Mesh { filename, scale } => {
+            let resolved = model.resolve_mesh(filename);
+            let s = scale
+                .as_ref()
+                .map(|s| Vec3::new(s[0] as f32, s[1] as f32, s[2] as f32))
+                .unwrap_or(Vec3::ONE);
+            let mesh = TriMesh::load(&resolved, s).map_err(|message| ModelError::Mesh {
+                file: model.source.clone(),
+                link: link.to_string(),
+                filename: filename.clone(),
+                resolved: resolved.clone(),
+                message,
+            })?;
+            Shape::Mesh(Arc::new(mesh))
+        }
+    })
+}
+
+fn compound(parts: Vec<(Pose, Shape)>) -> Option<Shape> {
+    match parts.len() {
+        0 => None,
+        1 if parts[0].0 == Pose::IDENTITY => parts.into_iter().next().map(|p| p.1),
+        _ => Some(Shape::Compound(parts)),
+    }
+}
+
+/// The rotation taking Rapier's joint x axis onto a URDF joint axis.
+fn axis_frame(axis: [f64; 3]) -> Quat {
+    let a = Vec3::new(axis[0] as f32, axis[1] as f32, axis[2] as f32).normalize_or(Vec3::Z);
+    Quat::from_rotation_arc(Vec3::X, a)
+}
+
+fn rpose(p: &Pose) -> RPose {
+    RPose::from_parts(p.translation, p.rotation)
+}
+
+impl SimArm {
+    /// Builds the robot of `model` into `world` with its base at `base` (world frame) and the arm
+    /// at joint values `q0`; the gripper starts open.
+    pub fn spawn(
+        world: &mut SimWorld,
+        model: &RobotModel,
+        base: Pose,
+        q0: &[f64],
+    ) -> Result<SimArm, ModelError> {
+        let invalid = |message: String| ModelError::Invalid {
+            file: model.source.clone(),
+            message,
+        };
+        let kin = Kinematics::new(model);
+        let frames: HashMap<String, Pose> = kin
+            .fk_links(q0)
+            .map_err(|e| invalid(format!("initial joint values: {e}")))?
+            .into_iter()
+            .map(|(n, iso)| (n, base.compose(&to_pose(&iso))))
+            .collect();
+        let root = model
+            .urdf
+            .links
+            .iter()
+            .find(|l| !model.urdf.joints.iter().any(|j| j.child.link == l.name))
+            .ok_or_else(|| invalid("no root link".into()))?;
+        let finger_names: Vec<String> = model
+            .gripper
+            .iter()
+            .flat_map(|g| {
+                std::iter::once(g.joint.name.clone()).chain(g.mimics.iter().map(|m| m.0.clone()))
+            })
+            .collect();
+        let finger_links: Vec<String> = model
+            .urdf
+            .joints
+            .iter()
+            .filter(|j| finger_names.contains(&j.name))
+            .map(|j| j.child.link.clone())
+            .collect();
+        let robot = model.urdf.name.clone();
+        let mut bodies: HashMap<String, (RigidBodyHandle, InstanceId)> = HashMap::new();
+        let mut links = Vec::new();
+        let mut add_link = |world: &mut SimWorld,
+                            link: &urdf_rs::Link,
+                            fixed: bool|
+         -> Result<Option<(RigidBodyHandle, InstanceId)>, ModelError> {
+            let mut visuals = Vec::new();
+            for v in &link.visual {
+                visuals.push((
+                    urdf_pose(&v.origin),
+                    geometry_shape(model, &link.name, &v.geometry)?,
+                ));
+            }
+            let mut collisions = Vec::new();
+            for c in &link.collision {
+                collisions.push((
+                    urdf_pose(&c.origin),
+                    geometry_shape(model, &link.name, &c.geometry)?,
+                ));
+            }
+            let mass = link.inertial.mass.value;
+            let shape = compound(visuals);
+            if shape.is_none() && collisions.is_empty() && mass <= 0.0 {
+                return Ok(None); // a bare frame (e.g. `tcp`)
+            }
+            let is_finger = finger_links.contains(&link.name);
+            let pose = frames.get(&link.name).copied().unwrap_or(base);
+            let inertial = &link.inertial;
+            let io = urdf_pose(&inertial.origin);
+            let i = &inertial.inertia;
+            let tensor = Mat3::from_cols_array(&[
+                i.ixx as f32,
+                i.ixy as f32,
+                i.ixz as f32,
+                i.ixy as f32,
+                i.iyy as f32,
+                i.iyz as f32,
+                i.ixz as f32,
+                i.iyz as f32,
+                i.izz as f32,
+            ]);
+            let r = Mat3::from_quat(io.rotation);
+            let mprops = MassProperties::with_inertia_matrix(
+                io.translation,
+                (mass as f32).max(0.01),
+                r * tensor * r.transpose(),
+            );
+            let body = if fixed {
+                RigidBodyBuilder::fixed()
+            } else {
+                RigidBodyBuilder::dynamic()
+                    .gravity_scale(0.0)
+                    .can_sleep(false)
+                    .additional_mass_properties(mprops)
+            }
+            .pose(rpose(&pose));
+            let groups_of = if is_finger {
+                InteractionGroups::new(groups::FINGERS, groups::OBJECTS, InteractionTestMode::And)
+            } else {
+                InteractionGroups::new(groups::ARM, groups::OBJECTS, InteractionTestMode::And)
+            };
+            let coll_shape = compound(collisions).or_else(|| shape.clone());
+            let collider = match &coll_shape {
+                Some(s) => s
+                    .collider(fixed)
+                    .map_err(|m| invalid(format!("link `{}`: {m}", link.name)))?,
+                None => ColliderBuilder::ball(0.001),
+            }
+            .density(0.0)
+            .friction(if is_finger { 1.2 } else { 0.5 })
+            .friction_combine_rule(CoefficientCombineRule::Max)
+            .collision_groups(groups_of);
+            let spec = InstanceSpec {
+                name: format!("{robot}/{}", link.name),
+                label: if is_finger || link.name.contains("gripper") {
+                    "gripper".into()
+                } else {
+                    "robot arm".into()
+                },
+                synonyms: vec!["robot".into(), robot.clone()],
+                shape: shape
+                    .or(coll_shape)
+                    .unwrap_or(Shape::Sphere { radius: 0.001 }),
+                colour: colour_of(model, link),
+                mass: mass as f32,
+                friction: 0.5,
+                body_kind: if fixed {
+                    BodyKind::Fixed
+                } else {
+                    BodyKind::Dynamic
+                },
+            };
+            let id = world.add_custom(spec, body, collider, None);
+            links.push((link.name.clone(), id));
+            Ok(Some((world.body_handle(id).expect("just added"), id)))
+        };
+        let root_body = add_link(world, root, true)?
+            .ok_or_else(|| invalid(format!("root link `{}` has no geometry", root.name)))?;
+        bodies.insert(root.name.clone(), root_body);
+        // Joints in tree order: repeat until every joint whose parent exists is placed.
+        let mut pending: Vec<&urdf_rs::Joint> = model.urdf.joints.iter().collect();
+        let mut handles: HashMap<String, MultibodyJointHandle> = HashMap::new();
+        while !pending.is_empty() {
+            let before = pending.len();
+            let mut rest = Vec::new();
+            for j in pending {
+                let Some(&(parent, _)) = bodies.get(&j.parent.link) else {
+                    rest.push(j);
+                    continue;
+                };
+                let link = model
+                    .urdf
+                    .links
+                    .iter()
+                    .find(|l| l.name == j.child.link)
+                    .expect("checked at load");
+                let Some((child, id)) = add_link(world, link, false)? else {
+                    continue;
+                };
+                bodies.insert(link.name.clone(), (child, id));
+                let origin = urdf_pose(&j.origin);
+                let rx = axis_frame(j.axis.xyz.0);
+                let f1 = origin.compose(&Pose::new(Vec3::ZERO, rx));
+                let f2 = Pose::new(Vec3::ZERO, rx);
+                let (mask, axis) = match j.joint_type {
+                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                        (JointAxesMask::LOCKED_REVOLUTE_AXES, Some(JointAxis::AngX))
+                    }
+                    urdf_rs::JointType::Prismatic => {
+                        (JointAxesMask::LOCKED_PRISMATIC_AXES, Some(JointAxis::LinX))
+                    }
+                    _ => (JointAxesMask::LOCKED_FIXED_AXES, None),
+                };
+                let mut b = GenericJointBuilder::new(mask)
+                    .local_frame1(rpose(&f1))
+                    .local_frame2(rpose(&f2))
+                    .contacts_enabled(false);
+                if let Some(ax) = axis {
+                    if matches!(
+                        j.joint_type,
+                        urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
+                    ) {
+                        b = b.limits(ax, [j.limit.lower as f32, j.limit.upper as f32]);
+                    }
+                    let model_kind = if ax == JointAxis::LinX {
+                        MotorModel::ForceBased
+                    } else {
+                        MotorModel::AccelerationBased
+                    };
+                    b = b.motor_model(ax, model_kind);
+                }
+                let h = world
+                    .physics_mut()
+                    .multibody_joints
+                    .insert(parent, child, b.build(), true)
+                    .ok_or_else(|| {
+                        invalid(format!(
+                            "joint `{}` could not join the multibody (a loop?)",
+                            j.name
+                        ))
+                    })?;
+                handles.insert(j.name.clone(), h);
+            }
+            if rest.len() == before {
+                break;
+            }
+            pending = rest;
+        }
+        let joints: Vec<MultibodyJointHandle> = model
+            .arm_joints
+            .iter()
+            .map(|j| {
+                handles
+                    .get(&j.name)
+                    .copied()
+                    .ok_or_else(|| invalid(format!("arm joint `{}` has no body", j.name)))
+            })
+            .collect::<Result<_, _>>()?;
+        let mut fingers = Vec::new();
+        let mut finger_ids = Vec::new();
+        let mut finger_max = 0.0;
+        if let Some(g) = &model.gripper {
+            finger_max = g.joint.upper;
+            for (name, multiplier, offset) in
+                std::iter::once((g.joint.name.clone(), 1.0, 0.0)).chain(g.mimics.iter().cloned())
+            {
+                if let Some(h) = handles.get(&name) {
+                    fingers.push(FingerJoint {
+                        handle: *h,
+                        multiplier,
+                        offset,
+                    });
+                    let child = &model
+                        .urdf
+                        .joints
+                        .iter()
+                        .find(|j| j.name == name)
+                        .expect("joint")
+                        .child
+                        .link;
+                    if let Some((_, id)) = bodies.get(child) {
+                        finger_ids.push(*id);
+                    }
+                }
+            }
+        }
+        let mut arm = SimArm {
+            joint_names: model.joint_names(),
+            joints,
+            fingers,
+            finger_ids,
+            links,
+            trajectory: None,
+            hold: q0.to_vec(),
+            finger_goal: finger_max,
+            finger_command: finger_max,
+            finger_force: 40.0,
+            finger_max,
+            gains: ArmGains::default(),
+        };
+        arm.set_configuration(world, q0, finger_max);
+        world.refresh_queries();
+        Ok(arm)
+    }
+
+    /// Puts the multibody at joint values `q` and finger opening `half_width` (no dynamics).
+    fn set_configuration(&mut self, world: &mut SimWorld, q: &[f64], half_width: f64) {
+        let phys = world.physics_mut();
+        let mut targets: Vec<(MultibodyJointHandle, f32, bool)> = self
+            .joints
+            .iter()
+            .zip(q)
+            .map(|(h, v)| (*h, *v as f32, false))
+            .collect();
+        for f in &self.fingers {
+            targets.push((
+                f.handle,
+                (f.multiplier * half_width + f.offset) as f32,
+                true,
+            ));
+        }
+        for (h, v, linear) in &targets {
+            if let Some((mb, link)) = phys.multibody_joints.get_mut(*h) {
+                if let Some(l) = mb.link_mut(link) {
+                    let now = if *linear {
+                        l.joint.coords()[0]
+                    } else {
+                        l.joint.coords()[3]
+                    };
+                    l.joint.apply_displacement(&[v - now]);
+                }
+            }
+        }
+        if let Some((mb, _)) = self
+            .joints
+            .first()
+            .and_then(|h| phys.multibody_joints.get_mut(*h))
+        {
+            mb.forward_kinematics(&phys.bodies, true);
+            mb.update_rigid_bodies(&mut phys.bodies, true);
+        }
+    }
+
+    /// Arm joint names.
+    pub fn joint_names(&self) -> &[String] {
+        &self.joint_names
+    }
+
+    /// Instance ids of the robot's links (link name, id), base first.
+    pub fn links(&self) -> &[(String, InstanceId)] {
+        &self.links
+    }
+
+    /// Whether `id` is one of the robot's bodies.
+    pub fn is_robot(&self, id: InstanceId) -> bool {
+        self.links.iter().any(|(_, l)| *l == id)
+    }
+
+    fn coord(world: &SimWorld, h: MultibodyJointHandle, index: usize) -> f64 {
+        world
+            .physics()
+            .multibody_joints
+            .get(h)
+            .and_then(|(mb, link)| mb.link(link).map(|l| l.joint.coords()[index] as f64))
+            .unwrap_or(0.0)
+    }
+
+    /// Current arm joint positions (rad).
+    pub fn joint_positions(&self, world: &SimWorld) -> Vec<f64> {
+        self.joints
+            .iter()
+            .map(|h| Self::coord(world, *h, 3))
+            .collect()
+    }
+
+    /// Current opening between the finger pads (m): the sum of both fingers' travel.
+    pub fn gripper_width(&self, world: &SimWorld) -> f64 {
+        self.fingers
+            .iter()
+            .map(|f| Self::coord(world, f.handle, 0))
+            .sum()
+    }
+
+    /// Widest opening (m).
+    pub fn gripper_max_width(&self) -> f64 {
+        2.0 * self.finger_max
+    }
+
+    /// The commanded opening (m).
+    pub fn gripper_target(&self) -> f64 {
+        2.0 * self.finger_goal
+    }
+
+    /// Starts following a trajectory from the world's current time.
+    pub fn follow(&mut self, world: &SimWorld, trajectory: JointTrajectory) {
+        if let Some(goal) = trajectory.goal() {
+            self.hold = goal.to_vec();
+        }
+        self.trajectory = Some((trajectory, world.time()));
+    }
+
+    /// The trajectory in progress and its start time, if any.
+    pub fn trajectory(&self) -> Option<&(JointTrajectory, f64)> {
+        self.trajectory.as_ref()
+    }
+
+    /// Holds the current joint positions.
+    pub fn stop(&mut self, world: &SimWorld) {
+        self.trajectory = None;
+        self.hold = self.joint_positions(world);
+    }
+
+    /// Commands an opening `width` (m, clamped to the stroke) with at most `force` newtons per finger.
+    pub fn command_gripper(&mut self, width: f64, force: f64) {
+        self.finger_goal = (width / 2.0).clamp(0.0, self.finger_max);
+        self.finger_force = force.max(0.0) as f32;
+    }
+
+    /// The body both fingers touch, if one does.
+    pub fn grasped(&self, world: &SimWorld) -> Option<InstanceId> {
+        let touching = |id: InstanceId| -> Vec<InstanceId> {
+            let Some(c) = world.collider_handle(id) else {
+                return Vec::new();
+            };
+            world
+                .physics()
+                .narrow_phase
+                .contact_pairs_with(c)
+                .filter(|p| p.has_any_active_contact())
+                .filter_map(|p| {
+                    let other = if p.collider1 == c {
+                        p.collider2
+                    } else {
+                        p.collider1
+                    };
+                    world
+                        .physics()
+                        .colliders
+                        .get(other)
+                        .map(|o| InstanceId(o.user_data as u32))
+                })
+                .filter(|o| !self.is_robot(*o))
+                .collect()
+        };
+        let [a, b] = self.finger_ids[..] else {
+            return None;
+        };
+        let (ta, tb) = (touching(a), touching(b));
+        ta.into_iter().find(|x| tb.contains(x))
+    }
+
+    /// Sets the motor targets for the step about to be taken; call before every `world.step()`.
+    pub fn pre_step(&mut self, world: &mut SimWorld) {
+        let dt = world.timestep();
+        let t = world.time() + dt;
+        let (pos, vel) = match &self.trajectory {
+            Some((traj, start)) => {
+                let r = traj.sample(t - start);
+                if t - start > traj.duration() {
+                    self.trajectory = None;
+                }
+                r
+            }
+            None => (self.hold.clone(), vec![0.0; self.hold.len()]),
+        };
+        // The finger command moves towards the goal at the finger speed.
+        let step = self.gains.finger_speed * dt;
+        self.finger_command += (self.finger_goal - self.finger_command).clamp(-step, step);
+        let g = self.gains;
+        let phys = world.physics_mut();
+        for (h, (p, v)) in self.joints.iter().zip(pos.iter().zip(&vel)) {
+            if let Some((mb, link)) = phys.multibody_joints.get_mut(*h) {
+                if let Some(l) = mb.link_mut(link) {
+                    l.joint.data.set_motor(
+                        JointAxis::AngX,
+                        *p as f32,
+                        *v as f32,
+                        g.stiffness,
+                        g.damping,
+                    );
+                }
+            }
+        }
+        let moving = (self.finger_goal - self.finger_command).abs() > 1e-9;
+        let fv = if moving {
+            (self.finger_goal - self.finger_command).signum() * self.gains.finger_speed
+        } else {
+            0.0
+        };
+        for f in &self.fingers {
+            if let Some((mb, link)) = phys.multibody_joints.get_mut(f.handle) {
+                if let Some(l) = mb.link_mut(link) {
+                    let target = f.multiplier * self.finger_command + f.offset;
+                    l.joint.data.set_motor(
+                        JointAxis::LinX,
+                        target as f32,
+                        (f.multiplier * fv) as f32,
+                        g.finger_stiffness,
+                        g.finger_damping,
+                    );
+                    l.joint
+                        .data
+                        .set_motor_max_force(JointAxis::LinX, self.finger_force);
+                }
+            }
+        }
+    }
+
+    /// Pose of a link body (world frame).
+    pub fn link_pose(&self, world: &SimWorld, link: &str) -> Option<Pose> {
+        let id = self.links.iter().find(|(n, _)| n == link)?.1;
+        world.pose(id)
+    }
+}
