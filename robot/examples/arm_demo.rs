@@ -27,7 +27,9 @@ fn main() {
             );
         }
     }
-    let target = na::Isometry3::from_parts(na::Translation3::new(0.5, 0.1, 0.2), down);
+    let yaw: f64 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(0.0);
+    let down = na::UnitQuaternion::from_axis_angle(&na::Vector3::z_axis(), yaw) * down;
+    let target = na::Isometry3::from_parts(na::Translation3::new(0.4168, 0.29, 0.11), down);
     let q1 = kin.ik(&target, &q0).unwrap();
     let limits: Vec<JointLimit> = model
         .arm_joints

@@ -9,7 +9,10 @@ pub mod error;
 pub mod kinematics;
 pub mod limits;
 pub mod model;
+pub mod pick_bench;
 pub mod sim_arm;
+pub mod sim_backend;
+pub mod skills;
 pub mod trajectory;
 
 pub use backend::{GripperState, RobotBackend, RobotError};
@@ -18,4 +21,6 @@ pub use kinematics::{IkConfig, Isometry, Kinematics, pose_error};
 pub use limits::JointLimit;
 pub use model::{GripperInfo, JointInfo, RobotModel};
 pub use sim_arm::{ArmGains, SimArm};
+pub use sim_backend::SimBackend;
+pub use skills::{SkillConfig, SkillError, SkillExecutor};
 pub use trajectory::{JointTrajectory, TrajectoryError, TrajectoryPoint};

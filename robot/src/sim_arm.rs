@@ -405,6 +405,27 @@ impl SimArm {
                 }
             }
         }
+        // Mimic joints are holonomic couplings of the multibody (q_mimic = k·q_driver + offset), as
+        // in the real gripper's linkage; only the driver has a motor.
+        if let Some(driver) = fingers.first().copied() {
+            let phys = world.physics_mut();
+            let driver_link = phys.multibody_joints.get(driver.handle).map(|(_, l)| l);
+            for f in fingers.iter().skip(1) {
+                let mimic_link = phys.multibody_joints.get(f.handle).map(|(_, l)| l);
+                if let (Some(l1), Some(l2), Some((mb, _))) = (driver_link, mimic_link, phys.multibody_joints.get_mut(driver.handle)) {
+                    mb.add_dof_coupling(MultibodyDofCoupling {
+                        link1: l1,
+                        dof1: 0,
+                        axis1: 0,
+                        link2: l2,
+                        dof2: 0,
+                        axis2: 0,
+                        coeff: f.multiplier as f32,
+                        offset: f.offset as f32,
+                    });
+                }
+            }
+        }
         let mut arm = SimArm {
             joint_names: model.joint_names(),
             joints,

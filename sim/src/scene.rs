@@ -62,6 +62,13 @@ pub struct PhysicsSpec {
     /// Gravity (m/s²), default (0, 0, −9.81).
     #[serde(default = "default_gravity")]
     pub gravity: [f32; 3],
+    /// Velocity-solver iterations per step (Rapier's default is 4; grasps need more).
+    #[serde(default = "default_iterations")]
+    pub solver_iterations: usize,
+}
+
+fn default_iterations() -> usize {
+    8
 }
 
 fn default_dt() -> f64 {
@@ -76,6 +83,7 @@ impl Default for PhysicsSpec {
         Self {
             timestep: default_dt(),
             gravity: default_gravity(),
+            solver_iterations: default_iterations(),
         }
     }
 }
@@ -229,6 +237,12 @@ impl Scene {
             return Err(inv(
                 "physics.timestep",
                 format!("must be in (0, 0.05] s, got {}", p.timestep),
+            ));
+        }
+        if !(1..=100).contains(&p.solver_iterations) {
+            return Err(inv(
+                "physics.solver_iterations",
+                format!("must be in 1..=100, got {}", p.solver_iterations),
             ));
         }
         if !p.gravity.iter().all(|g| g.is_finite()) {

@@ -11,6 +11,9 @@ use crate::instance::{Instance, InstanceId};
 use crate::scene::{BodyKind, Scene};
 use crate::shape::Shape;
 
+/// Angular damping of dynamic objects (1/s), standing in for rolling resistance.
+pub const ROLLING_DAMPING: f32 = 1.5;
+
 /// Converts a perception pose to Rapier's.
 pub fn to_rapier(p: &Pose) -> RPose {
     RPose::from_parts(p.translation, p.rotation)
@@ -37,6 +40,9 @@ impl SimWorld {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vec3::from(scene.physics.gravity);
         physics.integration_parameters.dt = scene.physics.timestep as f32;
+        physics.integration_parameters.num_solver_iterations = scene.physics.solver_iterations;
+        physics.integration_parameters.contact_softness.natural_frequency = 120.0;
+        physics.integration_parameters.static_contact_softness.natural_frequency = 240.0;
         let mut world = SimWorld {
             physics,
             instances: Vec::new(),
@@ -96,7 +102,9 @@ impl SimWorld {
         motion: Option<crate::motion::PoseTrack>,
     ) -> Result<InstanceId, String> {
         let builder = match spec.body_kind {
-            BodyKind::Dynamic => RigidBodyBuilder::dynamic(),
+            // Rapier has no rolling resistance: a little angular damping stands in for it, so a
+            // placed ball or can comes to rest instead of rolling on forever.
+            BodyKind::Dynamic => RigidBodyBuilder::dynamic().angular_damping(ROLLING_DAMPING),
             BodyKind::Kinematic => RigidBodyBuilder::kinematic_position_based(),
             BodyKind::Fixed => RigidBodyBuilder::fixed(),
         };

@@ -1,0 +1,338 @@
+//! Randomised pick-and-place trials in physics: the robot issue's acceptance benchmark
+//! (`stovsg bench pick`).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use glam::Vec3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use stovsg_perception::Pose;
+use stovsg_sim::scene::{PhysicsSpec, TableSpec};
+use stovsg_sim::{BodyKind, InstanceId, ObjectLibrary, PlacedObject, Scene, SimCamera, SimWorld};
+
+use crate::error::ModelError;
+use crate::model::RobotModel;
+use crate::sim_arm::SimArm;
+use crate::sim_backend::SimBackend;
+use crate::skills::{SkillConfig, SkillExecutor, joint_limits};
+use crate::{Kinematics, RobotBackend};
+
+/// Objects of the everyday library the xArm gripper can take from the top.
+pub const GRASPABLE: [&str; 12] = [
+    "block_green",
+    "sugar_box",
+    "soda_can",
+    "tennis_ball",
+    "apple",
+    "orange",
+    "sponge",
+    "lemon",
+    "banana",
+    "water_bottle",
+    "cracker_box",
+    "screwdriver",
+];
+
+/// Outcome of one trial.
+#[derive(Clone, Debug, Serialize)]
+pub struct TrialResult {
+    /// Trial index.
+    pub trial: usize,
+    /// Library kind picked.
+    pub object: String,
+    /// Whether every criterion held.
+    pub success: bool,
+    /// Why not, when it failed.
+    pub failure: Option<String>,
+    /// Distance of the object's final bottom centre from the destination (m).
+    pub placement_error: f64,
+    /// Largest displacement of any other object (m).
+    pub disturbance: f64,
+    /// Movement of the object relative to the tool between lift and the end of transport (m).
+    pub slip: f64,
+    /// Simulated seconds the trial took.
+    pub sim_time: f64,
+}
+
+/// All trials.
+#[derive(Clone, Debug, Serialize)]
+pub struct PickReport {
+    /// Trials run.
+    pub trials: usize,
+    /// Successes.
+    pub successes: usize,
+    /// Success rate in [0, 1].
+    pub success_rate: f64,
+    /// Failures by cause.
+    pub failures: BTreeMap<String, usize>,
+    /// Largest slip seen in a trial that reached the destination (m).
+    pub max_slip: f64,
+    /// Every trial.
+    pub results: Vec<TrialResult>,
+}
+
+fn upright(p: &Pose) -> bool {
+    (p.rotation * Vec3::Z).z > 0.95
+}
+
+/// Yaw of an object's footprint and its extents along the footprint axes (and its height).
+fn footprint(shape: &stovsg_sim::Shape, pose: &Pose, height: f32) -> (f64, [f64; 3]) {
+    let h = shape.half_extents();
+    let m = glam::Mat3::from_quat(pose.rotation);
+    // The body axis closest to vertical is the footprint's normal; the other two span it.
+    let axes = [m.x_axis, m.y_axis, m.z_axis];
+    let up = (0..3).max_by(|a, b| axes[*a].z.abs().total_cmp(&axes[*b].z.abs())).unwrap_or(2);
+    let (i, j) = match up {
+        0 => (1, 2),
+        1 => (2, 0),
+        _ => (0, 1),
+    };
+    let yaw = axes[i].y.atan2(axes[i].x) as f64;
+    (yaw, [2.0 * h[i] as f64, 2.0 * h[j] as f64, height as f64])
+}
+
+fn is_round(shape: &stovsg_sim::Shape) -> bool {
+    matches!(shape, stovsg_sim::Shape::Sphere { .. })
+}
+
+/// Runs `trials` randomised trials with `seed`; `progress` is called after each.
+pub fn run(assets: &Path, trials: usize, seed: u64, mut progress: impl FnMut(usize)) -> Result<PickReport, ModelError> {
+    let model = RobotModel::xarm6(assets)?;
+    let mut library = ObjectLibrary::new();
+    let lib_path = assets.join("objects/everyday.toml");
+    library.load(&lib_path).map_err(|e| ModelError::Invalid {
+        file: lib_path.clone(),
+        message: e.to_string(),
+    })?;
+    let mut results = Vec::with_capacity(trials);
+    for trial in 0..trials {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(trial as u64);
+        results.push(one_trial(&model, &library, trial, &mut rng)?);
+        progress(trial + 1);
+    }
+    let successes = results.iter().filter(|r| r.success).count();
+    let mut failures = BTreeMap::new();
+    for r in &results {
+        if let Some(f) = &r.failure {
+            let cause = f.split(':').next().unwrap_or(f).to_string();
+            *failures.entry(cause).or_insert(0) += 1;
+        }
+    }
+    let max_slip = results.iter().filter(|r| r.placement_error < 0.05).map(|r| r.slip).fold(0.0, f64::max);
+    Ok(PickReport {
+        trials,
+        successes,
+        success_rate: successes as f64 / trials.max(1) as f64,
+        failures,
+        max_slip,
+        results,
+    })
+}
+
+/// The part of the table the trials use: in front of the robot, within 0.58 m of its base.
+fn in_workspace(p: Vec3) -> bool {
+    p.truncate().length() <= 0.58
+}
+
+/// A random point on the table at least `clearance` from every point in `taken`.
+fn sample_xy(rng: &mut ChaCha8Rng, taken: &[Vec3], clearance: f32) -> Option<Vec3> {
+    for _ in 0..500 {
+        let p = Vec3::new(rng.random_range(0.28..0.6), rng.random_range(-0.3..0.3), 0.0);
+        if in_workspace(p) && taken.iter().all(|t| t.truncate().distance(p.truncate()) > clearance) {
+            return Some(p);
+        }
+    }
+    None
+}
+
+fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mut ChaCha8Rng) -> Result<TrialResult, ModelError> {
+    let kind_name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
+    let target_kind = library.get(kind_name).expect("graspable kinds are in the library").clone();
+    let mut taken: Vec<Vec3> = Vec::new();
+    let start = sample_xy(rng, &taken, 0.0).unwrap_or(Vec3::new(0.4, -0.1, 0.0));
+    taken.push(start);
+    let dest = sample_xy(rng, &taken, 0.18).unwrap_or(Vec3::new(0.4, 0.15, 0.0));
+    taken.push(dest);
+    let lying = matches!(kind_name, "lemon" | "banana" | "screwdriver");
+    let yaw = rng.random_range(-1.5f32..1.5);
+    let rpy = if lying { [0.0, std::f32::consts::FRAC_PI_2, yaw] } else { [0.0, 0.0, yaw] };
+    let mut objects = vec![PlacedObject {
+        name: "target".into(),
+        kind: target_kind.clone(),
+        pose: rest_pose(&target_kind, start, rpy),
+        body: BodyKind::Dynamic,
+        motion: None,
+    }];
+    // Distractors keep 0.2 m from the target and the destination (the gripper body is 0.13 m
+    // long and no collision-aware planning is done), 0.15 m from each other.
+    let mut n_distractors = 0;
+    for k in 0..3 {
+        let far_from_task = |p: Vec3| taken[..2].iter().all(|t| t.truncate().distance(p.truncate()) > 0.2);
+        let Some(p) = (0..20).filter_map(|_| sample_xy(rng, &taken, 0.15)).find(|p| far_from_task(*p)) else {
+            break;
+        };
+        taken.push(p);
+        n_distractors += 1;
+        let name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
+        let kind = library.get(name).expect("kind").clone();
+        let lying = matches!(name, "lemon" | "banana" | "screwdriver");
+        let rpy = if lying { [0.0, std::f32::consts::FRAC_PI_2, 0.3] } else { [0.0, 0.0, 0.3] };
+        objects.push(PlacedObject {
+            name: format!("distractor_{k}"),
+            pose: rest_pose(&kind, p, rpy),
+            kind,
+            body: BodyKind::Dynamic,
+            motion: None,
+        });
+    }
+    let scene = Scene {
+        name: format!("pick_{trial}"),
+        seed: trial as u64,
+        source: "bench-pick".into(),
+        physics: PhysicsSpec::default(),
+        table: TableSpec {
+            size: [1.2, 1.2, 0.04],
+            centre: [0.45, 0.0],
+            colour: [0.55, 0.45, 0.35],
+            friction: 0.8,
+        },
+        camera: SimCamera::d435i(Pose::look_at(Vec3::new(1.3, 0.0, 0.8), Vec3::new(0.45, 0.0, 0.1), Vec3::Z).expect("valid camera")),
+        objects,
+    };
+    let mut world = SimWorld::from_scene(&scene).map_err(|e| ModelError::Invalid {
+        file: "bench-pick".into(),
+        message: e.to_string(),
+    })?;
+    let config = SkillConfig::default();
+    let arm = SimArm::spawn(&mut world, model, Pose::IDENTITY, &config.home)?;
+    let limits = joint_limits(model, config.joint_speed, config.joint_accel);
+    let mut backend = SimBackend::new(world, arm, limits);
+    backend.run_for(0.3);
+    let ids: Vec<InstanceId> = (0..=n_distractors)
+        .map(|k| backend.world.find(if k == 0 { "target".to_string() } else { format!("distractor_{}", k - 1) }.as_str()).expect("placed").id)
+        .collect();
+    let before: Vec<Pose> = ids.iter().map(|id| backend.world.pose(*id).expect("pose")).collect();
+    // What a perfect perception would ground: the centroid, the footprint's yaw, and the extents
+    // in the footprint frame.
+    let truth = backend.world.state(ids[0]).expect("target");
+    let centroid = ((truth.aabb_min + truth.aabb_max) / 2.0).as_dvec3();
+    let (footprint_yaw, size) = footprint(&target_kind.shape, &truth.pose, truth.aabb_max.z - truth.aabb_min.z);
+    let destination = [dest.x as f64, dest.y as f64, config.table_z];
+    let kin = Kinematics::new(model);
+    let t0 = backend.world.time();
+    let mut exec = SkillExecutor::new(backend, model, config);
+    let c = centroid.to_array();
+    let s = size;
+    // Run the sequence step by step so the slip during transport can be measured.
+    let tool_rel = |exec: &mut SkillExecutor<SimBackend>| -> Option<Vec3> {
+        let q = exec.backend.current_joint_positions().ok()?;
+        let tcp = crate::model::to_pose(&kin.fk(&q).ok()?);
+        let obj = exec.backend.world.pose(ids[0])?;
+        Some(tcp.inverse().transform_point(obj.translation))
+    };
+    let mut slip = 0.0;
+    let outcome = (|| {
+        exec.approach_oriented(c, s, footprint_yaw)?;
+        if std::env::var("PICK_TRACE").is_ok() {
+            let q = exec.backend.current_joint_positions()?;
+            let tcp = kin.fk(&q).unwrap();
+            let goal = exec.backend.arm.trajectory().map(|t| t.0.goal().unwrap().to_vec());
+            for (n, id) in exec.backend.arm.links() {
+                let st = exec.backend.world.state(*id).unwrap();
+                if !st.contacts.is_empty() { eprintln!("  link {n} contacts {:?}", st.contacts); }
+            }
+            eprintln!("after approach: tcp {:?} q {q:?} goal {goal:?} grasped {:?}", tcp.translation.vector.as_slice(), exec.backend.grasped());
+            let o = exec.backend.world.state(ids[0]).expect("t");
+            eprintln!("before descend: obj {:?} aabb {:?}..{:?} centroid {c:?} size {s:?} yaw {footprint_yaw}", o.pose.translation, o.aabb_min, o.aabb_max);
+        }
+        exec.descend(c, s)?;
+        if std::env::var("PICK_TRACE").is_ok() {
+            let q = exec.backend.current_joint_positions()?;
+            let tcp = kin.fk(&q).unwrap();
+            let o = exec.backend.world.state(ids[0]).expect("t");
+            let lf = exec.backend.arm.link_pose(&exec.backend.world, "left_finger");
+            eprintln!("after descend: tcp {:?} obj {:?} aabb {:?}..{:?} left finger {:?} width {:.4}", tcp.translation.vector.as_slice(), o.pose.translation, o.aabb_min, o.aabb_max, lf.map(|p| p.translation), exec.backend.gripper_state()?.width);
+        }
+        exec.grasp()?;
+        if std::env::var("PICK_TRACE").is_ok() {
+            let w = exec.backend.gripper_state()?;
+            let o = exec.backend.world.state(ids[0]).expect("t");
+            if let Ok(dir) = std::env::var("PICK_SNAP") {
+                let o = exec.backend.world.pose(ids[0]).unwrap().translation;
+                let eye = o + Vec3::new(0.25, 0.12, 0.08);
+                let cam = Pose::look_at(eye, o, Vec3::Z).unwrap();
+                let mut r = stovsg_sim::Renderer::new(stovsg_perception::Intrinsics::default()).unwrap();
+                let out = r.render(&exec.backend.world, &cam).unwrap();
+                let f = std::fs::File::create(format!("{dir}/grasp.png")).unwrap();
+                let mut enc = png::Encoder::new(f, out.width, out.height);
+                enc.set_color(png::ColorType::Rgb);
+                enc.write_header().unwrap().write_image_data(&out.color).unwrap();
+            }
+            eprintln!("after grasp: width {:.4} grasped {:?} obj z {:.3} aabb {:?}..{:?}", w.width, exec.backend.grasped(), o.pose.translation.z, o.aabb_min, o.aabb_max);
+            for _ in 0..10 {
+                exec.backend.run_for(0.05);
+                let w = exec.backend.gripper_state()?;
+                let o = exec.backend.world.state(ids[0]).expect("t");
+                eprintln!("  width {:.4} grasped {:?} obj {:?} contacts {:?}", w.width, exec.backend.grasped(), o.pose.translation, o.contacts);
+            }
+        }
+        exec.lift()?;
+        let a = tool_rel(&mut exec);
+        if std::env::var("PICK_TRACE").is_ok() {
+            for k in 0..5 {
+                exec.backend.run_for(0.2);
+                let w = exec.backend.gripper_state()?;
+                eprintln!("hold {k}: rel {:?} (at lift {:?}) width {:.4}", tool_rel(&mut exec), a, w.width);
+            }
+        }
+        exec.transport(destination)?;
+        let b = tool_rel(&mut exec);
+        if let (Some(a), Some(b)) = (a, b) {
+            slip = a.distance(b) as f64;
+        }
+        exec.place(destination)?;
+        exec.release()?;
+        exec.retreat()?;
+        exec.home()
+    })();
+    let mut backend = exec.backend;
+    backend.run_for(0.5);
+    let after: Vec<Pose> = ids.iter().map(|id| backend.world.pose(*id).expect("pose")).collect();
+    let end = backend.world.state(ids[0]).expect("target");
+    let bottom = Vec3::new((end.aabb_min.x + end.aabb_max.x) / 2.0, (end.aabb_min.y + end.aabb_max.y) / 2.0, end.aabb_min.z);
+    let placement_error = bottom.distance(Vec3::new(dest.x, dest.y, 0.0)) as f64;
+    let disturbance = before[1..]
+        .iter()
+        .zip(&after[1..])
+        .map(|(a, b)| a.translation.distance(b.translation) as f64)
+        .fold(0.0, f64::max);
+    let failure = match outcome {
+        Err(e) => Some(e.to_string()),
+        Ok(()) if placement_error > 0.02 => Some(format!("misplaced: {placement_error:.3} m from the destination")),
+        Ok(()) if !is_round(&target_kind.shape) && upright(&before[0]) && !upright(&after[0]) => Some("toppled: the object ended not upright".to_string()),
+        Ok(()) if disturbance > 0.01 => Some(format!("disturbed: another object moved {disturbance:.3} m")),
+        Ok(()) if slip > 0.01 => Some(format!("slipped: {slip:.3} m in the fingers during transport")),
+        Ok(()) => None,
+    };
+    Ok(TrialResult {
+        trial,
+        object: kind_name.to_string(),
+        success: failure.is_none(),
+        failure,
+        placement_error,
+        disturbance,
+        slip,
+        sim_time: backend.world.time() - t0,
+    })
+}
+
+fn rest_pose(kind: &stovsg_sim::ObjectKind, at: Vec3, rpy: [f32; 3]) -> Pose {
+    let rot = Pose::from_xyz_rpy([0.0; 3], rpy).rotation;
+    let h = kind.shape.half_extents();
+    let m = glam::Mat3::from_quat(rot);
+    let half_z = m.row(2).abs().dot(h);
+    Pose::new(Vec3::new(at.x, at.y, half_z), rot)
+}

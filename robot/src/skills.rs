@@ -1,0 +1,384 @@
+//! The IK skill executor: grounded pick-and-place skills on any [`RobotBackend`].
+//!
+//! Skills take world-frame arguments in metres (a centroid and an axis-aligned size, as the
+//! planner grounds them) and turn them into tool poses, IK solutions and limit-respecting joint
+//! trajectories. The tool points straight down; the fingers close across the object's narrower
+//! horizontal extent.
+
+use k::nalgebra as na;
+
+use crate::backend::{RobotBackend, RobotError};
+use crate::error::KinematicsError;
+use crate::kinematics::{Isometry, Kinematics};
+use crate::limits::JointLimit;
+use crate::model::RobotModel;
+use crate::trajectory::{joint_move, timed_path};
+
+/// Settings of the skills.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SkillConfig {
+    /// Height of the pre-grasp pose above the object's top (m).
+    pub approach_height: f64,
+    /// Lift above the grasp height (m).
+    pub lift_height: f64,
+    /// Tool speed on straight-line moves (m/s).
+    pub cartesian_speed: f64,
+    /// Tool acceleration on straight-line moves (m/s²).
+    pub cartesian_accel: f64,
+    /// Joint speed limit (rad/s), at most the xArm's π.
+    pub joint_speed: f64,
+    /// Joint acceleration limit (rad/s²), at most the xArm's 20.
+    pub joint_accel: f64,
+    /// Grip force per finger (N).
+    pub grasp_force: f64,
+    /// Joint speed limit while carrying an object (rad/s).
+    pub carry_joint_speed: f64,
+    /// Joint acceleration limit while carrying an object (rad/s²).
+    pub carry_joint_accel: f64,
+    /// Extra opening beyond the object's width before closing (m).
+    pub open_margin: f64,
+    /// Height of the table top in the world (m).
+    pub table_z: f64,
+    /// Lowest the fingertips may go above the table (m).
+    pub fingertip_clearance: f64,
+    /// Distance from the tool point down to the fingertips (m).
+    pub fingertip_below_tcp: f64,
+    /// Joint tolerance for arrival (rad).
+    pub tolerance: f64,
+    /// Home joint positions.
+    pub home: Vec<f64>,
+}
+
+impl Default for SkillConfig {
+    fn default() -> Self {
+        Self {
+            approach_height: 0.08,
+            lift_height: 0.12,
+            cartesian_speed: 0.15,
+            cartesian_accel: 0.6,
+            joint_speed: std::f64::consts::PI,
+            joint_accel: 20.0,
+            grasp_force: 15.0,
+            carry_joint_speed: 1.2,
+            carry_joint_accel: 4.0,
+            open_margin: 0.02,
+            table_z: 0.0,
+            fingertip_clearance: 0.006,
+            fingertip_below_tcp: 0.02,
+            tolerance: 0.002,
+            home: vec![0.0, -0.6, -1.0, 0.0, 1.6, 0.0],
+        }
+    }
+}
+
+/// Why a skill failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SkillError {
+    /// A pose the tool cannot reach.
+    #[error("{what}: the tool cannot reach ({:.3}, {:.3}, {:.3}): {source}", at[0], at[1], at[2])]
+    Unreachable {
+        /// Which pose.
+        what: &'static str,
+        /// Where (m).
+        at: [f64; 3],
+        /// Why.
+        source: KinematicsError,
+    },
+    /// The object is wider than the gripper opens.
+    #[error("object width {width:.3} m exceeds the gripper's opening {max:.3} m")]
+    TooWide {
+        /// Width across the closing axis (m).
+        width: f64,
+        /// Widest opening (m).
+        max: f64,
+    },
+    /// The fingers closed on nothing.
+    #[error("grasp missed: the fingers closed to {width:.4} m")]
+    GraspMissed {
+        /// Final opening (m).
+        width: f64,
+    },
+    /// The object fell out while moving.
+    #[error("object dropped during {during}")]
+    ObjectDropped {
+        /// The skill that noticed.
+        during: &'static str,
+    },
+    /// Nothing is held, but the skill needs an object.
+    #[error("{0} needs a grasped object")]
+    NotHolding(&'static str),
+    /// The backend failed.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Held {
+    /// Height of the tool point above the object's bottom when grasped (m).
+    tcp_above_bottom: f64,
+    /// Opening before the grasp (m).
+    open_width: f64,
+}
+
+/// Pick-and-place skills over a backend.
+pub struct SkillExecutor<B: RobotBackend> {
+    /// The robot.
+    pub backend: B,
+    kin: Kinematics,
+    limits: Vec<JointLimit>,
+    names: Vec<String>,
+    max_width: f64,
+    /// Settings.
+    pub config: SkillConfig,
+    yaw: f64,
+    held: Option<Held>,
+}
+
+/// The xArm limits a model's joints get: the URDF position limits, speed ≤ `speed`, acceleration `accel`.
+pub fn joint_limits(model: &RobotModel, speed: f64, accel: f64) -> Vec<JointLimit> {
+    model
+        .arm_joints
+        .iter()
+        .map(|j| JointLimit {
+            lower: j.lower,
+            upper: j.upper,
+            velocity: if j.velocity > 0.0 { j.velocity.min(speed) } else { speed },
+            acceleration: accel,
+        })
+        .collect()
+}
+
+impl<B: RobotBackend> SkillExecutor<B> {
+    /// An executor for `backend` driving the arm of `model`.
+    pub fn new(backend: B, model: &RobotModel, config: SkillConfig) -> Self {
+        let limits = joint_limits(model, config.joint_speed.min(std::f64::consts::PI), config.joint_accel.min(20.0));
+        Self {
+            backend,
+            kin: Kinematics::new(model),
+            limits,
+            names: model.joint_names(),
+            max_width: model.gripper.as_ref().map(|g| g.max_width()).unwrap_or(0.0),
+            config,
+            yaw: 0.0,
+            held: None,
+        }
+    }
+
+    /// The kinematics used.
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kin
+    }
+
+    /// The tool pose for a tool point at `p` pointing down with the executor's yaw.
+    fn tool_pose(&self, p: [f64; 3]) -> Isometry {
+        let r = na::UnitQuaternion::from_axis_angle(&na::Vector3::z_axis(), self.yaw)
+            * na::UnitQuaternion::from_axis_angle(&na::Vector3::x_axis(), std::f64::consts::PI);
+        Isometry::from_parts(na::Translation3::new(p[0], p[1], p[2]), r)
+    }
+
+    fn solve(&self, what: &'static str, p: [f64; 3], seed: &[f64]) -> Result<Vec<f64>, SkillError> {
+        self.kin
+            .ik(&self.tool_pose(p), seed)
+            .map_err(|source| SkillError::Unreachable { what, at: p, source })
+    }
+
+    fn timeout(&self, duration: f64) -> f64 {
+        duration * 1.5 + 1.0
+    }
+
+    /// A joint-space move of the tool to `p` (slower while carrying).
+    fn move_to(&mut self, what: &'static str, p: [f64; 3], carrying: bool) -> Result<(), SkillError> {
+        let q0 = self.backend.current_joint_positions()?;
+        let q1 = self.solve(what, p, &q0)?;
+        let limits: Vec<JointLimit> = if carrying {
+            self.limits
+                .iter()
+                .map(|l| JointLimit {
+                    velocity: l.velocity.min(self.config.carry_joint_speed),
+                    acceleration: l.acceleration.min(self.config.carry_joint_accel),
+                    ..*l
+                })
+                .collect()
+        } else {
+            self.limits.clone()
+        };
+        let traj = joint_move(&self.names, &limits, &q0, &q1, 0.01);
+        let d = traj.duration();
+        self.backend.send_joint_trajectory(traj)?;
+        self.backend.wait_until_reached(self.config.tolerance, self.timeout(d))?;
+        Ok(())
+    }
+
+    /// A straight-line move of the tool from where it is to `p`.
+    fn line_to(&mut self, what: &'static str, p: [f64; 3]) -> Result<(), SkillError> {
+        let q0 = self.backend.current_joint_positions()?;
+        let start = self.kin.fk(&q0).map_err(|source| SkillError::Unreachable {
+            what,
+            at: p,
+            source,
+        })?;
+        let a = start.translation.vector;
+        let b = na::Vector3::new(p[0], p[1], p[2]);
+        let length = (b - a).norm();
+        let n = ((length / 0.01).ceil() as usize).max(1);
+        let mut waypoints = vec![q0.clone()];
+        let mut distances = vec![0.0];
+        for i in 1..=n {
+            let s = i as f64 / n as f64;
+            let x = a + (b - a) * s;
+            let q = self.solve(what, [x.x, x.y, x.z], waypoints.last().expect("seeded"))?;
+            waypoints.push(q);
+            distances.push(length * s);
+        }
+        let traj = timed_path(&self.names, &self.limits, &waypoints, &distances, self.config.cartesian_speed, self.config.cartesian_accel);
+        let d = traj.duration();
+        self.backend.send_joint_trajectory(traj)?;
+        self.backend.wait_until_reached(self.config.tolerance, self.timeout(d))?;
+        Ok(())
+    }
+
+    fn tool_position(&mut self) -> Result<na::Vector3<f64>, SkillError> {
+        let q = self.backend.current_joint_positions()?;
+        let t = self.kin.fk(&q).map_err(|source| SkillError::Unreachable {
+            what: "current pose",
+            at: [0.0; 3],
+            source,
+        })?;
+        Ok(t.translation.vector)
+    }
+
+    fn grasp_z(&self, centroid: [f64; 3], size: [f64; 3]) -> f64 {
+        let c = &self.config;
+        let lowest = c.table_z + c.fingertip_clearance + c.fingertip_below_tcp;
+        let bottom = centroid[2] - size[2] / 2.0;
+        // Pads centred on the object where it is low, well below the top where it is tall.
+        centroid[2].min(bottom + 0.06).max(lowest)
+    }
+
+    /// Moves above the object (centroid and full size in metres, world frame, axis-aligned), opens
+    /// the gripper across its narrower horizontal side.
+    pub fn approach(&mut self, centroid: [f64; 3], size: [f64; 3]) -> Result<(), SkillError> {
+        self.approach_oriented(centroid, size, 0.0)
+    }
+
+    /// As [`SkillExecutor::approach`] for a footprint turned by `yaw` (rad) about the world z axis:
+    /// `size` holds the extents along the footprint's own x and y (and z).
+    pub fn approach_oriented(&mut self, centroid: [f64; 3], size: [f64; 3], yaw: f64) -> Result<(), SkillError> {
+        let width = size[0].min(size[1]);
+        if width + 0.005 > self.max_width {
+            return Err(SkillError::TooWide {
+                width,
+                max: self.max_width,
+            });
+        }
+        // Closing axis is the tool's y, which points along world (sin ψ, −cos ψ) when pointing down.
+        let q0 = self.backend.current_joint_positions()?;
+        let base = yaw + if size[0] <= size[1] { std::f64::consts::FRAC_PI_2 } else { 0.0 };
+        let top = centroid[2] + size[2] / 2.0;
+        let pre = [centroid[0], centroid[1], top + self.config.approach_height];
+        // ψ and ψ + π grip alike; take the one with the smaller wrist turn.
+        let mut best: Option<(f64, f64)> = None;
+        for yaw in [base, base - std::f64::consts::PI, base + std::f64::consts::PI] {
+            self.yaw = yaw;
+            if let Ok(q) = self.solve("approach", pre, &q0) {
+                let cost: f64 = q.iter().zip(&q0).map(|(a, b)| (a - b).abs()).sum();
+                if best.is_none_or(|(_, c)| cost < c) {
+                    best = Some((yaw, cost));
+                }
+            }
+        }
+        self.yaw = best.map(|b| b.0).unwrap_or(base);
+        let open = (width + self.config.open_margin).min(self.max_width);
+        self.backend.gripper_move(open, self.config.grasp_force)?;
+        self.move_to("approach", pre, false)?;
+        self.backend.gripper_wait(2.0)?;
+        self.held = Some(Held {
+            tcp_above_bottom: self.grasp_z(centroid, size) - (centroid[2] - size[2] / 2.0),
+            open_width: open,
+        });
+        Ok(())
+    }
+
+    /// Goes straight down to the grasp height for the object approached.
+    pub fn descend(&mut self, centroid: [f64; 3], size: [f64; 3]) -> Result<(), SkillError> {
+        let z = self.grasp_z(centroid, size);
+        self.line_to("descend", [centroid[0], centroid[1], z])
+    }
+
+    /// Closes the fingers; fails when they close on nothing.
+    pub fn grasp(&mut self) -> Result<(), SkillError> {
+        self.backend.gripper_move(0.0, self.config.grasp_force)?;
+        let s = self.backend.gripper_wait(2.0)?;
+        if !s.holding {
+            return Err(SkillError::GraspMissed { width: s.width });
+        }
+        Ok(())
+    }
+
+    fn check_holding(&mut self, during: &'static str) -> Result<(), SkillError> {
+        if !self.backend.gripper_state()?.holding {
+            return Err(SkillError::ObjectDropped { during });
+        }
+        Ok(())
+    }
+
+    /// Lifts straight up by the configured height.
+    pub fn lift(&mut self) -> Result<(), SkillError> {
+        let p = self.tool_position()?;
+        self.line_to("lift", [p.x, p.y, p.z + self.config.lift_height])?;
+        self.check_holding("lift")
+    }
+
+    /// Carries the held object above `destination` (where its bottom centre is to go).
+    pub fn transport(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
+        let held = self.held.ok_or(SkillError::NotHolding("transport"))?;
+        let p = self.tool_position()?;
+        let z = (destination[2] + held.tcp_above_bottom + self.config.lift_height).max(p.z);
+        self.move_to("transport", [destination[0], destination[1], z], true)?;
+        self.check_holding("transport")
+    }
+
+    /// Lowers the held object until its bottom is at `destination`'s height.
+    pub fn place(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
+        let held = self.held.ok_or(SkillError::NotHolding("place"))?;
+        let z = destination[2] + held.tcp_above_bottom + 0.003;
+        self.line_to("place", [destination[0], destination[1], z])
+    }
+
+    /// Opens the fingers.
+    pub fn release(&mut self) -> Result<(), SkillError> {
+        let open = self.held.map(|h| h.open_width).unwrap_or(self.max_width);
+        self.backend.gripper_move(open, self.config.grasp_force)?;
+        self.backend.gripper_wait(2.0)?;
+        self.held = None;
+        Ok(())
+    }
+
+    /// Backs straight up by the lift height, clear of what was just placed.
+    pub fn retreat(&mut self) -> Result<(), SkillError> {
+        let p = self.tool_position()?;
+        self.line_to("retreat", [p.x, p.y, p.z + self.config.lift_height])
+    }
+
+    /// Joint move to the home configuration.
+    pub fn home(&mut self) -> Result<(), SkillError> {
+        let q0 = self.backend.current_joint_positions()?;
+        let traj = joint_move(&self.names, &self.limits, &q0, &self.config.home, 0.01);
+        let d = traj.duration();
+        self.backend.send_joint_trajectory(traj)?;
+        self.backend.wait_until_reached(self.config.tolerance, self.timeout(d))?;
+        Ok(())
+    }
+
+    /// The whole sequence: approach, descend, grasp, lift, transport, place, release, retreat.
+    pub fn pick_and_place(&mut self, centroid: [f64; 3], size: [f64; 3], destination: [f64; 3]) -> Result<(), SkillError> {
+        self.approach(centroid, size)?;
+        self.descend(centroid, size)?;
+        self.grasp()?;
+        self.lift()?;
+        self.transport(destination)?;
+        self.place(destination)?;
+        self.release()?;
+        self.retreat()
+    }
+}
