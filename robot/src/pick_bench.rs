@@ -132,9 +132,9 @@ pub fn run(assets: &Path, trials: usize, seed: u64, mut progress: impl FnMut(usi
     })
 }
 
-/// The part of the table the trials use: in front of the robot, within 0.58 m of its base.
+/// The part of the table the trials use: in front of the robot, within 0.55 m of its base.
 fn in_workspace(p: Vec3) -> bool {
-    p.truncate().length() <= 0.58
+    p.truncate().length() <= 0.55
 }
 
 /// A random point on the table at least `clearance` from every point in `taken`.
@@ -255,6 +255,18 @@ fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mu
             let o = exec.backend.world.state(ids[0]).expect("t");
             let lf = exec.backend.arm.link_pose(&exec.backend.world, "left_finger");
             eprintln!("after descend: tcp {:?} obj {:?} aabb {:?}..{:?} left finger {:?} width {:.4}", tcp.translation.vector.as_slice(), o.pose.translation, o.aabb_min, o.aabb_max, lf.map(|p| p.translation), exec.backend.gripper_state()?.width);
+        }
+        if let Ok(dir) = std::env::var("PICK_SNAP") {
+            let o = exec.backend.world.pose(ids[0]).unwrap().translation;
+            for (k, off) in [Vec3::new(0.25, 0.0, 0.05), Vec3::new(0.0, 0.25, 0.05)].iter().enumerate() {
+                let cam = Pose::look_at(o + *off, o, Vec3::Z).unwrap();
+                let mut r = stovsg_sim::Renderer::new(stovsg_perception::Intrinsics::default()).unwrap();
+                let out = r.render(&exec.backend.world, &cam).unwrap();
+                let f = std::fs::File::create(format!("{dir}/descend{k}.png")).unwrap();
+                let mut enc = png::Encoder::new(f, out.width, out.height);
+                enc.set_color(png::ColorType::Rgb);
+                enc.write_header().unwrap().write_image_data(&out.color).unwrap();
+            }
         }
         exec.grasp()?;
         if std::env::var("PICK_TRACE").is_ok() {

@@ -38,8 +38,8 @@ pub struct ArmGains {
 impl Default for ArmGains {
     fn default() -> Self {
         Self {
-            stiffness: 4000.0,
-            damping: 130.0,
+            stiffness: 50000.0,
+            damping: 450.0,
             finger_stiffness: 4000.0,
             finger_damping: 60.0,
             finger_speed: 0.08,
@@ -556,6 +556,26 @@ impl SimArm {
     pub fn command_gripper(&mut self, width: f64, force: f64) {
         self.finger_goal = (width / 2.0).clamp(0.0, self.finger_max);
         self.finger_force = force.max(0.0) as f32;
+    }
+
+    /// The bodies each finger touches (robot links excluded).
+    pub fn finger_contacts(&self, world: &SimWorld) -> Vec<Vec<InstanceId>> {
+        self.finger_ids.iter().map(|id| self.touching(world, *id)).collect()
+    }
+
+    fn touching(&self, world: &SimWorld, id: InstanceId) -> Vec<InstanceId> {
+        let Some(c) = world.collider_handle(id) else { return Vec::new() };
+        world
+            .physics()
+            .narrow_phase
+            .contact_pairs_with(c)
+            .filter(|p| p.has_any_active_contact())
+            .filter_map(|p| {
+                let other = if p.collider1 == c { p.collider2 } else { p.collider1 };
+                world.physics().colliders.get(other).map(|o| InstanceId(o.user_data as u32))
+            })
+            .filter(|o| !self.is_robot(*o))
+            .collect()
     }
 
     /// The body both fingers touch, if one does.

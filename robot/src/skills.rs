@@ -21,6 +21,9 @@ pub struct SkillConfig {
     pub approach_height: f64,
     /// Lift above the grasp height (m).
     pub lift_height: f64,
+    /// Height above the table that the fingertips, or the bottom of a carried object, keep while
+    /// travelling between places (m): clear of the tallest object on the table.
+    pub travel_height: f64,
     /// Tool speed on straight-line moves (m/s).
     pub cartesian_speed: f64,
     /// Tool acceleration on straight-line moves (m/s²).
@@ -43,6 +46,9 @@ pub struct SkillConfig {
     pub fingertip_clearance: f64,
     /// Distance from the tool point down to the fingertips (m).
     pub fingertip_below_tcp: f64,
+    /// Distance from the tool point up to the gripper body (the palm), which must stay above an
+    /// object's top (m).
+    pub palm_above_tcp: f64,
     /// Joint tolerance for arrival (rad).
     pub tolerance: f64,
     /// Home joint positions.
@@ -53,7 +59,8 @@ impl Default for SkillConfig {
     fn default() -> Self {
         Self {
             approach_height: 0.08,
-            lift_height: 0.12,
+            lift_height: 0.05,
+            travel_height: 0.22,
             cartesian_speed: 0.15,
             cartesian_accel: 0.6,
             joint_speed: std::f64::consts::PI,
@@ -65,6 +72,7 @@ impl Default for SkillConfig {
             table_z: 0.0,
             fingertip_clearance: 0.006,
             fingertip_below_tcp: 0.02,
+            palm_above_tcp: 0.052,
             tolerance: 0.002,
             home: vec![0.0, -0.6, -1.0, 0.0, 1.6, 0.0],
         }
@@ -120,6 +128,11 @@ struct Held {
     open_width: f64,
 }
 
+/// The tool height (m) at which the fingertips are `h` above the table.
+fn tcp_for_tips(c: &SkillConfig, h: f64) -> f64 {
+    c.table_z + h + c.fingertip_below_tcp
+}
+
 /// Pick-and-place skills over a backend.
 pub struct SkillExecutor<B: RobotBackend> {
     /// The robot.
@@ -132,6 +145,7 @@ pub struct SkillExecutor<B: RobotBackend> {
     pub config: SkillConfig,
     yaw: f64,
     held: Option<Held>,
+    placed_top: Option<f64>,
 }
 
 /// The xArm limits a model's joints get: the URDF position limits, speed ≤ `speed`, acceleration `accel`.
@@ -161,6 +175,7 @@ impl<B: RobotBackend> SkillExecutor<B> {
             config,
             yaw: 0.0,
             held: None,
+            placed_top: None,
         }
     }
 
@@ -231,6 +246,20 @@ impl<B: RobotBackend> SkillExecutor<B> {
             distances.push(length * s);
         }
         let traj = timed_path(&self.names, &self.limits, &waypoints, &distances, self.config.cartesian_speed, self.config.cartesian_accel);
+        if std::env::var("PICK_TRACE").is_ok() {
+            let mut worst: f64 = 0.0;
+            for k in 0..200 {
+                let t = traj.duration() * k as f64 / 199.0;
+                let (q, _) = traj.sample(t);
+                let x = self.kin.fk(&q).map(|i| i.translation.vector).unwrap_or_default();
+                // distance from the segment a-b
+                let ab = b - a;
+                let s = ((x - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+                worst = worst.max((x - (a + ab * s)).norm());
+            }
+            eprintln!("line {what}: {} waypoints, {:.2} s, worst deviation of the sampled path {:.4} m; joint jumps {:?}", waypoints.len(), traj.duration(), worst,
+                waypoints.windows(2).map(|w| w[0].iter().zip(&w[1]).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)).fold(0.0, f64::max));
+        }
         let d = traj.duration();
         self.backend.send_joint_trajectory(traj)?;
         self.backend.wait_until_reached(self.config.tolerance, self.timeout(d))?;
@@ -251,8 +280,13 @@ impl<B: RobotBackend> SkillExecutor<B> {
         let c = &self.config;
         let lowest = c.table_z + c.fingertip_clearance + c.fingertip_below_tcp;
         let bottom = centroid[2] - size[2] / 2.0;
-        // Pads centred on the object where it is low, well below the top where it is tall.
-        centroid[2].min(bottom + 0.06).max(lowest)
+        let top = centroid[2] + size[2] / 2.0;
+        // Pads centred on low objects and at most 6 cm above the bottom of taller ones, but with
+        // the palm clear of the top (tall objects are taken near the top).
+        centroid[2]
+            .min(bottom + 0.06)
+            .max(top - c.palm_above_tcp + 0.008)
+            .max(lowest)
     }
 
     /// Moves above the object (centroid and full size in metres, world frame, axis-aligned), opens
@@ -290,7 +324,12 @@ impl<B: RobotBackend> SkillExecutor<B> {
         self.yaw = best.map(|b| b.0).unwrap_or(base);
         let open = (width + self.config.open_margin).min(self.max_width);
         self.backend.gripper_move(open, self.config.grasp_force)?;
-        self.move_to("approach", pre, false)?;
+        // Travel high, then come straight down to the pre-grasp pose.
+        let travel = tcp_for_tips(&self.config, self.config.travel_height).max(pre[2]);
+        self.rise_to(travel)?;
+        let travel = self.reachable_height(pre[0], pre[1], travel, pre[2]);
+        self.move_to("approach", [pre[0], pre[1], travel], false)?;
+        self.line_to("approach", pre)?;
         self.backend.gripper_wait(2.0)?;
         self.held = Some(Held {
             tcp_above_bottom: self.grasp_z(centroid, size) - (centroid[2] - size[2] / 2.0),
@@ -322,27 +361,58 @@ impl<B: RobotBackend> SkillExecutor<B> {
         Ok(())
     }
 
-    /// Lifts straight up by the configured height.
-    pub fn lift(&mut self) -> Result<(), SkillError> {
+    /// The highest tool height up to `wanted` (and not below `floor`) that the arm reaches above
+    /// (x, y): near the edge of the workspace the arm cannot travel as high as it would like.
+    fn reachable_height(&self, x: f64, y: f64, wanted: f64, floor: f64) -> f64 {
+        let seed = self.config.home.clone();
+        let mut z = wanted;
+        while z > floor {
+            if self.kin.ik(&self.tool_pose([x, y, z]), &seed).is_ok() {
+                return z;
+            }
+            z -= 0.02;
+        }
+        floor
+    }
+
+    /// Goes straight up to tool height `z` (or as high as the arm reaches) if the tool is below it.
+    fn rise_to(&mut self, z: f64) -> Result<(), SkillError> {
         let p = self.tool_position()?;
-        self.line_to("lift", [p.x, p.y, p.z + self.config.lift_height])?;
+        let z = self.reachable_height(p.x, p.y, z, p.z);
+        if p.z < z - 1e-3 {
+            self.line_to("rise", [p.x, p.y, z])?;
+        }
+        Ok(())
+    }
+
+    /// Lifts the held object straight up until its bottom is at the travel height.
+    pub fn lift(&mut self) -> Result<(), SkillError> {
+        let held = self.held.ok_or(SkillError::NotHolding("lift"))?;
+        let p = self.tool_position()?;
+        let wanted = (p.z + self.config.lift_height).max(self.config.table_z + self.config.travel_height + held.tcp_above_bottom);
+        let z = self.reachable_height(p.x, p.y, wanted, p.z + self.config.lift_height);
+        self.line_to("lift", [p.x, p.y, z])?;
         self.check_holding("lift")
     }
 
-    /// Carries the held object above `destination` (where its bottom centre is to go).
+    /// Carries the held object at the travel height to above `destination` (where its bottom
+    /// centre is to go).
     pub fn transport(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
         let held = self.held.ok_or(SkillError::NotHolding("transport"))?;
         let p = self.tool_position()?;
-        let z = (destination[2] + held.tcp_above_bottom + self.config.lift_height).max(p.z);
+        let wanted = (destination[2] + held.tcp_above_bottom + self.config.lift_height).max(p.z);
+        let z = self.reachable_height(destination[0], destination[1], wanted, destination[2] + held.tcp_above_bottom + self.config.lift_height);
         self.move_to("transport", [destination[0], destination[1], z], true)?;
         self.check_holding("transport")
     }
 
-    /// Lowers the held object until its bottom is at `destination`'s height.
+    /// Lowers the held object straight down until its bottom is at `destination`'s height.
     pub fn place(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
         let held = self.held.ok_or(SkillError::NotHolding("place"))?;
         let z = destination[2] + held.tcp_above_bottom + 0.003;
-        self.line_to("place", [destination[0], destination[1], z])
+        self.line_to("place", [destination[0], destination[1], z])?;
+        self.placed_top = Some(z);
+        Ok(())
     }
 
     /// Opens the fingers.
@@ -354,14 +424,18 @@ impl<B: RobotBackend> SkillExecutor<B> {
         Ok(())
     }
 
-    /// Backs straight up by the lift height, clear of what was just placed.
+    /// Backs straight up to the travel height, clear of what was just placed.
     pub fn retreat(&mut self) -> Result<(), SkillError> {
+        self.placed_top = None;
         let p = self.tool_position()?;
-        self.line_to("retreat", [p.x, p.y, p.z + self.config.lift_height])
+        let wanted = tcp_for_tips(&self.config, self.config.travel_height).max(p.z + self.config.lift_height);
+        let z = self.reachable_height(p.x, p.y, wanted, p.z + self.config.lift_height);
+        self.line_to("retreat", [p.x, p.y, z])
     }
 
-    /// Joint move to the home configuration.
+    /// Joint move to the home configuration, after rising to the travel height.
     pub fn home(&mut self) -> Result<(), SkillError> {
+        self.rise_to(tcp_for_tips(&self.config, self.config.travel_height))?;
         let q0 = self.backend.current_joint_positions()?;
         let traj = joint_move(&self.names, &self.limits, &q0, &self.config.home, 0.01);
         let d = traj.duration();

@@ -234,9 +234,13 @@ impl Shape {
     /// than its convex hull (for moving bodies, where Rapier's triangle-mesh contacts are poor).
     pub fn collider(&self, solid_mesh: bool) -> Result<ColliderBuilder, String> {
         let mut parts = self.shared_parts(solid_mesh)?;
+        // A single part is a plain shape at a pose relative to the body: Rapier's compound-shape
+        // contacts report touching pairs well before they touch (observed: 14 mm), which pushes
+        // neighbours away.
         Ok(match parts.len() {
-            1 if parts[0].0 == rapier3d::math::Pose::IDENTITY => {
-                ColliderBuilder::new(parts.pop().expect("one part").1)
+            1 => {
+                let (pose, shape) = parts.pop().expect("one part");
+                ColliderBuilder::new(shape).position(pose)
             }
             _ => ColliderBuilder::new(SharedShape::compound(parts)),
         })
