@@ -136,11 +136,37 @@ impl RobotModel {
                 j.joint_type,
                 urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
             );
-            if movable && !(j.limit.lower <= j.limit.upper) {
+            if movable
+                && (j.limit.lower > j.limit.upper
+                    || j.limit.lower.is_nan()
+                    || j.limit.upper.is_nan())
+            {
                 return Err(invalid(format!(
                     "joint `{}` has lower limit {} above upper limit {}",
                     j.name, j.limit.lower, j.limit.upper
                 )));
+            }
+        }
+        // Every mesh must be there now, not when the robot is first drawn.
+        for link in &urdf.links {
+            let geoms = link
+                .visual
+                .iter()
+                .map(|v| &v.geometry)
+                .chain(link.collision.iter().map(|c| &c.geometry));
+            for g in geoms {
+                if let urdf_rs::Geometry::Mesh { filename, .. } = g {
+                    let resolved = resolve_mesh(path, package_root, filename);
+                    if !resolved.is_file() {
+                        return Err(ModelError::Mesh {
+                            file: path.to_path_buf(),
+                            link: link.name.clone(),
+                            filename: filename.clone(),
+                            resolved,
+                            message: "file not found".into(),
+                        });
+                    }
+                }
             }
         }
         let chain: k::Chain<f64> = k::Chain::from(&urdf);

@@ -83,7 +83,9 @@ fn footprint(shape: &stovsg_sim::Shape, pose: &Pose, height: f32) -> (f64, [f64;
     let m = glam::Mat3::from_quat(pose.rotation);
     // The body axis closest to vertical is the footprint's normal; the other two span it.
     let axes = [m.x_axis, m.y_axis, m.z_axis];
-    let up = (0..3).max_by(|a, b| axes[*a].z.abs().total_cmp(&axes[*b].z.abs())).unwrap_or(2);
+    let up = (0..3)
+        .max_by(|a, b| axes[*a].z.abs().total_cmp(&axes[*b].z.abs()))
+        .unwrap_or(2);
     let (i, j) = match up {
         0 => (1, 2),
         1 => (2, 0),
@@ -98,7 +100,12 @@ fn is_round(shape: &stovsg_sim::Shape) -> bool {
 }
 
 /// Runs `trials` randomised trials with `seed`; `progress` is called after each.
-pub fn run(assets: &Path, trials: usize, seed: u64, mut progress: impl FnMut(usize)) -> Result<PickReport, ModelError> {
+pub fn run(
+    assets: &Path,
+    trials: usize,
+    seed: u64,
+    mut progress: impl FnMut(usize),
+) -> Result<PickReport, ModelError> {
     let model = RobotModel::xarm6(assets)?;
     let mut library = ObjectLibrary::new();
     let lib_path = assets.join("objects/everyday.toml");
@@ -121,7 +128,11 @@ pub fn run(assets: &Path, trials: usize, seed: u64, mut progress: impl FnMut(usi
             *failures.entry(cause).or_insert(0) += 1;
         }
     }
-    let max_slip = results.iter().filter(|r| r.placement_error < 0.05).map(|r| r.slip).fold(0.0, f64::max);
+    let max_slip = results
+        .iter()
+        .filter(|r| r.placement_error < 0.05)
+        .map(|r| r.slip)
+        .fold(0.0, f64::max);
     Ok(PickReport {
         trials,
         successes,
@@ -140,17 +151,33 @@ fn in_workspace(p: Vec3) -> bool {
 /// A random point on the table at least `clearance` from every point in `taken`.
 fn sample_xy(rng: &mut ChaCha8Rng, taken: &[Vec3], clearance: f32) -> Option<Vec3> {
     for _ in 0..500 {
-        let p = Vec3::new(rng.random_range(0.28..0.6), rng.random_range(-0.3..0.3), 0.0);
-        if in_workspace(p) && taken.iter().all(|t| t.truncate().distance(p.truncate()) > clearance) {
+        let p = Vec3::new(
+            rng.random_range(0.28..0.6),
+            rng.random_range(-0.3..0.3),
+            0.0,
+        );
+        if in_workspace(p)
+            && taken
+                .iter()
+                .all(|t| t.truncate().distance(p.truncate()) > clearance)
+        {
             return Some(p);
         }
     }
     None
 }
 
-fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mut ChaCha8Rng) -> Result<TrialResult, ModelError> {
+fn one_trial(
+    model: &RobotModel,
+    library: &ObjectLibrary,
+    trial: usize,
+    rng: &mut ChaCha8Rng,
+) -> Result<TrialResult, ModelError> {
     let kind_name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
-    let target_kind = library.get(kind_name).expect("graspable kinds are in the library").clone();
+    let target_kind = library
+        .get(kind_name)
+        .expect("graspable kinds are in the library")
+        .clone();
     let mut taken: Vec<Vec3> = Vec::new();
     let start = sample_xy(rng, &taken, 0.0).unwrap_or(Vec3::new(0.4, -0.1, 0.0));
     taken.push(start);
@@ -158,7 +185,11 @@ fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mu
     taken.push(dest);
     let lying = matches!(kind_name, "lemon" | "banana" | "screwdriver");
     let yaw = rng.random_range(-1.5f32..1.5);
-    let rpy = if lying { [0.0, std::f32::consts::FRAC_PI_2, yaw] } else { [0.0, 0.0, yaw] };
+    let rpy = if lying {
+        [0.0, std::f32::consts::FRAC_PI_2, yaw]
+    } else {
+        [0.0, 0.0, yaw]
+    };
     let mut objects = vec![PlacedObject {
         name: "target".into(),
         kind: target_kind.clone(),
@@ -170,8 +201,15 @@ fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mu
     // long and no collision-aware planning is done), 0.15 m from each other.
     let mut n_distractors = 0;
     for k in 0..3 {
-        let far_from_task = |p: Vec3| taken[..2].iter().all(|t| t.truncate().distance(p.truncate()) > 0.2);
-        let Some(p) = (0..20).filter_map(|_| sample_xy(rng, &taken, 0.15)).find(|p| far_from_task(*p)) else {
+        let far_from_task = |p: Vec3| {
+            taken[..2]
+                .iter()
+                .all(|t| t.truncate().distance(p.truncate()) > 0.2)
+        };
+        let Some(p) = (0..20)
+            .filter_map(|_| sample_xy(rng, &taken, 0.15))
+            .find(|p| far_from_task(*p))
+        else {
             break;
         };
         taken.push(p);
@@ -179,7 +217,11 @@ fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mu
         let name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
         let kind = library.get(name).expect("kind").clone();
         let lying = matches!(name, "lemon" | "banana" | "screwdriver");
-        let rpy = if lying { [0.0, std::f32::consts::FRAC_PI_2, 0.3] } else { [0.0, 0.0, 0.3] };
+        let rpy = if lying {
+            [0.0, std::f32::consts::FRAC_PI_2, 0.3]
+        } else {
+            [0.0, 0.0, 0.3]
+        };
         objects.push(PlacedObject {
             name: format!("distractor_{k}"),
             pose: rest_pose(&kind, p, rpy),
@@ -199,8 +241,12 @@ fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mu
             colour: [0.55, 0.45, 0.35],
             friction: 0.8,
         },
-        camera: SimCamera::d435i(Pose::look_at(Vec3::new(1.3, 0.0, 0.8), Vec3::new(0.45, 0.0, 0.1), Vec3::Z).expect("valid camera")),
+        camera: SimCamera::d435i(
+            Pose::look_at(Vec3::new(1.3, 0.0, 0.8), Vec3::new(0.45, 0.0, 0.1), Vec3::Z)
+                .expect("valid camera"),
+        ),
         objects,
+        robot: None,
     };
     let mut world = SimWorld::from_scene(&scene).map_err(|e| ModelError::Invalid {
         file: "bench-pick".into(),
@@ -212,14 +258,34 @@ fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mu
     let mut backend = SimBackend::new(world, arm, limits);
     backend.run_for(0.3);
     let ids: Vec<InstanceId> = (0..=n_distractors)
-        .map(|k| backend.world.find(if k == 0 { "target".to_string() } else { format!("distractor_{}", k - 1) }.as_str()).expect("placed").id)
+        .map(|k| {
+            backend
+                .world
+                .find(
+                    if k == 0 {
+                        "target".to_string()
+                    } else {
+                        format!("distractor_{}", k - 1)
+                    }
+                    .as_str(),
+                )
+                .expect("placed")
+                .id
+        })
         .collect();
-    let before: Vec<Pose> = ids.iter().map(|id| backend.world.pose(*id).expect("pose")).collect();
+    let before: Vec<Pose> = ids
+        .iter()
+        .map(|id| backend.world.pose(*id).expect("pose"))
+        .collect();
     // What a perfect perception would ground: the centroid, the footprint's yaw, and the extents
     // in the footprint frame.
     let truth = backend.world.state(ids[0]).expect("target");
     let centroid = ((truth.aabb_min + truth.aabb_max) / 2.0).as_dvec3();
-    let (footprint_yaw, size) = footprint(&target_kind.shape, &truth.pose, truth.aabb_max.z - truth.aabb_min.z);
+    let (footprint_yaw, size) = footprint(
+        &target_kind.shape,
+        &truth.pose,
+        truth.aabb_max.z - truth.aabb_min.z,
+    );
     let destination = [dest.x as f64, dest.y as f64, config.table_z];
     let kin = Kinematics::new(model);
     let t0 = backend.world.time();
@@ -236,70 +302,10 @@ fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mu
     let mut slip = 0.0;
     let outcome = (|| {
         exec.approach_oriented(c, s, footprint_yaw)?;
-        if std::env::var("PICK_TRACE").is_ok() {
-            let q = exec.backend.current_joint_positions()?;
-            let tcp = kin.fk(&q).unwrap();
-            let goal = exec.backend.arm.trajectory().map(|t| t.0.goal().unwrap().to_vec());
-            for (n, id) in exec.backend.arm.links() {
-                let st = exec.backend.world.state(*id).unwrap();
-                if !st.contacts.is_empty() { eprintln!("  link {n} contacts {:?}", st.contacts); }
-            }
-            eprintln!("after approach: tcp {:?} q {q:?} goal {goal:?} grasped {:?}", tcp.translation.vector.as_slice(), exec.backend.grasped());
-            let o = exec.backend.world.state(ids[0]).expect("t");
-            eprintln!("before descend: obj {:?} aabb {:?}..{:?} centroid {c:?} size {s:?} yaw {footprint_yaw}", o.pose.translation, o.aabb_min, o.aabb_max);
-        }
         exec.descend(c, s)?;
-        if std::env::var("PICK_TRACE").is_ok() {
-            let q = exec.backend.current_joint_positions()?;
-            let tcp = kin.fk(&q).unwrap();
-            let o = exec.backend.world.state(ids[0]).expect("t");
-            let lf = exec.backend.arm.link_pose(&exec.backend.world, "left_finger");
-            eprintln!("after descend: tcp {:?} obj {:?} aabb {:?}..{:?} left finger {:?} width {:.4}", tcp.translation.vector.as_slice(), o.pose.translation, o.aabb_min, o.aabb_max, lf.map(|p| p.translation), exec.backend.gripper_state()?.width);
-        }
-        if let Ok(dir) = std::env::var("PICK_SNAP") {
-            let o = exec.backend.world.pose(ids[0]).unwrap().translation;
-            for (k, off) in [Vec3::new(0.25, 0.0, 0.05), Vec3::new(0.0, 0.25, 0.05)].iter().enumerate() {
-                let cam = Pose::look_at(o + *off, o, Vec3::Z).unwrap();
-                let mut r = stovsg_sim::Renderer::new(stovsg_perception::Intrinsics::default()).unwrap();
-                let out = r.render(&exec.backend.world, &cam).unwrap();
-                let f = std::fs::File::create(format!("{dir}/descend{k}.png")).unwrap();
-                let mut enc = png::Encoder::new(f, out.width, out.height);
-                enc.set_color(png::ColorType::Rgb);
-                enc.write_header().unwrap().write_image_data(&out.color).unwrap();
-            }
-        }
         exec.grasp()?;
-        if std::env::var("PICK_TRACE").is_ok() {
-            let w = exec.backend.gripper_state()?;
-            let o = exec.backend.world.state(ids[0]).expect("t");
-            if let Ok(dir) = std::env::var("PICK_SNAP") {
-                let o = exec.backend.world.pose(ids[0]).unwrap().translation;
-                let eye = o + Vec3::new(0.25, 0.12, 0.08);
-                let cam = Pose::look_at(eye, o, Vec3::Z).unwrap();
-                let mut r = stovsg_sim::Renderer::new(stovsg_perception::Intrinsics::default()).unwrap();
-                let out = r.render(&exec.backend.world, &cam).unwrap();
-                let f = std::fs::File::create(format!("{dir}/grasp.png")).unwrap();
-                let mut enc = png::Encoder::new(f, out.width, out.height);
-                enc.set_color(png::ColorType::Rgb);
-                enc.write_header().unwrap().write_image_data(&out.color).unwrap();
-            }
-            eprintln!("after grasp: width {:.4} grasped {:?} obj z {:.3} aabb {:?}..{:?}", w.width, exec.backend.grasped(), o.pose.translation.z, o.aabb_min, o.aabb_max);
-            for _ in 0..10 {
-                exec.backend.run_for(0.05);
-                let w = exec.backend.gripper_state()?;
-                let o = exec.backend.world.state(ids[0]).expect("t");
-                eprintln!("  width {:.4} grasped {:?} obj {:?} contacts {:?}", w.width, exec.backend.grasped(), o.pose.translation, o.contacts);
-            }
-        }
         exec.lift()?;
         let a = tool_rel(&mut exec);
-        if std::env::var("PICK_TRACE").is_ok() {
-            for k in 0..5 {
-                exec.backend.run_for(0.2);
-                let w = exec.backend.gripper_state()?;
-                eprintln!("hold {k}: rel {:?} (at lift {:?}) width {:.4}", tool_rel(&mut exec), a, w.width);
-            }
-        }
         exec.transport(destination)?;
         let b = tool_rel(&mut exec);
         if let (Some(a), Some(b)) = (a, b) {
@@ -312,9 +318,16 @@ fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mu
     })();
     let mut backend = exec.backend;
     backend.run_for(0.5);
-    let after: Vec<Pose> = ids.iter().map(|id| backend.world.pose(*id).expect("pose")).collect();
+    let after: Vec<Pose> = ids
+        .iter()
+        .map(|id| backend.world.pose(*id).expect("pose"))
+        .collect();
     let end = backend.world.state(ids[0]).expect("target");
-    let bottom = Vec3::new((end.aabb_min.x + end.aabb_max.x) / 2.0, (end.aabb_min.y + end.aabb_max.y) / 2.0, end.aabb_min.z);
+    let bottom = Vec3::new(
+        (end.aabb_min.x + end.aabb_max.x) / 2.0,
+        (end.aabb_min.y + end.aabb_max.y) / 2.0,
+        end.aabb_min.z,
+    );
     let placement_error = bottom.distance(Vec3::new(dest.x, dest.y, 0.0)) as f64;
     let disturbance = before[1..]
         .iter()
@@ -323,10 +336,18 @@ fn one_trial(model: &RobotModel, library: &ObjectLibrary, trial: usize, rng: &mu
         .fold(0.0, f64::max);
     let failure = match outcome {
         Err(e) => Some(e.to_string()),
-        Ok(()) if placement_error > 0.02 => Some(format!("misplaced: {placement_error:.3} m from the destination")),
-        Ok(()) if !is_round(&target_kind.shape) && upright(&before[0]) && !upright(&after[0]) => Some("toppled: the object ended not upright".to_string()),
-        Ok(()) if disturbance > 0.01 => Some(format!("disturbed: another object moved {disturbance:.3} m")),
-        Ok(()) if slip > 0.01 => Some(format!("slipped: {slip:.3} m in the fingers during transport")),
+        Ok(()) if placement_error > 0.02 => Some(format!(
+            "misplaced: {placement_error:.3} m from the destination"
+        )),
+        Ok(()) if !is_round(&target_kind.shape) && upright(&before[0]) && !upright(&after[0]) => {
+            Some("toppled: the object ended not upright".to_string())
+        }
+        Ok(()) if disturbance > 0.01 => Some(format!(
+            "disturbed: another object moved {disturbance:.3} m"
+        )),
+        Ok(()) if slip > 0.01 => Some(format!(
+            "slipped: {slip:.3} m in the fingers during transport"
+        )),
         Ok(()) => None,
     };
     Ok(TrialResult {

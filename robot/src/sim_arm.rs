@@ -205,6 +205,34 @@ impl SimArm {
                             link: &urdf_rs::Link,
                             fixed: bool|
          -> Result<Option<(RigidBodyHandle, InstanceId)>, ModelError> {
+            let bare = link.visual.is_empty()
+                && link.collision.is_empty()
+                && link.inertial.mass.value <= 0.0;
+            if bare && fixed {
+                // A bare root frame (e.g. `world`): a fixed body that draws and touches nothing.
+                let pose = frames.get(&link.name).copied().unwrap_or(base);
+                let spec = InstanceSpec {
+                    name: format!("{robot}/{}", link.name),
+                    label: "robot base".into(),
+                    synonyms: vec![],
+                    shape: Shape::Compound(Vec::new()),
+                    colour: [0.0; 3],
+                    mass: 0.0,
+                    friction: 0.0,
+                    body_kind: BodyKind::Fixed,
+                };
+                let collider = ColliderBuilder::ball(0.001)
+                    .collision_groups(InteractionGroups::none())
+                    .sensor(true);
+                let id = world.add_custom(
+                    spec,
+                    RigidBodyBuilder::fixed().pose(rpose(&pose)),
+                    collider,
+                    None,
+                );
+                links.push((link.name.clone(), id));
+                return Ok(Some((world.body_handle(id).expect("just added"), id)));
+            }
             let mut visuals = Vec::new();
             for v in &link.visual {
                 visuals.push((
@@ -296,7 +324,7 @@ impl SimArm {
             Ok(Some((world.body_handle(id).expect("just added"), id)))
         };
         let root_body = add_link(world, root, true)?
-            .ok_or_else(|| invalid(format!("root link `{}` has no geometry", root.name)))?;
+            .ok_or_else(|| invalid(format!("root link `{}` could not be built", root.name)))?;
         bodies.insert(root.name.clone(), root_body);
         // Joints in tree order: repeat until every joint whose parent exists is placed.
         let mut pending: Vec<&urdf_rs::Joint> = model.urdf.joints.iter().collect();
@@ -406,13 +434,18 @@ impl SimArm {
             }
         }
         // Mimic joints are holonomic couplings of the multibody (q_mimic = k·q_driver + offset), as
-        // in the real gripper's linkage; only the driver has a motor.
+        // in the real gripper's linkage, so the fingers stay symmetric; each finger's motor pushes
+        // with at most the grip force.
         if let Some(driver) = fingers.first().copied() {
             let phys = world.physics_mut();
             let driver_link = phys.multibody_joints.get(driver.handle).map(|(_, l)| l);
             for f in fingers.iter().skip(1) {
                 let mimic_link = phys.multibody_joints.get(f.handle).map(|(_, l)| l);
-                if let (Some(l1), Some(l2), Some((mb, _))) = (driver_link, mimic_link, phys.multibody_joints.get_mut(driver.handle)) {
+                if let (Some(l1), Some(l2), Some((mb, _))) = (
+                    driver_link,
+                    mimic_link,
+                    phys.multibody_joints.get_mut(driver.handle),
+                ) {
                     mb.add_dof_coupling(MultibodyDofCoupling {
                         link1: l1,
                         dof1: 0,
@@ -462,15 +495,17 @@ impl SimArm {
             ));
         }
         for (h, v, linear) in &targets {
-            if let Some((mb, link)) = phys.multibody_joints.get_mut(*h) {
-                if let Some(l) = mb.link_mut(link) {
-                    let now = if *linear {
-                        l.joint.coords()[0]
-                    } else {
-                        l.joint.coords()[3]
-                    };
-                    l.joint.apply_displacement(&[v - now]);
-                }
+            if let Some(l) = phys
+                .multibody_joints
+                .get_mut(*h)
+                .and_then(|(mb, link)| mb.link_mut(link))
+            {
+                let now = if *linear {
+                    l.joint.coords()[0]
+                } else {
+                    l.joint.coords()[3]
+                };
+                l.joint.apply_displacement(&[v - now]);
             }
         }
         if let Some((mb, _)) = self
@@ -560,19 +595,32 @@ impl SimArm {
 
     /// The bodies each finger touches (robot links excluded).
     pub fn finger_contacts(&self, world: &SimWorld) -> Vec<Vec<InstanceId>> {
-        self.finger_ids.iter().map(|id| self.touching(world, *id)).collect()
+        self.finger_ids
+            .iter()
+            .map(|id| self.touching(world, *id))
+            .collect()
     }
 
     fn touching(&self, world: &SimWorld, id: InstanceId) -> Vec<InstanceId> {
-        let Some(c) = world.collider_handle(id) else { return Vec::new() };
+        let Some(c) = world.collider_handle(id) else {
+            return Vec::new();
+        };
         world
             .physics()
             .narrow_phase
             .contact_pairs_with(c)
             .filter(|p| p.has_any_active_contact())
             .filter_map(|p| {
-                let other = if p.collider1 == c { p.collider2 } else { p.collider1 };
-                world.physics().colliders.get(other).map(|o| InstanceId(o.user_data as u32))
+                let other = if p.collider1 == c {
+                    p.collider2
+                } else {
+                    p.collider1
+                };
+                world
+                    .physics()
+                    .colliders
+                    .get(other)
+                    .map(|o| InstanceId(o.user_data as u32))
             })
             .filter(|o| !self.is_robot(*o))
             .collect()
@@ -631,16 +679,18 @@ impl SimArm {
         let g = self.gains;
         let phys = world.physics_mut();
         for (h, (p, v)) in self.joints.iter().zip(pos.iter().zip(&vel)) {
-            if let Some((mb, link)) = phys.multibody_joints.get_mut(*h) {
-                if let Some(l) = mb.link_mut(link) {
-                    l.joint.data.set_motor(
-                        JointAxis::AngX,
-                        *p as f32,
-                        *v as f32,
-                        g.stiffness,
-                        g.damping,
-                    );
-                }
+            if let Some(l) = phys
+                .multibody_joints
+                .get_mut(*h)
+                .and_then(|(mb, link)| mb.link_mut(link))
+            {
+                l.joint.data.set_motor(
+                    JointAxis::AngX,
+                    *p as f32,
+                    *v as f32,
+                    g.stiffness,
+                    g.damping,
+                );
             }
         }
         let moving = (self.finger_goal - self.finger_command).abs() > 1e-9;
@@ -650,20 +700,22 @@ impl SimArm {
             0.0
         };
         for f in &self.fingers {
-            if let Some((mb, link)) = phys.multibody_joints.get_mut(f.handle) {
-                if let Some(l) = mb.link_mut(link) {
-                    let target = f.multiplier * self.finger_command + f.offset;
-                    l.joint.data.set_motor(
-                        JointAxis::LinX,
-                        target as f32,
-                        (f.multiplier * fv) as f32,
-                        g.finger_stiffness,
-                        g.finger_damping,
-                    );
-                    l.joint
-                        .data
-                        .set_motor_max_force(JointAxis::LinX, self.finger_force);
-                }
+            if let Some(l) = phys
+                .multibody_joints
+                .get_mut(f.handle)
+                .and_then(|(mb, link)| mb.link_mut(link))
+            {
+                let target = f.multiplier * self.finger_command + f.offset;
+                l.joint.data.set_motor(
+                    JointAxis::LinX,
+                    target as f32,
+                    (f.multiplier * fv) as f32,
+                    g.finger_stiffness,
+                    g.finger_damping,
+                );
+                l.joint
+                    .data
+                    .set_motor_max_force(JointAxis::LinX, self.finger_force);
             }
         }
     }

@@ -18,6 +18,7 @@ pub struct SimBackend {
     pub arm: SimArm,
     limits: Vec<JointLimit>,
     observer: Option<StepObserver>,
+    tracking_error: f64,
 }
 
 impl SimBackend {
@@ -28,6 +29,7 @@ impl SimBackend {
             arm,
             limits,
             observer: None,
+            tracking_error: 0.0,
         }
     }
 
@@ -51,6 +53,11 @@ impl SimBackend {
         while self.world.time() + 0.5 * self.world.timestep() < end {
             self.step();
         }
+    }
+
+    /// Largest joint error (rad) from the commanded trajectory during the last wait.
+    pub fn tracking_error(&self) -> f64 {
+        self.tracking_error
     }
 
     /// The body both fingers touch, if any (ground truth; a real gripper cannot tell).
@@ -91,40 +98,11 @@ impl RobotBackend for SimBackend {
 
     fn wait_until_reached(&mut self, tolerance: f64, timeout: f64) -> Result<(), RobotError> {
         let start = self.world.time();
-        let mut worst: f64 = 0.0;
+        self.tracking_error = 0.0;
         loop {
             if let Some((traj, t0)) = self.arm.trajectory() {
                 let (want, _) = traj.sample(self.world.time() - t0);
-                worst = worst.max(self.joint_error(&want));
-                if std::env::var("PICK_TRACE").is_ok() {
-                    let fc = self.arm.finger_contacts(&self.world);
-                    if fc.iter().any(|c| !c.is_empty()) {
-                        let links: Vec<_> = self.arm.links().iter().filter(|(_, id)| !self.world.state(*id).map(|s| s.contacts.iter().all(|c| self.arm.is_robot(*c))).unwrap_or(true)).map(|(n, _)| n.clone()).collect();
-                        if let (Some(fid), Some(oid)) = (self.arm.links().iter().find(|(n, _)| n == "left_finger").map(|l| l.1), fc[0].first()) {
-                            let ph = self.world.physics();
-                            let c1 = &ph.colliders[self.world.collider_handle(fid).unwrap()];
-                            let c2 = &ph.colliders[self.world.collider_handle(*oid).unwrap()];
-                            let d = stovsg_sim::rapier3d::parry::query::distance(c1.position(), c1.shape(), c2.position(), c2.shape());
-                            let a1 = c1.compute_aabb();
-                            let st = self.world.state(fid).unwrap();
-                            eprintln!("    finger linvel {:?} angvel {:?}", st.linvel, st.angvel);
-                            if let Some(pair) = ph.narrow_phase.contact_pair(self.world.collider_handle(fid).unwrap(), self.world.collider_handle(*oid).unwrap()) {
-                                if let stovsg_sim::rapier3d::geometry::PairContacts::Rigid(r) = &pair.contacts {
-                                    for m in &r.manifolds {
-                                        let ds: Vec<f32> = m.points.iter().map(|p| p.dist).collect();
-                                        let sc: Vec<f32> = m.data.solver_contacts.iter().map(|c| c.dist).collect();
-                                        eprintln!("    manifold dists {ds:?} solver {sc:?} normal {:?}", m.data.normal);
-                                    }
-                                }
-                            }
-                            eprintln!("    distance {d:?} finger aabb {:?}..{:?} shape {:?}", a1.mins, a1.maxs, c1.shape().shape_type());
-                        }
-                        let lf = self.arm.link_pose(&self.world, "left_finger").unwrap();
-                        let rf = self.arm.link_pose(&self.world, "right_finger").unwrap();
-                        let o = fc.iter().flatten().next().and_then(|id| self.world.pose(*id)).map(|p| p.translation);
-                        eprintln!("    t={:.3} finger contacts {fc:?} links touching {links:?} lf {:?} rf {:?} obj {o:?} width {:.4}", self.world.time() - t0, lf.translation, rf.translation, self.arm.gripper_width(&self.world));
-                    }
-                }
+                self.tracking_error = self.tracking_error.max(self.joint_error(&want));
             }
             let done = match self.arm.trajectory() {
                 Some((traj, t0)) => {
@@ -134,11 +112,12 @@ impl RobotBackend for SimBackend {
                 None => Some(self.arm.joint_positions(&self.world)),
             };
             let goal = done.unwrap_or_default();
-            let err = if goal.is_empty() { f64::INFINITY } else { self.joint_error(&goal) };
+            let err = if goal.is_empty() {
+                f64::INFINITY
+            } else {
+                self.joint_error(&goal)
+            };
             if err <= tolerance {
-                if std::env::var("PICK_TRACE").is_ok() {
-                    eprintln!("  tracking: worst joint error {worst:.4} rad");
-                }
                 return Ok(());
             }
             if self.world.time() - start > timeout {

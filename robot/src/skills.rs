@@ -156,7 +156,11 @@ pub fn joint_limits(model: &RobotModel, speed: f64, accel: f64) -> Vec<JointLimi
         .map(|j| JointLimit {
             lower: j.lower,
             upper: j.upper,
-            velocity: if j.velocity > 0.0 { j.velocity.min(speed) } else { speed },
+            velocity: if j.velocity > 0.0 {
+                j.velocity.min(speed)
+            } else {
+                speed
+            },
             acceleration: accel,
         })
         .collect()
@@ -165,7 +169,11 @@ pub fn joint_limits(model: &RobotModel, speed: f64, accel: f64) -> Vec<JointLimi
 impl<B: RobotBackend> SkillExecutor<B> {
     /// An executor for `backend` driving the arm of `model`.
     pub fn new(backend: B, model: &RobotModel, config: SkillConfig) -> Self {
-        let limits = joint_limits(model, config.joint_speed.min(std::f64::consts::PI), config.joint_accel.min(20.0));
+        let limits = joint_limits(
+            model,
+            config.joint_speed.min(std::f64::consts::PI),
+            config.joint_accel.min(20.0),
+        );
         Self {
             backend,
             kin: Kinematics::new(model),
@@ -194,7 +202,11 @@ impl<B: RobotBackend> SkillExecutor<B> {
     fn solve(&self, what: &'static str, p: [f64; 3], seed: &[f64]) -> Result<Vec<f64>, SkillError> {
         self.kin
             .ik(&self.tool_pose(p), seed)
-            .map_err(|source| SkillError::Unreachable { what, at: p, source })
+            .map_err(|source| SkillError::Unreachable {
+                what,
+                at: p,
+                source,
+            })
     }
 
     fn timeout(&self, duration: f64) -> f64 {
@@ -202,7 +214,12 @@ impl<B: RobotBackend> SkillExecutor<B> {
     }
 
     /// A joint-space move of the tool to `p` (slower while carrying).
-    fn move_to(&mut self, what: &'static str, p: [f64; 3], carrying: bool) -> Result<(), SkillError> {
+    fn move_to(
+        &mut self,
+        what: &'static str,
+        p: [f64; 3],
+        carrying: bool,
+    ) -> Result<(), SkillError> {
         let q0 = self.backend.current_joint_positions()?;
         let q1 = self.solve(what, p, &q0)?;
         let limits: Vec<JointLimit> = if carrying {
@@ -220,7 +237,8 @@ impl<B: RobotBackend> SkillExecutor<B> {
         let traj = joint_move(&self.names, &limits, &q0, &q1, 0.01);
         let d = traj.duration();
         self.backend.send_joint_trajectory(traj)?;
-        self.backend.wait_until_reached(self.config.tolerance, self.timeout(d))?;
+        self.backend
+            .wait_until_reached(self.config.tolerance, self.timeout(d))?;
         Ok(())
     }
 
@@ -245,24 +263,18 @@ impl<B: RobotBackend> SkillExecutor<B> {
             waypoints.push(q);
             distances.push(length * s);
         }
-        let traj = timed_path(&self.names, &self.limits, &waypoints, &distances, self.config.cartesian_speed, self.config.cartesian_accel);
-        if std::env::var("PICK_TRACE").is_ok() {
-            let mut worst: f64 = 0.0;
-            for k in 0..200 {
-                let t = traj.duration() * k as f64 / 199.0;
-                let (q, _) = traj.sample(t);
-                let x = self.kin.fk(&q).map(|i| i.translation.vector).unwrap_or_default();
-                // distance from the segment a-b
-                let ab = b - a;
-                let s = ((x - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
-                worst = worst.max((x - (a + ab * s)).norm());
-            }
-            eprintln!("line {what}: {} waypoints, {:.2} s, worst deviation of the sampled path {:.4} m; joint jumps {:?}", waypoints.len(), traj.duration(), worst,
-                waypoints.windows(2).map(|w| w[0].iter().zip(&w[1]).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)).fold(0.0, f64::max));
-        }
+        let traj = timed_path(
+            &self.names,
+            &self.limits,
+            &waypoints,
+            &distances,
+            self.config.cartesian_speed,
+            self.config.cartesian_accel,
+        );
         let d = traj.duration();
         self.backend.send_joint_trajectory(traj)?;
-        self.backend.wait_until_reached(self.config.tolerance, self.timeout(d))?;
+        self.backend
+            .wait_until_reached(self.config.tolerance, self.timeout(d))?;
         Ok(())
     }
 
@@ -297,7 +309,12 @@ impl<B: RobotBackend> SkillExecutor<B> {
 
     /// As [`SkillExecutor::approach`] for a footprint turned by `yaw` (rad) about the world z axis:
     /// `size` holds the extents along the footprint's own x and y (and z).
-    pub fn approach_oriented(&mut self, centroid: [f64; 3], size: [f64; 3], yaw: f64) -> Result<(), SkillError> {
+    pub fn approach_oriented(
+        &mut self,
+        centroid: [f64; 3],
+        size: [f64; 3],
+        yaw: f64,
+    ) -> Result<(), SkillError> {
         let width = size[0].min(size[1]);
         if width + 0.005 > self.max_width {
             return Err(SkillError::TooWide {
@@ -307,12 +324,21 @@ impl<B: RobotBackend> SkillExecutor<B> {
         }
         // Closing axis is the tool's y, which points along world (sin ψ, −cos ψ) when pointing down.
         let q0 = self.backend.current_joint_positions()?;
-        let base = yaw + if size[0] <= size[1] { std::f64::consts::FRAC_PI_2 } else { 0.0 };
+        let base = yaw
+            + if size[0] <= size[1] {
+                std::f64::consts::FRAC_PI_2
+            } else {
+                0.0
+            };
         let top = centroid[2] + size[2] / 2.0;
         let pre = [centroid[0], centroid[1], top + self.config.approach_height];
         // ψ and ψ + π grip alike; take the one with the smaller wrist turn.
         let mut best: Option<(f64, f64)> = None;
-        for yaw in [base, base - std::f64::consts::PI, base + std::f64::consts::PI] {
+        for yaw in [
+            base,
+            base - std::f64::consts::PI,
+            base + std::f64::consts::PI,
+        ] {
             self.yaw = yaw;
             if let Ok(q) = self.solve("approach", pre, &q0) {
                 let cost: f64 = q.iter().zip(&q0).map(|(a, b)| (a - b).abs()).sum();
@@ -389,7 +415,8 @@ impl<B: RobotBackend> SkillExecutor<B> {
     pub fn lift(&mut self) -> Result<(), SkillError> {
         let held = self.held.ok_or(SkillError::NotHolding("lift"))?;
         let p = self.tool_position()?;
-        let wanted = (p.z + self.config.lift_height).max(self.config.table_z + self.config.travel_height + held.tcp_above_bottom);
+        let wanted = (p.z + self.config.lift_height)
+            .max(self.config.table_z + self.config.travel_height + held.tcp_above_bottom);
         let z = self.reachable_height(p.x, p.y, wanted, p.z + self.config.lift_height);
         self.line_to("lift", [p.x, p.y, z])?;
         self.check_holding("lift")
@@ -401,7 +428,12 @@ impl<B: RobotBackend> SkillExecutor<B> {
         let held = self.held.ok_or(SkillError::NotHolding("transport"))?;
         let p = self.tool_position()?;
         let wanted = (destination[2] + held.tcp_above_bottom + self.config.lift_height).max(p.z);
-        let z = self.reachable_height(destination[0], destination[1], wanted, destination[2] + held.tcp_above_bottom + self.config.lift_height);
+        let z = self.reachable_height(
+            destination[0],
+            destination[1],
+            wanted,
+            destination[2] + held.tcp_above_bottom + self.config.lift_height,
+        );
         self.move_to("transport", [destination[0], destination[1], z], true)?;
         self.check_holding("transport")
     }
@@ -428,7 +460,8 @@ impl<B: RobotBackend> SkillExecutor<B> {
     pub fn retreat(&mut self) -> Result<(), SkillError> {
         self.placed_top = None;
         let p = self.tool_position()?;
-        let wanted = tcp_for_tips(&self.config, self.config.travel_height).max(p.z + self.config.lift_height);
+        let wanted = tcp_for_tips(&self.config, self.config.travel_height)
+            .max(p.z + self.config.lift_height);
         let z = self.reachable_height(p.x, p.y, wanted, p.z + self.config.lift_height);
         self.line_to("retreat", [p.x, p.y, z])
     }
@@ -440,12 +473,18 @@ impl<B: RobotBackend> SkillExecutor<B> {
         let traj = joint_move(&self.names, &self.limits, &q0, &self.config.home, 0.01);
         let d = traj.duration();
         self.backend.send_joint_trajectory(traj)?;
-        self.backend.wait_until_reached(self.config.tolerance, self.timeout(d))?;
+        self.backend
+            .wait_until_reached(self.config.tolerance, self.timeout(d))?;
         Ok(())
     }
 
     /// The whole sequence: approach, descend, grasp, lift, transport, place, release, retreat.
-    pub fn pick_and_place(&mut self, centroid: [f64; 3], size: [f64; 3], destination: [f64; 3]) -> Result<(), SkillError> {
+    pub fn pick_and_place(
+        &mut self,
+        centroid: [f64; 3],
+        size: [f64; 3],
+        destination: [f64; 3],
+    ) -> Result<(), SkillError> {
         self.approach(centroid, size)?;
         self.descend(centroid, size)?;
         self.grasp()?;

@@ -131,7 +131,7 @@ impl JointTrajectory {
                     let dt = p.time_from_start - prev.time_from_start;
                     speed = speed.max((v - prev.positions[k]).abs() / dt);
                 }
-                if !(speed <= l.velocity * 1.01) {
+                if speed.is_nan() || speed > l.velocity * 1.01 {
                     return Err(TrajectoryError::Speed {
                         point: i,
                         joint: self.joint_names[k].clone(),

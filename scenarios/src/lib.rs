@@ -1,8 +1,9 @@
 //! # stovsg-scenarios
 //!
 //! Wires the crates together for the `stovsg` command line: rendering a scene to a recording
-//! folder and benchmarking the renderer. Scenario files, the latency link and the episode runner
+//! folder, the arm's kinematics, and the benchmarks (renderer, physics, IK, pick-and-place). Scenario files, the latency link and the episode runner
 //! arrive with issue 6.
 
 pub mod bench;
 pub mod render_cmd;
+pub mod robot_cmd;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use stovsg_scenarios::{bench, render_cmd};
+use stovsg_scenarios::{bench, render_cmd, robot_cmd};
 
 /// Latency-robust teleoperation testbed: simulated tabletop, RGB-D camera, ST-OVSG.
 #[derive(Parser)]
@@ -52,10 +52,90 @@ enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+    /// The arm's kinematics.
+    Robot {
+        #[command(subcommand)]
+        what: RobotCommand,
+    },
+}
+
+#[derive(clap::Args, Clone)]
+struct ModelOpts {
+    /// URDF file (default: assets/robots/xarm6/xarm6.urdf).
+    #[arg(long)]
+    urdf: Option<PathBuf>,
+    /// Folder that `package://` mesh paths resolve against (default: the URDF's folder).
+    #[arg(long)]
+    package_root: Option<PathBuf>,
+    /// Link whose pose FK prints and IK solves for (link6 is the flange; tcp the gripper's tool point).
+    #[arg(long, default_value = "link6")]
+    tool_link: String,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Subcommand)]
+enum RobotCommand {
+    /// Forward kinematics: the pose of the tool link (default link6) and of every link, base frame.
+    Fk {
+        /// Joint values j1 … j6 (rad).
+        #[arg(num_args = 6, allow_negative_numbers = true, required = true)]
+        joints: Vec<f64>,
+        #[command(flatten)]
+        model: ModelOpts,
+    },
+    /// Inverse kinematics for a pose of the tool link: position (m) and quaternion x y z w.
+    Ik {
+        /// x y z qx qy qz qw.
+        #[arg(num_args = 7, allow_negative_numbers = true, required = true)]
+        pose: Vec<f64>,
+        /// Joint values to start from (and stay near), j1 … j6 (rad).
+        #[arg(long, num_args = 6, allow_negative_numbers = true)]
+        seed: Option<Vec<f64>>,
+        #[command(flatten)]
+        model: ModelOpts,
+    },
 }
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Randomised pick-and-place trials of everyday objects in physics.
+    Pick {
+        /// Number of trials.
+        #[arg(long, default_value_t = 100)]
+        trials: usize,
+        /// Seed of the trial generator.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print one JSON object instead of a summary.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Physics steps per second of the standard scene with the arm moving.
+    Physics {
+        /// Scene file (TOML) with a [robot].
+        #[arg(long, default_value = "assets/scenes/tabletop.toml")]
+        scene: PathBuf,
+        /// Steps timed.
+        #[arg(long, default_value_t = 5000)]
+        steps: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// IK success rate and solve time over random reachable poses.
+    Ik {
+        /// Poses.
+        #[arg(long, default_value_t = 1000)]
+        poses: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 42)]
+        seed: u64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Renderer throughput at 640×480, 848×480 and 1280×720, all three images read back.
     Render {
         /// Scene file (TOML).
@@ -70,7 +150,17 @@ enum BenchCommand {
     },
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -144,6 +234,130 @@ fn main() -> Result<()> {
                 }
             }
         }
+        Command::Bench {
+            what: BenchCommand::Pick { trials, seed, json },
+        } => {
+            if trials == 0 {
+                bail!("--trials must be at least 1");
+            }
+            let bar = ProgressBar::new(trials as u64).with_style(
+                ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}")
+                    .context("progress bar template")?,
+            );
+            let r = stovsg_robot::pick_bench::run(&assets(), trials, seed, |n| {
+                bar.set_position(n as u64)
+            })?;
+            bar.finish_and_clear();
+            if json {
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
+                println!(
+                    "pick-and-place: {}/{} succeeded ({:.1} %), largest slip in transport {:.1} mm",
+                    r.successes,
+                    r.trials,
+                    100.0 * r.success_rate,
+                    1e3 * r.max_slip
+                );
+                for (cause, n) in &r.failures {
+                    println!("  {n:>4} × {cause}");
+                }
+            }
+        }
+        Command::Bench {
+            what: BenchCommand::Physics { scene, steps, json },
+        } => {
+            let b = bench::physics_bench(&scene, steps.max(1))?;
+            if json {
+                println!("{}", serde_json::to_string(&b)?);
+            } else {
+                println!(
+                    "physics: scene `{}`, {} bodies, dt {:.5} s, arm moving: {:.0} steps/s (sleeping on), {:.0} steps/s (sleeping off)",
+                    b.scene, b.bodies, b.timestep, b.steps_per_s, b.steps_per_s_no_sleep
+                );
+            }
+        }
+        Command::Bench {
+            what: BenchCommand::Ik { poses, seed, json },
+        } => {
+            let b = bench::ik_bench(&assets(), poses.max(1), seed)?;
+            if json {
+                println!("{}", serde_json::to_string(&b)?);
+            } else {
+                println!(
+                    "IK: {}/{} solved to 0.1 mm / 1 mrad; median {:.0} µs, p95 {:.0} µs",
+                    b.solved, b.poses, b.median_us, b.p95_us
+                );
+            }
+        }
+        Command::Robot {
+            what: RobotCommand::Fk { joints, model },
+        } => {
+            let m = robot_cmd::load(&to_args(&model), &assets())?;
+            let out = robot_cmd::fk(&m, &joints)?;
+            if model.json {
+                println!("{}", serde_json::to_string(&out)?);
+            } else {
+                print_pose(&out.tool);
+                println!("links:");
+                for l in &out.links {
+                    print_pose(l);
+                }
+            }
+        }
+        Command::Robot {
+            what: RobotCommand::Ik { pose, seed, model },
+        } => {
+            let m = robot_cmd::load(&to_args(&model), &assets())?;
+            let seed = seed.unwrap_or_else(|| stovsg_robot::SkillConfig::default().home);
+            let p: [f64; 7] = pose
+                .as_slice()
+                .try_into()
+                .context("expected 7 values: x y z qx qy qz qw")?;
+            let q = robot_cmd::ik(&m, p, &seed)?;
+            if model.json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "joints": q, "joint_names": m.joint_names() })
+                );
+            } else {
+                println!(
+                    "{}",
+                    q.iter()
+                        .map(|v| format!("{v:.6}"))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                );
+            }
+        }
     }
     Ok(())
+}
+
+/// The assets folder: `STOVSG_ASSETS`, or `assets/` under the working directory.
+fn assets() -> PathBuf {
+    std::env::var_os("STOVSG_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("assets"))
+}
+
+fn to_args(m: &ModelOpts) -> robot_cmd::ModelArgs {
+    robot_cmd::ModelArgs {
+        urdf: m.urdf.clone(),
+        package_root: m.package_root.clone(),
+        tool_link: m.tool_link.clone(),
+    }
+}
+
+fn print_pose(p: &robot_cmd::PoseOut) {
+    println!(
+        "{:<14} position {:>10.6} {:>10.6} {:>10.6}  quaternion xyzw {:>9.6} {:>9.6} {:>9.6} {:>9.6}",
+        p.link,
+        p.position[0],
+        p.position[1],
+        p.position[2],
+        p.quaternion_xyzw[0],
+        p.quaternion_xyzw[1],
+        p.quaternion_xyzw[2],
+        p.quaternion_xyzw[3]
+    );
 }

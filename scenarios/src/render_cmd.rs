@@ -4,7 +4,8 @@ use std::path::{Path, PathBuf};
 
 use stovsg_perception::Intrinsics;
 use stovsg_perception::recording::RecordingManifest;
-use stovsg_sim::{RecordingWriter, Renderer, RgbdSensor, Scene, SensorNoise, SimResult, SimWorld};
+use stovsg_robot::SimScene;
+use stovsg_sim::{RecordingWriter, Renderer, RgbdSensor, Scene, SensorNoise};
 
 /// What to render.
 #[derive(Clone, Debug)]
@@ -23,10 +24,24 @@ pub struct RenderJob {
     pub seed: Option<u64>,
 }
 
+/// Why a render job failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// The scene, the renderer or the output.
+    #[error(transparent)]
+    Sim(#[from] stovsg_sim::SimError),
+    /// The scene's robot.
+    #[error(transparent)]
+    Robot(#[from] stovsg_robot::ModelError),
+}
+
 /// Runs a render job; `progress` is called after each frame with (done, total).
-pub fn run(job: &RenderJob, mut progress: impl FnMut(u64, u64)) -> SimResult<RecordingManifest> {
+pub fn run(
+    job: &RenderJob,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<RecordingManifest, RenderError> {
     let scene = Scene::load(&job.scene)?;
-    let mut world = SimWorld::from_scene(&scene)?;
+    let mut sim = SimScene::new(&scene)?;
     let mut camera = scene.camera;
     if let Some((w, h)) = job.size {
         camera.intrinsics = Intrinsics::d435i_like(w, h).map_err(|e| {
@@ -42,11 +57,11 @@ pub fn run(job: &RenderJob, mut progress: impl FnMut(u64, u64)) -> SimResult<Rec
     let mut renderer = Renderer::new(camera.intrinsics)?;
     let mut writer = RecordingWriter::create(&job.out, &scene.name, &sensor)?;
     for n in 0..job.frames {
-        world.step_until(camera.frame_time(n));
-        let frame = sensor.capture(&mut renderer, &world, n)?;
+        sim.step_until(camera.frame_time(n));
+        let frame = sensor.capture(&mut renderer, &sim.world, n)?;
         writer.write(&frame)?;
         progress(n + 1, job.frames);
     }
     tracing::info!(adapter = %renderer.adapter().name, frames = job.frames, "render done");
-    writer.finish(&world)
+    Ok(writer.finish(&sim.world)?)
 }

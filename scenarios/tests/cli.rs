@@ -66,8 +66,11 @@ fn render_writes_the_documented_layout() {
     let inst: Vec<serde_json::Value> =
         serde_json::from_str(&std::fs::read_to_string(out.join("instances.json")).unwrap())
             .unwrap();
-    assert_eq!(inst.len(), 21);
+    // Table, 20 objects, and the xArm's 10 bodies (base, 6 links, gripper body, 2 fingers).
+    assert_eq!(inst.len(), 31);
     assert_eq!(inst[0]["label"], "table");
+    assert!(inst.iter().any(|i| i["label"] == "robot arm"));
+    assert!(inst.iter().any(|i| i["label"] == "gripper"));
     // Every id in the image is a listed instance, and the table is in view.
     let max = inst.len() as u32;
     assert!(ids.iter().all(|i| *i <= max));
@@ -212,4 +215,131 @@ fn without_an_adapter_the_error_names_the_packages_to_install() {
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn robot_fk_and_ik_round_trip_on_the_command_line() {
+    let q = ["0.3", "-0.5", "-0.9", "0.2", "1.3", "-0.4"];
+    let mut args = vec!["robot", "fk"];
+    args.extend(q);
+    args.push("--json");
+    let o = stovsg(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["tool"]["link"], "link6");
+    assert_eq!(v["links"].as_array().unwrap().len(), 11);
+    let p: Vec<f64> = serde_json::from_value(v["tool"]["position"].clone()).unwrap();
+    let r: Vec<f64> = serde_json::from_value(v["tool"]["quaternion_xyzw"].clone()).unwrap();
+    let pose: Vec<String> = p.iter().chain(&r).map(|x| x.to_string()).collect();
+    let mut args: Vec<&str> = vec!["robot", "ik"];
+    args.extend(pose.iter().map(String::as_str));
+    args.extend([
+        "--seed", "0.25", "-0.45", "-0.95", "0.25", "1.25", "-0.35", "--json",
+    ]);
+    let o = stovsg(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let sol: Vec<f64> = serde_json::from_value(v["joints"].clone()).unwrap();
+    for (a, b) in sol.iter().zip(q) {
+        assert!((a - b.parse::<f64>().unwrap()).abs() < 1e-3, "{sol:?}");
+    }
+}
+
+#[test]
+fn robot_commands_reject_bad_input_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.urdf");
+    std::fs::write(&bad, "<robot name=\"x\"><link name=\"a\"></robot>").unwrap();
+    let nomesh = dir.path().join("nomesh.urdf");
+    let text = std::fs::read_to_string(root().join("assets/robots/xarm6/xarm6.urdf"))
+        .unwrap()
+        .replacen(
+            "<geometry><cylinder radius=\"0.065\" length=\"0.2\"/></geometry>",
+            "<geometry><mesh filename=\"package://xarm_description/meshes/base.stl\"/></geometry>",
+            1,
+        );
+    std::fs::write(&nomesh, text).unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                "robot".into(),
+                "fk".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+                "--urdf".into(),
+                bad.display().to_string(),
+            ],
+            "malformed URDF",
+        ),
+        (
+            vec![
+                "robot".into(),
+                "fk".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+                "--urdf".into(),
+                nomesh.display().to_string(),
+            ],
+            "base.stl",
+        ),
+        (
+            vec![
+                "robot".into(),
+                "fk".into(),
+                "0".into(),
+                "0".into(),
+                "0.5".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+            ],
+            "joint3",
+        ),
+        (
+            vec![
+                "robot".into(),
+                "ik".into(),
+                "1.5".into(),
+                "0".into(),
+                "0.2".into(),
+                "1".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+            ],
+            "out of reach",
+        ),
+        (
+            vec![
+                "robot".into(),
+                "ik".into(),
+                "0.3".into(),
+                "0".into(),
+                "0.2".into(),
+                "2".into(),
+                "0".into(),
+                "0".into(),
+                "0".into(),
+            ],
+            "quaternion",
+        ),
+    ];
+    for (args, needle) in cases {
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = stovsg(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "accepted {args:?}");
+        assert!(
+            err.contains(needle) && !err.contains("panicked"),
+            "expected `{needle}` in: {err}"
+        );
+    }
 }

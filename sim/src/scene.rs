@@ -41,6 +41,27 @@ struct SceneFile {
     camera: CameraSpec,
     #[serde(default)]
     object: Vec<PlacementSpec>,
+    robot: Option<RobotSpec>,
+}
+
+/// A robot to place in the scene (spawned by the robot crate; the simulator only carries it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// URDF file, relative to the scene file (resolved to a full path on load).
+    pub urdf: PathBuf,
+    /// Folder that `package://` mesh paths resolve against (default: the URDF's folder).
+    pub package_root: Option<PathBuf>,
+    /// Base position in the world (m).
+    #[serde(default)]
+    pub base: [f32; 3],
+    /// Base orientation, roll-pitch-yaw (rad).
+    #[serde(default)]
+    pub base_rpy: [f32; 3],
+    /// Initial arm joint positions (rad); default: the robot crate's home pose.
+    pub joints: Option<Vec<f64>>,
+    /// Link the arm's tool frame is (default `tcp` if the URDF has one).
+    pub tool_link: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -202,6 +223,8 @@ pub struct Scene {
     pub camera: SimCamera,
     /// Objects in file order (their instance ids follow this order, after the table's).
     pub objects: Vec<PlacedObject>,
+    /// The robot, if the scene has one (its links get ids after the objects').
+    pub robot: Option<RobotSpec>,
 }
 
 impl Scene {
@@ -318,6 +341,35 @@ impl Scene {
                 motion,
             });
         }
+        let base = path.parent().unwrap_or(Path::new("."));
+        let robot = match file.robot {
+            None => None,
+            Some(mut r) => {
+                r.urdf = base.join(&r.urdf);
+                if !r.urdf.is_file() {
+                    return Err(inv(
+                        "robot.urdf",
+                        format!("URDF file {} not found", r.urdf.display()),
+                    ));
+                }
+                r.package_root = r.package_root.map(|p| base.join(p));
+                if !r
+                    .base
+                    .iter()
+                    .chain(r.base_rpy.iter())
+                    .all(|v| v.is_finite())
+                {
+                    return Err(inv("robot.base", "must be finite".into()));
+                }
+                if r.joints
+                    .as_ref()
+                    .is_some_and(|q| !q.iter().all(|v| v.is_finite()))
+                {
+                    return Err(inv("robot.joints", "must be finite".into()));
+                }
+                Some(r)
+            }
+        };
         Ok(Scene {
             name: file.scene.name,
             seed: file.scene.seed,
@@ -326,6 +378,7 @@ impl Scene {
             table: file.table,
             camera,
             objects,
+            robot,
         })
     }
 }

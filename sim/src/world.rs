@@ -43,9 +43,17 @@ impl SimWorld {
         physics.integration_parameters.num_solver_iterations = scene.physics.solver_iterations;
         // Rapier 0.36 predicts contacts 2 cm ahead by default; at tabletop scale that reports
         // (and lets the solver act on) pairs a finger's width apart. 2 mm is plenty at 1/240 s.
-        physics.integration_parameters.normalized_prediction_distance = 0.002;
-        physics.integration_parameters.contact_softness.natural_frequency = 120.0;
-        physics.integration_parameters.static_contact_softness.natural_frequency = 240.0;
+        physics
+            .integration_parameters
+            .normalized_prediction_distance = 0.002;
+        physics
+            .integration_parameters
+            .contact_softness
+            .natural_frequency = 120.0;
+        physics
+            .integration_parameters
+            .static_contact_softness
+            .natural_frequency = 240.0;
         let mut world = SimWorld {
             physics,
             instances: Vec::new(),

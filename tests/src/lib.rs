@@ -26,6 +26,38 @@ pub enum Primitive {
     Cuboid(DVec3),
     /// Sphere with radius.
     Sphere(f64),
+    /// Cylinder along local z: radius, half height.
+    Cylinder(f64, f64),
+    /// Capsule along local z: radius, half of the tip-to-tip length.
+    Capsule(f64, f64),
+}
+
+fn hit_sphere_local(o: DVec3, d: DVec3, r: f64) -> Option<f64> {
+    let a = d.dot(d);
+    let b = o.dot(d);
+    let c = o.dot(o) - r * r;
+    let disc = b * b - a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let t = (-b - disc.sqrt()) / a;
+    (t > 0.0).then_some(t)
+}
+
+/// Nearest t > 0 of the ray with the infinite cylinder x² + y² = r² where |z| ≤ zmax.
+fn hit_side_local(o: DVec3, d: DVec3, r: f64, zmax: f64) -> Option<f64> {
+    let a = d.x * d.x + d.y * d.y;
+    if a < 1e-18 {
+        return None;
+    }
+    let b = o.x * d.x + o.y * d.y;
+    let c = o.x * o.x + o.y * o.y - r * r;
+    let disc = b * b - a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let t = (-b - disc.sqrt()) / a;
+    (t > 0.0 && (o.z + t * d.z).abs() <= zmax).then_some(t)
 }
 
 /// Ray parameter of the first hit of `o + t·d` (t > 0) with a primitive at `pose`.
@@ -34,17 +66,33 @@ pub fn hit(prim: Primitive, pose: &Pose, o: DVec3, d: DVec3) -> Option<f64> {
     let c = pose.translation.as_dvec3();
     let lo = q.inverse() * (o - c);
     let ld = q.inverse() * d;
+    let min = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(x), Some(y)) => Some(x.min(y)),
+        (x, None) => x,
+        (None, y) => y,
+    };
     match prim {
-        Primitive::Sphere(r) => {
-            let a = ld.dot(ld);
-            let b = lo.dot(ld);
-            let cc = lo.dot(lo) - r * r;
-            let disc = b * b - a * cc;
-            if disc < 0.0 {
-                return None;
-            }
-            let t = (-b - disc.sqrt()) / a;
-            (t > 0.0).then_some(t)
+        Primitive::Sphere(r) => hit_sphere_local(lo, ld, r),
+        Primitive::Cylinder(r, hh) => {
+            let side = hit_side_local(lo, ld, r, hh);
+            let cap = [hh, -hh].into_iter().fold(None, |best, zc| {
+                if ld.z.abs() < 1e-18 {
+                    return best;
+                }
+                let t = (zc - lo.z) / ld.z;
+                let p = lo + ld * t;
+                let hit = (t > 0.0 && p.x * p.x + p.y * p.y <= r * r).then_some(t);
+                min(best, hit)
+            });
+            min(side, cap)
+        }
+        Primitive::Capsule(r, hh) => {
+            let s = hh - r;
+            let side = hit_side_local(lo, ld, r, s);
+            let caps = [s, -s].into_iter().fold(None, |best, zc| {
+                min(best, hit_sphere_local(lo - DVec3::new(0.0, 0.0, zc), ld, r))
+            });
+            min(side, caps)
         }
         Primitive::Cuboid(h) => {
             // Slab method.
@@ -87,4 +135,86 @@ pub fn temp_scene(text: &str) -> (tempfile::TempDir, PathBuf) {
     let path = dir.path().join("scene.toml");
     std::fs::write(&path, text).expect("write scene");
     (dir, path)
+}
+
+/// Ray parameter of the first hit with a triangle mesh (local vertices) at `pose`
+/// (Möller–Trumbore, f64).
+pub fn hit_mesh(mesh: &stovsg_sim::TriMesh, pose: &Pose, o: DVec3, d: DVec3) -> Option<f64> {
+    let q = pose.rotation.as_dquat().normalize();
+    let c = pose.translation.as_dvec3();
+    let lo = q.inverse() * (o - c);
+    let ld = q.inverse() * d;
+    let mut best: Option<f64> = None;
+    for t in &mesh.indices {
+        let [a, b, cc] = t.map(|i| mesh.positions[i as usize].as_dvec3());
+        let (e1, e2) = (b - a, cc - a);
+        let p = ld.cross(e2);
+        let det = e1.dot(p);
+        if det.abs() < 1e-18 {
+            continue;
+        }
+        let inv = 1.0 / det;
+        let s = lo - a;
+        let u = s.dot(p) * inv;
+        if !(0.0..=1.0).contains(&u) {
+            continue;
+        }
+        let qv = s.cross(e1);
+        let v = ld.dot(qv) * inv;
+        if v < 0.0 || u + v > 1.0 {
+            continue;
+        }
+        let tt = e2.dot(qv) * inv;
+        if tt > 0.0 && best.is_none_or(|b| tt < b) {
+            best = Some(tt);
+        }
+    }
+    best
+}
+
+/// The first instance hit by a ray in the world, with exact (f64) geometry of every shape as it
+/// is rendered: analytic primitives and the meshes' own triangles.
+pub fn cast_exact(
+    world: &stovsg_sim::SimWorld,
+    o: DVec3,
+    d: DVec3,
+) -> Option<(stovsg_sim::InstanceId, f64)> {
+    use stovsg_sim::Shape;
+    fn shape_hit(shape: &Shape, pose: &Pose, o: DVec3, d: DVec3) -> Option<f64> {
+        match shape {
+            Shape::Cuboid { half } => hit(Primitive::Cuboid(half.as_dvec3()), pose, o, d),
+            Shape::Sphere { radius } => hit(Primitive::Sphere(*radius as f64), pose, o, d),
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => hit(
+                Primitive::Cylinder(*radius as f64, *half_height as f64),
+                pose,
+                o,
+                d,
+            ),
+            Shape::Capsule {
+                radius,
+                half_height,
+            } => hit(
+                Primitive::Capsule(*radius as f64, *half_height as f64),
+                pose,
+                o,
+                d,
+            ),
+            Shape::Mesh(m) => hit_mesh(m, pose, o, d),
+            Shape::Compound(parts) => parts
+                .iter()
+                .filter_map(|(p, s)| shape_hit(s, &pose.compose(p), o, d))
+                .min_by(f64::total_cmp),
+        }
+    }
+    world
+        .instances()
+        .iter()
+        .filter_map(|i| {
+            let pose = world.pose(i.id)?;
+            shape_hit(&i.shape, &pose, o, d).map(|t| (i.id, t))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
 }

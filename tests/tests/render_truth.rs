@@ -4,7 +4,7 @@ use std::collections::BTreeSet;
 
 use glam::Vec3;
 use stovsg_sim::{InstanceId, Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
-use stovsg_tests::{Primitive, hit, pixel_ray, tabletop, temp_scene};
+use stovsg_tests::{Primitive, cast_exact, hit, pixel_ray, tabletop, temp_scene};
 
 const ANALYTIC_SCENE: &str = r#"
 [scene]
@@ -45,7 +45,8 @@ fn rendered_depth_matches_an_analytic_ray_cast() {
     let mut renderer = Renderer::new(k).unwrap();
     let out = renderer.render(&world, &cam.world_from_camera).unwrap();
 
-    // The reference: table top slab, the rotated box, the sphere, the tilted cube, in f64.
+    // The reference in f64: table top (a plane) slab, a rotated box, a sphere, a tilted cube, an
+    // upright cylinder and a tilted capsule.
     let prims: Vec<(InstanceId, Primitive)> = world
         .instances()
         .iter()
@@ -53,6 +54,14 @@ fn rendered_depth_matches_an_analytic_ray_cast() {
             let p = match &inst.shape {
                 stovsg_sim::Shape::Cuboid { half } => Primitive::Cuboid(half.as_dvec3()),
                 stovsg_sim::Shape::Sphere { radius } => Primitive::Sphere(*radius as f64),
+                stovsg_sim::Shape::Cylinder {
+                    radius,
+                    half_height,
+                } => Primitive::Cylinder(*radius as f64, *half_height as f64),
+                stovsg_sim::Shape::Capsule {
+                    radius,
+                    half_height,
+                } => Primitive::Capsule(*radius as f64, *half_height as f64),
                 s => panic!("unexpected shape {s:?}"),
             };
             (inst.id, p)
@@ -149,8 +158,21 @@ fn back_projected_pixels_of_an_id_recover_its_visible_surface() {
     let (world, cam, mut out) = settled_tabletop();
     // Back-project exactly what a consumer gets: the sensor model with noise off (1 mm z16).
     RgbdSensor::new(cam, SensorNoise::off(), 0).apply(&mut out, 0);
-    let rays = raycast_image(&world, &cam);
     let k = cam.intrinsics;
+    // The reference surface: an exact f64 ray cast of every shape as drawn (Rapier's own ray casts
+    // against cylinders go through GJK and are off by up to a millimetre at rims, and its hammer
+    // collider is the convex hull of the mesh).
+    let rays: Vec<Option<(InstanceId, f64)>> = (0..k.pixel_count())
+        .map(|px| {
+            let (o, d) = pixel_ray(
+                &k,
+                &cam.world_from_camera,
+                px as u32 % k.width,
+                px as u32 / k.width,
+            );
+            cast_exact(&world, o, d)
+        })
+        .collect();
     let frame = stovsg_perception::RgbdFrame {
         index: 0,
         capture_time: world.time(),
@@ -161,25 +183,11 @@ fn back_projected_pixels_of_an_id_recover_its_visible_surface() {
         depth: out.depth.clone(),
         ids: Some(out.ids.clone()),
     };
-    // The hammer's collider is the convex hull of its L-shaped mesh, so where the ray cast sees
-    // the hammer the physics surface is not the rendered one. Leave out every pixel that either
-    // side gives to the hammer, in both sets alike; every other shape is the same in both.
-    let hammer = world.find("hammer").unwrap().id;
-    let keep: Vec<bool> = rays
-        .iter()
-        .zip(&out.ids)
-        .map(|(r, id)| *id != hammer.0 && r.map(|(i, _)| i != hammer).unwrap_or(true))
-        .collect();
-    let mut checked = 0;
-    for inst in world.instances().iter().filter(|i| i.id != hammer) {
-        let pts: Vec<Vec3> = (0..k.pixel_count())
-            .filter(|&px| keep[px] && out.ids[px] == inst.id.0)
-            .filter_map(|px| frame.point_world(px as u32 % k.width, px as u32 / k.width))
-            .collect();
+    for inst in world.instances() {
+        let pts = frame.points_of_instance(inst.id.0);
         let hits: Vec<Vec3> = rays
             .iter()
             .enumerate()
-            .filter(|(px, _)| keep[*px])
             .filter_map(|(px, r)| {
                 let (id, t) = (*r)?;
                 (id == inst.id).then(|| {
@@ -189,7 +197,7 @@ fn back_projected_pixels_of_an_id_recover_its_visible_surface() {
                         px as u32 % k.width,
                         px as u32 / k.width,
                     );
-                    (o + d * t as f64).as_vec3()
+                    (o + d * t).as_vec3()
                 })
             })
             .collect();
@@ -207,7 +215,5 @@ fn back_projected_pixels_of_an_id_recover_its_visible_surface() {
             pts.len(),
             hits.len()
         );
-        checked += 1;
     }
-    assert_eq!(checked, world.instances().len() - 1);
 }
