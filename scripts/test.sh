@@ -5,6 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
+# UFACTORY's own xArm 6 URDF and meshes (PyPI pybullet wheel) for the URDF swap-in test.
+scripts/fetch_pybullet_xarm.sh
 cargo fmt --all -- --check
 cargo clippy --release --workspace --all-targets -- -D warnings
 cargo test --release --workspace

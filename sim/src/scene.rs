@@ -83,13 +83,13 @@ pub struct PhysicsSpec {
     /// Gravity (m/s²), default (0, 0, −9.81).
     #[serde(default = "default_gravity")]
     pub gravity: [f32; 3],
-    /// Velocity-solver iterations per step (Rapier's default is 4; grasps need more).
+    /// Velocity-solver iterations per step (default 4, as Rapier's).
     #[serde(default = "default_iterations")]
     pub solver_iterations: usize,
 }
 
 fn default_iterations() -> usize {
-    8
+    4
 }
 
 fn default_dt() -> f64 {

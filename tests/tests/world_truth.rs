@@ -62,7 +62,7 @@ body = "kinematic"
 motion = [{ t = 1.0, position = [-0.2, 0.0] }, { t = 2.0, position = [0.1, 0.0] }]
 [[object]]
 name = "target"
-kind = "sugar_box"
+kind = "sponge"
 position = [0.0, 0.0]
 "#;
 
