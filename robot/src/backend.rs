@@ -81,4 +81,19 @@ pub trait RobotBackend {
 
     /// The gripper now.
     fn gripper_state(&mut self) -> Result<GripperState, RobotError>;
+
+    /// Widest opening of the gripper (m).
+    fn gripper_max_width(&self) -> f64;
+
+    /// Opens fully and waits.
+    fn gripper_open(&mut self, max_effort: f64, timeout: f64) -> Result<GripperState, RobotError> {
+        self.gripper_move(self.gripper_max_width(), max_effort)?;
+        self.gripper_wait(timeout)
+    }
+
+    /// Closes (on whatever is between the fingers) and waits.
+    fn gripper_close(&mut self, max_effort: f64, timeout: f64) -> Result<GripperState, RobotError> {
+        self.gripper_move(0.0, max_effort)?;
+        self.gripper_wait(timeout)
+    }
 }

@@ -602,60 +602,17 @@ impl SimArm {
     }
 
     fn touching(&self, world: &SimWorld, id: InstanceId) -> Vec<InstanceId> {
-        let Some(c) = world.collider_handle(id) else {
-            return Vec::new();
-        };
-        world
-            .physics()
-            .narrow_phase
-            .contact_pairs_with(c)
-            .filter(|p| p.has_any_active_contact())
-            .filter_map(|p| {
-                let other = if p.collider1 == c {
-                    p.collider2
-                } else {
-                    p.collider1
-                };
-                world
-                    .physics()
-                    .colliders
-                    .get(other)
-                    .map(|o| InstanceId(o.user_data as u32))
-            })
-            .filter(|o| !self.is_robot(*o))
-            .collect()
+        let mut c = world.contacts(id);
+        c.retain(|o| !self.is_robot(*o));
+        c
     }
 
     /// The body both fingers touch, if one does.
     pub fn grasped(&self, world: &SimWorld) -> Option<InstanceId> {
-        let touching = |id: InstanceId| -> Vec<InstanceId> {
-            let Some(c) = world.collider_handle(id) else {
-                return Vec::new();
-            };
-            world
-                .physics()
-                .narrow_phase
-                .contact_pairs_with(c)
-                .filter(|p| p.has_any_active_contact())
-                .filter_map(|p| {
-                    let other = if p.collider1 == c {
-                        p.collider2
-                    } else {
-                        p.collider1
-                    };
-                    world
-                        .physics()
-                        .colliders
-                        .get(other)
-                        .map(|o| InstanceId(o.user_data as u32))
-                })
-                .filter(|o| !self.is_robot(*o))
-                .collect()
-        };
         let [a, b] = self.finger_ids[..] else {
             return None;
         };
-        let (ta, tb) = (touching(a), touching(b));
+        let (ta, tb) = (self.touching(world, a), self.touching(world, b));
         ta.into_iter().find(|x| tb.contains(x))
     }
 

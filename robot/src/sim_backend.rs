@@ -178,6 +178,10 @@ impl RobotBackend for SimBackend {
         }
     }
 
+    fn gripper_max_width(&self) -> f64 {
+        self.arm.gripper_max_width()
+    }
+
     fn gripper_state(&mut self) -> Result<GripperState, RobotError> {
         let width = self.arm.gripper_width(&self.world);
         let target = self.arm.gripper_target();

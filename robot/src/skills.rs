@@ -82,6 +82,16 @@ impl Default for SkillConfig {
 /// Why a skill failed.
 #[derive(Debug, thiserror::Error)]
 pub enum SkillError {
+    /// IK found no joint values for a pose within reach.
+    #[error("{what}: IK failed for ({:.3}, {:.3}, {:.3}): {source}", at[0], at[1], at[2])]
+    IkFailed {
+        /// Which pose.
+        what: &'static str,
+        /// Where (m).
+        at: [f64; 3],
+        /// Why.
+        source: KinematicsError,
+    },
     /// A pose the tool cannot reach.
     #[error("{what}: the tool cannot reach ({:.3}, {:.3}, {:.3}): {source}", at[0], at[1], at[2])]
     Unreachable {
@@ -372,8 +382,7 @@ impl<B: RobotBackend> SkillExecutor<B> {
 
     /// Closes the fingers; fails when they close on nothing.
     pub fn grasp(&mut self) -> Result<(), SkillError> {
-        self.backend.gripper_move(0.0, self.config.grasp_force)?;
-        let s = self.backend.gripper_wait(2.0)?;
+        let s = self.backend.gripper_close(self.config.grasp_force, 2.0)?;
         if !s.holding {
             return Err(SkillError::GraspMissed { width: s.width });
         }

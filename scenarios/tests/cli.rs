@@ -259,78 +259,19 @@ fn robot_commands_reject_bad_input_clearly() {
             1,
         );
     std::fs::write(&nomesh, text).unwrap();
-    let cases: Vec<(Vec<String>, &str)> = vec![
+    let words = |s: String| -> Vec<String> { s.split_whitespace().map(str::to_string).collect() };
+    let cases = [
         (
-            vec![
-                "robot".into(),
-                "fk".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-                "--urdf".into(),
-                bad.display().to_string(),
-            ],
+            words(format!("robot fk 0 0 0 0 0 0 --urdf {}", bad.display())),
             "malformed URDF",
         ),
         (
-            vec![
-                "robot".into(),
-                "fk".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-                "--urdf".into(),
-                nomesh.display().to_string(),
-            ],
+            words(format!("robot fk 0 0 0 0 0 0 --urdf {}", nomesh.display())),
             "base.stl",
         ),
-        (
-            vec![
-                "robot".into(),
-                "fk".into(),
-                "0".into(),
-                "0".into(),
-                "0.5".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-            ],
-            "joint3",
-        ),
-        (
-            vec![
-                "robot".into(),
-                "ik".into(),
-                "1.5".into(),
-                "0".into(),
-                "0.2".into(),
-                "1".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-            ],
-            "out of reach",
-        ),
-        (
-            vec![
-                "robot".into(),
-                "ik".into(),
-                "0.3".into(),
-                "0".into(),
-                "0.2".into(),
-                "2".into(),
-                "0".into(),
-                "0".into(),
-                "0".into(),
-            ],
-            "quaternion",
-        ),
+        (words("robot fk 0 0 0.5 0 0 0".into()), "joint3"),
+        (words("robot ik 1.5 0 0.2 1 0 0 0".into()), "out of reach"),
+        (words("robot ik 0.3 0 0.2 2 0 0 0".into()), "quaternion"),
     ];
     for (args, needle) in cases {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();

@@ -267,25 +267,7 @@ impl SimWorld {
         let body = &self.physics.bodies[inst.body];
         let collider = &self.physics.colliders[inst.collider];
         let aabb = collider.compute_aabb();
-        let mut contacts: Vec<InstanceId> = self
-            .physics
-            .narrow_phase
-            .contact_pairs_with(inst.collider)
-            .filter(|p| p.has_any_active_contact())
-            .filter_map(|p| {
-                let other = if p.collider1 == inst.collider {
-                    p.collider2
-                } else {
-                    p.collider1
-                };
-                self.physics
-                    .colliders
-                    .get(other)
-                    .map(|c| InstanceId(c.user_data as u32))
-            })
-            .collect();
-        contacts.sort();
-        contacts.dedup();
+        let contacts = self.contacts(id);
         Ok(ObjectState {
             id,
             name: inst.name.clone(),
@@ -298,6 +280,33 @@ impl SimWorld {
             contacts,
             sleeping: body.is_sleeping(),
         })
+    }
+
+    /// The instances `id` touches now (active contacts), sorted; empty for an unknown id.
+    pub fn contacts(&self, id: InstanceId) -> Vec<InstanceId> {
+        let Some(collider) = self.collider_handle(id) else {
+            return Vec::new();
+        };
+        let mut contacts: Vec<InstanceId> = self
+            .physics
+            .narrow_phase
+            .contact_pairs_with(collider)
+            .filter(|p| p.has_any_active_contact())
+            .filter_map(|p| {
+                let other = if p.collider1 == collider {
+                    p.collider2
+                } else {
+                    p.collider1
+                };
+                self.physics
+                    .colliders
+                    .get(other)
+                    .map(|c| InstanceId(c.user_data as u32))
+            })
+            .collect();
+        contacts.sort();
+        contacts.dedup();
+        contacts
     }
 
     /// Ground truth of every instance now, by id.

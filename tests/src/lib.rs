@@ -218,3 +218,21 @@ pub fn cast_exact(
         })
         .min_by(|a, b| a.1.total_cmp(&b.1))
 }
+
+/// A small scene (1 m table, a camera looking at it) named `name` with the given `[[object]]`
+/// TOML appended, for [`temp_scene`].
+pub fn small_scene(name: &str, objects: &str) -> String {
+    format!(
+        r#"
+[scene]
+name = "{name}"
+libraries = ["@LIB@"]
+[table]
+size = [1.0, 1.0, 0.04]
+[camera]
+position = [1.0, 0.0, 0.5]
+look_at = [0.0, 0.0, 0.0]
+{objects}
+"#
+    )
+}

@@ -1,7 +1,7 @@
 //! Physics ground truth: determinism, resting contacts, scripted kinematic motion.
 
 use stovsg_sim::{InstanceId, Scene, SimWorld};
-use stovsg_tests::{tabletop, temp_scene};
+use stovsg_tests::{small_scene, tabletop, temp_scene};
 
 #[test]
 fn physics_is_deterministic_and_objects_come_to_rest_on_the_table() {
@@ -45,15 +45,7 @@ fn physics_is_deterministic_and_objects_come_to_rest_on_the_table() {
     }
 }
 
-const PUSH: &str = r#"
-[scene]
-name = "push"
-libraries = ["@LIB@"]
-[table]
-size = [1.0, 1.0, 0.04]
-[camera]
-position = [1.0, 0.0, 0.5]
-look_at = [0.0, 0.0, 0.0]
+const PUSH_OBJECTS: &str = r#"
 [[object]]
 name = "pusher"
 kind = "block_green"
@@ -68,7 +60,7 @@ position = [0.0, 0.0]
 
 #[test]
 fn kinematic_bodies_follow_their_script_and_push_what_is_in_the_way() {
-    let (_dir, path) = temp_scene(PUSH);
+    let (_dir, path) = temp_scene(&small_scene("push", PUSH_OBJECTS));
     let scene = Scene::load(&path).unwrap();
     let mut w = SimWorld::from_scene(&scene).unwrap();
     let pusher = w.find("pusher").unwrap().id;
@@ -97,15 +89,7 @@ fn kinematic_bodies_follow_their_script_and_push_what_is_in_the_way() {
     );
 }
 
-const DROP: &str = r#"
-[scene]
-name = "drop"
-libraries = ["@LIB@"]
-[table]
-size = [1.0, 1.0, 0.04]
-[camera]
-position = [1.0, 0.0, 0.5]
-look_at = [0.0, 0.0, 0.0]
+const DROP_OBJECTS: &str = r#"
 [[object]]
 name = "ball"
 kind = "tennis_ball"
@@ -114,7 +98,7 @@ position = [0.0, 0.0, 0.5]
 
 #[test]
 fn a_dropped_ball_falls_under_gravity_and_lands_on_the_table() {
-    let (_dir, path) = temp_scene(DROP);
+    let (_dir, path) = temp_scene(&small_scene("drop", DROP_OBJECTS));
     let scene = Scene::load(&path).unwrap();
     let mut w = SimWorld::from_scene(&scene).unwrap();
     let ball = w.find("ball").unwrap().id;
