@@ -10,6 +10,7 @@
 //! x forward, y left, z up; the camera *optical* frame is z forward, x right, y down. Maths is done
 //! with [`glam`] (the same version Rapier uses, so poses cross crate boundaries unchanged).
 
+pub mod assignment;
 pub mod camera;
 pub mod frame;
 pub mod pose;
