@@ -13,6 +13,7 @@
 pub mod assignment;
 pub mod camera;
 pub mod frame;
+pub mod lifting;
 pub mod pose;
 pub mod recording;
 
