@@ -16,6 +16,7 @@ pub mod frame;
 pub mod lifting;
 pub mod pose;
 pub mod recording;
+pub mod tracking;
 
 pub use camera::{CameraError, Intrinsics, Resolution};
 pub use frame::RgbdFrame;

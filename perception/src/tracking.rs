@@ -1,0 +1,385 @@
+//! Temporal association, as published: detections are matched to tracks by optimal assignment on
+//! the cost C = w_pos·min(‖ĉ_track − c_i‖ / d_max, 1) + w_vis·(1 − cos(f_track, f_i)) +
+//! δ_cls·[label differs], accepted when C < η. Unmatched detections start tracks; unmatched tracks
+//! become disappeared and can be matched again within a grace period, which gives a temporal edge
+//! across the gap.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::assignment::{AssignmentError, CostMatrix, solve_gated};
+
+/// Weights and thresholds of the temporal association (documented defaults).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackerConfig {
+    /// w_pos: weight of the (normalised, capped) centroid distance.
+    pub w_pos: f64,
+    /// w_vis: weight of the visual-feature cosine distance.
+    pub w_vis: f64,
+    /// δ_cls: penalty when the labels differ.
+    pub delta_cls: f64,
+    /// d_max (m): distance at which the position term saturates.
+    pub d_max: f64,
+    /// η: a match is accepted when its cost is below this.
+    pub eta: f64,
+    /// Grace period (s): a disappeared track can be matched again for this long.
+    pub grace_period: f64,
+    /// A matched track whose centroid moved more than this (m) since its last observation gets a
+    /// `moved` edge.
+    pub moved_threshold: f64,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            w_pos: 0.5,
+            w_vis: 0.3,
+            delta_cls: 0.2,
+            d_max: 0.3,
+            eta: 0.5,
+            grace_period: 3.0,
+            moved_threshold: 0.03,
+        }
+    }
+}
+
+/// A detection lifted to 3D with its features, ready to be associated.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    /// Open-vocabulary label.
+    pub label: String,
+    /// Centroid (m, world frame).
+    pub centroid: Vec3,
+    /// Size (m).
+    pub size: Vec3,
+    /// Visual feature (unit or any length; compared by cosine).
+    pub f_img: Vec<f32>,
+}
+
+/// A stable track id.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct TrackId(pub u64);
+
+/// What a temporal edge says about a track between two observations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TemporalLabel {
+    /// Seen again where it was.
+    SameInstance,
+    /// Seen again, displaced by more than the threshold.
+    Moved,
+    /// First seen.
+    Appeared,
+    /// Not seen this frame (occluded, removed or missed).
+    Disappeared,
+    /// Seen again after a gap shorter than the grace period.
+    Reappeared,
+}
+
+/// A temporal edge of one track.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TemporalEdge {
+    /// The track.
+    pub track: TrackId,
+    /// Frame of the earlier observation (equal to `to_frame` for `appeared`).
+    pub from_frame: u64,
+    /// Frame of this event.
+    pub to_frame: u64,
+    /// What happened.
+    pub label: TemporalLabel,
+    /// Centroid displacement since the earlier observation (m).
+    pub displacement: f32,
+}
+
+/// Whether a track is being seen.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "state")]
+pub enum TrackState {
+    /// Matched in the latest frame.
+    Active,
+    /// Unmatched since `since` (s); can still be matched within the grace period.
+    Lost {
+        /// Time of the first frame it was missed in.
+        since: f64,
+    },
+    /// Lost for longer than the grace period.
+    Gone,
+}
+
+/// A track: its last observation and when it was seen.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Track {
+    /// Stable id.
+    pub id: TrackId,
+    /// The last observation.
+    pub last: Observation,
+    /// Frame of the last observation.
+    pub last_frame: u64,
+    /// Observation time τ + Δt of the last observation (s).
+    pub last_seen: f64,
+    /// State.
+    pub state: TrackState,
+}
+
+/// The outcome of one frame's association.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FrameAssociation {
+    /// The track each observation was assigned to, by observation index.
+    pub tracks: Vec<TrackId>,
+    /// Temporal edges created by this frame.
+    pub edges: Vec<TemporalEdge>,
+}
+
+/// Cosine similarity; 1 when either vector is empty or zero (no visual evidence either way).
+pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
+    let (mut ab, mut aa, mut bb) = (0.0f64, 0.0f64, 0.0f64);
+    for (x, y) in a.iter().zip(b) {
+        ab += (*x as f64) * (*y as f64);
+        aa += (*x as f64) * (*x as f64);
+        bb += (*y as f64) * (*y as f64);
+    }
+    if aa == 0.0 || bb == 0.0 || a.len() != b.len() {
+        return 1.0;
+    }
+    ab / (aa.sqrt() * bb.sqrt())
+}
+
+/// The association cost between a track's last observation and a detection.
+pub fn association_cost(cfg: &TrackerConfig, track: &Observation, det: &Observation) -> f64 {
+    let d = track.centroid.distance(det.centroid) as f64;
+    let pos = (d / cfg.d_max).min(1.0);
+    let vis = 1.0 - cosine(&track.f_img, &det.f_img);
+    let cls = if track.label == det.label { 0.0 } else { 1.0 };
+    cfg.w_pos * pos + cfg.w_vis * vis + cfg.delta_cls * cls
+}
+
+/// The tracker: all tracks so far.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Tracker {
+    /// Settings.
+    pub config: TrackerConfig,
+    tracks: Vec<Track>,
+    next_id: u64,
+}
+
+impl Tracker {
+    /// A tracker with the given settings.
+    pub fn new(config: TrackerConfig) -> Self {
+        Self {
+            config,
+            tracks: Vec::new(),
+            next_id: 1,
+        }
+    }
+
+    /// Every track, in id order.
+    pub fn tracks(&self) -> &[Track] {
+        &self.tracks
+    }
+
+    /// The track with this id.
+    pub fn track(&self, id: TrackId) -> Option<&Track> {
+        self.tracks.iter().find(|t| t.id == id)
+    }
+
+    /// Associates the observations of frame `frame` observed at time `t` (τ_n + Δt_n).
+    pub fn update(
+        &mut self,
+        frame: u64,
+        t: f64,
+        observations: &[Observation],
+    ) -> Result<FrameAssociation, AssignmentError> {
+        let cfg = self.config;
+        // Tracks that can be matched: active, or lost within the grace period.
+        for tr in &mut self.tracks {
+            if let TrackState::Lost { since } = tr.state {
+                if t - since > cfg.grace_period {
+                    tr.state = TrackState::Gone;
+                }
+            }
+        }
+        let candidates: Vec<usize> = (0..self.tracks.len())
+            .filter(|&i| self.tracks[i].state != TrackState::Gone)
+            .collect();
+        let costs: Vec<f64> = candidates
+            .iter()
+            .flat_map(|&i| observations.iter().map(move |o| (i, o)))
+            .map(|(i, o)| association_cost(&cfg, &self.tracks[i].last, o))
+            .collect();
+        let m = CostMatrix::new(candidates.len(), observations.len(), costs)?;
+        let pairs = solve_gated(&m, cfg.eta)?;
+        let mut out = FrameAssociation {
+            tracks: vec![TrackId(0); observations.len()],
+            edges: Vec::new(),
+        };
+        let mut matched_track = vec![false; candidates.len()];
+        let mut matched_obs = vec![false; observations.len()];
+        for (r, c) in pairs {
+            matched_track[r] = true;
+            matched_obs[c] = true;
+            let tr = &mut self.tracks[candidates[r]];
+            let displacement = tr.last.centroid.distance(observations[c].centroid);
+            let label = match tr.state {
+                TrackState::Lost { .. } => TemporalLabel::Reappeared,
+                _ if displacement as f64 > cfg.moved_threshold => TemporalLabel::Moved,
+                _ => TemporalLabel::SameInstance,
+            };
+            out.edges.push(TemporalEdge {
+                track: tr.id,
+                from_frame: tr.last_frame,
+                to_frame: frame,
+                label,
+                displacement,
+            });
+            tr.last = observations[c].clone();
+            tr.last_frame = frame;
+            tr.last_seen = t;
+            tr.state = TrackState::Active;
+            out.tracks[c] = tr.id;
+        }
+        for (r, &i) in candidates.iter().enumerate() {
+            let tr = &mut self.tracks[i];
+            if !matched_track[r] && tr.state == TrackState::Active {
+                tr.state = TrackState::Lost { since: t };
+                out.edges.push(TemporalEdge {
+                    track: tr.id,
+                    from_frame: tr.last_frame,
+                    to_frame: frame,
+                    label: TemporalLabel::Disappeared,
+                    displacement: 0.0,
+                });
+            }
+        }
+        for (c, o) in observations
+            .iter()
+            .enumerate()
+            .filter(|(c, _)| !matched_obs[*c])
+        {
+            let id = TrackId(self.next_id.max(1));
+            self.next_id = id.0 + 1;
+            self.tracks.push(Track {
+                id,
+                last: o.clone(),
+                last_frame: frame,
+                last_seen: t,
+                state: TrackState::Active,
+            });
+            out.tracks[c] = id;
+            out.edges.push(TemporalEdge {
+                track: id,
+                from_frame: frame,
+                to_frame: frame,
+                label: TemporalLabel::Appeared,
+                displacement: 0.0,
+            });
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obs(label: &str, x: f32, f: [f32; 2]) -> Observation {
+        Observation {
+            label: label.into(),
+            centroid: Vec3::new(x, 0.0, 0.05),
+            size: Vec3::splat(0.08),
+            f_img: f.to_vec(),
+        }
+    }
+
+    #[test]
+    fn the_cost_formula_on_hand_computed_values() {
+        let cfg = TrackerConfig::default();
+        // 0.15 m apart (half of d_max), orthogonal features, same label:
+        // 0.5·0.5 + 0.3·(1 − 0) + 0 = 0.55.
+        let c = association_cost(
+            &cfg,
+            &obs("mug", 0.0, [1.0, 0.0]),
+            &obs("mug", 0.15, [0.0, 1.0]),
+        );
+        assert!((c - 0.55).abs() < 1e-6, "{c}");
+        // 1 m apart saturates at 1; identical features; labels differ: 0.5 + 0 + 0.2 = 0.7.
+        let c = association_cost(
+            &cfg,
+            &obs("mug", 0.0, [1.0, 1.0]),
+            &obs("cup", 1.0, [2.0, 2.0]),
+        );
+        assert!((c - 0.7).abs() < 1e-6, "{c}");
+        // 60° between features: cos = 0.5 → 0.3·0.5 = 0.15.
+        let c = association_cost(
+            &cfg,
+            &obs("mug", 0.0, [1.0, 0.0]),
+            &obs("mug", 0.0, [0.5, 0.866_025_4]),
+        );
+        assert!((c - 0.15).abs() < 1e-6, "{c}");
+        assert_eq!(cosine(&[], &[1.0]), 1.0);
+    }
+
+    #[test]
+    fn tracks_persist_move_disappear_and_reappear_within_the_grace_period() {
+        let mut t = Tracker::new(TrackerConfig::default());
+        let red = [1.0, 0.0];
+        let blue = [0.0, 1.0];
+        let f0 = t
+            .update(0, 0.0, &[obs("mug", 0.0, red), obs("mug", 0.3, blue)])
+            .unwrap();
+        assert_eq!(f0.tracks, vec![TrackId(1), TrackId(2)]);
+        assert!(f0.edges.iter().all(|e| e.label == TemporalLabel::Appeared));
+        // Frame 1: the red mug moved 5 cm; listed second.
+        let f1 = t
+            .update(1, 0.1, &[obs("mug", 0.3, blue), obs("mug", 0.05, red)])
+            .unwrap();
+        assert_eq!(f1.tracks, vec![TrackId(2), TrackId(1)]);
+        let e = f1.edges.iter().find(|e| e.track == TrackId(1)).unwrap();
+        assert_eq!(e.label, TemporalLabel::Moved);
+        assert!((e.displacement - 0.05).abs() < 1e-6);
+        // Frame 2: the red mug is occluded.
+        let f2 = t.update(2, 0.2, &[obs("mug", 0.3, blue)]).unwrap();
+        assert!(
+            f2.edges
+                .iter()
+                .any(|e| e.track == TrackId(1) && e.label == TemporalLabel::Disappeared)
+        );
+        assert!(matches!(
+            t.track(TrackId(1)).unwrap().state,
+            TrackState::Lost { .. }
+        ));
+        // Frame 3, 1.5 s later (within the 3 s grace period): it is back with its old id.
+        let f3 = t
+            .update(3, 1.7, &[obs("mug", 0.3, blue), obs("mug", 0.06, red)])
+            .unwrap();
+        assert_eq!(f3.tracks, vec![TrackId(2), TrackId(1)]);
+        let e = f3.edges.iter().find(|e| e.track == TrackId(1)).unwrap();
+        assert_eq!(
+            (e.label, e.from_frame, e.to_frame),
+            (TemporalLabel::Reappeared, 1, 3)
+        );
+        // A look-alike far away is a new track, not a re-identification.
+        let f4 = t
+            .update(
+                4,
+                1.8,
+                &[
+                    obs("mug", 0.3, blue),
+                    obs("mug", 0.06, red),
+                    obs("mug", 2.0, red),
+                ],
+            )
+            .unwrap();
+        assert_eq!(f4.tracks[2], TrackId(3));
+    }
+
+    #[test]
+    fn after_the_grace_period_a_track_is_gone() {
+        let mut t = Tracker::new(TrackerConfig::default());
+        t.update(0, 0.0, &[obs("ball", 0.0, [1.0, 0.0])]).unwrap();
+        t.update(1, 0.1, &[]).unwrap();
+        let f = t.update(2, 5.0, &[obs("ball", 0.0, [1.0, 0.0])]).unwrap();
+        assert_eq!(f.tracks, vec![TrackId(2)]);
+        assert_eq!(t.track(TrackId(1)).unwrap().state, TrackState::Gone);
+    }
+}
