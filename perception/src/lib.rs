@@ -12,6 +12,8 @@
 
 pub mod assignment;
 pub mod camera;
+pub mod detector;
+pub mod features;
 pub mod frame;
 pub mod lifting;
 pub mod pose;

@@ -1,0 +1,393 @@
+//! Detectors: per frame, candidate objects with a box, a mask, an open-vocabulary label and a
+//! score. The ground-truth detector reads the simulator's id image and adds a seeded, documented
+//! noise model, so perception is tested against the errors a real detector makes.
+
+use std::collections::HashMap;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::RgbdFrame;
+use crate::lifting::Mask;
+
+/// One detected object.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// Bounding box (u_min, v_min, u_max, v_max), inclusive pixels.
+    pub bbox: [u32; 4],
+    /// Pixel mask.
+    pub mask: Mask,
+    /// Open-vocabulary label.
+    pub label: String,
+    /// Confidence in [0, 1].
+    pub score: f32,
+    /// Ground-truth instance the detection came from (ground-truth detector only; for evaluation,
+    /// never used by the method). `None` for false positives and real detectors.
+    pub gt_id: Option<u32>,
+}
+
+/// Why a detector failed on a frame.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum DetectError {
+    /// The ground-truth detector needs an id image.
+    #[error("frame {0} has no ground-truth id image")]
+    NoIds(u64),
+    /// The id image does not match the frame size.
+    #[error("frame {frame}: id image has {got} pixels, expected {expected}")]
+    IdSize {
+        /// Frame index.
+        frame: u64,
+        /// Pixels present.
+        got: usize,
+        /// Pixels expected.
+        expected: usize,
+    },
+}
+
+/// A source of detections.
+pub trait Detector {
+    /// Name written into results.
+    fn name(&self) -> &str;
+    /// The detections of one frame.
+    fn detect(&mut self, frame: &RgbdFrame) -> Result<Vec<Detection>, DetectError>;
+}
+
+/// What the ground-truth detector knows about an instance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InstanceLabel {
+    /// Label.
+    pub label: String,
+    /// Synonyms.
+    pub synonyms: Vec<String>,
+}
+
+/// The noise model of the ground-truth detector. Every probability is per object per frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GtNoise {
+    /// Whether any noise is applied.
+    pub enabled: bool,
+    /// Miss probability of a fully visible, large object.
+    pub miss_base: f64,
+    /// Extra miss probability at full occlusion, scaled by occlusion² (occlusion = 1 − area / the
+    /// largest area seen for that instance).
+    pub miss_occlusion: f64,
+    /// Objects smaller than this many pixels are missed with probability rising linearly to 1 at 0.
+    pub small_area: usize,
+    /// Probability of eroding the mask by one pixel, and (separately) of dilating it by one.
+    pub mask_morph: f64,
+    /// Probability of reporting a synonym instead of the label.
+    pub synonym: f64,
+    /// Probability of confusing the label with a similar class (one sharing a synonym).
+    pub confusion: f64,
+    /// Probability per frame of one false positive on the background.
+    pub false_positive: f64,
+    /// Smallest mask reported (pixels).
+    pub min_area: usize,
+}
+
+impl Default for GtNoise {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            miss_base: 0.02,
+            miss_occlusion: 0.6,
+            small_area: 150,
+            mask_morph: 0.3,
+            synonym: 0.1,
+            confusion: 0.02,
+            false_positive: 0.03,
+            min_area: 20,
+        }
+    }
+}
+
+impl GtNoise {
+    /// No noise: every visible instance of at least `min_area` pixels, exact masks and labels.
+    pub fn off() -> Self {
+        Self {
+            enabled: false,
+            ..Self::default()
+        }
+    }
+}
+
+/// Detections read from the id image, with the noise model.
+pub struct GroundTruthDetector {
+    labels: HashMap<u32, InstanceLabel>,
+    /// Instances never reported (the table, the robot).
+    pub ignore: Vec<u32>,
+    /// Noise model.
+    pub noise: GtNoise,
+    seed: u64,
+    max_area: HashMap<u32, usize>,
+}
+
+fn morph(mask: &Mask, dilate: bool) -> Mask {
+    let (w, h) = (mask.width as i64, mask.height as i64);
+    let mut out = mask.clone();
+    for y in 0..h {
+        for x in 0..w {
+            let k = (y * w + x) as usize;
+            let neigh = [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)];
+            let any = |want: bool| {
+                neigh.iter().any(|&(a, b)| {
+                    let inside = a >= 0 && b >= 0 && a < w && b < h;
+                    let v = inside && mask.bits[(b * w + a) as usize];
+                    v == want
+                })
+            };
+            if dilate && !mask.bits[k] && any(true) {
+                out.bits[k] = true;
+            }
+            if !dilate && mask.bits[k] && any(false) {
+                out.bits[k] = false;
+            }
+        }
+    }
+    out
+}
+
+impl GroundTruthDetector {
+    /// A detector for instances with the given labels, seeded for the episode.
+    pub fn new(labels: HashMap<u32, InstanceLabel>, noise: GtNoise, seed: u64) -> Self {
+        Self {
+            labels,
+            ignore: Vec::new(),
+            noise,
+            seed,
+            max_area: HashMap::new(),
+        }
+    }
+
+    fn similar_label(&self, id: u32, rng: &mut ChaCha8Rng) -> Option<String> {
+        let me = self.labels.get(&id)?;
+        let mut others: Vec<&str> = self
+            .labels
+            .iter()
+            .filter(|(k, l)| {
+                **k != id
+                    && l.label != me.label
+                    && l.synonyms.iter().any(|s| me.synonyms.contains(s))
+            })
+            .map(|(_, l)| l.label.as_str())
+            .collect();
+        others.sort();
+        others.dedup();
+        (!others.is_empty()).then(|| others[rng.random_range(0..others.len())].to_string())
+    }
+}
+
+impl Detector for GroundTruthDetector {
+    fn name(&self) -> &str {
+        "ground-truth"
+    }
+
+    fn detect(&mut self, frame: &RgbdFrame) -> Result<Vec<Detection>, DetectError> {
+        let ids = frame.ids.as_ref().ok_or(DetectError::NoIds(frame.index))?;
+        let (w, h) = (frame.intrinsics.width, frame.intrinsics.height);
+        if ids.len() != frame.intrinsics.pixel_count() {
+            return Err(DetectError::IdSize {
+                frame: frame.index,
+                got: ids.len(),
+                expected: frame.intrinsics.pixel_count(),
+            });
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0xde7e_c7ed);
+        rng.set_stream(frame.index);
+        let mut areas: HashMap<u32, usize> = HashMap::new();
+        for id in ids {
+            *areas.entry(*id).or_insert(0) += 1;
+        }
+        let mut present: Vec<u32> = areas
+            .keys()
+            .copied()
+            .filter(|id| *id != 0 && self.labels.contains_key(id) && !self.ignore.contains(id))
+            .collect();
+        present.sort();
+        let n = self.noise;
+        let mut out = Vec::new();
+        for id in present {
+            let area = areas[&id];
+            let best = self.max_area.entry(id).or_insert(0);
+            *best = (*best).max(area);
+            let occlusion = 1.0 - area as f64 / *best as f64;
+            if area < n.min_area {
+                continue;
+            }
+            let mut mask = Mask::from_ids(ids, w, h, id);
+            let mut label = self.labels[&id].label.clone();
+            if n.enabled {
+                let small = if area < n.small_area {
+                    1.0 - area as f64 / n.small_area as f64
+                } else {
+                    0.0
+                };
+                let p_miss =
+                    (n.miss_base + n.miss_occlusion * occlusion * occlusion + small).min(1.0);
+                if rng.random_bool(p_miss) {
+                    continue;
+                }
+                if rng.random_bool(n.mask_morph) {
+                    mask = morph(&mask, false);
+                }
+                if rng.random_bool(n.mask_morph) {
+                    mask = morph(&mask, true);
+                }
+                if rng.random_bool(n.confusion) {
+                    if let Some(l) = self.similar_label(id, &mut rng) {
+                        label = l;
+                    }
+                } else if rng.random_bool(n.synonym) {
+                    let syn = &self.labels[&id].synonyms;
+                    if !syn.is_empty() {
+                        label = syn[rng.random_range(0..syn.len())].clone();
+                    }
+                }
+            }
+            let Some(bbox) = mask.bbox() else { continue };
+            let score = if n.enabled {
+                rng.random_range(0.6f32..0.99)
+            } else {
+                1.0
+            };
+            out.push(Detection {
+                bbox,
+                mask,
+                label,
+                score,
+                gt_id: Some(id),
+            });
+        }
+        if n.enabled && rng.random_bool(n.false_positive) && !self.labels.is_empty() {
+            // A small square on the background, labelled as some known class.
+            let (bw, bh) = (12u32.min(w), 12u32.min(h));
+            let (u0, v0) = (rng.random_range(0..=w - bw), rng.random_range(0..=h - bh));
+            let mut mask = Mask::empty(w, h);
+            for v in v0..v0 + bh {
+                for u in u0..u0 + bw {
+                    let k = (v * w + u) as usize;
+                    mask.bits[k] = ids[k] == 0 || self.ignore.contains(&ids[k]);
+                }
+            }
+            let mut keys: Vec<&u32> = self.labels.keys().collect();
+            keys.sort();
+            let label = self.labels[keys[rng.random_range(0..keys.len())]]
+                .label
+                .clone();
+            if let Some(bbox) = mask.bbox() {
+                out.push(Detection {
+                    bbox,
+                    mask,
+                    label,
+                    score: rng.random_range(0.3f32..0.6),
+                    gt_id: None,
+                });
+            }
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Intrinsics, Pose};
+
+    fn frame(ids: Vec<u32>, w: u32, h: u32, index: u64) -> RgbdFrame {
+        RgbdFrame {
+            index,
+            capture_time: 0.0,
+            latency: 0.0,
+            intrinsics: Intrinsics {
+                width: w,
+                height: h,
+                fx: 10.0,
+                fy: 10.0,
+                cx: 5.0,
+                cy: 5.0,
+            },
+            world_from_camera: Pose::IDENTITY,
+            color: vec![0; (w * h * 3) as usize],
+            depth: vec![1.0; (w * h) as usize],
+            ids: Some(ids),
+        }
+    }
+
+    fn labels() -> HashMap<u32, InstanceLabel> {
+        let mut m = HashMap::new();
+        m.insert(
+            2,
+            InstanceLabel {
+                label: "orange".into(),
+                synonyms: vec!["fruit".into(), "citrus".into()],
+            },
+        );
+        m.insert(
+            3,
+            InstanceLabel {
+                label: "lemon".into(),
+                synonyms: vec!["fruit".into(), "citrus".into()],
+            },
+        );
+        m
+    }
+
+    #[test]
+    fn without_noise_every_visible_instance_is_reported_exactly() {
+        let mut ids = vec![0u32; 400];
+        for v in 2..10 {
+            for u in 2..10 {
+                ids[v * 20 + u] = 2;
+                ids[v * 20 + u + 10] = 3;
+            }
+        }
+        let mut d = GroundTruthDetector::new(labels(), GtNoise::off(), 1);
+        let dets = d.detect(&frame(ids, 20, 20, 0)).unwrap();
+        assert_eq!(dets.len(), 2);
+        assert_eq!(
+            (dets[0].label.as_str(), dets[0].gt_id, dets[0].bbox),
+            ("orange", Some(2), [2, 2, 9, 9])
+        );
+        assert_eq!(dets[1].mask.area(), 64);
+    }
+
+    #[test]
+    fn the_noise_model_is_seeded_and_misses_grow_with_occlusion() {
+        // A 40×40 object seen whole once, then 80 % occluded for 300 frames.
+        let full: Vec<u32> = (0..1600).map(|_| 2).collect();
+        let part: Vec<u32> = (0..1600).map(|k| if k < 320 { 2 } else { 0 }).collect();
+        let run = |seed| {
+            let mut d = GroundTruthDetector::new(labels(), GtNoise::default(), seed);
+            d.detect(&frame(full.clone(), 40, 40, 0)).unwrap();
+            (1..=300)
+                .map(|i| d.detect(&frame(part.clone(), 40, 40, i)).unwrap())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(run(5), run(5));
+        let seen = run(5)
+            .iter()
+            .filter(|f| f.iter().any(|d| d.gt_id == Some(2)))
+            .count();
+        // p_miss = 0.02 + 0.6·0.8² = 0.404 → about 179 of 300 seen.
+        assert!((150..210).contains(&seen), "seen {seen}");
+        // Confusions stay among similar classes; synonyms come from the list.
+        for f in run(9) {
+            for d in f.iter().filter(|d| d.gt_id == Some(2)) {
+                assert!(
+                    ["orange", "lemon", "fruit", "citrus"].contains(&d.label.as_str()),
+                    "{}",
+                    d.label
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_frame_without_ids_is_an_error() {
+        let mut f = frame(vec![0; 4], 2, 2, 7);
+        f.ids = None;
+        let mut d = GroundTruthDetector::new(labels(), GtNoise::off(), 1);
+        assert_eq!(d.detect(&f), Err(DetectError::NoIds(7)));
+    }
+}

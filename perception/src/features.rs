@@ -1,0 +1,171 @@
+//! Feature encoders behind traits, so learned encoders (ONNX, a later issue) drop in unchanged.
+//!
+//! Defaults, both deterministic and dependency-free:
+//! - [`ColourHistogram`]: a joint RGB histogram (4 bins per channel) of the masked pixels,
+//!   L2-normalised; enough to tell a red mug from a blue one.
+//! - [`LexicalEncoder`]: feature hashing (FNV-1a) of lower-cased words and character trigrams
+//!   into 256 dimensions, L2-normalised; "coffee mug" is near "mug", far from "banana".
+
+use crate::RgbdFrame;
+use crate::lifting::Mask;
+
+/// Image features of a masked region.
+pub trait VisualEncoder {
+    /// Name written into results.
+    fn name(&self) -> &str;
+    /// The feature of the pixels under `mask` (same size as the frame).
+    fn encode(&self, frame: &RgbdFrame, mask: &Mask) -> Vec<f32>;
+}
+
+/// Text features.
+pub trait TextEncoder {
+    /// Name written into results.
+    fn name(&self) -> &str;
+    /// The feature of a phrase.
+    fn encode(&self, text: &str) -> Vec<f32>;
+}
+
+fn normalise(mut v: Vec<f32>) -> Vec<f32> {
+    let n = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+    if n > 0.0 {
+        for x in &mut v {
+            *x /= n;
+        }
+    }
+    v
+}
+
+/// Joint RGB histogram with `bins` levels per channel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ColourHistogram {
+    /// Levels per channel (default 4, giving 64 dimensions).
+    pub bins: usize,
+}
+
+impl Default for ColourHistogram {
+    fn default() -> Self {
+        Self { bins: 4 }
+    }
+}
+
+impl VisualEncoder for ColourHistogram {
+    fn name(&self) -> &str {
+        "colour-histogram"
+    }
+
+    fn encode(&self, frame: &RgbdFrame, mask: &Mask) -> Vec<f32> {
+        let b = self.bins.max(1);
+        let mut h = vec![0.0f32; b * b * b];
+        let level = |c: u8| (c as usize * b / 256).min(b - 1);
+        for (k, _) in mask.bits.iter().enumerate().filter(|(_, s)| **s) {
+            let Some(px) = frame.color.get(3 * k..3 * k + 3) else {
+                continue;
+            };
+            h[(level(px[0]) * b + level(px[1])) * b + level(px[2])] += 1.0;
+        }
+        normalise(h)
+    }
+}
+
+/// Hashed bag of words and character trigrams.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LexicalEncoder {
+    /// Output dimension (default 256).
+    pub dim: usize,
+}
+
+impl Default for LexicalEncoder {
+    fn default() -> Self {
+        Self { dim: 256 }
+    }
+}
+
+fn fnv1a(s: &str) -> u64 {
+    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+impl TextEncoder for LexicalEncoder {
+    fn name(&self) -> &str {
+        "lexical-hash"
+    }
+
+    fn encode(&self, text: &str) -> Vec<f32> {
+        let d = self.dim.max(1);
+        let mut v = vec![0.0f32; d];
+        let lower = text.to_lowercase();
+        for word in lower
+            .split(|c: char| !c.is_alphanumeric())
+            .filter(|w| !w.is_empty())
+        {
+            v[(fnv1a(word) % d as u64) as usize] += 2.0;
+            let padded: Vec<char> = format!(" {word} ").chars().collect();
+            for t in padded.windows(3) {
+                let g: String = t.iter().collect();
+                v[(fnv1a(&g) % d as u64) as usize] += 1.0;
+            }
+        }
+        normalise(v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tracking::cosine;
+    use crate::{Intrinsics, Pose};
+
+    #[test]
+    fn colour_histograms_tell_red_from_blue() {
+        let k = Intrinsics {
+            width: 2,
+            height: 1,
+            fx: 1.0,
+            fy: 1.0,
+            cx: 1.0,
+            cy: 0.5,
+        };
+        let f = RgbdFrame {
+            index: 0,
+            capture_time: 0.0,
+            latency: 0.0,
+            intrinsics: k,
+            world_from_camera: Pose::IDENTITY,
+            color: vec![200, 20, 20, 20, 20, 200],
+            depth: vec![1.0; 2],
+            ids: None,
+        };
+        let enc = ColourHistogram::default();
+        let red = enc.encode(
+            &f,
+            &Mask {
+                width: 2,
+                height: 1,
+                bits: vec![true, false],
+            },
+        );
+        let blue = enc.encode(
+            &f,
+            &Mask {
+                width: 2,
+                height: 1,
+                bits: vec![false, true],
+            },
+        );
+        assert_eq!(red.len(), 64);
+        // (200, 20, 20) falls in bins (3, 0, 0): index 48.
+        assert_eq!(red[48], 1.0);
+        assert_eq!(cosine(&red, &blue), 0.0);
+    }
+
+    #[test]
+    fn lexical_similarity_follows_shared_words() {
+        let e = LexicalEncoder::default();
+        let mug = e.encode("mug");
+        assert!(cosine(&mug, &e.encode("coffee mug")) > 0.5);
+        assert!(cosine(&mug, &e.encode("Mug")) > 0.999);
+        assert!(cosine(&mug, &e.encode("banana")) < 0.3);
+        assert_eq!(e.encode("mug"), e.encode("mug"));
+    }
+}
