@@ -16,6 +16,7 @@ pub mod detector;
 pub mod features;
 pub mod frame;
 pub mod lifting;
+pub mod pipeline;
 pub mod pose;
 pub mod recording;
 pub mod tracking;

@@ -193,10 +193,10 @@ impl Tracker {
         let cfg = self.config;
         // Tracks that can be matched: active, or lost within the grace period.
         for tr in &mut self.tracks {
-            if let TrackState::Lost { since } = tr.state {
-                if t - since > cfg.grace_period {
-                    tr.state = TrackState::Gone;
-                }
+            if let TrackState::Lost { since } = tr.state
+                && t - since > cfg.grace_period
+            {
+                tr.state = TrackState::Gone;
             }
         }
         let candidates: Vec<usize> = (0..self.tracks.len())

@@ -1,0 +1,187 @@
+//! The per-frame pipeline: detect → lift → featurise → associate, producing one frame graph per
+//! frame with its latency tag (τ_n, Δt_n) and every node's observation time τ_n + Δt_n.
+//!
+//! Spatial edges, latency-aligned queries and the task-oriented subgraph build on these frame
+//! graphs (issue 4, still open).
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::RgbdFrame;
+use crate::assignment::AssignmentError;
+use crate::detector::{DetectError, Detector};
+use crate::features::{TextEncoder, VisualEncoder};
+use crate::lifting::{LiftConfig, lift};
+use crate::tracking::{Observation, TemporalEdge, TrackId, Tracker, TrackerConfig};
+
+/// One object node of a frame graph.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Node {
+    /// Track id (stable across frames).
+    pub track: TrackId,
+    /// Open-vocabulary label as detected.
+    pub label: String,
+    /// Detection score.
+    pub score: f32,
+    /// Bounding box (u_min, v_min, u_max, v_max).
+    pub bbox: [u32; 4],
+    /// Centroid (m, world).
+    pub centroid: Vec3,
+    /// Size (m).
+    pub size: Vec3,
+    /// Downsampled points (m, world).
+    pub points: Vec<Vec3>,
+    /// Visual feature f_img.
+    pub f_img: Vec<f32>,
+    /// Text feature f_txt of the label.
+    pub f_txt: Vec<f32>,
+    /// Observation time τ_n + Δt_n (s).
+    pub observed_at: f64,
+    /// Ground-truth instance (evaluation only).
+    pub gt_id: Option<u32>,
+}
+
+/// The graph of one frame M_n.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameGraph {
+    /// Frame index n.
+    pub frame: u64,
+    /// Capture time τ_n (s).
+    pub capture_time: f64,
+    /// Transmission latency Δt_n (s).
+    pub latency: f64,
+    /// Object nodes.
+    pub nodes: Vec<Node>,
+    /// Temporal edges created by this frame.
+    pub temporal: Vec<TemporalEdge>,
+    /// Detections dropped, with the reason (empty mask, no valid depth, …).
+    pub skipped: Vec<String>,
+}
+
+/// Why a frame could not be processed at all.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum PipelineError {
+    /// The detector failed.
+    #[error(transparent)]
+    Detect(#[from] DetectError),
+    /// Association failed (non-finite costs from non-finite inputs).
+    #[error(transparent)]
+    Assign(#[from] AssignmentError),
+    /// Frame buffers do not match the intrinsics.
+    #[error("frame {frame}: {what} has {got} values, expected {expected}")]
+    BufferSize {
+        /// Frame index.
+        frame: u64,
+        /// Which buffer.
+        what: &'static str,
+        /// Values present.
+        got: usize,
+        /// Values expected.
+        expected: usize,
+    },
+}
+
+/// Detect, lift, featurise and associate, frame after frame.
+pub struct Pipeline {
+    detector: Box<dyn Detector>,
+    visual: Box<dyn VisualEncoder>,
+    text: Box<dyn TextEncoder>,
+    /// Lifting settings.
+    pub lift: LiftConfig,
+    tracker: Tracker,
+    graphs: Vec<FrameGraph>,
+}
+
+impl Pipeline {
+    /// A pipeline over the given detector and encoders.
+    pub fn new(
+        detector: Box<dyn Detector>,
+        visual: Box<dyn VisualEncoder>,
+        text: Box<dyn TextEncoder>,
+        tracker: TrackerConfig,
+    ) -> Self {
+        Self {
+            detector,
+            visual,
+            text,
+            lift: LiftConfig::default(),
+            tracker: Tracker::new(tracker),
+            graphs: Vec::new(),
+        }
+    }
+
+    /// The frame graphs so far.
+    pub fn graphs(&self) -> &[FrameGraph] {
+        &self.graphs
+    }
+
+    /// The tracker.
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+
+    /// Processes one frame and returns its graph.
+    pub fn process(&mut self, frame: &RgbdFrame) -> Result<&FrameGraph, PipelineError> {
+        let n = frame.intrinsics.pixel_count();
+        for (what, got, expected) in [
+            ("depth", frame.depth.len(), n),
+            ("color", frame.color.len(), 3 * n),
+        ] {
+            if got != expected {
+                return Err(PipelineError::BufferSize {
+                    frame: frame.index,
+                    what,
+                    got,
+                    expected,
+                });
+            }
+        }
+        let detections = self.detector.detect(frame)?;
+        let observed_at = frame.capture_time + frame.latency;
+        let mut nodes = Vec::new();
+        let mut observations = Vec::new();
+        let mut skipped = Vec::new();
+        for d in detections {
+            match lift(frame, &d.mask, &self.lift) {
+                Ok(l) => {
+                    let f_img = self.visual.encode(frame, &d.mask);
+                    observations.push(Observation {
+                        label: d.label.clone(),
+                        centroid: l.centroid,
+                        size: l.size,
+                        f_img: f_img.clone(),
+                    });
+                    nodes.push(Node {
+                        track: TrackId(0),
+                        f_txt: self.text.encode(&d.label),
+                        label: d.label,
+                        score: d.score,
+                        bbox: d.bbox,
+                        centroid: l.centroid,
+                        size: l.size,
+                        points: l.points,
+                        f_img,
+                        observed_at,
+                        gt_id: d.gt_id,
+                    });
+                }
+                Err(e) => skipped.push(format!("`{}` at {:?}: {e}", d.label, d.bbox)),
+            }
+        }
+        let assoc = self
+            .tracker
+            .update(frame.index, observed_at, &observations)?;
+        for (node, track) in nodes.iter_mut().zip(&assoc.tracks) {
+            node.track = *track;
+        }
+        self.graphs.push(FrameGraph {
+            frame: frame.index,
+            capture_time: frame.capture_time,
+            latency: frame.latency,
+            nodes,
+            temporal: assoc.edges,
+            skipped,
+        });
+        Ok(self.graphs.last().expect("just pushed"))
+    }
+}
