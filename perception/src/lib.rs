@@ -19,6 +19,7 @@ pub mod lifting;
 pub mod pipeline;
 pub mod pose;
 pub mod recording;
+pub mod spatial;
 pub mod tracking;
 
 pub use camera::{CameraError, Intrinsics, Resolution};
