@@ -15,9 +15,9 @@ fn assets() -> PathBuf {
 }
 
 fn reference() -> serde_json::Value {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/reference/xarm6-fk.json");
-    serde_json::from_str(&std::fs::read_to_string(p).expect("shared/reference/xarm6-fk.json"))
-        .unwrap()
+    // A copy of shared/reference/xarm6-fk.json (pybullet FK of UFACTORY's URDF).
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/xarm6-fk.json");
+    serde_json::from_str(&std::fs::read_to_string(p).expect("tests/data/xarm6-fk.json")).unwrap()
 }
 
 fn iso(v: &serde_json::Value) -> na::Isometry3<f64> {
