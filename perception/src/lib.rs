@@ -15,6 +15,7 @@ pub mod camera;
 pub mod detector;
 pub mod features;
 pub mod frame;
+pub mod graph;
 pub mod lifting;
 pub mod pipeline;
 pub mod pose;

@@ -12,7 +12,49 @@ use crate::assignment::AssignmentError;
 use crate::detector::{DetectError, Detector};
 use crate::features::{TextEncoder, VisualEncoder};
 use crate::lifting::{LiftConfig, lift};
+use crate::spatial::{Box3, Relation, SpatialConfig, relations};
 use crate::tracking::{Observation, TemporalEdge, TrackId, Tracker, TrackerConfig};
+
+/// A spatial edge `subject relation object` between two nodes of a frame graph.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpatialEdge {
+    /// Subject track.
+    pub subject: TrackId,
+    /// The relation.
+    pub relation: Relation,
+    /// Object track.
+    pub object: TrackId,
+}
+
+/// Every relation between every ordered pair of nodes.
+pub fn spatial_edges(
+    nodes: &[Node],
+    world_from_camera: &crate::Pose,
+    cfg: &SpatialConfig,
+) -> Vec<SpatialEdge> {
+    let boxes: Vec<Box3> = nodes
+        .iter()
+        .map(|n| Box3 {
+            centre: n.centroid,
+            size: n.size,
+        })
+        .collect();
+    let mut out = Vec::new();
+    for (i, a) in nodes.iter().enumerate() {
+        for (j, b) in nodes.iter().enumerate() {
+            if i != j {
+                for relation in relations(&boxes[i], &boxes[j], world_from_camera, cfg) {
+                    out.push(SpatialEdge {
+                        subject: a.track,
+                        relation,
+                        object: b.track,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
 
 /// One object node of a frame graph.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -54,6 +96,8 @@ pub struct FrameGraph {
     pub nodes: Vec<Node>,
     /// Temporal edges created by this frame.
     pub temporal: Vec<TemporalEdge>,
+    /// Spatial edges among this frame's nodes (by track id).
+    pub spatial: Vec<SpatialEdge>,
     /// Detections dropped, with the reason (empty mask, no valid depth, …).
     pub skipped: Vec<String>,
 }
@@ -88,6 +132,8 @@ pub struct Pipeline {
     text: Box<dyn TextEncoder>,
     /// Lifting settings.
     pub lift: LiftConfig,
+    /// Spatial-relation thresholds.
+    pub spatial: SpatialConfig,
     tracker: Tracker,
     graphs: Vec<FrameGraph>,
 }
@@ -105,6 +151,7 @@ impl Pipeline {
             visual,
             text,
             lift: LiftConfig::default(),
+            spatial: SpatialConfig::default(),
             tracker: Tracker::new(tracker),
             graphs: Vec::new(),
         }
@@ -174,12 +221,14 @@ impl Pipeline {
         for (node, track) in nodes.iter_mut().zip(&assoc.tracks) {
             node.track = *track;
         }
+        let spatial = spatial_edges(&nodes, &frame.world_from_camera, &self.spatial);
         self.graphs.push(FrameGraph {
             frame: frame.index,
             capture_time: frame.capture_time,
             latency: frame.latency,
             nodes,
             temporal: assoc.edges,
+            spatial,
             skipped,
         });
         Ok(self.graphs.last().expect("just pushed"))

@@ -7,6 +7,7 @@ use std::collections::{BTreeSet, HashMap};
 use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
 use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
 use stovsg_perception::pipeline::Pipeline;
+use stovsg_perception::spatial::Relation;
 use stovsg_perception::tracking::{TemporalLabel, TrackerConfig};
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
 use stovsg_tests::temp_scene;
@@ -125,6 +126,16 @@ fn an_object_hidden_and_seen_again_within_the_grace_period_keeps_its_track() {
         .collect();
     assert!(
         labels.contains(&TemporalLabel::Disappeared) && labels.contains(&TemporalLabel::Reappeared)
+    );
+    // Spatial edges: from this camera (looking along −x) the blue mug, at larger y, is to the right.
+    let blue_track = *blue_tracks.iter().next().unwrap();
+    let g = &pipeline.graphs()[5];
+    assert!(
+        g.spatial.iter().any(|e| e.subject == blue_track
+            && e.relation == Relation::RightOf
+            && e.object == track),
+        "{:?}",
+        g.spatial
     );
     // Latency tags: every graph carries (τ_n, Δt_n) and nodes their observation time.
     let g = &pipeline.graphs()[40];

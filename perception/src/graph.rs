@@ -1,0 +1,159 @@
+//! The spatio-temporal graph: the sequence of frame graphs with their latency tags, and the
+//! queries the planner needs to recover what the operator saw.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::pipeline::{FrameGraph, Node};
+use crate::tracking::{TemporalEdge, TrackId};
+
+/// Frame graphs in capture order.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SceneGraph {
+    /// The frame graphs M_n.
+    pub frames: Vec<FrameGraph>,
+}
+
+/// One observation of a track.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HistoryEntry {
+    /// Frame index.
+    pub frame: u64,
+    /// Observation time τ_n + Δt_n (s).
+    pub observed_at: f64,
+    /// Centroid then (m).
+    pub centroid: Vec3,
+    /// Label then.
+    pub label: String,
+}
+
+impl SceneGraph {
+    /// A graph from frame graphs (in capture order).
+    pub fn new(frames: Vec<FrameGraph>) -> Self {
+        Self { frames }
+    }
+
+    /// The frame graph the operator was seeing at local time `t`: the latest n with
+    /// τ_n + Δt_n ≤ t (frames arrive in capture order but latencies vary, so all are checked).
+    pub fn seen_at(&self, t: f64) -> Option<&FrameGraph> {
+        self.frames
+            .iter()
+            .filter(|g| g.capture_time + g.latency <= t)
+            .max_by(|a, b| a.capture_time.total_cmp(&b.capture_time))
+    }
+
+    /// Every observation of a track, oldest first.
+    pub fn history(&self, track: TrackId) -> Vec<HistoryEntry> {
+        self.frames
+            .iter()
+            .flat_map(|g| {
+                g.nodes
+                    .iter()
+                    .filter(move |n| n.track == track)
+                    .map(move |n| HistoryEntry {
+                        frame: g.frame,
+                        observed_at: n.observed_at,
+                        centroid: n.centroid,
+                        label: n.label.clone(),
+                    })
+            })
+            .collect()
+    }
+
+    /// The latest node of a track (its current state; possibly from before an occlusion) and
+    /// whether it is in the newest frame.
+    pub fn current(&self, track: TrackId) -> Option<(&Node, bool)> {
+        let newest = self.frames.last()?.frame;
+        self.frames.iter().rev().find_map(|g| {
+            g.nodes
+                .iter()
+                .find(|n| n.track == track)
+                .map(|n| (n, g.frame == newest))
+        })
+    }
+
+    /// Temporal edges of frames observed in (t0, t1].
+    pub fn changes_between(&self, t0: f64, t1: f64) -> Vec<&TemporalEdge> {
+        self.frames
+            .iter()
+            .filter(|g| {
+                let t = g.capture_time + g.latency;
+                t > t0 && t <= t1
+            })
+            .flat_map(|g| g.temporal.iter())
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tracking::TemporalLabel;
+
+    fn node(track: u64, x: f32, at: f64) -> Node {
+        Node {
+            track: TrackId(track),
+            label: "mug".into(),
+            score: 1.0,
+            bbox: [0; 4],
+            centroid: Vec3::new(x, 0.0, 0.0),
+            size: Vec3::splat(0.08),
+            points: vec![],
+            f_img: vec![],
+            f_txt: vec![],
+            observed_at: at,
+            gt_id: None,
+        }
+    }
+
+    fn frame(
+        n: u64,
+        tau: f64,
+        dt: f64,
+        nodes: Vec<Node>,
+        temporal: Vec<TemporalEdge>,
+    ) -> FrameGraph {
+        FrameGraph {
+            frame: n,
+            capture_time: tau,
+            latency: dt,
+            nodes,
+            temporal,
+            spatial: vec![],
+            skipped: vec![],
+        }
+    }
+
+    #[test]
+    fn latency_aligned_queries() {
+        let moved = TemporalEdge {
+            track: TrackId(1),
+            from_frame: 1,
+            to_frame: 2,
+            label: TemporalLabel::Moved,
+            displacement: 0.2,
+        };
+        // Frames at τ = 0, 0.1, 0.2 with 0.5 s of latency: frame 2 reaches the operator at 0.7 s.
+        let g = SceneGraph::new(vec![
+            frame(
+                0,
+                0.0,
+                0.5,
+                vec![node(1, 0.0, 0.5), node(2, 1.0, 0.5)],
+                vec![],
+            ),
+            frame(1, 0.1, 0.5, vec![node(1, 0.0, 0.6)], vec![]),
+            frame(2, 0.2, 0.5, vec![node(1, 0.2, 0.7)], vec![moved.clone()]),
+        ]);
+        assert!(g.seen_at(0.4).is_none());
+        assert_eq!(g.seen_at(0.65).unwrap().frame, 1);
+        assert_eq!(g.seen_at(10.0).unwrap().frame, 2);
+        let h = g.history(TrackId(1));
+        assert_eq!(h.iter().map(|e| e.frame).collect::<Vec<_>>(), vec![0, 1, 2]);
+        assert_eq!(h[2].centroid.x, 0.2);
+        let (n, now) = g.current(TrackId(2)).unwrap();
+        assert_eq!((n.centroid.x, now), (1.0, false));
+        assert_eq!(g.changes_between(0.6, 0.7), vec![&moved]);
+        assert!(g.changes_between(0.0, 0.6).is_empty());
+    }
+}
