@@ -165,6 +165,197 @@ pub fn decode_npy_u32(bytes: &[u8]) -> Result<(Vec<u32>, u32, u32), NpyError> {
     Ok((data, width, height))
 }
 
+/// One instance listed in `instances.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RecordedInstance {
+    /// Id in the id images.
+    pub id: u32,
+    /// Instance name.
+    pub name: String,
+    /// Open-vocabulary label.
+    pub label: String,
+    /// Synonyms.
+    #[serde(default)]
+    pub synonyms: Vec<String>,
+}
+
+/// Why a recording (or one of its frames) could not be read; always names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// A file is missing or unreadable.
+    #[error("{}: {source}", file.display())]
+    Io {
+        /// The file.
+        file: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A file's content is malformed.
+    #[error("{}: {message}", file.display())]
+    Format {
+        /// The file.
+        file: std::path::PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Reads the folder `stovsg render` (or a real-camera recorder) writes.
+#[derive(Clone, Debug)]
+pub struct RecordingReader {
+    dir: std::path::PathBuf,
+    /// `camera.json`.
+    pub manifest: RecordingManifest,
+    /// `instances.json`, when present.
+    pub instances: Vec<RecordedInstance>,
+}
+
+fn read_bytes(path: &std::path::Path) -> Result<Vec<u8>, RecordingError> {
+    std::fs::read(path).map_err(|source| RecordingError::Io {
+        file: path.to_path_buf(),
+        source,
+    })
+}
+
+fn format_err(path: &std::path::Path, message: impl Into<String>) -> RecordingError {
+    RecordingError::Format {
+        file: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+/// Decodes a PNG; returns (width, height, colour type, bit depth, bytes).
+fn decode_png(
+    path: &std::path::Path,
+) -> Result<(u32, u32, png::ColorType, png::BitDepth, Vec<u8>), RecordingError> {
+    let bytes = read_bytes(path)?;
+    let dec = png::Decoder::new(std::io::Cursor::new(bytes));
+    let mut reader = dec
+        .read_info()
+        .map_err(|e| format_err(path, format!("not a PNG: {e}")))?;
+    let size = reader
+        .output_buffer_size()
+        .ok_or_else(|| format_err(path, "PNG too large"))?;
+    let mut buf = vec![0; size];
+    let info = reader
+        .next_frame(&mut buf)
+        .map_err(|e| format_err(path, format!("corrupt PNG: {e}")))?;
+    buf.truncate(info.buffer_size());
+    Ok((
+        info.width,
+        info.height,
+        info.color_type,
+        info.bit_depth,
+        buf,
+    ))
+}
+
+impl RecordingReader {
+    /// Opens a recording folder: reads and checks `camera.json` (and `instances.json` if present).
+    pub fn open(dir: &std::path::Path) -> Result<Self, RecordingError> {
+        let cam = dir.join("camera.json");
+        let manifest: RecordingManifest = serde_json::from_slice(&read_bytes(&cam)?)
+            .map_err(|e| format_err(&cam, format!("not a recording manifest: {e}")))?;
+        if manifest.format != FORMAT {
+            return Err(format_err(
+                &cam,
+                format!("format `{}`, expected `{FORMAT}`", manifest.format),
+            ));
+        }
+        manifest
+            .intrinsics
+            .validate()
+            .map_err(|e| format_err(&cam, e.to_string()))?;
+        if !(manifest.depth_unit.is_finite() && manifest.depth_unit > 0.0) {
+            return Err(format_err(
+                &cam,
+                format!("depth_unit {} must be > 0", manifest.depth_unit),
+            ));
+        }
+        let inst = dir.join("instances.json");
+        let instances = if inst.is_file() {
+            serde_json::from_slice(&read_bytes(&inst)?)
+                .map_err(|e| format_err(&inst, format!("not an instance list: {e}")))?
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            manifest,
+            instances,
+        })
+    }
+
+    /// Number of frames listed.
+    pub fn len(&self) -> usize {
+        self.manifest.frames.len()
+    }
+
+    /// Whether no frame is listed.
+    pub fn is_empty(&self) -> bool {
+        self.manifest.frames.is_empty()
+    }
+
+    /// Reads frame `k` of the list (colour, depth in metres, ids when recorded).
+    pub fn frame(&self, k: usize) -> Result<crate::RgbdFrame, RecordingError> {
+        let cam = self.dir.join("camera.json");
+        let e = self.manifest.frames.get(k).ok_or_else(|| {
+            format_err(
+                &cam,
+                format!("no frame {k} (the recording has {})", self.len()),
+            )
+        })?;
+        let kx = self.manifest.intrinsics;
+        let (w, h) = (kx.width, kx.height);
+        let cpath = self.dir.join(&e.color);
+        let (cw, ch, ct, cd, color) = decode_png(&cpath)?;
+        if (cw, ch) != (w, h) || ct != png::ColorType::Rgb || cd != png::BitDepth::Eight {
+            return Err(format_err(
+                &cpath,
+                format!("expected {w}×{h} RGB8, found {cw}×{ch} {ct:?} {cd:?}"),
+            ));
+        }
+        let dpath = self.dir.join(&e.depth);
+        let (dw, dh, dt, dd, raw) = decode_png(&dpath)?;
+        if (dw, dh) != (w, h) || dt != png::ColorType::Grayscale || dd != png::BitDepth::Sixteen {
+            return Err(format_err(
+                &dpath,
+                format!("expected {w}×{h} 16-bit greyscale, found {dw}×{dh} {dt:?} {dd:?}"),
+            ));
+        }
+        let unit = self.manifest.depth_unit;
+        let depth = raw
+            .chunks_exact(2)
+            .map(|b| u16::from_be_bytes([b[0], b[1]]) as f32 * unit)
+            .collect();
+        let ids = match &e.ids {
+            None => None,
+            Some(name) => {
+                let ipath = self.dir.join(name);
+                let (ids, iw, ih) = decode_npy_u32(&read_bytes(&ipath)?)
+                    .map_err(|er| format_err(&ipath, er.to_string()))?;
+                if (iw, ih) != (w, h) {
+                    return Err(format_err(
+                        &ipath,
+                        format!("ids are {iw}×{ih}, expected {w}×{h}"),
+                    ));
+                }
+                Some(ids)
+            }
+        };
+        Ok(crate::RgbdFrame {
+            index: e.index,
+            capture_time: e.capture_time,
+            latency: 0.0,
+            intrinsics: kx,
+            world_from_camera: self.manifest.world_from_camera,
+            color,
+            depth,
+            ids,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
