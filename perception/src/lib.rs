@@ -13,6 +13,7 @@
 pub mod assignment;
 pub mod camera;
 pub mod detector;
+pub mod eval;
 pub mod features;
 pub mod frame;
 pub mod graph;

@@ -27,6 +27,9 @@ pub struct TrackerConfig {
     /// A matched track whose centroid moved more than this (m) since its last observation gets a
     /// `moved` edge.
     pub moved_threshold: f64,
+    /// Observations before a track is confirmed; a tentative track that is missed is dropped at
+    /// once (a one-frame false positive never becomes an object).
+    pub min_hits: u32,
 }
 
 impl Default for TrackerConfig {
@@ -39,6 +42,7 @@ impl Default for TrackerConfig {
             eta: 0.5,
             grace_period: 3.0,
             moved_threshold: 0.03,
+            min_hits: 3,
         }
     }
 }
@@ -120,6 +124,15 @@ pub struct Track {
     pub last_seen: f64,
     /// State.
     pub state: TrackState,
+    /// Times matched (including the first observation).
+    pub hits: u32,
+}
+
+impl Track {
+    /// Whether the track has been seen often enough to count as an object.
+    pub fn confirmed(&self, cfg: &TrackerConfig) -> bool {
+        self.hits >= cfg.min_hits
+    }
 }
 
 /// The outcome of one frame's association.
@@ -236,12 +249,18 @@ impl Tracker {
             tr.last_frame = frame;
             tr.last_seen = t;
             tr.state = TrackState::Active;
+            tr.hits += 1;
             out.tracks[c] = tr.id;
         }
         for (r, &i) in candidates.iter().enumerate() {
             let tr = &mut self.tracks[i];
             if !matched_track[r] && tr.state == TrackState::Active {
-                tr.state = TrackState::Lost { since: t };
+                // A tentative track that is missed was never an object.
+                tr.state = if tr.hits < cfg.min_hits {
+                    TrackState::Gone
+                } else {
+                    TrackState::Lost { since: t }
+                };
                 out.edges.push(TemporalEdge {
                     track: tr.id,
                     from_frame: tr.last_frame,
@@ -264,6 +283,7 @@ impl Tracker {
                 last_frame: frame,
                 last_seen: t,
                 state: TrackState::Active,
+                hits: 1,
             });
             out.tracks[c] = id;
             out.edges.push(TemporalEdge {
@@ -321,7 +341,11 @@ mod tests {
 
     #[test]
     fn tracks_persist_move_disappear_and_reappear_within_the_grace_period() {
-        let mut t = Tracker::new(TrackerConfig::default());
+        // Confirm tracks at once, to follow each step by hand.
+        let mut t = Tracker::new(TrackerConfig {
+            min_hits: 1,
+            ..TrackerConfig::default()
+        });
         let red = [1.0, 0.0];
         let blue = [0.0, 1.0];
         let f0 = t
@@ -374,8 +398,35 @@ mod tests {
     }
 
     #[test]
-    fn after_the_grace_period_a_track_is_gone() {
+    fn a_tentative_track_that_is_missed_is_dropped() {
         let mut t = Tracker::new(TrackerConfig::default());
+        t.update(
+            0,
+            0.0,
+            &[obs("ball", 0.0, [1.0, 0.0]), obs("ghost", 0.5, [0.0, 1.0])],
+        )
+        .unwrap();
+        for k in 1..3 {
+            t.update(k, 0.1 * k as f64, &[obs("ball", 0.0, [1.0, 0.0])])
+                .unwrap();
+        }
+        let cfg = t.config;
+        assert!(t.track(TrackId(1)).unwrap().confirmed(&cfg));
+        assert_eq!(t.track(TrackId(2)).unwrap().state, TrackState::Gone);
+        // The confirmed one survives a miss.
+        t.update(3, 0.3, &[]).unwrap();
+        assert!(matches!(
+            t.track(TrackId(1)).unwrap().state,
+            TrackState::Lost { .. }
+        ));
+    }
+
+    #[test]
+    fn after_the_grace_period_a_track_is_gone() {
+        let mut t = Tracker::new(TrackerConfig {
+            min_hits: 1,
+            ..TrackerConfig::default()
+        });
         t.update(0, 0.0, &[obs("ball", 0.0, [1.0, 0.0])]).unwrap();
         t.update(1, 0.1, &[]).unwrap();
         let f = t.update(2, 5.0, &[obs("ball", 0.0, [1.0, 0.0])]).unwrap();
