@@ -22,6 +22,7 @@ pub mod pipeline;
 pub mod pose;
 pub mod recording;
 pub mod spatial;
+pub mod subgraph;
 pub mod tracking;
 
 pub use camera::{CameraError, Intrinsics, Resolution};

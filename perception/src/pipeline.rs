@@ -75,7 +75,8 @@ pub struct Node {
     pub points: Vec<Vec3>,
     /// Visual feature f_img.
     pub f_img: Vec<f32>,
-    /// Text feature f_txt of the label.
+    /// Text feature f_txt of the label (not serialised: it is recomputed from the label).
+    #[serde(skip)]
     pub f_txt: Vec<f32>,
     /// Observation time τ_n + Δt_n (s).
     pub observed_at: f64,
@@ -132,6 +133,8 @@ pub struct Pipeline {
     text: Box<dyn TextEncoder>,
     /// Lifting settings.
     pub lift: LiftConfig,
+    /// Points kept per node in the frame graph (the lifting itself uses `lift.max_points`).
+    pub node_points: usize,
     /// Spatial-relation thresholds.
     pub spatial: SpatialConfig,
     tracker: Tracker,
@@ -151,6 +154,7 @@ impl Pipeline {
             visual,
             text,
             lift: LiftConfig::default(),
+            node_points: 64,
             spatial: SpatialConfig::default(),
             tracker: Tracker::new(tracker),
             graphs: Vec::new(),
@@ -206,7 +210,10 @@ impl Pipeline {
                         bbox: d.bbox,
                         centroid: l.centroid,
                         size: l.size,
-                        points: l.points,
+                        points: {
+                            let stride = l.points.len().div_ceil(self.node_points.max(1)).max(1);
+                            l.points.iter().step_by(stride).copied().collect()
+                        },
                         f_img,
                         observed_at,
                         gt_id: d.gt_id,

@@ -5,5 +5,6 @@
 //! arrive with issue 6.
 
 pub mod bench;
+pub mod graph_cmd;
 pub mod render_cmd;
 pub mod robot_cmd;

@@ -5,7 +5,20 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use stovsg_scenarios::{bench, render_cmd, robot_cmd};
+use stovsg_scenarios::{bench, graph_cmd, render_cmd, robot_cmd};
+
+/// `println!` that stops quietly when stdout is closed (e.g. piped into `head`).
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write;
+        if let Err(e) = writeln!(std::io::stdout(), $($t)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+            return Err(e.into());
+        }
+    }};
+}
 
 /// Latency-robust teleoperation testbed: simulated tabletop, RGB-D camera, ST-OVSG.
 #[derive(Parser)]
@@ -56,6 +69,45 @@ enum Command {
     Robot {
         #[command(subcommand)]
         what: RobotCommand,
+    },
+    /// The spatio-temporal open-vocabulary scene graph of a recording.
+    Graph {
+        #[command(subcommand)]
+        what: GraphCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum GraphCommand {
+    /// Build the graph of a recording folder (as `stovsg render` writes) and save it as JSON.
+    Build {
+        /// Recording folder.
+        #[arg(long)]
+        frames: PathBuf,
+        /// Output file.
+        #[arg(long, default_value = "graph.json")]
+        out: PathBuf,
+    },
+    /// Build the graph and score it against the recording's truth.json.
+    Eval {
+        /// Recording folder.
+        #[arg(long)]
+        frames: PathBuf,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the task-oriented subgraph JSON of a command.
+    Query {
+        /// A graph saved by `graph build`.
+        #[arg(long)]
+        graph: PathBuf,
+        /// The command text.
+        #[arg(long)]
+        command: String,
+        /// Issue time τ_u (s).
+        #[arg(long, allow_negative_numbers = true)]
+        issued_at: f64,
     },
 }
 
@@ -196,7 +248,7 @@ fn run() -> Result<()> {
             );
             let manifest = render_cmd::run(&job, |done, _| bar.set_position(done))?;
             bar.finish_and_clear();
-            println!(
+            outln!(
                 "wrote {} frames ({}x{}) to {}",
                 manifest.frames.len(),
                 manifest.intrinsics.width,
@@ -217,15 +269,19 @@ fn run() -> Result<()> {
             }
             let b = bench::render_bench(&scene, frames)?;
             if json {
-                println!("{}", serde_json::to_string(&b)?);
+                outln!("{}", serde_json::to_string(&b)?);
             } else {
-                println!(
+                outln!(
                     "renderer on {} ({}, {}), scene `{}` with {} instances",
-                    b.adapter.name, b.adapter.backend, b.adapter.device_type, b.scene, b.instances
+                    b.adapter.name,
+                    b.adapter.backend,
+                    b.adapter.device_type,
+                    b.scene,
+                    b.instances
                 );
-                println!("{:>10} {:>10} {:>12}", "size", "frames/s", "median ms");
+                outln!("{:>10} {:>10} {:>12}", "size", "frames/s", "median ms");
                 for r in &b.results {
-                    println!(
+                    outln!(
                         "{:>10} {:>10.1} {:>12.2}",
                         format!("{}x{}", r.width, r.height),
                         r.fps,
@@ -249,9 +305,9 @@ fn run() -> Result<()> {
             })?;
             bar.finish_and_clear();
             if json {
-                println!("{}", serde_json::to_string(&r)?);
+                outln!("{}", serde_json::to_string(&r)?);
             } else {
-                println!(
+                outln!(
                     "pick-and-place: {}/{} succeeded ({:.1} %), largest slip in transport {:.1} mm",
                     r.successes,
                     r.trials,
@@ -259,7 +315,7 @@ fn run() -> Result<()> {
                     1e3 * r.max_slip
                 );
                 for (cause, n) in &r.failures {
-                    println!("  {n:>4} × {cause}");
+                    outln!("  {n:>4} × {cause}");
                 }
             }
         }
@@ -268,11 +324,15 @@ fn run() -> Result<()> {
         } => {
             let b = bench::physics_bench(&scene, steps.max(1))?;
             if json {
-                println!("{}", serde_json::to_string(&b)?);
+                outln!("{}", serde_json::to_string(&b)?);
             } else {
-                println!(
+                outln!(
                     "physics: scene `{}`, {} bodies, dt {:.5} s, arm moving: {:.0} steps/s (sleeping on), {:.0} steps/s (sleeping off)",
-                    b.scene, b.bodies, b.timestep, b.steps_per_s, b.steps_per_s_no_sleep
+                    b.scene,
+                    b.bodies,
+                    b.timestep,
+                    b.steps_per_s,
+                    b.steps_per_s_no_sleep
                 );
             }
         }
@@ -281,13 +341,75 @@ fn run() -> Result<()> {
         } => {
             let b = bench::ik_bench(&assets(), poses.max(1), seed)?;
             if json {
-                println!("{}", serde_json::to_string(&b)?);
+                outln!("{}", serde_json::to_string(&b)?);
             } else {
-                println!(
+                outln!(
                     "IK: {}/{} solved to 0.1 mm / 1 mrad; median {:.0} µs, p95 {:.0} µs",
-                    b.solved, b.poses, b.median_us, b.p95_us
+                    b.solved,
+                    b.poses,
+                    b.median_us,
+                    b.p95_us
                 );
             }
+        }
+        Command::Graph {
+            what: GraphCommand::Build { frames, out },
+        } => {
+            let built = graph_cmd::build(&frames)?;
+            std::fs::write(&out, serde_json::to_string(&built)?)
+                .with_context(|| format!("{}: cannot write", out.display()))?;
+            outln!(
+                "graph of {} frames ({} unreadable, {} detections dropped), {} tracks, written to {}",
+                built.frames,
+                built.bad_frames.len(),
+                built.skipped_detections,
+                built
+                    .graph
+                    .frames
+                    .iter()
+                    .flat_map(|g| g.nodes.iter().map(|n| n.track))
+                    .collect::<std::collections::BTreeSet<_>>()
+                    .len(),
+                out.display()
+            );
+            for b in &built.bad_frames {
+                eprintln!("warning: {b}");
+            }
+        }
+        Command::Graph {
+            what: GraphCommand::Eval { frames, json },
+        } => {
+            let e = graph_cmd::eval(&frames)?;
+            if json {
+                outln!("{}", serde_json::to_string(&e)?);
+            } else {
+                let r = &e.report;
+                outln!(
+                    "node accuracy {:.3} ({}/{} tracks), spatial-edge accuracy {:.3} ({} edges), temporal-edge accuracy {:.3} ({} edges), {} ID switches, {} fragmentations; {} frames, {} unreadable",
+                    r.node_accuracy,
+                    r.correct_tracks,
+                    r.tracks,
+                    r.spatial_accuracy,
+                    r.spatial_edges,
+                    r.temporal_accuracy,
+                    r.temporal_edges,
+                    r.id_switches,
+                    r.fragmentations,
+                    e.frames,
+                    e.bad_frames.len()
+                );
+            }
+        }
+        Command::Graph {
+            what:
+                GraphCommand::Query {
+                    graph,
+                    command,
+                    issued_at,
+                },
+        } => {
+            let s = graph_cmd::query(&graph, &command, issued_at)?;
+            outln!("{}", serde_json::to_string_pretty(&s)?);
         }
         Command::Robot {
             what: RobotCommand::Fk { joints, model },
@@ -295,12 +417,12 @@ fn run() -> Result<()> {
             let m = robot_cmd::load(&to_args(&model), &assets())?;
             let out = robot_cmd::fk(&m, &joints)?;
             if model.json {
-                println!("{}", serde_json::to_string(&out)?);
+                outln!("{}", serde_json::to_string(&out)?);
             } else {
-                print_pose(&out.tool);
-                println!("links:");
+                print_pose(&out.tool)?;
+                outln!("links:");
                 for l in &out.links {
-                    print_pose(l);
+                    print_pose(l)?;
                 }
             }
         }
@@ -315,12 +437,12 @@ fn run() -> Result<()> {
                 .context("expected 7 values: x y z qx qy qz qw")?;
             let q = robot_cmd::ik(&m, p, &seed)?;
             if model.json {
-                println!(
+                outln!(
                     "{}",
                     serde_json::json!({ "joints": q, "joint_names": m.joint_names() })
                 );
             } else {
-                println!(
+                outln!(
                     "{}",
                     q.iter()
                         .map(|v| format!("{v:.6}"))
@@ -348,8 +470,8 @@ fn to_args(m: &ModelOpts) -> robot_cmd::ModelArgs {
     }
 }
 
-fn print_pose(p: &robot_cmd::PoseOut) {
-    println!(
+fn print_pose(p: &robot_cmd::PoseOut) -> Result<()> {
+    outln!(
         "{:<14} position {:>10.6} {:>10.6} {:>10.6}  quaternion xyzw {:>9.6} {:>9.6} {:>9.6} {:>9.6}",
         p.link,
         p.position[0],
@@ -360,4 +482,5 @@ fn print_pose(p: &robot_cmd::PoseOut) {
         p.quaternion_xyzw[2],
         p.quaternion_xyzw[3]
     );
+    Ok(())
 }

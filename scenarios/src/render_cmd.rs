@@ -59,7 +59,7 @@ pub fn run(
     for n in 0..job.frames {
         sim.step_until(camera.frame_time(n));
         let frame = sensor.capture(&mut renderer, &sim.world, n)?;
-        writer.write(&frame)?;
+        writer.write_with_truth(&frame, &sim.world)?;
         progress(n + 1, job.frames);
     }
     tracing::info!(adapter = %renderer.adapter().name, frames = job.frames, "render done");

@@ -284,3 +284,82 @@ fn robot_commands_reject_bad_input_clearly() {
         );
     }
 }
+
+#[test]
+fn graph_build_eval_and_query_on_a_rendered_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let o = stovsg(&[
+        "render",
+        "--scene",
+        "assets/scenes/tabletop_dynamic.toml",
+        "--out",
+        rec.to_str().unwrap(),
+        "--frames",
+        "40",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(rec.join("truth.json").is_file());
+    let graph = dir.path().join("graph.json");
+    let o = stovsg(&[
+        "graph",
+        "build",
+        "--frames",
+        rec.to_str().unwrap(),
+        "--out",
+        graph.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = stovsg(&["graph", "eval", "--frames", rec.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "node_accuracy",
+        "spatial_accuracy",
+        "temporal_accuracy",
+        "id_switches",
+        "fragmentations",
+    ] {
+        assert!(v[k].is_number(), "{k} missing: {v}");
+    }
+    assert!(v["node_accuracy"].as_f64().unwrap() >= 0.9, "{v}");
+    let o = stovsg(&[
+        "graph",
+        "query",
+        "--graph",
+        graph.to_str().unwrap(),
+        "--command",
+        "grasp the orange",
+        "--issued-at",
+        "1.0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(s["schema"], "stovsg-subgraph/1");
+    assert_eq!(s["nodes"][0]["class"], "orange");
+    assert_eq!(s["alignment"]["frame"], 30);
+    // A damaged recording: a missing frame is reported and counted, not fatal; a missing
+    // manifest is an error naming it.
+    std::fs::remove_file(rec.join("color_000005.png")).unwrap();
+    let o = stovsg(&[
+        "graph",
+        "build",
+        "--frames",
+        rec.to_str().unwrap(),
+        "--out",
+        graph.to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success() && out.contains("1 unreadable") && err.contains("color_000005.png"),
+        "{out} {err}"
+    );
+    std::fs::remove_file(rec.join("camera.json")).unwrap();
+    let o = stovsg(&["graph", "eval", "--frames", rec.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("camera.json") && !err.contains("panicked"),
+        "{err}"
+    );
+}

@@ -5,6 +5,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use stovsg_perception::RgbdFrame;
+use stovsg_perception::eval::{TrueFrame, TrueInstance};
 use stovsg_perception::recording::{FORMAT, FrameEntry, RecordingManifest, encode_npy_u32};
 
 use crate::error::{SimError, SimResult};
@@ -13,10 +14,39 @@ use crate::noise::to_z16;
 use crate::sensor::RgbdSensor;
 use crate::world::SimWorld;
 
-/// Writes frames, then `camera.json` and `instances.json` on [`RecordingWriter::finish`].
+/// Writes frames, then `camera.json`, `instances.json` and `truth.json` (per-frame ground-truth
+/// boxes and visibility, for evaluation) on [`RecordingWriter::finish`].
 pub struct RecordingWriter {
     dir: PathBuf,
     manifest: RecordingManifest,
+    truth: Vec<TrueFrame>,
+}
+
+/// The ground truth of a frame: every instance's world box and how many pixels of it are seen.
+pub fn true_frame(world: &SimWorld, frame: &RgbdFrame) -> TrueFrame {
+    let mut visible: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
+    for i in frame.ids.iter().flatten() {
+        *visible.entry(*i).or_default() += 1;
+    }
+    TrueFrame {
+        frame: frame.index,
+        world_from_camera: frame.world_from_camera,
+        instances: world
+            .instances()
+            .iter()
+            .filter_map(|i| {
+                let s = world.state(i.id).ok()?;
+                Some(TrueInstance {
+                    id: i.id.0,
+                    label: i.label.clone(),
+                    synonyms: i.synonyms.clone(),
+                    centre: (s.aabb_min + s.aabb_max) / 2.0,
+                    size: s.aabb_max - s.aabb_min,
+                    visible_pixels: visible.get(&i.id.0).copied().unwrap_or(0),
+                })
+            })
+            .collect(),
+    }
 }
 
 fn io(file: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
@@ -92,7 +122,14 @@ impl RecordingWriter {
                 seed: sensor.seed,
                 frames: Vec::new(),
             },
+            truth: Vec::new(),
         })
+    }
+
+    /// Writes one frame's images and records its ground truth from `world`.
+    pub fn write_with_truth(&mut self, frame: &RgbdFrame, world: &SimWorld) -> SimResult<()> {
+        self.truth.push(true_frame(world, frame));
+        self.write(frame)
     }
 
     /// Writes one frame's images.
@@ -161,6 +198,14 @@ impl RecordingWriter {
             source: std::io::Error::other(e),
         })?;
         std::fs::write(&inst, text).map_err(io(&inst))?;
+        if !self.truth.is_empty() {
+            let tp = self.dir.join("truth.json");
+            let text = serde_json::to_string(&self.truth).map_err(|e| SimError::Io {
+                file: tp.clone(),
+                source: std::io::Error::other(e),
+            })?;
+            std::fs::write(&tp, text).map_err(io(&tp))?;
+        }
         Ok(self.manifest)
     }
 }

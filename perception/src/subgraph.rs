@@ -1,0 +1,372 @@
+//! The task-oriented subgraph for a command u issued at τ_u: g_u = Φ_t(u); every node of the frame
+//! graph the operator was seeing at τ_u is scored s_i = cos(g_u, f_txt,i) + β·cos(g_u, f_img,i)
+//! (β = 0 unless the image features live in the text space); the top K are kept, expanded with
+//! their spatial neighbours in that frame graph and their temporal history, and serialised to
+//! compact JSON for the planner (schema: `assets/schemas/subgraph.schema.json`).
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::features::TextEncoder;
+use crate::graph::SceneGraph;
+use crate::spatial::Relation;
+use crate::tracking::{TemporalLabel, TrackId, cosine};
+
+/// Version tag of the subgraph JSON.
+pub const SCHEMA: &str = "stovsg-subgraph/1";
+
+/// Settings of the subgraph.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SubgraphConfig {
+    /// Nodes kept by score.
+    pub top_k: usize,
+    /// β, the weight of the image–text similarity.
+    pub beta: f64,
+    /// Whether the image features share the text space (else β is treated as 0).
+    pub image_in_text_space: bool,
+    /// History entries kept per node (most recent).
+    pub history: usize,
+    /// Changes listed in the dynamics summary, at most.
+    pub dynamics: usize,
+}
+
+impl Default for SubgraphConfig {
+    fn default() -> Self {
+        Self {
+            top_k: 5,
+            beta: 0.5,
+            image_in_text_space: false,
+            history: 8,
+            dynamics: 12,
+        }
+    }
+}
+
+/// A relation of a subgraph node to another node.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelationOut {
+    /// The relation, the node being the subject.
+    pub relation: Relation,
+    /// The other node's track.
+    pub object: TrackId,
+}
+
+/// One past observation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HistoryOut {
+    /// Observation time τ + Δt (s).
+    pub t: f64,
+    /// Centroid then (m).
+    pub centroid: [f32; 3],
+}
+
+/// A node of the subgraph.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NodeOut {
+    /// Track id.
+    pub track: TrackId,
+    /// Class label.
+    pub class: String,
+    /// Centroid in the aligned frame (m, world).
+    pub centroid: [f32; 3],
+    /// Size (m).
+    pub size: [f32; 3],
+    /// Relevance score s_i (absent for nodes added as neighbours).
+    pub score: Option<f64>,
+    /// Why it is in the subgraph: `top_k` or `neighbour`.
+    pub reason: String,
+    /// Relations in the aligned frame.
+    pub relations: Vec<RelationOut>,
+    /// Recent observations, oldest first.
+    pub history: Vec<HistoryOut>,
+    /// Its latest observation (the current state to execute on).
+    pub latest: HistoryOut,
+    /// Whether it is in the newest frame (else occluded or gone since).
+    pub visible_now: bool,
+}
+
+/// The latency tag used for alignment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AlignmentOut {
+    /// Frame index n of the aligned frame graph.
+    pub frame: u64,
+    /// Its capture time τ_n (s).
+    pub capture_time: f64,
+    /// Its latency Δt_n (s).
+    pub latency: f64,
+    /// The newest frame at hand.
+    pub newest_frame: u64,
+}
+
+/// The subgraph JSON document.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Subgraph {
+    /// Always [`SCHEMA`].
+    pub schema: String,
+    /// The command text.
+    pub command: String,
+    /// τ_u (s, operator's clock).
+    pub issued_at: f64,
+    /// The frame graph the operator was seeing.
+    pub alignment: AlignmentOut,
+    /// Nodes: top K first, then neighbours.
+    pub nodes: Vec<NodeOut>,
+    /// Short sentences on recent scene dynamics (appeared, moved, disappeared, reappeared).
+    pub dynamics: Vec<String>,
+}
+
+/// Why no subgraph could be built.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SubgraphError {
+    /// No frame had reached the operator by τ_u.
+    #[error("no frame graph had reached the operator by t = {0} s")]
+    NothingSeen(f64),
+}
+
+fn arr(v: Vec3) -> [f32; 3] {
+    v.to_array()
+}
+
+/// Builds the task-oriented subgraph of `command` issued at `issued_at`.
+pub fn task_subgraph(
+    graph: &SceneGraph,
+    command: &str,
+    issued_at: f64,
+    text: &dyn TextEncoder,
+    cfg: &SubgraphConfig,
+) -> Result<Subgraph, SubgraphError> {
+    let aligned = graph
+        .seen_at(issued_at)
+        .ok_or(SubgraphError::NothingSeen(issued_at))?;
+    let newest = graph
+        .frames
+        .last()
+        .map(|g| g.frame)
+        .unwrap_or(aligned.frame);
+    let g_u = text.encode(command);
+    let beta = if cfg.image_in_text_space {
+        cfg.beta
+    } else {
+        0.0
+    };
+    let mut scored: Vec<(f64, usize)> = aligned
+        .nodes
+        .iter()
+        .enumerate()
+        .map(|(i, n)| {
+            // f_txt is not stored in saved graphs; recompute it from the label.
+            let f_txt = if n.f_txt.is_empty() {
+                text.encode(&n.label)
+            } else {
+                n.f_txt.clone()
+            };
+            (cosine(&g_u, &f_txt) + beta * cosine(&g_u, &n.f_img), i)
+        })
+        .collect();
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let top: Vec<(f64, usize)> = scored.into_iter().take(cfg.top_k).collect();
+    let top_tracks: Vec<TrackId> = top.iter().map(|(_, i)| aligned.nodes[*i].track).collect();
+    let mut chosen: Vec<(usize, Option<f64>)> = top.iter().map(|(s, i)| (*i, Some(*s))).collect();
+    for e in &aligned.spatial {
+        for (a, b) in [(e.subject, e.object), (e.object, e.subject)] {
+            if top_tracks.contains(&a) && !chosen.iter().any(|(i, _)| aligned.nodes[*i].track == b)
+            {
+                if let Some(j) = aligned.nodes.iter().position(|n| n.track == b) {
+                    chosen.push((j, None));
+                }
+            }
+        }
+    }
+    let nodes = chosen
+        .iter()
+        .map(|(i, score)| {
+            let n = &aligned.nodes[*i];
+            let history = graph.history(n.track);
+            let keep = history.len().saturating_sub(cfg.history);
+            let (latest_node, visible_now) =
+                graph.current(n.track).expect("the node is in the graph");
+            NodeOut {
+                track: n.track,
+                class: n.label.clone(),
+                centroid: arr(n.centroid),
+                size: arr(n.size),
+                score: *score,
+                reason: if score.is_some() {
+                    "top_k".into()
+                } else {
+                    "neighbour".into()
+                },
+                relations: aligned
+                    .spatial
+                    .iter()
+                    .filter(|e| e.subject == n.track)
+                    .map(|e| RelationOut {
+                        relation: e.relation,
+                        object: e.object,
+                    })
+                    .collect(),
+                history: history[keep..]
+                    .iter()
+                    .map(|h| HistoryOut {
+                        t: h.observed_at,
+                        centroid: arr(h.centroid),
+                    })
+                    .collect(),
+                latest: HistoryOut {
+                    t: latest_node.observed_at,
+                    centroid: arr(latest_node.centroid),
+                },
+                visible_now,
+            }
+        })
+        .collect();
+    let label_of = |t: TrackId| -> String {
+        graph
+            .current(t)
+            .map(|(n, _)| n.label.clone())
+            .unwrap_or_else(|| "object".into())
+    };
+    let mut dynamics: Vec<String> = graph
+        .frames
+        .iter()
+        .flat_map(|g| g.temporal.iter().map(move |e| (g, e)))
+        .filter(|(_, e)| e.label != TemporalLabel::SameInstance)
+        .map(|(g, e)| {
+            let t = g.capture_time + g.latency;
+            let what = match e.label {
+                TemporalLabel::Moved => format!("moved {:.2} m", e.displacement),
+                TemporalLabel::Appeared => "appeared".into(),
+                TemporalLabel::Disappeared => "disappeared".into(),
+                TemporalLabel::Reappeared => "reappeared".into(),
+                TemporalLabel::SameInstance => unreachable!("filtered out"),
+            };
+            format!(
+                "track {} ({}) {what} at {t:.2} s",
+                e.track.0,
+                label_of(e.track)
+            )
+        })
+        .collect();
+    let keep = dynamics.len().saturating_sub(cfg.dynamics);
+    dynamics.drain(..keep);
+    Ok(Subgraph {
+        schema: SCHEMA.into(),
+        command: command.into(),
+        issued_at,
+        alignment: AlignmentOut {
+            frame: aligned.frame,
+            capture_time: aligned.capture_time,
+            latency: aligned.latency,
+            newest_frame: newest,
+        },
+        nodes,
+        dynamics,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::LexicalEncoder;
+    use crate::pipeline::{FrameGraph, Node, SpatialEdge};
+    use crate::tracking::TemporalEdge;
+
+    fn node(track: u64, label: &str, x: f32, at: f64) -> Node {
+        let enc = LexicalEncoder::default();
+        Node {
+            track: TrackId(track),
+            label: label.into(),
+            score: 1.0,
+            bbox: [0; 4],
+            centroid: Vec3::new(x, 0.0, 0.0),
+            size: Vec3::splat(0.08),
+            points: vec![],
+            f_img: vec![1.0],
+            f_txt: enc.encode(label),
+            observed_at: at,
+            gt_id: None,
+        }
+    }
+
+    #[test]
+    fn top_k_by_text_similarity_with_neighbours_history_and_alignment() {
+        let next_to = SpatialEdge {
+            subject: TrackId(1),
+            relation: Relation::NextTo,
+            object: TrackId(3),
+        };
+        let frames = vec![
+            FrameGraph {
+                frame: 0,
+                capture_time: 0.0,
+                latency: 0.5,
+                nodes: vec![
+                    node(1, "mug", 0.0, 0.5),
+                    node(2, "banana", 0.5, 0.5),
+                    node(3, "bowl", 0.1, 0.5),
+                ],
+                temporal: vec![],
+                spatial: vec![next_to.clone()],
+                skipped: vec![],
+            },
+            // Later the mug moved; the operator (issuing at 0.6 s) had not seen that yet.
+            FrameGraph {
+                frame: 1,
+                capture_time: 0.5,
+                latency: 0.5,
+                nodes: vec![node(1, "mug", 0.3, 1.0), node(2, "banana", 0.5, 1.0)],
+                temporal: vec![TemporalEdge {
+                    track: TrackId(1),
+                    from_frame: 0,
+                    to_frame: 1,
+                    label: TemporalLabel::Moved,
+                    displacement: 0.3,
+                }],
+                spatial: vec![],
+                skipped: vec![],
+            },
+        ];
+        let g = SceneGraph::new(frames);
+        let cfg = SubgraphConfig {
+            top_k: 1,
+            ..Default::default()
+        };
+        let s = task_subgraph(
+            &g,
+            "pick up the coffee mug",
+            0.6,
+            &LexicalEncoder::default(),
+            &cfg,
+        )
+        .unwrap();
+        assert_eq!(s.alignment.frame, 0);
+        assert_eq!(s.alignment.newest_frame, 1);
+        // The mug ranks first; the bowl joins as its spatial neighbour; the banana does not.
+        assert_eq!(s.nodes.len(), 2);
+        assert_eq!(
+            (s.nodes[0].track, s.nodes[0].reason.as_str()),
+            (TrackId(1), "top_k")
+        );
+        assert_eq!(
+            (s.nodes[1].track, s.nodes[1].reason.as_str()),
+            (TrackId(3), "neighbour")
+        );
+        assert_eq!(
+            s.nodes[0].relations,
+            vec![RelationOut {
+                relation: Relation::NextTo,
+                object: TrackId(3)
+            }]
+        );
+        // Aligned centroid is where the operator saw it; latest is where it is now.
+        assert_eq!(s.nodes[0].centroid[0], 0.0);
+        assert!((s.nodes[0].latest.centroid[0] - 0.3).abs() < 1e-6 && s.nodes[0].visible_now);
+        assert!(!s.nodes[1].visible_now);
+        assert_eq!(s.nodes[0].history.len(), 2);
+        assert_eq!(s.dynamics, vec!["track 1 (mug) moved 0.30 m at 1.00 s"]);
+        let json = serde_json::to_value(&s).unwrap();
+        assert_eq!(json["schema"], SCHEMA);
+        assert_eq!(json["nodes"][0]["relations"][0]["relation"], "next_to");
+        assert!(task_subgraph(&g, "mug", 0.1, &LexicalEncoder::default(), &cfg).is_err());
+    }
+}

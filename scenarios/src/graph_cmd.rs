@@ -1,0 +1,149 @@
+//! `stovsg graph build|eval|query`: the ST-OVSG over a recording folder.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
+use stovsg_perception::eval::{EvalConfig, EvalReport, TrueFrame, evaluate};
+use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
+use stovsg_perception::graph::SceneGraph;
+use stovsg_perception::pipeline::Pipeline;
+use stovsg_perception::recording::RecordingReader;
+use stovsg_perception::subgraph::{Subgraph, SubgraphConfig, task_subgraph};
+use stovsg_perception::tracking::TrackerConfig;
+
+/// Labels of instances that are not objects for the graph (the table and the robot's links).
+pub const NOT_OBJECTS: [&str; 4] = ["table", "robot arm", "gripper", "robot base"];
+
+/// The result of building a graph from a recording.
+#[derive(Clone, Debug, Serialize)]
+pub struct Built {
+    /// The graph.
+    pub graph: SceneGraph,
+    /// Frames processed.
+    pub frames: usize,
+    /// Frames that could not be read or processed, with the reason.
+    pub bad_frames: Vec<String>,
+    /// Detections dropped (empty masks, no valid depth …).
+    pub skipped_detections: usize,
+    /// Encoders and detector used.
+    pub components: HashMap<String, String>,
+}
+
+/// Builds the scene graph of a recording with the ground-truth detector (noise on, seeded with
+/// the recording's seed).
+pub fn build(dir: &Path) -> Result<Built> {
+    let rec = RecordingReader::open(dir)?;
+    let labels: HashMap<u32, InstanceLabel> = rec
+        .instances
+        .iter()
+        .map(|i| {
+            (
+                i.id,
+                InstanceLabel {
+                    label: i.label.clone(),
+                    synonyms: i.synonyms.clone(),
+                },
+            )
+        })
+        .collect();
+    let mut detector = GroundTruthDetector::new(labels, GtNoise::default(), rec.manifest.seed);
+    detector.ignore = rec
+        .instances
+        .iter()
+        .filter(|i| NOT_OBJECTS.contains(&i.label.as_str()))
+        .map(|i| i.id)
+        .collect();
+    let mut pipeline = Pipeline::new(
+        Box::new(detector),
+        Box::new(ColourHistogram::default()),
+        Box::new(LexicalEncoder::default()),
+        TrackerConfig::default(),
+    );
+    let mut bad = Vec::new();
+    for k in 0..rec.len() {
+        match rec.frame(k).map_err(anyhow::Error::from).and_then(|f| {
+            pipeline
+                .process(&f)
+                .map(|_| ())
+                .map_err(anyhow::Error::from)
+        }) {
+            Ok(()) => {}
+            Err(e) => {
+                tracing::warn!("frame {k}: {e:#}");
+                bad.push(format!("frame {k}: {e:#}"));
+            }
+        }
+    }
+    let graph = SceneGraph::new(pipeline.graphs().to_vec());
+    let skipped = graph.frames.iter().map(|g| g.skipped.len()).sum();
+    let components = HashMap::from([
+        (
+            "detector".to_string(),
+            "ground-truth (noise on)".to_string(),
+        ),
+        ("visual_encoder".to_string(), "colour-histogram".to_string()),
+        ("text_encoder".to_string(), "lexical-hash".to_string()),
+    ]);
+    Ok(Built {
+        frames: rec.len(),
+        graph,
+        bad_frames: bad,
+        skipped_detections: skipped,
+        components,
+    })
+}
+
+/// Accuracies of a recording's graph against its `truth.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Evaluated {
+    /// The accuracies.
+    #[serde(flatten)]
+    pub report: EvalReport,
+    /// Frames processed.
+    pub frames: usize,
+    /// Frames that could not be read or processed.
+    pub bad_frames: Vec<String>,
+    /// Detections dropped.
+    pub skipped_detections: usize,
+}
+
+/// Builds and evaluates.
+pub fn eval(dir: &Path) -> Result<Evaluated> {
+    let built = build(dir)?;
+    let tp = dir.join("truth.json");
+    let text = std::fs::read_to_string(&tp)
+        .with_context(|| format!("{}: cannot read the ground truth", tp.display()))?;
+    let mut truth: Vec<TrueFrame> = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a ground-truth file", tp.display()))?;
+    for t in &mut truth {
+        t.instances
+            .retain(|i| !NOT_OBJECTS.contains(&i.label.as_str()));
+    }
+    let report = evaluate(&built.graph, &truth, &EvalConfig::default());
+    Ok(Evaluated {
+        report,
+        frames: built.frames,
+        bad_frames: built.bad_frames,
+        skipped_detections: built.skipped_detections,
+    })
+}
+
+/// The task subgraph of `command` issued at `issued_at` from a saved graph.
+pub fn query(graph: &Path, command: &str, issued_at: f64) -> Result<Subgraph> {
+    let text = std::fs::read_to_string(graph)
+        .with_context(|| format!("{}: cannot read", graph.display()))?;
+    let built: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", graph.display()))?;
+    let g: SceneGraph = serde_json::from_value(built.get("graph").cloned().unwrap_or(built))
+        .with_context(|| format!("{}: not a scene graph", graph.display()))?;
+    Ok(task_subgraph(
+        &g,
+        command,
+        issued_at,
+        &LexicalEncoder::default(),
+        &SubgraphConfig::default(),
+    )?)
+}
