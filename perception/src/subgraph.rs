@@ -169,11 +169,11 @@ pub fn task_subgraph(
     let mut chosen: Vec<(usize, Option<f64>)> = top.iter().map(|(s, i)| (*i, Some(*s))).collect();
     for e in &aligned.spatial {
         for (a, b) in [(e.subject, e.object), (e.object, e.subject)] {
-            if top_tracks.contains(&a) && !chosen.iter().any(|(i, _)| aligned.nodes[*i].track == b)
+            if top_tracks.contains(&a)
+                && !chosen.iter().any(|(i, _)| aligned.nodes[*i].track == b)
+                && let Some(j) = aligned.nodes.iter().position(|n| n.track == b)
             {
-                if let Some(j) = aligned.nodes.iter().position(|n| n.track == b) {
-                    chosen.push((j, None));
-                }
+                chosen.push((j, None));
             }
         }
     }
