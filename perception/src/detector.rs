@@ -123,29 +123,36 @@ pub struct GroundTruthDetector {
     max_area: HashMap<u32, usize>,
 }
 
+/// Erodes or dilates a mask by one pixel (4-neighbourhood), working in its bounding box.
 fn morph(mask: &Mask, dilate: bool) -> Mask {
+    let Some([u0, v0, u1, v1]) = mask.bbox() else {
+        return mask.clone();
+    };
     let (w, h) = (mask.width as i64, mask.height as i64);
-    let mut out = mask.clone();
-    for y in 0..h {
-        for x in 0..w {
-            let k = (y * w + x) as usize;
+    let (x0, y0) = ((u0 as i64 - 1).max(0), (v0 as i64 - 1).max(0));
+    let (x1, y1) = ((u1 as i64 + 1).min(w - 1), (v1 as i64 + 1).min(h - 1));
+    let set =
+        |x: i64, y: i64| x >= 0 && y >= 0 && x < w && y < h && mask.contains((y * w + x) as u32);
+    let mut pixels = Vec::with_capacity(mask.pixels.len() + 64);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let inside = set(x, y);
             let neigh = [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)];
-            let any = |want: bool| {
-                neigh.iter().any(|&(a, b)| {
-                    let inside = a >= 0 && b >= 0 && a < w && b < h;
-                    let v = inside && mask.bits[(b * w + a) as usize];
-                    v == want
-                })
+            let keep = if dilate {
+                inside || neigh.iter().any(|&(a, b)| set(a, b))
+            } else {
+                inside && neigh.iter().all(|&(a, b)| set(a, b))
             };
-            if dilate && !mask.bits[k] && any(true) {
-                out.bits[k] = true;
-            }
-            if !dilate && mask.bits[k] && any(false) {
-                out.bits[k] = false;
+            if keep {
+                pixels.push((y * w + x) as u32);
             }
         }
     }
-    out
+    Mask {
+        width: mask.width,
+        height: mask.height,
+        pixels,
+    }
 }
 
 impl GroundTruthDetector {
@@ -195,11 +202,8 @@ impl Detector for GroundTruthDetector {
         }
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0xde7e_c7ed);
         rng.set_stream(frame.index);
-        let mut areas: HashMap<u32, usize> = HashMap::new();
-        for id in ids {
-            *areas.entry(*id).or_insert(0) += 1;
-        }
-        let mut present: Vec<u32> = areas
+        let masks: HashMap<u32, Mask> = Mask::all_from_ids(ids, w, h).into_iter().collect();
+        let mut present: Vec<u32> = masks
             .keys()
             .copied()
             .filter(|id| *id != 0 && self.labels.contains_key(id) && !self.ignore.contains(id))
@@ -208,14 +212,14 @@ impl Detector for GroundTruthDetector {
         let n = self.noise;
         let mut out = Vec::new();
         for id in present {
-            let area = areas[&id];
+            let area = masks[&id].area();
             let best = self.max_area.entry(id).or_insert(0);
             *best = (*best).max(area);
             let occlusion = 1.0 - area as f64 / *best as f64;
             if area < n.min_area {
                 continue;
             }
-            let mut mask = Mask::from_ids(ids, w, h, id);
+            let mut mask = masks[&id].clone();
             let mut label = self.labels[&id].label.clone();
             if n.enabled {
                 let small = if area < n.small_area {
@@ -266,8 +270,11 @@ impl Detector for GroundTruthDetector {
             let mut mask = Mask::empty(w, h);
             for v in v0..v0 + bh {
                 for u in u0..u0 + bw {
-                    let k = (v * w + u) as usize;
-                    mask.bits[k] = ids[k] == 0 || self.ignore.contains(&ids[k]);
+                    let k = v * w + u;
+                    let id = ids[k as usize];
+                    if id == 0 || self.ignore.contains(&id) {
+                        mask.pixels.push(k);
+                    }
                 }
             }
             let mut keys: Vec<&u32> = self.labels.keys().collect();

@@ -57,7 +57,8 @@ impl VisualEncoder for ColourHistogram {
         let b = self.bins.max(1);
         let mut h = vec![0.0f32; b * b * b];
         let level = |c: u8| (c as usize * b / 256).min(b - 1);
-        for (k, _) in mask.bits.iter().enumerate().filter(|(_, s)| **s) {
+        for &k in &mask.pixels {
+            let k = k as usize;
             let Some(px) = frame.color.get(3 * k..3 * k + 3) else {
                 continue;
             };
@@ -137,22 +138,8 @@ mod tests {
             ids: None,
         };
         let enc = ColourHistogram::default();
-        let red = enc.encode(
-            &f,
-            &Mask {
-                width: 2,
-                height: 1,
-                bits: vec![true, false],
-            },
-        );
-        let blue = enc.encode(
-            &f,
-            &Mask {
-                width: 2,
-                height: 1,
-                bits: vec![false, true],
-            },
-        );
+        let red = enc.encode(&f, &Mask::from_bits(2, 1, &[true, false]));
+        let blue = enc.encode(&f, &Mask::from_bits(2, 1, &[false, true]));
         assert_eq!(red.len(), 64);
         // (200, 20, 20) falls in bins (3, 0, 0): index 48.
         assert_eq!(red[48], 1.0);

@@ -7,15 +7,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::RgbdFrame;
 
-/// A binary mask over an image, row-major.
+/// A binary mask over an image: the sorted indices (row-major, `v * width + u`) of its pixels.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Mask {
     /// Width in pixels.
     pub width: u32,
     /// Height in pixels.
     pub height: u32,
-    /// Row-major flags, `width * height` of them.
-    pub bits: Vec<bool>,
+    /// Indices of the set pixels, sorted, unique.
+    pub pixels: Vec<u32>,
 }
 
 impl Mask {
@@ -24,7 +24,7 @@ impl Mask {
         Self {
             width,
             height,
-            bits: vec![false; width as usize * height as usize],
+            pixels: Vec::new(),
         }
     }
 
@@ -33,26 +33,80 @@ impl Mask {
         Self {
             width,
             height,
-            bits: ids.iter().map(|v| *v == id).collect(),
+            pixels: ids
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| **v == id)
+                .map(|(k, _)| k as u32)
+                .collect(),
         }
+    }
+
+    /// Every id of an id image with its mask, in one pass (ids in increasing order).
+    pub fn all_from_ids(ids: &[u32], width: u32, height: u32) -> Vec<(u32, Mask)> {
+        let mut by_id: std::collections::BTreeMap<u32, Vec<u32>> =
+            std::collections::BTreeMap::new();
+        for (k, v) in ids.iter().enumerate() {
+            by_id.entry(*v).or_default().push(k as u32);
+        }
+        by_id
+            .into_iter()
+            .map(|(id, pixels)| {
+                (
+                    id,
+                    Mask {
+                        width,
+                        height,
+                        pixels,
+                    },
+                )
+            })
+            .collect()
+    }
+
+    /// A mask from row-major flags.
+    pub fn from_bits(width: u32, height: u32, bits: &[bool]) -> Self {
+        Self {
+            width,
+            height,
+            pixels: bits
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| **b)
+                .map(|(k, _)| k as u32)
+                .collect(),
+        }
+    }
+
+    /// Whether pixel index `k` is set.
+    pub fn contains(&self, k: u32) -> bool {
+        self.pixels.binary_search(&k).is_ok()
     }
 
     /// Number of set pixels.
     pub fn area(&self) -> usize {
-        self.bits.iter().filter(|b| **b).count()
+        self.pixels.len()
+    }
+
+    /// Whether the mask lies within its image and is sorted without repeats.
+    pub fn is_valid(&self) -> bool {
+        let n = self.width as u64 * self.height as u64;
+        self.pixels.windows(2).all(|w| w[0] < w[1])
+            && self.pixels.last().is_none_or(|k| (*k as u64) < n)
     }
 
     /// Bounding box (u_min, v_min, u_max, v_max), inclusive, or `None` when empty.
     pub fn bbox(&self) -> Option<[u32; 4]> {
-        let mut b: Option<[u32; 4]> = None;
-        for (k, _) in self.bits.iter().enumerate().filter(|(_, s)| **s) {
-            let (u, v) = (k as u32 % self.width, k as u32 / self.width);
-            b = Some(match b {
-                None => [u, v, u, v],
-                Some([a, c, d, e]) => [a.min(u), c.min(v), d.max(u), e.max(v)],
-            });
+        let w = self.width.max(1);
+        let first = *self.pixels.first()?;
+        let last = *self.pixels.last()?;
+        let (mut u0, mut u1) = (u32::MAX, 0);
+        for k in &self.pixels {
+            let u = k % w;
+            u0 = u0.min(u);
+            u1 = u1.max(u);
         }
-        b
+        Some([u0, first / w, u1, last / w])
     }
 }
 
@@ -136,15 +190,17 @@ fn median(v: &mut [f32]) -> f32 {
     *m
 }
 
-fn quantile(sorted: &[f32], q: f32) -> f32 {
-    let i = ((sorted.len() - 1) as f32 * q).round() as usize;
-    sorted[i.min(sorted.len() - 1)]
+/// The q-quantile (nearest rank) of `v`, reordering it (linear time).
+fn quantile(v: &mut [f32], q: f32) -> f32 {
+    let i = (((v.len() - 1) as f32 * q).round() as usize).min(v.len() - 1);
+    let (_, x, _) = v.select_nth_unstable_by(i, f32::total_cmp);
+    *x
 }
 
 /// Lifts the pixels of `mask` in `frame` to the world frame.
 pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, LiftError> {
     let k = &frame.intrinsics;
-    if mask.width != k.width || mask.height != k.height || mask.bits.len() != k.pixel_count() {
+    if mask.width != k.width || mask.height != k.height || !mask.is_valid() {
         return Err(LiftError::SizeMismatch {
             mask_w: mask.width,
             mask_h: mask.height,
@@ -154,9 +210,9 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
     }
     let mut pts = Vec::new();
     let mut pixels = 0;
-    for (idx, _) in mask.bits.iter().enumerate().filter(|(_, b)| **b) {
+    for &idx in &mask.pixels {
         pixels += 1;
-        let (u, v) = (idx as u32 % k.width, idx as u32 / k.width);
+        let (u, v) = (idx % k.width, idx / k.width);
         if let Some(p) = frame.point_world(u, v) {
             pts.push(p);
         }
@@ -190,8 +246,7 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
     let mut size = Vec3::ZERO;
     for a in 0..3 {
         let mut col: Vec<f32> = inliers.iter().map(|p| p[a]).collect();
-        col.sort_by(f32::total_cmp);
-        size[a] = quantile(&col, 1.0 - cfg.size_trim) - quantile(&col, cfg.size_trim);
+        size[a] = quantile(&mut col, 1.0 - cfg.size_trim) - quantile(&mut col, cfg.size_trim);
     }
     let stride = inliers.len().div_ceil(cfg.max_points.max(1));
     let points = inliers.iter().step_by(stride.max(1)).copied().collect();
@@ -230,16 +285,22 @@ mod tests {
         }
     }
 
+    /// The square [a, b) × [a, b) of a 20×20 image.
+    fn square(a: usize, b: usize) -> Mask {
+        let mut bits = vec![false; 400];
+        for v in a..b {
+            for u in a..b {
+                bits[v * 20 + u] = true;
+            }
+        }
+        Mask::from_bits(20, 20, &bits)
+    }
+
     #[test]
     fn a_flat_patch_lifts_to_its_hand_computed_centroid_and_size() {
         // 20×20 image at 2 m: pixel (u, v) lands at x = (u − 10)/10·2, y = (v − 10)/10·2.
         let f = frame(vec![2.0; 400], 20, 20);
-        let mut m = Mask::empty(20, 20);
-        for v in 5..15 {
-            for u in 5..15 {
-                m.bits[v * 20 + u] = true;
-            }
-        }
+        let m = square(5, 15);
         let l = lift(
             &f,
             &m,
@@ -271,12 +332,7 @@ mod tests {
         d[5 * 20 + 6] = f32::NAN;
         d[6 * 20 + 6] = 9.0; // a far outlier (a background pixel under the mask edge)
         let f = frame(d, 20, 20);
-        let mut m = Mask::empty(20, 20);
-        for v in 5..15 {
-            for u in 5..15 {
-                m.bits[v * 20 + u] = true;
-            }
-        }
+        let m = square(5, 15);
         let l = lift(&f, &m, &LiftConfig::default()).unwrap();
         assert_eq!((l.valid, l.invalid_depth, l.outliers), (98, 2, 1));
         assert!((l.centroid.z - 2.0).abs() < 1e-6);
@@ -298,6 +354,28 @@ mod tests {
             lift(&f, &m, &LiftConfig::default()),
             Err(LiftError::TooFewPoints { valid: 0, .. })
         ));
+        let bad = Mask {
+            width: 20,
+            height: 20,
+            pixels: vec![3, 2, 999],
+        };
+        assert!(matches!(
+            lift(&f, &bad, &LiftConfig::default()),
+            Err(LiftError::SizeMismatch { .. })
+        ));
+        let all = Mask::all_from_ids(&[0, 1, 1, 0], 2, 2);
+        assert_eq!(
+            all[1],
+            (
+                1,
+                Mask {
+                    width: 2,
+                    height: 2,
+                    pixels: vec![1, 2]
+                }
+            )
+        );
+        assert_eq!(all[1].1.bbox(), Some([0, 0, 1, 1]));
     }
 
     #[test]

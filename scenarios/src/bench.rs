@@ -203,3 +203,154 @@ pub fn ik_bench(assets: &Path, poses: usize, seed: u64) -> anyhow::Result<IkBenc
         p95_us: at(0.95),
     })
 }
+
+/// Perception speed.
+#[derive(Clone, Debug, Serialize)]
+pub struct GraphBench {
+    /// Tracks and detections per frame in the update benchmark.
+    pub objects: usize,
+    /// Median time of one graph update (association + spatial edges) for `objects` detections (ms).
+    pub update_ms: f64,
+    /// Median time to lift every mask of a rendered 640×480 tabletop frame (ms).
+    pub lift_frame_ms: f64,
+    /// Masks lifted in that frame.
+    pub lifted_masks: usize,
+    /// Median time of one 100×100 assignment on the stored scipy reference matrices (µs).
+    pub assignment_100_us: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Times the graph update for 50 objects, lifting a frame, and a 100×100 assignment.
+pub fn graph_bench(scene: &Path, assets_root: &Path) -> anyhow::Result<GraphBench> {
+    use rand::{RngExt, SeedableRng};
+    use stovsg_perception::assignment::{CostMatrix, solve};
+    use stovsg_perception::lifting::{LiftConfig, Mask, lift};
+    use stovsg_perception::pipeline::{Node, spatial_edges};
+    use stovsg_perception::spatial::SpatialConfig;
+    use stovsg_perception::tracking::{Observation, TrackId, Tracker, TrackerConfig};
+    // Graph update: 50 objects jittering a little each frame, 300 frames.
+    let objects = 50;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let base: Vec<Observation> = (0..objects)
+        .map(|k| Observation {
+            label: format!("class{}", k % 12),
+            centroid: glam::Vec3::new(
+                rng.random_range(0.2..0.8),
+                rng.random_range(-0.4..0.4),
+                0.05,
+            ),
+            size: glam::Vec3::splat(0.06),
+            f_img: (0..64).map(|_| rng.random_range(0.0f32..1.0)).collect(),
+        })
+        .collect();
+    let cam = stovsg_perception::Pose::look_at(
+        glam::Vec3::new(1.5, 0.3, 1.0),
+        glam::Vec3::new(0.4, 0.0, 0.1),
+        glam::Vec3::Z,
+    )
+    .ok_or_else(|| anyhow::anyhow!("camera"))?;
+    let mut tracker = Tracker::new(TrackerConfig::default());
+    let mut times = Vec::new();
+    for f in 0..300u64 {
+        let obs: Vec<Observation> = base
+            .iter()
+            .map(|o| Observation {
+                centroid: o.centroid
+                    + glam::Vec3::new(
+                        rng.random_range(-0.003..0.003),
+                        rng.random_range(-0.003..0.003),
+                        0.0,
+                    ),
+                ..o.clone()
+            })
+            .collect();
+        let t = Instant::now();
+        let a = tracker.update(f, f as f64 / 30.0, &obs)?;
+        let nodes: Vec<Node> = obs
+            .iter()
+            .zip(&a.tracks)
+            .map(|(o, tr)| Node {
+                track: *tr,
+                label: o.label.clone(),
+                score: 1.0,
+                bbox: [0; 4],
+                centroid: o.centroid,
+                size: o.size,
+                points: vec![],
+                f_img: o.f_img.clone(),
+                f_txt: vec![],
+                observed_at: 0.0,
+                gt_id: None,
+            })
+            .collect();
+        std::hint::black_box(spatial_edges(&nodes, &cam, &SpatialConfig::default()));
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(TrackId(0));
+    }
+    let update_ms = median(times);
+    // Lifting: every object mask of the standard scene, ideal render with noise.
+    let spec = Scene::load(scene)?;
+    let mut sim = SimScene::new(&spec)?;
+    sim.step_until(0.3);
+    let mut r = Renderer::new(spec.camera.intrinsics)?;
+    let sensor =
+        stovsg_sim::RgbdSensor::new(spec.camera, stovsg_sim::SensorNoise::default(), spec.seed);
+    let frame = sensor.capture(&mut r, &sim.world, 0)?;
+    let ids = frame.ids.clone().unwrap_or_default();
+    let k = frame.intrinsics;
+    // Every instance but the background and the table.
+    let masks: Vec<Mask> = Mask::all_from_ids(&ids, k.width, k.height)
+        .into_iter()
+        .filter(|(id, _)| *id > 1)
+        .map(|(_, m)| m)
+        .collect();
+    let mut times = Vec::new();
+    for _ in 0..30 {
+        let t = Instant::now();
+        for m in &masks {
+            let _ = std::hint::black_box(lift(&frame, m, &LiftConfig::default()));
+        }
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let lift_frame_ms = median(times);
+    // Assignment on the stored 100×100 reference matrices.
+    let refp = assets_root.join("perception/tests/data/lsap_reference.json");
+    let text = std::fs::read_to_string(&refp).with_context_path(&refp)?;
+    let v: serde_json::Value = serde_json::from_str(&text)?;
+    let mut times = Vec::new();
+    for c in v["cases"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(|c| c["rows"] == 100 && c["cols"] == 100)
+    {
+        let cost: Vec<f64> = serde_json::from_value(c["cost"].clone())?;
+        let m = CostMatrix::new(100, 100, cost)?;
+        for _ in 0..50 {
+            let t = Instant::now();
+            std::hint::black_box(solve(&m)?);
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    Ok(GraphBench {
+        objects,
+        update_ms,
+        lift_frame_ms,
+        lifted_masks: masks.len(),
+        assignment_100_us: median(times),
+    })
+}
+
+trait WithPath<T> {
+    fn with_context_path(self, p: &Path) -> anyhow::Result<T>;
+}
+
+impl<T> WithPath<T> for std::io::Result<T> {
+    fn with_context_path(self, p: &Path) -> anyhow::Result<T> {
+        self.map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+    }
+}

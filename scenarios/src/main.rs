@@ -1,6 +1,6 @@
 //! The `stovsg` command line.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -176,6 +176,15 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Perception speed: graph update for 50 objects, lifting a frame, a 100×100 assignment.
+    Graph {
+        /// Scene file for the lifting benchmark.
+        #[arg(long, default_value = "assets/scenes/tabletop.toml")]
+        scene: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// IK success rate and solve time over random reachable poses.
     Ik {
         /// Poses.
@@ -333,6 +342,23 @@ fn run() -> Result<()> {
                     b.timestep,
                     b.steps_per_s,
                     b.steps_per_s_no_sleep
+                );
+            }
+        }
+        Command::Bench {
+            what: BenchCommand::Graph { scene, json },
+        } => {
+            let b = bench::graph_bench(&scene, Path::new("."))?;
+            if json {
+                outln!("{}", serde_json::to_string(&b)?);
+            } else {
+                outln!(
+                    "graph update ({} objects): {:.3} ms; lifting a 640x480 frame ({} masks): {:.3} ms; 100x100 assignment: {:.0} µs",
+                    b.objects,
+                    b.update_ms,
+                    b.lifted_masks,
+                    b.lift_frame_ms,
+                    b.assignment_100_us
                 );
             }
         }
