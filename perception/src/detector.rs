@@ -25,6 +25,20 @@ pub struct Detection {
     /// Ground-truth instance the detection came from (ground-truth detector only; for evaluation,
     /// never used by the method). `None` for false positives and real detectors.
     pub gt_id: Option<u32>,
+    /// Pairwise relations this detection proposes (what a detection–description LVLM gives).
+    #[serde(default)]
+    pub relations: Vec<RelationProposal>,
+}
+
+/// "This object `relation` a `partner`", with the image region where the two interact.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelationProposal {
+    /// The relation, this detection being the subject.
+    pub relation: crate::spatial::Relation,
+    /// Label of the partner object.
+    pub partner: String,
+    /// Interaction box (u_min, v_min, u_max, v_max), pixels.
+    pub zone: [f32; 4],
 }
 
 /// Why a detector failed on a frame.
@@ -261,6 +275,7 @@ impl Detector for GroundTruthDetector {
                 label,
                 score,
                 gt_id: Some(id),
+                relations: Vec::new(),
             });
         }
         if n.enabled && rng.random_bool(n.false_positive) && !self.labels.is_empty() {
@@ -289,6 +304,7 @@ impl Detector for GroundTruthDetector {
                     label,
                     score: rng.random_range(0.3f32..0.6),
                     gt_id: None,
+                    relations: Vec::new(),
                 });
             }
         }

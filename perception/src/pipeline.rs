@@ -9,10 +9,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::RgbdFrame;
 use crate::assignment::AssignmentError;
+use crate::detector::RelationProposal;
 use crate::detector::{DetectError, Detector};
 use crate::features::{TextEncoder, VisualEncoder};
 use crate::lifting::{LiftConfig, lift};
-use crate::spatial::{Box3, Relation, SpatialConfig, relations};
+use crate::spatial::{Box2, Box3, Relation, ResolveWeights, SpatialConfig, relations, resolve};
 use crate::tracking::{Observation, TemporalEdge, TrackId, Tracker, TrackerConfig};
 
 /// A spatial edge `subject relation object` between two nodes of a frame graph.
@@ -24,6 +25,45 @@ pub struct SpatialEdge {
     pub relation: Relation,
     /// Object track.
     pub object: TrackId,
+    /// Whether it came from a detector's relation proposal (resolved by the interaction-box cost)
+    /// rather than from geometry.
+    #[serde(default)]
+    pub proposed: bool,
+}
+
+/// Resolves relation proposals: for each proposal of node `i`, the partner among the nodes with
+/// the proposed label whose pair box best explains the interaction zone (unique minimum cost).
+pub fn proposed_edges(
+    nodes: &[Node],
+    proposals: &[Vec<RelationProposal>],
+    w: &ResolveWeights,
+) -> Vec<SpatialEdge> {
+    let b2 = |n: &Node| {
+        Box2([
+            n.bbox[0] as f32,
+            n.bbox[1] as f32,
+            n.bbox[2] as f32 + 1.0,
+            n.bbox[3] as f32 + 1.0,
+        ])
+    };
+    let mut out = Vec::new();
+    for (i, props) in proposals.iter().enumerate() {
+        for p in props {
+            let cands: Vec<usize> = (0..nodes.len())
+                .filter(|&j| j != i && nodes[j].label == p.partner)
+                .collect();
+            let boxes: Vec<Box2> = cands.iter().map(|&j| b2(&nodes[j])).collect();
+            if let Some(k) = resolve(&b2(&nodes[i]), &boxes, &Box2(p.zone), w) {
+                out.push(SpatialEdge {
+                    subject: nodes[i].track,
+                    relation: p.relation,
+                    object: nodes[cands[k]].track,
+                    proposed: true,
+                });
+            }
+        }
+    }
+    out
 }
 
 /// Every relation between every ordered pair of nodes.
@@ -48,6 +88,7 @@ pub fn spatial_edges(
                         subject: a.track,
                         relation,
                         object: b.track,
+                        proposed: false,
                     });
                 }
             }
@@ -191,11 +232,13 @@ impl Pipeline {
         let observed_at = frame.capture_time + frame.latency;
         let mut nodes = Vec::new();
         let mut observations = Vec::new();
+        let mut proposals = Vec::new();
         let mut skipped = Vec::new();
         for d in detections {
             match lift(frame, &d.mask, &self.lift) {
                 Ok(l) => {
                     let f_img = self.visual.encode(frame, &d.mask);
+                    proposals.push(d.relations.clone());
                     observations.push(Observation {
                         label: d.label.clone(),
                         centroid: l.centroid,
@@ -228,7 +271,12 @@ impl Pipeline {
         for (node, track) in nodes.iter_mut().zip(&assoc.tracks) {
             node.track = *track;
         }
-        let spatial = spatial_edges(&nodes, &frame.world_from_camera, &self.spatial);
+        let mut spatial = spatial_edges(&nodes, &frame.world_from_camera, &self.spatial);
+        spatial.extend(proposed_edges(
+            &nodes,
+            &proposals,
+            &ResolveWeights::default(),
+        ));
         self.graphs.push(FrameGraph {
             frame: frame.index,
             capture_time: frame.capture_time,
@@ -239,5 +287,103 @@ impl Pipeline {
             skipped,
         });
         Ok(self.graphs.last().expect("just pushed"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detector::Detection;
+    use crate::features::{ColourHistogram, LexicalEncoder};
+    use crate::lifting::Mask;
+    use crate::{Intrinsics, Pose};
+
+    /// Reports fixed detections: a hand between two oranges, proposing "next to an orange" with
+    /// an interaction zone over the hand and the left orange.
+    struct Scripted;
+
+    fn det(label: &str, u0: u32, u1: u32, relations: Vec<RelationProposal>) -> Detection {
+        let mut bits = vec![false; 40 * 20];
+        for v in 5..15 {
+            for u in u0..u1 {
+                bits[v * 40 + u as usize] = true;
+            }
+        }
+        let mask = Mask::from_bits(40, 20, &bits);
+        Detection {
+            bbox: mask.bbox().unwrap(),
+            mask,
+            label: label.into(),
+            score: 0.9,
+            gt_id: None,
+            relations,
+        }
+    }
+
+    impl Detector for Scripted {
+        fn name(&self) -> &str {
+            "scripted"
+        }
+        fn detect(&mut self, _: &RgbdFrame) -> Result<Vec<Detection>, DetectError> {
+            let zone = [2.0, 5.0, 20.0, 15.0];
+            Ok(vec![
+                det("orange", 2, 8, vec![]),
+                det(
+                    "hand",
+                    12,
+                    20,
+                    vec![RelationProposal {
+                        relation: Relation::NextTo,
+                        partner: "orange".into(),
+                        zone,
+                    }],
+                ),
+                det("orange", 30, 36, vec![]),
+            ])
+        }
+    }
+
+    #[test]
+    fn relation_proposals_resolve_to_the_partner_the_zone_covers() {
+        let frame = RgbdFrame {
+            index: 0,
+            capture_time: 0.0,
+            latency: 0.25,
+            intrinsics: Intrinsics {
+                width: 40,
+                height: 20,
+                fx: 20.0,
+                fy: 20.0,
+                cx: 20.0,
+                cy: 10.0,
+            },
+            world_from_camera: Pose::IDENTITY,
+            color: vec![100; 40 * 20 * 3],
+            depth: vec![1.0; 40 * 20],
+            ids: None,
+        };
+        let mut p = Pipeline::new(
+            Box::new(Scripted),
+            Box::new(ColourHistogram::default()),
+            Box::new(LexicalEncoder::default()),
+            TrackerConfig::default(),
+        );
+        let g = p.process(&frame).unwrap();
+        let hand = g.nodes[1].track;
+        let left_orange = g.nodes[0].track;
+        let e: Vec<&SpatialEdge> = g.spatial.iter().filter(|e| e.proposed).collect();
+        assert_eq!(e.len(), 1);
+        assert_eq!(
+            (e[0].subject, e[0].relation, e[0].object),
+            (hand, Relation::NextTo, left_orange)
+        );
+        assert!(g.nodes.iter().all(|n| n.observed_at == 0.25));
+        // Frames whose buffers do not match their intrinsics are refused, not processed.
+        let mut bad = frame.clone();
+        bad.depth.pop();
+        assert!(matches!(
+            p.process(&bad),
+            Err(PipelineError::BufferSize { what: "depth", .. })
+        ));
     }
 }

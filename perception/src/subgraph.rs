@@ -294,6 +294,7 @@ mod tests {
             subject: TrackId(1),
             relation: Relation::NextTo,
             object: TrackId(3),
+            proposed: false,
         };
         let frames = vec![
             FrameGraph {
