@@ -97,8 +97,8 @@ fn the_same_seed_gives_byte_identical_frames() {
         files(&out.path().join("b")),
         files(&out.path().join("c")),
     );
-    // 4 frames × (colour, depth, ids png, ids npy) + camera.json + instances.json.
-    assert_eq!(a.len(), 18);
+    // 4 frames × (colour, depth, ids png, ids npy) + camera.json + instances.json + truth.json.
+    assert_eq!(a.len(), 19);
     assert_eq!(a, b, "same seed, different bytes");
     let differing: Vec<&str> = a
         .iter()
@@ -106,10 +106,13 @@ fn the_same_seed_gives_byte_identical_frames() {
         .filter(|(x, y)| x.1 != y.1)
         .map(|(x, _)| x.0.as_str())
         .collect();
-    // Another seed changes the noisy images (and the seed in camera.json), never the ids.
+    // Another seed changes the noisy images (and the seed in camera.json), never the ids or the
+    // ground truth.
     assert!(differing.contains(&"color_000003.png") && differing.contains(&"depth_000003.png"));
     assert!(
-        differing.iter().all(|f| !f.starts_with("ids_")),
+        differing
+            .iter()
+            .all(|f| !f.starts_with("ids_") && *f != "truth.json"),
         "{differing:?}"
     );
 }
