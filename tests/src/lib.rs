@@ -236,3 +236,37 @@ look_at = [0.0, 0.0, 0.0]
 "#
     )
 }
+
+/// The ST-OVSG pipeline over the ground-truth detector (noise model on) for the instances of
+/// `world`, ignoring the instance ids in `ignore` (the table, the robot), with the default
+/// colour-histogram and lexical encoders.
+pub fn gt_pipeline(
+    world: &stovsg_sim::SimWorld,
+    ignore: Vec<u32>,
+    seed: u64,
+) -> stovsg_perception::pipeline::Pipeline {
+    use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
+    use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
+    use stovsg_perception::tracking::TrackerConfig;
+    let labels = world
+        .instances()
+        .iter()
+        .map(|i| {
+            (
+                i.id.0,
+                InstanceLabel {
+                    label: i.label.clone(),
+                    synonyms: i.synonyms.clone(),
+                },
+            )
+        })
+        .collect();
+    let mut detector = GroundTruthDetector::new(labels, GtNoise::default(), seed);
+    detector.ignore = ignore;
+    stovsg_perception::pipeline::Pipeline::new(
+        Box::new(detector),
+        Box::new(ColourHistogram::default()),
+        Box::new(LexicalEncoder::default()),
+        TrackerConfig::default(),
+    )
+}

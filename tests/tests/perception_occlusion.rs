@@ -2,15 +2,12 @@
 //! an object hidden by an occluder that slides past, and seen again within the grace period, keeps
 //! its track id. Sensor noise and the detector's noise model are on.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 
-use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
-use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
-use stovsg_perception::pipeline::Pipeline;
 use stovsg_perception::spatial::Relation;
-use stovsg_perception::tracking::{TemporalLabel, TrackerConfig};
+use stovsg_perception::tracking::TemporalLabel;
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
-use stovsg_tests::temp_scene;
+use stovsg_tests::{gt_pipeline, temp_scene};
 
 const SCENE: &str = r#"
 [scene]
@@ -44,27 +41,8 @@ fn an_object_hidden_and_seen_again_within_the_grace_period_keeps_its_track() {
     let (_dir, path) = temp_scene(SCENE);
     let scene = Scene::load(&path).unwrap();
     let mut world = SimWorld::from_scene(&scene).unwrap();
-    let labels: HashMap<u32, InstanceLabel> = world
-        .instances()
-        .iter()
-        .map(|i| {
-            (
-                i.id.0,
-                InstanceLabel {
-                    label: i.label.clone(),
-                    synonyms: i.synonyms.clone(),
-                },
-            )
-        })
-        .collect();
-    let mut detector = GroundTruthDetector::new(labels, GtNoise::default(), scene.seed);
-    detector.ignore = vec![1]; // the table
-    let mut pipeline = Pipeline::new(
-        Box::new(detector),
-        Box::new(ColourHistogram::default()),
-        Box::new(LexicalEncoder::default()),
-        TrackerConfig::default(),
-    );
+    // Ignore the table (id 1).
+    let mut pipeline = gt_pipeline(&world, vec![1], scene.seed);
     let sensor = RgbdSensor::new(scene.camera, SensorNoise::default(), scene.seed);
     let mut renderer = Renderer::new(scene.camera.intrinsics).unwrap();
     let red = world.find("red_mug").unwrap().id.0;
