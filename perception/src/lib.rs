@@ -12,6 +12,7 @@
 
 pub mod assignment;
 pub mod camera;
+pub mod config;
 pub mod detector;
 pub mod eval;
 pub mod features;

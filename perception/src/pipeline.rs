@@ -178,6 +178,8 @@ pub struct Pipeline {
     pub node_points: usize,
     /// Spatial-relation thresholds.
     pub spatial: SpatialConfig,
+    /// Weights of the relation-proposal resolution.
+    pub resolve: ResolveWeights,
     tracker: Tracker,
     graphs: Vec<FrameGraph>,
 }
@@ -197,9 +199,24 @@ impl Pipeline {
             lift: LiftConfig::default(),
             node_points: 64,
             spatial: SpatialConfig::default(),
+            resolve: ResolveWeights::default(),
             tracker: Tracker::new(tracker),
             graphs: Vec::new(),
         }
+    }
+
+    /// A pipeline with every setting from one [`crate::config::GraphConfig`].
+    pub fn with_config(
+        detector: Box<dyn Detector>,
+        visual: Box<dyn VisualEncoder>,
+        text: Box<dyn TextEncoder>,
+        config: &crate::config::GraphConfig,
+    ) -> Self {
+        let mut p = Self::new(detector, visual, text, config.tracker);
+        p.lift = config.lift;
+        p.spatial = config.spatial;
+        p.resolve = config.resolve;
+        p
     }
 
     /// The frame graphs so far.
@@ -272,11 +289,7 @@ impl Pipeline {
             node.track = *track;
         }
         let mut spatial = spatial_edges(&nodes, &frame.world_from_camera, &self.spatial);
-        spatial.extend(proposed_edges(
-            &nodes,
-            &proposals,
-            &ResolveWeights::default(),
-        ));
+        spatial.extend(proposed_edges(&nodes, &proposals, &self.resolve));
         self.graphs.push(FrameGraph {
             frame: frame.index,
             capture_time: frame.capture_time,
