@@ -1,12 +1,13 @@
-//! A recorded (rendered) sequence through detection, lifting, features and temporal association:
+//! A recorded sequence (rendered, written to a recording folder and read back) through detection, lifting, features and temporal association:
 //! an object hidden by an occluder that slides past, and seen again within the grace period, keeps
 //! its track id. Sensor noise and the detector's noise model are on.
 
 use std::collections::BTreeSet;
 
+use stovsg_perception::recording::RecordingReader;
 use stovsg_perception::spatial::Relation;
 use stovsg_perception::tracking::TemporalLabel;
-use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
+use stovsg_sim::{RecordingWriter, Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
 use stovsg_tests::{gt_pipeline, temp_scene};
 
 const SCENE: &str = r#"
@@ -47,10 +48,19 @@ fn an_object_hidden_and_seen_again_within_the_grace_period_keeps_its_track() {
     let mut renderer = Renderer::new(scene.camera.intrinsics).unwrap();
     let red = world.find("red_mug").unwrap().id.0;
     let blue = world.find("blue_mug").unwrap().id.0;
-    let mut red_seen = Vec::new();
+    // Record the sequence to a folder, as `stovsg render` does, then process it from there.
+    let rec_dir = tempfile::tempdir().unwrap();
+    let mut writer = RecordingWriter::create(rec_dir.path(), &scene.name, &sensor).unwrap();
     for n in 0..130 {
         world.step_until(scene.camera.frame_time(n));
         let frame = sensor.capture(&mut renderer, &world, n).unwrap();
+        writer.write_with_truth(&frame, &world).unwrap();
+    }
+    writer.finish(&world).unwrap();
+    let rec = RecordingReader::open(rec_dir.path()).unwrap();
+    let mut red_seen = Vec::new();
+    for k in 0..rec.len() {
+        let frame = rec.frame(k).unwrap();
         // Ground truth: how much of the red mug the camera sees.
         let visible = frame
             .ids
