@@ -1,0 +1,422 @@
+//! The deterministic grounded planner: parses the instruction families a teleoperator uses and
+//! grounds referents in the ST-OVSG, in two modes.
+//!
+//! - **Latency-aware**: grounds the referent in the frame graph the operator was seeing when the
+//!   command was issued (τ_u), then follows that track to its current state (its last known pose
+//!   when it is occluded now).
+//! - **Naive**: grounds in the newest frame graph at receive time, as a planner that ignores latency.
+//!
+//! Matching of class words goes through the text encoder's similarity, not a class list; colour
+//! words are checked against the node's colour histogram; size words pick the largest/smallest;
+//! a landmark relation ("next to the bowl") must hold in the frame graph used for grounding.
+
+use serde::{Deserialize, Serialize};
+use stovsg_perception::features::{LexicalEncoder, TextEncoder};
+use stovsg_perception::graph::SceneGraph;
+use stovsg_perception::pipeline::{FrameGraph, Node};
+use stovsg_perception::spatial::Relation;
+use stovsg_perception::tracking::cosine;
+
+use crate::plan::{Action, Destination, Grounding, PlaceRelation, Plan, SCHEMA};
+
+/// Which frame graph referents are grounded in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The frame the operator saw at τ_u, followed to the current state.
+    LatencyAware,
+    /// The newest frame at receive time.
+    Naive,
+}
+
+/// Why a grounded plan could not be made.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum GroundError {
+    /// No recognised verb.
+    #[error(
+        "no action verb in `{0}` (pick up, grasp, grab, take, collect, fetch, move, place, put, drop, give)"
+    )]
+    NoVerb(String),
+    /// No frame graph at the needed time.
+    #[error("no frame graph had arrived by t = {0} s")]
+    NoFrame(f64),
+    /// Nothing in the graph matches the phrase.
+    #[error("nothing in frame {frame} matches `{phrase}`")]
+    NoMatch {
+        /// The phrase.
+        phrase: String,
+        /// The frame searched.
+        frame: u64,
+    },
+}
+
+const PICK_VERBS: [&str; 8] = [
+    "pick up", "pick", "grasp", "grab", "take", "collect", "fetch", "move",
+];
+const PLACE_VERBS: [&str; 5] = ["place", "put", "drop", "give", "move"];
+const COLOURS: [(&str, [f32; 3]); 9] = [
+    ("red", [180.0, 30.0, 30.0]),
+    ("blue", [30.0, 60.0, 190.0]),
+    ("green", [50.0, 160.0, 60.0]),
+    ("yellow", [230.0, 200.0, 40.0]),
+    ("white", [225.0, 225.0, 220.0]),
+    ("black", [25.0, 25.0, 28.0]),
+    ("grey", [130.0, 130.0, 135.0]),
+    ("gray", [130.0, 130.0, 135.0]),
+    ("brown", [130.0, 90.0, 50.0]),
+];
+const STOP: [&str; 12] = [
+    "the", "a", "an", "it", "up", "one", "that", "which", "is", "was", "just", "please",
+];
+const RELATIONS: [(&str, Relation); 9] = [
+    ("in front of", Relation::InFrontOf),
+    ("next to", Relation::NextTo),
+    ("beside", Relation::NextTo),
+    ("near", Relation::NextTo),
+    ("left of", Relation::LeftOf),
+    ("right of", Relation::RightOf),
+    ("behind", Relation::Behind),
+    ("on", Relation::On),
+    ("in", Relation::Inside),
+];
+
+/// A parsed referent: "the small red mug next to the bowl".
+#[derive(Clone, Debug, PartialEq)]
+struct Referent {
+    text: String,
+    class: String,
+    colour: Option<[f32; 3]>,
+    size: Option<bool>,
+    landmark: Option<(Relation, Box<Referent>)>,
+    moved: bool,
+}
+
+fn parse_referent(phrase: &str) -> Referent {
+    let p = phrase.trim();
+    // A landmark relation splits the phrase ("mug next to the bowl").
+    for (word, rel) in RELATIONS {
+        let pat = format!(" {word} ");
+        if let Some(i) = format!(" {p} ").find(&pat) {
+            let padded = format!(" {p} ");
+            let (head, tail) = (&padded[..i], &padded[i + pat.len()..]);
+            if !head.trim().is_empty() && !tail.trim().is_empty() {
+                let mut r = parse_referent(head);
+                r.text = p.to_string();
+                r.landmark = Some((rel, Box::new(parse_referent(tail))));
+                return r;
+            }
+        }
+    }
+    let mut colour = None;
+    let mut size = None;
+    let mut class = Vec::new();
+    let moved = p.contains("moved");
+    for w in p.split_whitespace() {
+        if let Some((_, rgb)) = COLOURS.iter().find(|(c, _)| *c == w) {
+            colour = Some(*rgb);
+        } else if ["big", "large", "larger", "bigger", "biggest", "largest"].contains(&w) {
+            size = Some(true);
+        } else if ["small", "little", "smaller", "smallest", "tiny"].contains(&w) {
+            size = Some(false);
+        } else if !STOP.contains(&w) && !["moved", "was", "there", "before"].contains(&w) {
+            class.push(w);
+        }
+    }
+    Referent {
+        text: p.to_string(),
+        class: class.join(" "),
+        colour,
+        size,
+        landmark: None,
+        moved,
+    }
+}
+
+/// The mean colour of a node from its colour histogram (4 bins per channel).
+fn node_colour(n: &Node) -> Option<[f32; 3]> {
+    let b = (n.f_img.len() as f32).cbrt().round() as usize;
+    if b == 0 || b * b * b != n.f_img.len() {
+        return None;
+    }
+    let (mut sum, mut w) = ([0.0f32; 3], 0.0f32);
+    for (k, v) in n.f_img.iter().enumerate() {
+        let count = v * v;
+        let idx = [k / (b * b), (k / b) % b, k % b];
+        for c in 0..3 {
+            sum[c] += count * (idx[c] as f32 + 0.5) * 256.0 / b as f32;
+        }
+        w += count;
+    }
+    (w > 0.0).then(|| sum.map(|s| s / w))
+}
+
+fn nearest_colour(c: [f32; 3]) -> [f32; 3] {
+    COLOURS
+        .iter()
+        .min_by(|a, b| {
+            let d = |p: [f32; 3]| (0..3).map(|i| (p[i] - c[i]).powi(2)).sum::<f32>();
+            d(a.1).total_cmp(&d(b.1))
+        })
+        .map(|x| x.1)
+        .unwrap_or(c)
+}
+
+/// The first occurrence of `marker` in `text` that is not the "to" of "next to".
+fn find_marker(text: &str, marker: &str) -> Option<usize> {
+    let mut from = 0;
+    while let Some(i) = text[from..].find(marker).map(|i| i + from) {
+        let is_to = marker.trim_start().starts_with("to ");
+        if !(is_to && text[..i].ends_with(" next")) {
+            return Some(i);
+        }
+        from = i + 1;
+    }
+    None
+}
+
+/// The deterministic grounded planner.
+pub struct GroundedPlanner {
+    /// Grounding mode.
+    pub mode: Mode,
+    text: Box<dyn TextEncoder>,
+    /// Smallest class similarity for a candidate.
+    pub min_similarity: f64,
+}
+
+impl GroundedPlanner {
+    /// A planner in `mode` with the default lexical text encoder.
+    pub fn new(mode: Mode) -> Self {
+        Self {
+            mode,
+            text: Box::new(LexicalEncoder::default()),
+            min_similarity: 0.35,
+        }
+    }
+
+    /// A planner with another text encoder (e.g. a learned one).
+    pub fn with_encoder(mode: Mode, text: Box<dyn TextEncoder>) -> Self {
+        Self {
+            mode,
+            text,
+            min_similarity: 0.35,
+        }
+    }
+
+    fn class_score(&self, r: &Referent, n: &Node) -> f64 {
+        if r.class.is_empty() {
+            return 1.0;
+        }
+        cosine(&self.text.encode(&r.class), &self.text.encode(&n.label))
+    }
+
+    /// The node of `frame` that `r` refers to, with a reason.
+    fn ground<'a>(
+        &self,
+        r: &Referent,
+        frame: &'a FrameGraph,
+        graph: &SceneGraph,
+    ) -> Option<(&'a Node, String)> {
+        let mut cands: Vec<(&Node, f64)> = frame
+            .nodes
+            .iter()
+            .map(|n| (n, self.class_score(r, n)))
+            .filter(|(_, s)| *s >= self.min_similarity)
+            .collect();
+        if let Some(c) = r.colour {
+            cands.retain(|(n, _)| node_colour(n).is_some_and(|nc| nearest_colour(nc) == c));
+        }
+        if r.moved {
+            cands.retain(|(n, _)| {
+                frame.temporal.iter().any(|e| {
+                    e.track == n.track
+                        && e.label == stovsg_perception::tracking::TemporalLabel::Moved
+                }) || graph
+                    .history(n.track)
+                    .windows(2)
+                    .any(|w| w[0].centroid.distance(w[1].centroid) > 0.03)
+            });
+        }
+        let mut why = format!("`{}` matched by class similarity", r.class);
+        if let Some((rel, lm)) = &r.landmark {
+            let (landmark, _) = self.ground(lm, frame, graph)?;
+            cands.retain(|(n, _)| {
+                n.track != landmark.track
+                    && frame.spatial.iter().any(|e| {
+                        e.subject == n.track && e.object == landmark.track && e.relation == *rel
+                    })
+            });
+            why = format!("{why}, {rel:?} track {} (`{}`)", landmark.track.0, lm.text);
+            // Among several, the one closest to the landmark.
+            cands.sort_by(|a, b| {
+                a.0.centroid
+                    .distance(landmark.centroid)
+                    .total_cmp(&b.0.centroid.distance(landmark.centroid))
+            });
+            return cands.first().map(|(n, _)| (*n, why));
+        }
+        match r.size {
+            Some(big) => {
+                let vol = |n: &Node| n.size.x * n.size.y * n.size.z;
+                cands.sort_by(|a, b| vol(b.0).total_cmp(&vol(a.0)));
+                if !big {
+                    cands.reverse();
+                }
+                why = format!("{why}, {} one", if big { "largest" } else { "smallest" });
+            }
+            // Best class score; ties keep the frame's order.
+            None => cands.sort_by(|a, b| b.1.total_cmp(&a.1)),
+        }
+        cands.first().map(|(n, _)| (*n, why))
+    }
+
+    /// The frame to ground in for this mode.
+    fn frame<'a>(
+        &self,
+        graph: &'a SceneGraph,
+        issued_at: f64,
+        received_at: f64,
+    ) -> Result<&'a FrameGraph, GroundError> {
+        let t = match self.mode {
+            Mode::LatencyAware => issued_at,
+            Mode::Naive => received_at,
+        };
+        graph.seen_at(t).ok_or(GroundError::NoFrame(t))
+    }
+
+    /// The state to act on: latency-aware follows the track to its latest observation.
+    fn act_on<'a>(&self, graph: &'a SceneGraph, n: &'a Node) -> &'a Node {
+        match self.mode {
+            Mode::LatencyAware => graph.current(n.track).map(|(m, _)| m).unwrap_or(n),
+            Mode::Naive => n,
+        }
+    }
+
+    /// Plans `instruction` issued at `issued_at` and received at `received_at`.
+    pub fn plan(
+        &self,
+        graph: &SceneGraph,
+        instruction: &str,
+        issued_at: f64,
+        received_at: f64,
+    ) -> Result<Plan, GroundError> {
+        let text: String = instruction
+            .to_lowercase()
+            .chars()
+            .map(|c| {
+                if c.is_alphanumeric() || c == ' ' {
+                    c
+                } else {
+                    ' '
+                }
+            })
+            .collect();
+        let text = format!(
+            " {} ",
+            text.split_whitespace().collect::<Vec<_>>().join(" ")
+        );
+        let frame = self.frame(graph, issued_at, received_at)?;
+        // The pick phrase: after the first pick verb, up to a place clause or destination.
+        let (_, start) = PICK_VERBS
+            .iter()
+            .filter_map(|v| text.find(&format!(" {v} ")).map(|i| (*v, i + v.len() + 2)))
+            .min_by_key(|(_, i)| *i)
+            .or_else(|| {
+                PLACE_VERBS
+                    .iter()
+                    .filter_map(|v| text.find(&format!(" {v} ")).map(|i| (*v, i + v.len() + 2)))
+                    .min_by_key(|(_, i)| *i)
+            })
+            .ok_or_else(|| GroundError::NoVerb(instruction.to_string()))?;
+        let rest = &text[start..];
+        let markers = [
+            " then ",
+            " and place",
+            " and put",
+            " and drop",
+            " and give",
+            " into ",
+            " onto ",
+            " to the ",
+            " in the hand",
+            " in the bowl",
+            " on the tray",
+        ];
+        let cut = markers
+            .iter()
+            .filter_map(|m| find_marker(rest, m))
+            .min()
+            .unwrap_or(rest.len());
+        let pick_phrase = rest[..cut].trim().to_string();
+        let after = &rest[cut..];
+        let referent = parse_referent(&pick_phrase);
+        let (node, why) =
+            self.ground(&referent, frame, graph)
+                .ok_or_else(|| GroundError::NoMatch {
+                    phrase: pick_phrase.clone(),
+                    frame: frame.frame,
+                })?;
+        let target = self.act_on(graph, node);
+        let mut actions = vec![Action::Pick {
+            target: node.track,
+            centroid: target.centroid,
+            size: target.size,
+        }];
+        let mut grounding = vec![Grounding {
+            phrase: pick_phrase,
+            track: node.track,
+            frame: frame.frame,
+            why: format!("{why} in frame {} ({:?})", frame.frame, self.mode),
+        }];
+        // The destination: "(place it) in/into/on/onto/next to/to the X".
+        let dest = [
+            (" into ", PlaceRelation::In),
+            (" in ", PlaceRelation::In),
+            (" onto ", PlaceRelation::On),
+            (" on ", PlaceRelation::On),
+            (" next to ", PlaceRelation::NextTo),
+            (" to ", PlaceRelation::In),
+        ]
+        .iter()
+        .filter_map(|(m, rel)| find_marker(after, m).map(|i| (i, m.len(), *rel)))
+        .min_by_key(|x| x.0);
+        if let Some((i, len, relation)) = dest {
+            let phrase = after[i + len..].trim().to_string();
+            let r = parse_referent(&phrase);
+            let (dn, dwhy) = self
+                .ground(&r, frame, graph)
+                .ok_or_else(|| GroundError::NoMatch {
+                    phrase: phrase.clone(),
+                    frame: frame.frame,
+                })?;
+            let d = self.act_on(graph, dn);
+            actions.push(Action::Place {
+                destination: Destination::Object {
+                    track: dn.track,
+                    centroid: d.centroid,
+                    size: d.size,
+                    relation,
+                },
+            });
+            grounding.push(Grounding {
+                phrase,
+                track: dn.track,
+                frame: frame.frame,
+                why: dwhy,
+            });
+        }
+        Ok(Plan {
+            schema: SCHEMA.into(),
+            planner: format!(
+                "grounded-{}",
+                if self.mode == Mode::LatencyAware {
+                    "latency-aware"
+                } else {
+                    "naive"
+                }
+            ),
+            instruction: instruction.to_string(),
+            actions,
+            grounding,
+        })
+    }
+}

@@ -1,0 +1,270 @@
+//! The grounded planner on small hand-built graphs: instruction families, and the four adversarial
+//! situations of the paper's latency experiment, in both modes. Latency-aware must pick the track
+//! the operator meant; naive grounds in the newest frame and must fail where it should.
+
+use glam::Vec3;
+use stovsg_perception::graph::SceneGraph;
+use stovsg_perception::pipeline::{FrameGraph, Node, SpatialEdge};
+use stovsg_perception::spatial::Relation;
+use stovsg_perception::tracking::TrackId;
+use stovsg_planner::{
+    Action, Destination, GroundedPlanner, Mode, PlaceRelation, Workspace, validate,
+};
+
+/// A colour histogram (4 bins per channel) of one colour.
+fn hist(rgb: [u8; 3]) -> Vec<f32> {
+    let mut h = vec![0.0; 64];
+    let l = |c: u8| (c as usize * 4 / 256).min(3);
+    h[(l(rgb[0]) * 4 + l(rgb[1])) * 4 + l(rgb[2])] = 1.0;
+    h
+}
+
+const RED: [u8; 3] = [200, 20, 20];
+const BLUE: [u8; 3] = [20, 40, 200];
+const ORANGE: [u8; 3] = [240, 120, 10];
+const SKIN: [u8; 3] = [200, 150, 120];
+
+fn node(track: u64, label: &str, at: [f32; 2], rgb: [u8; 3]) -> Node {
+    Node {
+        track: TrackId(track),
+        label: label.into(),
+        score: 0.9,
+        bbox: [0; 4],
+        centroid: Vec3::new(at[0], at[1], 0.05),
+        size: Vec3::splat(0.08),
+        points: vec![],
+        f_img: hist(rgb),
+        f_txt: vec![],
+        observed_at: 0.0,
+        gt_id: None,
+    }
+}
+
+fn frame(n: u64, t: f64, nodes: Vec<Node>, spatial: Vec<(u64, Relation, u64)>) -> FrameGraph {
+    FrameGraph {
+        frame: n,
+        capture_time: t,
+        latency: 0.5,
+        nodes,
+        temporal: vec![],
+        spatial: spatial
+            .into_iter()
+            .map(|(a, r, b)| SpatialEdge {
+                subject: TrackId(a),
+                relation: r,
+                object: TrackId(b),
+                proposed: false,
+            })
+            .collect(),
+        skipped: vec![],
+    }
+}
+
+fn picked(p: &stovsg_planner::Plan) -> (TrackId, Vec3) {
+    match &p.actions[0] {
+        Action::Pick {
+            target, centroid, ..
+        } => (*target, *centroid),
+        a => panic!("first action is {a:?}"),
+    }
+}
+
+/// Issued at 1.0 s (the operator then saw frame 0, which arrived at 0.5 s); received at 2.0 s
+/// (the newest frame, 1, arrived at 1.5 s).
+fn plans(
+    g: &SceneGraph,
+    instruction: &str,
+) -> (
+    stovsg_planner::Plan,
+    Result<stovsg_planner::Plan, stovsg_planner::GroundError>,
+) {
+    let aware = GroundedPlanner::new(Mode::LatencyAware)
+        .plan(g, instruction, 1.0, 2.0)
+        .unwrap();
+    let naive = GroundedPlanner::new(Mode::Naive).plan(g, instruction, 1.0, 2.0);
+    (aware, naive)
+}
+
+#[test]
+fn target_occluded_after_issue() {
+    // Frame 1: the red mug is hidden; only the blue one is seen.
+    let g = SceneGraph::new(vec![
+        frame(
+            0,
+            0.0,
+            vec![
+                node(1, "mug", [0.4, 0.1], RED),
+                node(2, "mug", [0.5, -0.2], BLUE),
+            ],
+            vec![],
+        ),
+        frame(1, 1.0, vec![node(2, "mug", [0.5, -0.2], BLUE)], vec![]),
+    ]);
+    let (aware, naive) = plans(&g, "Pick up the red mug");
+    // Latency-aware: the red mug, at its last known pose.
+    assert_eq!(picked(&aware), (TrackId(1), Vec3::new(0.4, 0.1, 0.05)));
+    // Naive: there is no red mug in the newest frame.
+    assert!(naive.is_err(), "{naive:?}");
+}
+
+#[test]
+fn target_moved_after_issue() {
+    // "the mug next to the bowl": after issue, mug 1 is carried away and mug 2 put by the bowl.
+    let g = SceneGraph::new(vec![
+        frame(
+            0,
+            0.0,
+            vec![
+                node(1, "mug", [0.4, 0.1], RED),
+                node(2, "mug", [0.6, -0.3], RED),
+                node(3, "bowl", [0.4, 0.2], BLUE),
+            ],
+            vec![(1, Relation::NextTo, 3)],
+        ),
+        frame(
+            1,
+            1.0,
+            vec![
+                node(1, "mug", [0.3, -0.3], RED),
+                node(2, "mug", [0.45, 0.2], RED),
+                node(3, "bowl", [0.4, 0.2], BLUE),
+            ],
+            vec![(2, Relation::NextTo, 3)],
+        ),
+    ]);
+    let (aware, naive) = plans(&g, "grab the mug next to the bowl");
+    // Latency-aware: mug 1, where it is now.
+    assert_eq!(picked(&aware), (TrackId(1), Vec3::new(0.3, -0.3, 0.05)));
+    assert_eq!(picked(&naive.unwrap()).0, TrackId(2));
+}
+
+#[test]
+fn same_class_lookalike_added_after_issue() {
+    // After issue a second red mug appears (listed first in the newest frame).
+    let g = SceneGraph::new(vec![
+        frame(0, 0.0, vec![node(1, "mug", [0.4, 0.1], RED)], vec![]),
+        frame(
+            1,
+            1.0,
+            vec![
+                node(7, "mug", [0.55, -0.1], RED),
+                node(1, "mug", [0.4, 0.1], RED),
+            ],
+            vec![],
+        ),
+    ]);
+    let (aware, naive) = plans(&g, "take the red mug");
+    assert_eq!(picked(&aware).0, TrackId(1));
+    assert_eq!(picked(&naive.unwrap()).0, TrackId(7));
+}
+
+#[test]
+fn landmark_moved_after_issue() {
+    // The paper's demo: "grasp the orange next to the hand, then place it in the hand"; the hand
+    // moves from orange B to orange A after the command is issued.
+    let g = SceneGraph::new(vec![
+        frame(
+            0,
+            0.0,
+            vec![
+                node(1, "orange", [0.5, 0.2], ORANGE),
+                node(2, "orange", [0.5, -0.2], ORANGE),
+                node(5, "hand", [0.5, -0.12], SKIN),
+            ],
+            vec![(2, Relation::NextTo, 5)],
+        ),
+        frame(
+            1,
+            1.0,
+            vec![
+                node(1, "orange", [0.5, 0.2], ORANGE),
+                node(2, "orange", [0.5, -0.2], ORANGE),
+                node(5, "hand", [0.5, 0.12], SKIN),
+            ],
+            vec![(1, Relation::NextTo, 5)],
+        ),
+    ]);
+    let (aware, naive) = plans(
+        &g,
+        "Grasp the orange next to the hand, then place it in the hand",
+    );
+    assert_eq!(picked(&aware).0, TrackId(2));
+    // The destination is the hand where it is now.
+    match &aware.actions[1] {
+        Action::Place {
+            destination:
+                Destination::Object {
+                    track,
+                    centroid,
+                    relation,
+                    ..
+                },
+        } => {
+            assert_eq!((*track, *relation), (TrackId(5), PlaceRelation::In));
+            assert!((centroid.y - 0.12).abs() < 1e-6);
+        }
+        a => panic!("{a:?}"),
+    }
+    assert_eq!(picked(&naive.unwrap()).0, TrackId(1));
+    validate(
+        &aware,
+        &[TrackId(1), TrackId(2), TrackId(5)],
+        &Workspace::default(),
+    )
+    .unwrap();
+}
+
+#[test]
+fn instruction_families_ground_alike() {
+    let g = SceneGraph::new(vec![frame(
+        0,
+        0.0,
+        vec![
+            node(1, "mug", [0.4, 0.1], RED),
+            node(2, "coffee mug", [0.5, -0.2], BLUE),
+            node(3, "bowl", [0.4, 0.3], BLUE),
+            Node {
+                size: Vec3::new(0.3, 0.2, 0.012),
+                ..node(4, "tray", [0.6, 0.0], BLUE)
+            },
+            Node {
+                size: Vec3::splat(0.03),
+                ..node(6, "ball", [0.3, 0.0], RED)
+            },
+            node(8, "ball", [0.35, -0.1], RED),
+        ],
+        vec![(1, Relation::LeftOf, 2)],
+    )]);
+    let p = GroundedPlanner::new(Mode::LatencyAware);
+    for (instruction, track) in [
+        ("pick up the blue mug", 2),
+        ("grasp the red coffee mug", 1),
+        ("Grab the mug left of the blue mug", 1),
+        ("fetch the small ball", 6),
+        ("collect the big ball", 8),
+        ("take the coffee mug and put it on the tray", 2),
+        ("move the red mug into the bowl", 1),
+        ("drop the blue mug in the bowl", 2),
+    ] {
+        let plan = p
+            .plan(&g, instruction, 1.0, 1.0)
+            .unwrap_or_else(|e| panic!("{instruction}: {e}"));
+        assert_eq!(picked(&plan).0, TrackId(track), "{instruction}");
+    }
+    let plan = p
+        .plan(&g, "take the coffee mug and put it on the tray", 1.0, 1.0)
+        .unwrap();
+    assert!(matches!(
+        &plan.actions[1],
+        Action::Place {
+            destination: Destination::Object {
+                track: TrackId(4),
+                relation: PlaceRelation::On,
+                ..
+            }
+        }
+    ));
+    assert!(p.plan(&g, "sing a song", 1.0, 1.0).is_err());
+    assert!(p.plan(&g, "pick up the giraffe", 1.0, 1.0).is_err());
+    assert!(p.plan(&g, "pick up the mug", 0.1, 0.1).is_err());
+}
