@@ -7,6 +7,7 @@
 
 pub mod grounded;
 pub mod plan;
+pub mod similarity;
 
 pub use grounded::{GroundError, GroundedPlanner, Mode};
 pub use plan::{

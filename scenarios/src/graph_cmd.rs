@@ -131,14 +131,19 @@ pub fn eval(dir: &Path) -> Result<Evaluated> {
     })
 }
 
-/// The task subgraph of `command` issued at `issued_at` from a saved graph.
-pub fn query(graph: &Path, command: &str, issued_at: f64) -> Result<Subgraph> {
+/// Loads a graph saved by `graph build` (or a bare scene graph).
+pub fn load_graph(graph: &Path) -> Result<SceneGraph> {
     let text = std::fs::read_to_string(graph)
         .with_context(|| format!("{}: cannot read", graph.display()))?;
     let built: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: not JSON", graph.display()))?;
-    let g: SceneGraph = serde_json::from_value(built.get("graph").cloned().unwrap_or(built))
-        .with_context(|| format!("{}: not a scene graph", graph.display()))?;
+    serde_json::from_value(built.get("graph").cloned().unwrap_or(built))
+        .with_context(|| format!("{}: not a scene graph", graph.display()))
+}
+
+/// The task subgraph of `command` issued at `issued_at` from a saved graph.
+pub fn query(graph: &Path, command: &str, issued_at: f64) -> Result<Subgraph> {
+    let g = load_graph(graph)?;
     Ok(task_subgraph(
         &g,
         command,

@@ -70,11 +70,37 @@ enum Command {
         #[command(subcommand)]
         what: RobotCommand,
     },
+    /// A grounded plan for a command, from a saved scene graph.
+    Plan {
+        /// A graph saved by `graph build`.
+        #[arg(long)]
+        graph: PathBuf,
+        /// The instruction.
+        #[arg(long)]
+        command: String,
+        /// Issue time τ_u on the operator's side (s).
+        #[arg(long, allow_negative_numbers = true)]
+        issued_at: f64,
+        /// Time the command reached the robot (s); default: the issue time.
+        #[arg(long, allow_negative_numbers = true)]
+        received_at: Option<f64>,
+        /// Which planner.
+        #[arg(long, value_enum, default_value = "grounded")]
+        planner: PlannerKind,
+    },
     /// The spatio-temporal open-vocabulary scene graph of a recording.
     Graph {
         #[command(subcommand)]
         what: GraphCommand,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PlannerKind {
+    /// Latency-aware grounding in the frame the operator saw.
+    Grounded,
+    /// Grounding in the newest frame at receive time.
+    Naive,
 }
 
 #[derive(Subcommand)]
@@ -377,6 +403,32 @@ fn run() -> Result<()> {
                     b.p95_us
                 );
             }
+        }
+        Command::Plan {
+            graph,
+            command,
+            issued_at,
+            received_at,
+            planner,
+        } => {
+            let g = graph_cmd::load_graph(&graph)?;
+            let mode = match planner {
+                PlannerKind::Grounded => stovsg_planner::Mode::LatencyAware,
+                PlannerKind::Naive => stovsg_planner::Mode::Naive,
+            };
+            let plan = stovsg_planner::GroundedPlanner::new(mode).plan(
+                &g,
+                &command,
+                issued_at,
+                received_at.unwrap_or(issued_at),
+            )?;
+            let tracks: Vec<_> = g
+                .frames
+                .iter()
+                .flat_map(|f| f.nodes.iter().map(|n| n.track))
+                .collect();
+            stovsg_planner::validate(&plan, &tracks, &stovsg_planner::Workspace::default())?;
+            outln!("{}", serde_json::to_string_pretty(&plan)?);
         }
         Command::Graph {
             what: GraphCommand::Build { frames, out },

@@ -338,6 +338,37 @@ fn graph_build_eval_and_query_on_a_rendered_recording() {
     assert_eq!(s["schema"], "stovsg-subgraph/1");
     assert_eq!(s["nodes"][0]["class"], "orange");
     assert_eq!(s["alignment"]["frame"], 30);
+    // A plan from the saved graph: both modes agree on a static target; it validates.
+    let o = stovsg(&[
+        "plan",
+        "--graph",
+        graph.to_str().unwrap(),
+        "--command",
+        "pick up the orange and put it in the bowl",
+        "--issued-at",
+        "1.0",
+        "--received-at",
+        "1.2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(p["schema"], "stovsg-plan/1");
+    assert_eq!(p["actions"][0]["action"], "pick");
+    assert_eq!(p["actions"][1]["destination"]["relation"], "in");
+    let o = stovsg(&[
+        "plan",
+        "--graph",
+        graph.to_str().unwrap(),
+        "--command",
+        "pick up the giraffe",
+        "--issued-at",
+        "1.0",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("giraffe") && !err.contains("panicked"),
+        "{err}"
+    );
     // A damaged recording: a missing frame is reported and counted, not fatal; a missing
     // manifest is an error naming it.
     std::fs::remove_file(rec.join("color_000005.png")).unwrap();
