@@ -172,6 +172,9 @@ pub enum LiftError {
 pub struct Lifted {
     /// Mean of the inlier points (m).
     pub centroid: Vec3,
+    /// Midpoint of the robust extents (m): for an object seen from one side, nearer its true centre
+    /// than the mean, which leans towards the camera.
+    pub box_centre: Vec3,
     /// Robust extents along the world axes (m).
     pub size: Vec3,
     /// Downsampled inlier points (m), at most `max_points`.
@@ -244,14 +247,21 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
     let outliers = valid - inliers.len();
     let centroid = inliers.iter().copied().sum::<Vec3>() / inliers.len() as f32;
     let mut size = Vec3::ZERO;
+    let mut box_centre = Vec3::ZERO;
     for a in 0..3 {
         let mut col: Vec<f32> = inliers.iter().map(|p| p[a]).collect();
-        size[a] = quantile(&mut col, 1.0 - cfg.size_trim) - quantile(&mut col, cfg.size_trim);
+        let (hi, lo) = (
+            quantile(&mut col, 1.0 - cfg.size_trim),
+            quantile(&mut col, cfg.size_trim),
+        );
+        size[a] = hi - lo;
+        box_centre[a] = (hi + lo) / 2.0;
     }
     let stride = inliers.len().div_ceil(cfg.max_points.max(1));
     let points = inliers.iter().step_by(stride.max(1)).copied().collect();
     Ok(Lifted {
         centroid,
+        box_centre,
         size,
         points,
         valid,

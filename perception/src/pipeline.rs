@@ -108,7 +108,7 @@ pub struct Node {
     pub score: f32,
     /// Bounding box (u_min, v_min, u_max, v_max).
     pub bbox: [u32; 4],
-    /// Centroid (m, world).
+    /// Centre (m, world): the midpoint of the lifted points' robust extents.
     pub centroid: Vec3,
     /// Size (m).
     pub size: Vec3,
@@ -258,7 +258,7 @@ impl Pipeline {
                     proposals.push(d.relations.clone());
                     observations.push(Observation {
                         label: d.label.clone(),
-                        centroid: l.centroid,
+                        centroid: l.box_centre,
                         size: l.size,
                         f_img: f_img.clone(),
                     });
@@ -268,7 +268,7 @@ impl Pipeline {
                         label: d.label,
                         score: d.score,
                         bbox: d.bbox,
-                        centroid: l.centroid,
+                        centroid: l.box_centre,
                         size: l.size,
                         points: {
                             let stride = l.points.len().div_ceil(self.node_points.max(1)).max(1);

@@ -54,16 +54,8 @@ const PICK_VERBS: [&str; 8] = [
     "pick up", "pick", "grasp", "grab", "take", "collect", "fetch", "move",
 ];
 const PLACE_VERBS: [&str; 5] = ["place", "put", "drop", "give", "move"];
-const COLOURS: [(&str, [f32; 3]); 9] = [
-    ("red", [180.0, 30.0, 30.0]),
-    ("blue", [30.0, 60.0, 190.0]),
-    ("green", [50.0, 160.0, 60.0]),
-    ("yellow", [230.0, 200.0, 40.0]),
-    ("white", [225.0, 225.0, 220.0]),
-    ("black", [25.0, 25.0, 28.0]),
-    ("grey", [130.0, 130.0, 135.0]),
-    ("gray", [130.0, 130.0, 135.0]),
-    ("brown", [130.0, 90.0, 50.0]),
+const COLOURS: [&str; 9] = [
+    "red", "blue", "green", "yellow", "white", "black", "grey", "brown", "purple",
 ];
 const STOP: [&str; 12] = [
     "the", "a", "an", "it", "up", "one", "that", "which", "is", "was", "just", "please",
@@ -85,7 +77,7 @@ const RELATIONS: [(&str, Relation); 9] = [
 struct Referent {
     text: String,
     class: String,
-    colour: Option<[f32; 3]>,
+    colour: Option<&'static str>,
     size: Option<bool>,
     landmark: Option<(Relation, Box<Referent>)>,
     moved: bool,
@@ -112,8 +104,9 @@ fn parse_referent(phrase: &str) -> Referent {
     let mut class = Vec::new();
     let moved = p.contains("moved");
     for w in p.split_whitespace() {
-        if let Some((_, rgb)) = COLOURS.iter().find(|(c, _)| *c == w) {
-            colour = Some(*rgb);
+        let w = if w == "gray" { "grey" } else { w };
+        if let Some(c) = COLOURS.iter().find(|c| **c == w) {
+            colour = Some(*c);
         } else if ["big", "large", "larger", "bigger", "biggest", "largest"].contains(&w) {
             size = Some(true);
         } else if ["small", "little", "smaller", "smallest", "tiny"].contains(&w) {
@@ -150,15 +143,43 @@ fn node_colour(n: &Node) -> Option<[f32; 3]> {
     (w > 0.0).then(|| sum.map(|s| s / w))
 }
 
-fn nearest_colour(c: [f32; 3]) -> [f32; 3] {
-    COLOURS
-        .iter()
-        .min_by(|a, b| {
-            let d = |p: [f32; 3]| (0..3).map(|i| (p[i] - c[i]).powi(2)).sum::<f32>();
-            d(a.1).total_cmp(&d(b.1))
-        })
-        .map(|x| x.1)
-        .unwrap_or(c)
+/// The colour word of an RGB colour (0–255), by hue, saturation and value, so that shading and
+/// sRGB encoding do not change the answer.
+fn colour_name(c: [f32; 3]) -> &'static str {
+    let [r, g, b] = c.map(|x| x / 255.0);
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let (v, d) = (max, max - min);
+    let s = if max > 0.0 { d / max } else { 0.0 };
+    if v < 0.2 {
+        return "black";
+    }
+    if s < 0.2 {
+        return if v > 0.75 { "white" } else { "grey" };
+    }
+    let h = if d == 0.0 {
+        0.0
+    } else if max == r {
+        60.0 * (((g - b) / d).rem_euclid(6.0))
+    } else if max == g {
+        60.0 * ((b - r) / d + 2.0)
+    } else {
+        60.0 * ((r - g) / d + 4.0)
+    };
+    match h {
+        h if !(15.0..345.0).contains(&h) => "red",
+        h if h < 40.0 => {
+            if v < 0.6 {
+                "brown"
+            } else {
+                "orange"
+            }
+        }
+        h if h < 70.0 => "yellow",
+        h if h < 170.0 => "green",
+        h if h < 260.0 => "blue",
+        _ => "purple",
+    }
 }
 
 /// The first occurrence of `marker` in `text` that is not the "to" of "next to".
@@ -223,7 +244,7 @@ impl GroundedPlanner {
             .filter(|(_, s)| *s >= self.min_similarity)
             .collect();
         if let Some(c) = r.colour {
-            cands.retain(|(n, _)| node_colour(n).is_some_and(|nc| nearest_colour(nc) == c));
+            cands.retain(|(n, _)| node_colour(n).is_some_and(|nc| colour_name(nc) == c));
         }
         if r.moved {
             cands.retain(|(n, _)| {
@@ -319,7 +340,8 @@ impl GroundedPlanner {
         let (_, start) = PICK_VERBS
             .iter()
             .filter_map(|v| text.find(&format!(" {v} ")).map(|i| (*v, i + v.len() + 2)))
-            .min_by_key(|(_, i)| *i)
+            // The earliest verb; at the same place the longer one ("pick up" over "pick").
+            .min_by_key(|(v, i)| (*i - v.len(), std::cmp::Reverse(v.len())))
             .or_else(|| {
                 PLACE_VERBS
                     .iter()

@@ -5,6 +5,7 @@
 //! arrive with issue 6.
 
 pub mod bench;
+pub mod execute;
 pub mod graph_cmd;
 pub mod render_cmd;
 pub mod robot_cmd;

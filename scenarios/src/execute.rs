@@ -1,0 +1,101 @@
+//! Runs a validated plan on the skill executor: the planner's grounded actions become the robot
+//! crate's skill calls (approach, descend, grasp, lift, transport, place, release, retreat).
+
+use stovsg_planner::{Action, Destination, PlaceRelation, Plan};
+use stovsg_robot::{RobotBackend, SkillError, SkillExecutor};
+
+/// Clearance between an object placed next to another and that other (m).
+pub const NEXT_TO_GAP: f64 = 0.03;
+
+/// Where the bottom centre of a held object of `held_size` goes for a destination.
+pub fn destination_point(d: &Destination, held_size: [f64; 3], table_z: f64) -> [f64; 3] {
+    match d {
+        Destination::Point { point } => [
+            point.x as f64,
+            point.y as f64,
+            (point.z as f64).max(table_z),
+        ],
+        Destination::Object {
+            centroid,
+            size,
+            relation,
+            ..
+        } => {
+            let (c, s) = (centroid.as_dvec3(), size.as_dvec3());
+            match relation {
+                // Into a container: onto its floor, taken as its bottom plus a tenth of its height.
+                PlaceRelation::In => [c.x, c.y, c.z - s.z / 2.0 + 0.1 * s.z],
+                PlaceRelation::On => [c.x, c.y, c.z + s.z / 2.0],
+                // Beside it, towards the robot's left, clear by NEXT_TO_GAP.
+                PlaceRelation::NextTo => [
+                    c.x,
+                    c.y + s.y / 2.0 + held_size[1] / 2.0 + NEXT_TO_GAP,
+                    table_z,
+                ],
+            }
+        }
+    }
+}
+
+/// Executes `plan`: a pick is approach + descend + grasp + lift; a place is transport + place +
+/// release + retreat. The plan must have been validated.
+pub fn execute<B: RobotBackend>(
+    plan: &Plan,
+    exec: &mut SkillExecutor<B>,
+) -> Result<(), SkillError> {
+    let mut held = [0.0; 3];
+    for a in &plan.actions {
+        match a {
+            Action::Pick { centroid, size, .. } => {
+                let (c, s) = (centroid.as_dvec3().to_array(), size.as_dvec3().to_array());
+                exec.approach(c, s)?;
+                exec.descend(c, s)?;
+                exec.grasp()?;
+                exec.lift()?;
+                held = s;
+            }
+            Action::Place { destination } => {
+                let p = destination_point(destination, held, exec.config.table_z);
+                exec.transport(p)?;
+                exec.place(p)?;
+                exec.release()?;
+                exec.retreat()?;
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+    use stovsg_perception::tracking::TrackId;
+
+    #[test]
+    fn destinations_on_hand_computed_values() {
+        let bowl = Destination::Object {
+            track: TrackId(3),
+            centroid: Vec3::new(0.3, -0.1, 0.025),
+            size: Vec3::new(0.16, 0.16, 0.05),
+            relation: PlaceRelation::In,
+        };
+        let p = destination_point(&bowl, [0.07; 3], 0.0);
+        assert!((p[2] - 0.005).abs() < 1e-6 && (p[0] - 0.3).abs() < 1e-6);
+        let tray = Destination::Object {
+            track: TrackId(4),
+            centroid: Vec3::new(0.5, 0.0, 0.006),
+            size: Vec3::new(0.3, 0.2, 0.012),
+            relation: PlaceRelation::On,
+        };
+        assert!((destination_point(&tray, [0.07; 3], 0.0)[2] - 0.012).abs() < 1e-6);
+        let beside = Destination::Object {
+            track: TrackId(4),
+            centroid: Vec3::new(0.5, 0.0, 0.05),
+            size: Vec3::new(0.1, 0.1, 0.1),
+            relation: PlaceRelation::NextTo,
+        };
+        // y = 0 + 0.05 + 0.035 + 0.03.
+        assert!((destination_point(&beside, [0.07; 3], 0.0)[1] - 0.115).abs() < 1e-6);
+    }
+}
