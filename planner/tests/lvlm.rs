@@ -1,0 +1,247 @@
+//! The LVLM planner against a local OpenAI-compatible server started by the test, with scripted
+//! replies: a valid plan, malformed JSON, a hallucinated track id, a reply slower than the timeout,
+//! and a 500 before success.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpListener;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use stovsg_perception::subgraph::{AlignmentOut, HistoryOut, NodeOut, Subgraph};
+use stovsg_perception::tracking::TrackId;
+use stovsg_planner::{Action, LvlmConfig, LvlmError, LvlmPlanner};
+
+/// One scripted reply: HTTP status, assistant content (or raw body), delay.
+struct Scripted {
+    status: u16,
+    content: String,
+    delay_ms: u64,
+}
+
+fn ok(content: &str) -> Scripted {
+    Scripted {
+        status: 200,
+        content: content.into(),
+        delay_ms: 0,
+    }
+}
+
+/// Serves the replies in order, one connection each; returns the base URL and the request bodies.
+fn server(replies: Vec<Scripted>) -> (String, Arc<Mutex<Vec<String>>>) {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let url = format!("http://{}/v1", listener.local_addr().unwrap());
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let log = seen.clone();
+    std::thread::spawn(move || {
+        for r in replies {
+            let Ok((mut stream, _)) = listener.accept() else {
+                return;
+            };
+            let mut reader = BufReader::new(stream.try_clone().unwrap());
+            let mut len = 0usize;
+            loop {
+                let mut line = String::new();
+                if reader.read_line(&mut line).unwrap_or(0) == 0 || line == "\r\n" {
+                    break;
+                }
+                if let Some(v) = line.to_ascii_lowercase().strip_prefix("content-length:") {
+                    len = v.trim().parse().unwrap_or(0);
+                }
+            }
+            let mut body = vec![0; len];
+            let _ = reader.read_exact(&mut body);
+            log.lock()
+                .unwrap()
+                .push(String::from_utf8_lossy(&body).into_owned());
+            std::thread::sleep(Duration::from_millis(r.delay_ms));
+            let payload = if r.status == 200 {
+                serde_json::json!({"choices": [{"message": {"role": "assistant", "content": r.content}}]}).to_string()
+            } else {
+                r.content.clone()
+            };
+            let _ = write!(
+                stream,
+                "HTTP/1.1 {} X\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{}",
+                r.status,
+                payload.len(),
+                payload
+            );
+        }
+    });
+    (url, seen)
+}
+
+fn subgraph() -> Subgraph {
+    let node = |t: u64, class: &str, c: [f32; 3]| NodeOut {
+        track: TrackId(t),
+        class: class.into(),
+        centroid: c,
+        size: [0.07, 0.07, 0.07],
+        score: Some(0.8),
+        reason: "top_k".into(),
+        relations: vec![],
+        history: vec![],
+        latest: HistoryOut {
+            t: 1.0,
+            centroid: c,
+        },
+        visible_now: true,
+    };
+    Subgraph {
+        schema: "stovsg-subgraph/1".into(),
+        command: "put the orange in the hand".into(),
+        issued_at: 5.5,
+        alignment: AlignmentOut {
+            frame: 10,
+            capture_time: 5.0,
+            latency: 0.5,
+            newest_frame: 12,
+        },
+        nodes: vec![
+            node(2, "orange", [0.5, -0.2, 0.036]),
+            node(5, "hand", [0.5, 0.12, 0.05]),
+        ],
+        dynamics: vec![],
+    }
+}
+
+const VALID: &str = r#"{"actions": [
+  {"action": "pick", "target": 2, "centroid": [0.5, -0.2, 0.036], "size": [0.07, 0.07, 0.07]},
+  {"action": "place", "destination": {"kind": "object", "track": 5, "centroid": [0.5, 0.12, 0.05], "size": [0.07, 0.07, 0.07], "relation": "in"}}],
+  "grounding": [{"phrase": "the orange", "track": 2, "why": "only orange next to the hand"}]}"#;
+
+fn planner(url: String) -> LvlmPlanner {
+    LvlmPlanner::new(LvlmConfig {
+        base_url: url,
+        model: "scripted".into(),
+        api_key: Some("sk-test-secret".into()),
+        timeout: Duration::from_millis(400),
+        max_retries: 1,
+        backoff: Duration::from_millis(10),
+        max_reasks: 2,
+        ..LvlmConfig::default()
+    })
+    .unwrap()
+}
+
+#[test]
+fn a_valid_reply_becomes_a_plan_and_the_request_carries_graph_and_images() {
+    let (url, seen) = server(vec![ok(VALID)]);
+    let p = planner(url);
+    let plan = p
+        .plan(
+            &subgraph(),
+            "Grasp the orange next to the hand, then place it in the hand",
+            5.5,
+            &[vec![137, 80, 78, 71]],
+        )
+        .unwrap();
+    assert!(matches!(
+        plan.actions[0],
+        Action::Pick {
+            target: TrackId(2),
+            ..
+        }
+    ));
+    assert_eq!(plan.planner, "lvlm:scripted");
+    let body: serde_json::Value = serde_json::from_str(&seen.lock().unwrap()[0]).unwrap();
+    assert_eq!(body["model"], "scripted");
+    assert_eq!(body["response_format"]["type"], "json_object");
+    let parts = &body["messages"][1]["content"];
+    assert!(
+        parts[0]["text"].as_str().unwrap().contains("\"track\":5"),
+        "{parts}"
+    );
+    assert!(parts[0]["text"].as_str().unwrap().contains("5.500"));
+    assert_eq!(
+        parts[1]["image_url"]["url"],
+        "data:image/png;base64,iVBORw=="
+    );
+    // The key is sent, never logged in the config's Debug output.
+    assert!(!format!("{:?}", p.config).contains("sk-test-secret"));
+}
+
+#[test]
+fn malformed_and_hallucinated_replies_are_asked_again_then_refused() {
+    let hallucinated = VALID.replace("\"target\": 2", "\"target\": 99");
+    let (url, seen) = server(vec![
+        ok("here is your plan: pick the orange"),
+        ok(&hallucinated),
+        ok(VALID),
+    ]);
+    let plan = planner(url)
+        .plan(&subgraph(), "put the orange in the hand", 5.5, &[])
+        .unwrap();
+    assert!(matches!(
+        plan.actions[0],
+        Action::Pick {
+            target: TrackId(2),
+            ..
+        }
+    ));
+    let bodies = seen.lock().unwrap();
+    assert_eq!(bodies.len(), 3);
+    assert!(
+        bodies[1].contains("rejected") && bodies[1].contains("not a valid plan JSON"),
+        "{}",
+        bodies[1]
+    );
+    assert!(
+        bodies[2].contains("track 99 is not in the scene graph"),
+        "{}",
+        bodies[2]
+    );
+    drop(bodies);
+    // Always wrong: a typed error, no plan.
+    let out_of_reach = VALID.replace("[0.5, -0.2, 0.036]", "[3.0, -0.2, 0.036]");
+    let (url, _) = server(vec![
+        ok(&out_of_reach),
+        ok(&out_of_reach),
+        ok("{\"actions\": [{\"action\": \"fly\"}]}"),
+    ]);
+    let e = planner(url).plan(&subgraph(), "x", 5.5, &[]).unwrap_err();
+    assert!(matches!(e, LvlmError::InvalidPlan { asks: 3, .. }), "{e}");
+}
+
+#[test]
+fn slow_servers_time_out_and_server_errors_are_retried() {
+    let slow = || Scripted {
+        status: 200,
+        content: VALID.into(),
+        delay_ms: 1200,
+    };
+    let (url, _) = server(vec![slow(), slow()]);
+    let e = planner(url).plan(&subgraph(), "x", 5.5, &[]).unwrap_err();
+    assert!(matches!(e, LvlmError::Timeout { attempts: 2, .. }), "{e}");
+    let (url, seen) = server(vec![
+        Scripted {
+            status: 500,
+            content: "{\"error\": \"busy\"}".into(),
+            delay_ms: 0,
+        },
+        ok(VALID),
+    ]);
+    planner(url).plan(&subgraph(), "x", 5.5, &[]).unwrap();
+    assert_eq!(seen.lock().unwrap().len(), 2);
+    // A client error is not retried; nobody listening is a connection error.
+    let (url, _) = server(vec![Scripted {
+        status: 400,
+        content: "{\"error\": \"bad model\"}".into(),
+        delay_ms: 0,
+    }]);
+    assert!(matches!(
+        planner(url).plan(&subgraph(), "x", 5.5, &[]),
+        Err(LvlmError::Http {
+            status: 400,
+            attempts: 1,
+            ..
+        })
+    ));
+    let e = planner("http://127.0.0.1:9/v1".into())
+        .plan(&subgraph(), "x", 5.5, &[])
+        .unwrap_err();
+    assert!(
+        matches!(e, LvlmError::Connection { attempts: 2, .. }),
+        "{e}"
+    );
+}
