@@ -87,6 +87,13 @@ enum Command {
         /// Which planner.
         #[arg(long, value_enum, default_value = "grounded")]
         planner: PlannerKind,
+        /// OpenAI-compatible base URL for `--planner lvlm` (default `STOVSG_LVLM_URL` or
+        /// http://127.0.0.1:8000/v1).
+        #[arg(long)]
+        lvlm_url: Option<String>,
+        /// Model name for `--planner lvlm` (default `STOVSG_LVLM_MODEL`).
+        #[arg(long)]
+        lvlm_model: Option<String>,
     },
     /// The spatio-temporal open-vocabulary scene graph of a recording.
     Graph {
@@ -101,6 +108,8 @@ enum PlannerKind {
     Grounded,
     /// Grounding in the newest frame at receive time.
     Naive,
+    /// A vision-language model on an OpenAI-compatible server, given the task subgraph.
+    Lvlm,
 }
 
 #[derive(Subcommand)]
@@ -410,18 +419,39 @@ fn run() -> Result<()> {
             issued_at,
             received_at,
             planner,
+            lvlm_url,
+            lvlm_model,
         } => {
             let g = graph_cmd::load_graph(&graph)?;
-            let mode = match planner {
-                PlannerKind::Grounded => stovsg_planner::Mode::LatencyAware,
-                PlannerKind::Naive => stovsg_planner::Mode::Naive,
+            let received = received_at.unwrap_or(issued_at);
+            let plan = match planner {
+                PlannerKind::Grounded | PlannerKind::Naive => {
+                    let mode = if matches!(planner, PlannerKind::Grounded) {
+                        stovsg_planner::Mode::LatencyAware
+                    } else {
+                        stovsg_planner::Mode::Naive
+                    };
+                    stovsg_planner::GroundedPlanner::new(mode)
+                        .plan(&g, &command, issued_at, received)?
+                }
+                PlannerKind::Lvlm => {
+                    let mut cfg = stovsg_planner::LvlmConfig::from_env()?;
+                    if let Some(u) = lvlm_url {
+                        cfg.base_url = u;
+                    }
+                    if let Some(m) = lvlm_model {
+                        cfg.model = m;
+                    }
+                    let sub = stovsg_perception::subgraph::task_subgraph(
+                        &g,
+                        &command,
+                        issued_at,
+                        &stovsg_perception::features::LexicalEncoder::default(),
+                        &stovsg_perception::subgraph::SubgraphConfig::default(),
+                    )?;
+                    stovsg_planner::LvlmPlanner::new(cfg)?.plan(&sub, &command, issued_at, &[])?
+                }
             };
-            let plan = stovsg_planner::GroundedPlanner::new(mode).plan(
-                &g,
-                &command,
-                issued_at,
-                received_at.unwrap_or(issued_at),
-            )?;
             let tracks: Vec<_> = g
                 .frames
                 .iter()
