@@ -8,6 +8,7 @@
 pub mod grounded;
 pub mod lvlm;
 pub mod plan;
+pub mod planner;
 pub mod similarity;
 
 pub use grounded::{GroundError, GroundedPlanner, Mode};
@@ -15,3 +16,4 @@ pub use lvlm::{LvlmConfig, LvlmError, LvlmPlanner};
 pub use plan::{
     Action, Destination, Grounding, PlaceRelation, Plan, PlanError, Workspace, validate,
 };
+pub use planner::{PlanRequest, Planner, PlannerError};

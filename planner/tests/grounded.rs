@@ -235,36 +235,50 @@ fn instruction_families_ground_alike() {
         ],
         vec![(1, Relation::LeftOf, 2)],
     )]);
-    let p = GroundedPlanner::new(Mode::LatencyAware);
-    for (instruction, track) in [
-        ("pick up the blue mug", 2),
-        ("grasp the red coffee mug", 1),
-        ("Grab the mug left of the blue mug", 1),
-        ("fetch the small ball", 6),
-        ("collect the big ball", 8),
-        ("take the coffee mug and put it on the tray", 2),
-        ("move the red mug into the bowl", 1),
-        ("drop the blue mug in the bowl", 2),
-    ] {
-        let plan = p
-            .plan(&g, instruction, 1.0, 1.0)
-            .unwrap_or_else(|e| panic!("{instruction}: {e}"));
-        assert_eq!(picked(&plan).0, TrackId(track), "{instruction}");
-    }
-    let plan = p
-        .plan(&g, "take the coffee mug and put it on the tray", 1.0, 1.0)
-        .unwrap();
-    assert!(matches!(
-        &plan.actions[1],
-        Action::Place {
-            destination: Destination::Object {
-                track: TrackId(4),
-                relation: PlaceRelation::On,
-                ..
-            }
+    for mode in [Mode::LatencyAware, Mode::Naive] {
+        let p = GroundedPlanner::new(mode);
+        for (instruction, track) in [
+            ("pick up the blue mug", 2),
+            ("grasp the red coffee mug", 1),
+            ("Grab the mug left of the blue mug", 1),
+            ("fetch the small ball", 6),
+            ("collect the big ball", 8),
+            ("take the coffee mug and put it on the tray", 2),
+            ("move the red mug into the bowl", 1),
+            ("drop the blue mug in the bowl", 2),
+        ] {
+            let plan = p
+                .plan(&g, instruction, 1.0, 1.0)
+                .unwrap_or_else(|e| panic!("{instruction}: {e}"));
+            assert_eq!(picked(&plan).0, TrackId(track), "{instruction}");
         }
-    ));
-    assert!(p.plan(&g, "sing a song", 1.0, 1.0).is_err());
-    assert!(p.plan(&g, "pick up the giraffe", 1.0, 1.0).is_err());
-    assert!(p.plan(&g, "pick up the mug", 0.1, 0.1).is_err());
+        let plan = p
+            .plan(&g, "take the coffee mug and put it on the tray", 1.0, 1.0)
+            .unwrap();
+        assert!(matches!(
+            &plan.actions[1],
+            Action::Place {
+                destination: Destination::Object {
+                    track: TrackId(4),
+                    relation: PlaceRelation::On,
+                    ..
+                }
+            }
+        ));
+        assert!(p.plan(&g, "sing a song", 1.0, 1.0).is_err());
+        assert!(p.plan(&g, "pick up the giraffe", 1.0, 1.0).is_err());
+        assert!(p.plan(&g, "pick up the mug", 0.1, 0.1).is_err());
+    }
+    // Through the trait, plans come validated.
+    use stovsg_planner::{PlanRequest, Planner};
+    let mut p = GroundedPlanner::new(Mode::LatencyAware);
+    let req = PlanRequest {
+        instruction: "pick up the blue mug",
+        issued_at: 1.0,
+        received_at: 1.0,
+        graph: &g,
+        frames_png: &[],
+    };
+    assert_eq!(picked(&Planner::plan(&mut p, &req).unwrap()).0, TrackId(2));
+    assert_eq!(Planner::name(&p), "grounded-latencyaware");
 }
