@@ -282,3 +282,34 @@ fn instruction_families_ground_alike() {
     assert_eq!(picked(&Planner::plan(&mut p, &req).unwrap()).0, TrackId(2));
     assert_eq!(Planner::name(&p), "grounded-latencyaware");
 }
+
+#[test]
+fn temporal_words_pick_the_one_that_moved() {
+    // Two red mugs; mug 3 was slid 20 cm before the command.
+    let g = SceneGraph::new(vec![
+        frame(
+            0,
+            0.0,
+            vec![
+                node(1, "mug", [0.4, 0.1], RED),
+                node(3, "mug", [0.5, -0.3], RED),
+            ],
+            vec![],
+        ),
+        frame(
+            1,
+            0.4,
+            vec![
+                node(1, "mug", [0.4, 0.1], RED),
+                node(3, "mug", [0.5, -0.1], RED),
+            ],
+            vec![],
+        ),
+    ]);
+    for mode in [Mode::LatencyAware, Mode::Naive] {
+        let p = GroundedPlanner::new(mode)
+            .plan(&g, "grab the mug that just moved", 1.0, 2.0)
+            .unwrap();
+        assert_eq!(picked(&p).0, TrackId(3), "{mode:?}");
+    }
+}
