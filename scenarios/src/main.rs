@@ -423,17 +423,13 @@ fn run() -> Result<()> {
             lvlm_model,
         } => {
             let g = graph_cmd::load_graph(&graph)?;
-            let received = received_at.unwrap_or(issued_at);
-            let plan = match planner {
-                PlannerKind::Grounded | PlannerKind::Naive => {
-                    let mode = if matches!(planner, PlannerKind::Grounded) {
-                        stovsg_planner::Mode::LatencyAware
-                    } else {
-                        stovsg_planner::Mode::Naive
-                    };
-                    stovsg_planner::GroundedPlanner::new(mode)
-                        .plan(&g, &command, issued_at, received)?
-                }
+            let mut planner: Box<dyn stovsg_planner::Planner> = match planner {
+                PlannerKind::Grounded => Box::new(stovsg_planner::GroundedPlanner::new(
+                    stovsg_planner::Mode::LatencyAware,
+                )),
+                PlannerKind::Naive => Box::new(stovsg_planner::GroundedPlanner::new(
+                    stovsg_planner::Mode::Naive,
+                )),
                 PlannerKind::Lvlm => {
                     let mut cfg = stovsg_planner::LvlmConfig::from_env()?;
                     if let Some(u) = lvlm_url {
@@ -442,22 +438,17 @@ fn run() -> Result<()> {
                     if let Some(m) = lvlm_model {
                         cfg.model = m;
                     }
-                    let sub = stovsg_perception::subgraph::task_subgraph(
-                        &g,
-                        &command,
-                        issued_at,
-                        &stovsg_perception::features::LexicalEncoder::default(),
-                        &stovsg_perception::subgraph::SubgraphConfig::default(),
-                    )?;
-                    stovsg_planner::LvlmPlanner::new(cfg)?.plan(&sub, &command, issued_at, &[])?
+                    Box::new(stovsg_planner::LvlmPlanner::new(cfg)?)
                 }
             };
-            let tracks: Vec<_> = g
-                .frames
-                .iter()
-                .flat_map(|f| f.nodes.iter().map(|n| n.track))
-                .collect();
-            stovsg_planner::validate(&plan, &tracks, &stovsg_planner::Workspace::default())?;
+            // Plans come validated from the trait.
+            let plan = planner.plan(&stovsg_planner::PlanRequest {
+                instruction: &command,
+                issued_at,
+                received_at: received_at.unwrap_or(issued_at),
+                graph: &g,
+                frames_png: &[],
+            })?;
             outln!("{}", serde_json::to_string_pretty(&plan)?);
         }
         Command::Graph {
