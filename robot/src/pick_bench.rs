@@ -174,9 +174,13 @@ fn one_trial(
     rng: &mut ChaCha8Rng,
 ) -> Result<TrialResult, ModelError> {
     let kind_name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
+    let missing = |name: &str| ModelError::Invalid {
+        file: "assets/objects/everyday.toml".into(),
+        message: format!("the pick benchmark needs object `{name}`, which the library lacks"),
+    };
     let target_kind = library
         .get(kind_name)
-        .expect("graspable kinds are in the library")
+        .ok_or_else(|| missing(kind_name))?
         .clone();
     let mut taken: Vec<Vec3> = Vec::new();
     let start = sample_xy(rng, &taken, 0.0).unwrap_or(Vec3::new(0.4, -0.1, 0.0));
@@ -215,7 +219,7 @@ fn one_trial(
         taken.push(p);
         n_distractors += 1;
         let name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
-        let kind = library.get(name).expect("kind").clone();
+        let kind = library.get(name).ok_or_else(|| missing(name))?.clone();
         let lying = matches!(name, "lemon" | "banana" | "screwdriver");
         let rpy = if lying {
             [0.0, std::f32::consts::FRAC_PI_2, 0.3]
