@@ -7,5 +7,6 @@
 pub mod bench;
 pub mod execute;
 pub mod graph_cmd;
+pub mod link;
 pub mod render_cmd;
 pub mod robot_cmd;
