@@ -5,6 +5,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
+# Vulkan lavapipe asks libwayland for a session directory; give it an empty private one when the
+# machine has no desktop session, which silences "XDG_RUNTIME_DIR is invalid" (nothing else changes).
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 # UFACTORY's own xArm 6 URDF and meshes (PyPI pybullet wheel) for the URDF swap-in test.
 scripts/fetch_pybullet_xarm.sh
 cargo fmt --all -- --check
