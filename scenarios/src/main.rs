@@ -72,15 +72,8 @@ enum Command {
     },
     /// A grounded plan for a command, from a saved scene graph.
     Plan {
-        /// A graph saved by `graph build`.
-        #[arg(long)]
-        graph: PathBuf,
-        /// The instruction.
-        #[arg(long)]
-        command: String,
-        /// Issue time τ_u on the operator's side (s).
-        #[arg(long, allow_negative_numbers = true)]
-        issued_at: f64,
+        #[command(flatten)]
+        cmd: CommandOpts,
         /// Time the command reached the robot (s); default: the issue time.
         #[arg(long, allow_negative_numbers = true)]
         received_at: Option<f64>,
@@ -134,16 +127,23 @@ enum GraphCommand {
     },
     /// Print the task-oriented subgraph JSON of a command.
     Query {
-        /// A graph saved by `graph build`.
-        #[arg(long)]
-        graph: PathBuf,
-        /// The command text.
-        #[arg(long)]
-        command: String,
-        /// Issue time τ_u (s).
-        #[arg(long, allow_negative_numbers = true)]
-        issued_at: f64,
+        #[command(flatten)]
+        cmd: CommandOpts,
     },
+}
+
+/// A command to plan or query, on a saved scene graph.
+#[derive(clap::Args, Clone)]
+struct CommandOpts {
+    /// A graph saved by `graph build`.
+    #[arg(long)]
+    graph: PathBuf,
+    /// The instruction.
+    #[arg(long)]
+    command: String,
+    /// Issue time τ_u on the operator's side (s).
+    #[arg(long, allow_negative_numbers = true)]
+    issued_at: f64,
 }
 
 #[derive(clap::Args, Clone)]
@@ -414,9 +414,12 @@ fn run() -> Result<()> {
             }
         }
         Command::Plan {
-            graph,
-            command,
-            issued_at,
+            cmd:
+                CommandOpts {
+                    graph,
+                    command,
+                    issued_at,
+                },
             received_at,
             planner,
             lvlm_url,
@@ -502,9 +505,12 @@ fn run() -> Result<()> {
         Command::Graph {
             what:
                 GraphCommand::Query {
-                    graph,
-                    command,
-                    issued_at,
+                    cmd:
+                        CommandOpts {
+                            graph,
+                            command,
+                            issued_at,
+                        },
                 },
         } => {
             let s = graph_cmd::query(&graph, &command, issued_at)?;
