@@ -60,7 +60,7 @@ pub enum DetectError {
 }
 
 /// A source of detections.
-pub trait Detector {
+pub trait Detector: Send {
     /// Name written into results.
     fn name(&self) -> &str;
     /// The detections of one frame.

@@ -10,7 +10,7 @@ use crate::RgbdFrame;
 use crate::lifting::Mask;
 
 /// Image features of a masked region.
-pub trait VisualEncoder {
+pub trait VisualEncoder: Send {
     /// Name written into results.
     fn name(&self) -> &str;
     /// The feature of the pixels under `mask` (same size as the frame).
@@ -18,7 +18,7 @@ pub trait VisualEncoder {
 }
 
 /// Text features.
-pub trait TextEncoder {
+pub trait TextEncoder: Send {
     /// Name written into results.
     fn name(&self) -> &str;
     /// The feature of a phrase.

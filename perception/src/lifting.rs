@@ -44,11 +44,25 @@ impl Mask {
 
     /// Every id of an id image with its mask, in one pass (ids in increasing order).
     pub fn all_from_ids(ids: &[u32], width: u32, height: u32) -> Vec<(u32, Mask)> {
-        let mut by_id: std::collections::BTreeMap<u32, Vec<u32>> =
-            std::collections::BTreeMap::new();
+        // Neighbouring pixels mostly share an id: look the id up only when it changes.
+        let mut slots: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
+        let mut by_id: Vec<(u32, Vec<u32>)> = Vec::new();
+        let mut current: Option<(u32, usize)> = None;
         for (k, v) in ids.iter().enumerate() {
-            by_id.entry(*v).or_default().push(k as u32);
+            let slot = match current {
+                Some((id, slot)) if id == *v => slot,
+                _ => {
+                    let slot = *slots.entry(*v).or_insert_with(|| {
+                        by_id.push((*v, Vec::new()));
+                        by_id.len() - 1
+                    });
+                    current = Some((*v, slot));
+                    slot
+                }
+            };
+            by_id[slot].1.push(k as u32);
         }
+        by_id.sort_by_key(|(id, _)| *id);
         by_id
             .into_iter()
             .map(|(id, pixels)| {

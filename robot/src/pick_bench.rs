@@ -251,6 +251,7 @@ fn one_trial(
         ),
         objects,
         robot: None,
+        library: library.clone(),
     };
     let mut world = SimWorld::from_scene(&scene).map_err(|e| ModelError::Invalid {
         file: "bench-pick".into(),

@@ -5,8 +5,11 @@
 //! arrive with issue 6.
 
 pub mod bench;
+pub mod episode;
 pub mod execute;
 pub mod graph_cmd;
 pub mod link;
+pub mod metrics;
 pub mod render_cmd;
 pub mod robot_cmd;
+pub mod scenario;

@@ -47,6 +47,12 @@ pub enum LatencyModel {
         /// The delays (s).
         delays: Vec<f64>,
     },
+    /// A trace in a text file (one delay in seconds per line, `#` comments), relative to the file
+    /// that names it; [`LatencyModel::resolve`] reads it into a `Trace`.
+    TraceFile {
+        /// The file.
+        file: std::path::PathBuf,
+    },
 }
 
 /// Why a latency model is not usable.
@@ -105,6 +111,10 @@ impl LatencyModel {
                 check("p_bg", *p_bg, 0.0, 1.0)?;
                 check("jitter", *jitter, 0.0, 60.0)
             }
+            LatencyModel::TraceFile { file } => Err(LinkError::Invalid {
+                field: "file".into(),
+                message: format!("trace file {} was not read", file.display()),
+            }),
             LatencyModel::Trace { delays } => {
                 if delays.is_empty() {
                     return Err(LinkError::Invalid {
@@ -117,6 +127,50 @@ impl LatencyModel {
                 }
                 Ok(())
             }
+        }
+    }
+
+    /// The model with any trace file read (paths relative to `base`).
+    pub fn resolve(&self, base: &Path) -> Result<Self, LinkError> {
+        match self {
+            LatencyModel::TraceFile { file } => Self::from_trace_file(&base.join(file)),
+            m => Ok(m.clone()),
+        }
+    }
+
+    /// The smallest delay the model can give (s): the scenarios anchor their events to it.
+    pub fn min_delay(&self) -> f64 {
+        match self {
+            LatencyModel::Fixed { latency } | LatencyModel::Uniform { latency, .. } => *latency,
+            LatencyModel::GilbertElliott { good, bad, .. } => good.min(*bad),
+            LatencyModel::Trace { delays } => delays.iter().copied().fold(f64::INFINITY, f64::min),
+            LatencyModel::TraceFile { .. } => 0.0,
+        }
+    }
+
+    /// The mean delay (s), for reports: the stationary mix for Gilbert–Elliott.
+    pub fn mean_delay(&self) -> f64 {
+        match self {
+            LatencyModel::Fixed { latency } => *latency,
+            LatencyModel::Uniform { latency, jitter } => latency + jitter / 2.0,
+            LatencyModel::GilbertElliott {
+                good,
+                bad,
+                p_gb,
+                p_bg,
+                jitter,
+            } => {
+                let bad_share = if p_gb + p_bg > 0.0 {
+                    p_gb / (p_gb + p_bg)
+                } else {
+                    0.0
+                };
+                good * (1.0 - bad_share) + bad * bad_share + jitter / 2.0
+            }
+            LatencyModel::Trace { delays } => {
+                delays.iter().sum::<f64>() / delays.len().max(1) as f64
+            }
+            LatencyModel::TraceFile { .. } => 0.0,
         }
     }
 
@@ -202,6 +256,8 @@ impl Channel {
                 (if self.bad { *bad } else { *good }) + rng.random_range(0.0..=*jitter)
             }
             LatencyModel::Trace { delays } => delays[(n as usize) % delays.len()],
+            // `Channel::new` validates, and an unread trace file does not validate.
+            LatencyModel::TraceFile { .. } => 0.0,
         }
     }
 }

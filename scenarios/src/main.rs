@@ -5,7 +5,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use stovsg_scenarios::{bench, graph_cmd, render_cmd, robot_cmd};
+use stovsg_scenarios::{bench, episode, graph_cmd, render_cmd, robot_cmd};
+
+fn fmt_m(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.3} m")).unwrap_or("-".into())
+}
 
 /// `println!` that stops quietly when stdout is closed (e.g. piped into `head`).
 macro_rules! outln {
@@ -36,6 +40,26 @@ enum OnOff {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run one scenario episode in closed loop and print its metrics.
+    Run {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Planner: grounded (latency-aware), naive, or lvlm (configured by STOVSG_LVLM_*).
+        #[arg(long, default_value = "grounded")]
+        planner: String,
+        /// Fixed one-way latency for both directions (s), replacing the scenario's link.
+        #[arg(long)]
+        latency: Option<f64>,
+        /// Episode seed, replacing the scenario's.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Also write the frames, their ground truth and a per-step log to this folder.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Print the JSON record instead of a summary.
+        #[arg(long)]
+        json: bool,
+    },
     /// Render a scene's RGB-D frames (colour, z16 depth, instance ids) into a folder.
     Render {
         /// Scene file (TOML).
@@ -266,6 +290,88 @@ fn run() -> Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
+        Command::Run {
+            scenario,
+            planner,
+            latency,
+            seed,
+            record,
+            json,
+        } => {
+            let planner = episode::PlannerChoice::parse(&planner).map_err(anyhow::Error::msg)?;
+            let out = episode::run_file(&scenario, planner, latency, seed, record)?;
+            if json {
+                outln!("{}", serde_json::to_string(&out.record)?);
+            } else {
+                let m = &out.record.metrics;
+                let c = &out.record.config;
+                outln!(
+                    "{} [{}] planner {} latency {:.2} s seed {}",
+                    c.scenario,
+                    c.family,
+                    c.planner,
+                    c.latency,
+                    c.seed
+                );
+                outln!("  \"{}\"", c.instruction);
+                outln!(
+                    "  success {}  target correct {}  grounding accurate {}  executed {}",
+                    m.success,
+                    m.target_correct,
+                    m.grounding_accurate,
+                    m.execution_success
+                );
+                if let Some(f) = m.failure {
+                    outln!(
+                        "  failure: {} — {}",
+                        f.name(),
+                        m.failure_detail.clone().unwrap_or_default()
+                    );
+                }
+                outln!(
+                    "  grasped {:?} (meant {}), grounding error {}, size error {}, placement error {}",
+                    m.grasped,
+                    m.intended,
+                    fmt_m(m.grounding_error),
+                    fmt_m(m.size_error),
+                    fmt_m(m.placement_error)
+                );
+                let t = &m.timings;
+                outln!(
+                    "  issued {:.2} s (seeing the frame of {}), arrived {:.2} s, executed {}–{}, end {:.2} s",
+                    t.issued_at,
+                    t.seen_capture
+                        .map(|x| format!("{x:.2} s"))
+                        .unwrap_or("none".into()),
+                    t.arrived_at,
+                    t.execution_start
+                        .map(|x| format!("{x:.2}"))
+                        .unwrap_or("-".into()),
+                    t.execution_end
+                        .map(|x| format!("{x:.2}"))
+                        .unwrap_or("-".into()),
+                    t.end
+                );
+                outln!(
+                    "  graph over {} frames: node {:.3}, spatial {:.3}, temporal {:.3}",
+                    m.graph.frames,
+                    m.graph.node_accuracy,
+                    m.graph.spatial_accuracy,
+                    m.graph.temporal_accuracy
+                );
+                let p = &out.profile;
+                outln!(
+                    "  wall {:.2} s for {:.2} s simulated (real-time factor {:.1}): physics {:.2}, rendering {:.2}, perception {:.2}, planning {:.3}",
+                    p.total,
+                    p.sim_time,
+                    p.sim_time / p.total.max(1e-9),
+                    p.physics,
+                    p.rendering,
+                    p.perception,
+                    p.planning
+                );
+            }
+        }
         Command::Render {
             scene,
             out,

@@ -36,7 +36,7 @@ pub struct Instance {
     pub colour: [f32; 3],
     /// How the body moves.
     pub body_kind: BodyKind,
-    /// Scripted motion, for kinematic bodies.
+    /// Scripted motion still to run (a dynamic body's script is dropped once it is released).
     pub motion: Option<PoseTrack>,
     pub(crate) body: RigidBodyHandle,
     pub(crate) collider: ColliderHandle,

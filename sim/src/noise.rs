@@ -6,11 +6,105 @@
 //! depth is quantised to the z16 unit (1 mm), and mild Gaussian noise is added to each colour
 //! channel. Every draw comes from a ChaCha8 generator seeded with the episode seed and keyed by the
 //! frame index, so a frame's noise does not depend on which frames were rendered before it.
+//!
+//! A frame needs over a million Gaussian draws; they come from a 65 536-entry inverse-CDF table
+//! indexed by 16 random bits (four draws per 64-bit word), which is several times faster than a
+//! ziggurat per draw. The table holds Φ⁻¹((i + ½) / 65 536), so the draws are a 16-bit quantile
+//! discretisation of N(0, 1): unit variance to 1e-4, tails to ±4.3σ.
 
-use rand::SeedableRng;
+use std::sync::OnceLock;
+
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
+
+/// Φ⁻¹(p), the standard normal quantile for p in (0, 1): Acklam's rational approximation
+/// (relative error below 1.2e-9, far finer than the f32 table it fills).
+pub fn normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.383577518672690e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e1,
+        1.615858368580409e2,
+        -1.556989798598866e2,
+        6.680131188771972e1,
+        -1.328068155288572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
+    const D: [f64; 4] = [
+        7.784695709041462e-3,
+        3.224671290700398e-1,
+        2.445134137142996,
+        3.754408661907416,
+    ];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    if p < 0.02425 {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - 0.02425 {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
+}
+
+fn normal_table() -> &'static [f32] {
+    static TABLE: OnceLock<Vec<f32>> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        (0..65536)
+            .map(|i| normal_quantile((i as f64 + 0.5) / 65536.0) as f32)
+            .collect()
+    })
+}
+
+/// Standard normal draws, four per 64-bit word of `rng`.
+struct Normals<'a> {
+    rng: &'a mut ChaCha8Rng,
+    table: &'static [f32],
+    word: u64,
+    left: u32,
+}
+
+impl<'a> Normals<'a> {
+    fn new(rng: &'a mut ChaCha8Rng) -> Self {
+        Self {
+            rng,
+            table: normal_table(),
+            word: 0,
+            left: 0,
+        }
+    }
+
+    #[inline]
+    fn next(&mut self) -> f32 {
+        if self.left == 0 {
+            self.word = self.rng.next_u64();
+            self.left = 4;
+        }
+        let i = (self.word & 0xffff) as usize;
+        self.word >>= 16;
+        self.left -= 1;
+        self.table[i]
+    }
+}
 
 use crate::render::RenderOutput;
 
@@ -62,6 +156,7 @@ impl SensorNoise {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(frame_index);
         if self.enabled {
+            let mut normal = Normals::new(&mut rng);
             let ideal = out.depth.clone();
             let jump = |a: f32, b: f32| (a - b).abs() > self.edge_relative_jump * a.max(b);
             for y in 0..h {
@@ -78,14 +173,14 @@ impl SensorNoise {
                     out.depth[k] = if edge {
                         0.0
                     } else {
-                        let n: f32 = StandardNormal.sample(&mut rng);
-                        z + n * self.depth_rms(z)
+                        z + normal.next() * self.depth_rms(z)
                     };
                 }
             }
             for c in out.color.iter_mut() {
-                let n: f32 = StandardNormal.sample(&mut rng);
-                *c = (*c as f32 + n * self.color_sigma).round().clamp(0.0, 255.0) as u8;
+                *c = (*c as f32 + normal.next() * self.color_sigma)
+                    .round()
+                    .clamp(0.0, 255.0) as u8;
             }
         }
         for z in out.depth.iter_mut() {
@@ -150,6 +245,33 @@ mod tests {
         assert_eq!(o.depth[2], 0.0);
         assert_eq!(o.depth[3], 0.0);
         assert!(o.depth[0] > 0.9 && o.depth[5] > 1.8);
+    }
+
+    #[test]
+    fn the_quantile_table_is_a_standard_normal() {
+        // Reference quantiles (scipy.stats.norm.ppf).
+        for (p, z) in [
+            (0.5, 0.0),
+            (0.975, 1.959963984540054),
+            (0.841344746068543, 1.0),
+            (0.001, -3.090232306167813),
+            (1e-5, -4.264890793922825),
+        ] {
+            assert!((normal_quantile(p) - z).abs() < 1e-8, "Φ⁻¹({p})");
+        }
+        let t = normal_table();
+        let n = t.len() as f64;
+        let mean = t.iter().map(|x| *x as f64).sum::<f64>() / n;
+        let var = t.iter().map(|x| (*x as f64).powi(2)).sum::<f64>() / n;
+        assert!(
+            mean.abs() < 1e-6 && (var - 1.0).abs() < 2e-4,
+            "{mean} {var}"
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut g = Normals::new(&mut rng);
+        let draws: Vec<f64> = (0..400_000).map(|_| g.next() as f64).collect();
+        let share = draws.iter().filter(|x| x.abs() < 1.0).count() as f64 / draws.len() as f64;
+        assert!((share - 0.682689).abs() < 0.003, "{share}");
     }
 
     #[test]

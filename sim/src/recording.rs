@@ -25,8 +25,23 @@ pub struct RecordingWriter {
 /// The ground truth of a frame: every instance's world box and how many pixels of it are seen.
 pub fn true_frame(world: &SimWorld, frame: &RgbdFrame) -> TrueFrame {
     let mut visible: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
-    for i in frame.ids.iter().flatten() {
-        *visible.entry(*i).or_default() += 1;
+    if let Some(ids) = &frame.ids {
+        // Count runs of equal ids (neighbouring pixels mostly share one).
+        let mut run: Option<(u32, usize)> = None;
+        for i in ids {
+            match &mut run {
+                Some((id, n)) if id == i => *n += 1,
+                _ => {
+                    if let Some((id, n)) = run {
+                        *visible.entry(id).or_default() += n;
+                    }
+                    run = Some((*i, 1));
+                }
+            }
+        }
+        if let Some((id, n)) = run {
+            *visible.entry(id).or_default() += n;
+        }
     }
     TrueFrame {
         frame: frame.index,

@@ -202,7 +202,8 @@ pub struct PlacedObject {
     pub pose: Pose,
     /// How the body moves.
     pub body: BodyKind,
-    /// Scripted motion (kinematic bodies only).
+    /// Scripted motion. A kinematic body follows it for ever; a dynamic body is carried along it
+    /// and handed to physics (at rest) after its last keyframe, so a moved object can be grasped.
     pub motion: Option<PoseTrack>,
 }
 
@@ -225,6 +226,8 @@ pub struct Scene {
     pub objects: Vec<PlacedObject>,
     /// The robot, if the scene has one (its links get ids after the objects').
     pub robot: Option<RobotSpec>,
+    /// The object kinds of the scene's libraries (for adding objects to it).
+    pub library: ObjectLibrary,
 }
 
 impl Scene {
@@ -314,10 +317,10 @@ impl Scene {
             let motion = if o.motion.is_empty() {
                 None
             } else {
-                if o.body != BodyKind::Kinematic {
+                if o.body == BodyKind::Fixed {
                     return Err(inv(
                         &format!("{field}.motion"),
-                        "only a body = \"kinematic\" object can follow a scripted motion".into(),
+                        "a body = \"fixed\" object cannot follow a scripted motion".into(),
                     ));
                 }
                 let mut keys = Vec::with_capacity(o.motion.len() + 1);
@@ -379,6 +382,46 @@ impl Scene {
             camera,
             objects,
             robot,
+            library: library.clone(),
+        })
+    }
+
+    /// An object of library kind `kind`, placed as a scene file would place it: `position` is
+    /// `[x, y]` (resting on the table) or `[x, y, z]` (body centre). Errors name `field` of `file`.
+    pub fn place_object(
+        &self,
+        file: &Path,
+        field: &str,
+        name: &str,
+        kind: &str,
+        position: &[f32],
+        rpy: [f32; 3],
+        body: BodyKind,
+    ) -> SimResult<PlacedObject> {
+        let kind = self.library.get(kind).cloned().ok_or_else(|| {
+            let known: Vec<&str> = self.library.iter().map(|k| k.name.as_str()).collect();
+            SimError::invalid(
+                file,
+                format!("{field}.kind"),
+                format!(
+                    "no object `{kind}` in the libraries (known: {})",
+                    known.join(", ")
+                ),
+            )
+        })?;
+        let pose = place(
+            file,
+            &format!("{field}.position"),
+            position,
+            rpy,
+            &kind.shape,
+        )?;
+        Ok(PlacedObject {
+            name: name.to_string(),
+            kind,
+            pose,
+            body,
+            motion: None,
         })
     }
 }
@@ -559,7 +602,7 @@ motion = [{ t = 1.0, position = [0.3, 0.2] }]
             ),
             ("[[object]]\nname = \"b\"\nkind = \"ball\"\n", "position"),
             (
-                "[[object]]\nname = \"b\"\nkind = \"ball\"\nposition = [0, 0]\nmotion = [{ t = 1.0, position = [0, 0] }]\n",
+                "[[object]]\nname = \"b\"\nkind = \"ball\"\nposition = [0, 0]\nbody = \"fixed\"\nmotion = [{ t = 1.0, position = [0, 0] }]\n",
                 "object[0].motion",
             ),
             (

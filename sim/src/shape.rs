@@ -42,6 +42,34 @@ pub enum ShapeSpec {
         /// Full length, tip to tip (m).
         height: f32,
     },
+    /// A hollow round container (a bowl): a floor disc and a ring of `segments` wall slabs, open at
+    /// the top, so objects can be placed inside it.
+    Bowl {
+        /// Outer radius (m).
+        radius: f32,
+        /// Full height, floor bottom to rim (m).
+        height: f32,
+        /// Wall thickness (m), default 6 mm.
+        #[serde(default = "default_wall")]
+        wall: f32,
+        /// Floor thickness (m), default 6 mm.
+        #[serde(default = "default_wall")]
+        floor: f32,
+        /// Wall slabs around the rim (default 12, at least 6).
+        #[serde(default = "default_segments")]
+        segments: u32,
+    },
+    /// A hollow box open at the top (a crate, a cupped hand): a floor and four walls.
+    OpenBox {
+        /// Outer extents along body x, y, z (m).
+        size: [f32; 3],
+        /// Wall thickness (m), default 6 mm.
+        #[serde(default = "default_wall")]
+        wall: f32,
+        /// Floor thickness (m), default 6 mm.
+        #[serde(default = "default_wall")]
+        floor: f32,
+    },
     /// A triangle mesh from an STL or OBJ file, in metres unless scaled, re-centred on its bounding
     /// box. Dynamic and kinematic bodies collide with the mesh's convex hull, fixed bodies with the
     /// mesh itself.
@@ -52,6 +80,14 @@ pub enum ShapeSpec {
         #[serde(default = "unit_scale")]
         scale: [f32; 3],
     },
+}
+
+fn default_wall() -> f32 {
+    0.006
+}
+
+fn default_segments() -> u32 {
+    12
 }
 
 fn unit_scale() -> [f32; 3] {
@@ -146,6 +182,53 @@ impl ShapeSpec {
                     half_height: height / 2.0,
                 })
             }
+            ShapeSpec::Bowl {
+                radius,
+                height,
+                wall,
+                floor,
+                segments,
+            } => {
+                for (name, v) in [
+                    ("radius", radius),
+                    ("height", height),
+                    ("wall", wall),
+                    ("floor", floor),
+                ] {
+                    positive(file, &format!("{field}.{name}"), *v)?;
+                }
+                if *wall >= 0.5 * radius || *floor >= 0.5 * height || *segments < 6 {
+                    return Err(SimError::invalid(
+                        file,
+                        field,
+                        format!(
+                            "a bowl needs wall < radius/2, floor < height/2 and segments ≥ 6 \
+                             (got wall {wall}, floor {floor}, segments {segments})"
+                        ),
+                    ));
+                }
+                Ok(Shape::hollow_cylinder(
+                    *radius, *height, *wall, *floor, *segments,
+                ))
+            }
+            ShapeSpec::OpenBox { size, wall, floor } => {
+                for (k, v) in size.iter().enumerate() {
+                    positive(file, &format!("{field}.size[{k}]"), *v)?;
+                }
+                positive(file, &format!("{field}.wall"), *wall)?;
+                positive(file, &format!("{field}.floor"), *floor)?;
+                if 2.0 * wall >= size[0].min(size[1]) || *floor >= size[2] {
+                    return Err(SimError::invalid(
+                        file,
+                        field,
+                        format!(
+                            "an open box needs 2·wall < its width and floor < its height \
+                             (got wall {wall}, floor {floor}, size {size:?})"
+                        ),
+                    ));
+                }
+                Ok(Shape::open_box(Vec3::from(*size), *wall, *floor))
+            }
             ShapeSpec::Mesh { path, scale } => {
                 for (k, v) in scale.iter().enumerate() {
                     positive(file, &format!("{field}.scale[{k}]"), *v)?;
@@ -166,6 +249,73 @@ impl ShapeSpec {
 }
 
 impl Shape {
+    /// A bowl: floor disc plus `segments` wall slabs on a ring, centred on its bounding box.
+    pub fn hollow_cylinder(
+        radius: f32,
+        height: f32,
+        wall: f32,
+        floor: f32,
+        segments: u32,
+    ) -> Shape {
+        let half_h = height / 2.0;
+        let mut parts = vec![(
+            Pose::new(
+                Vec3::new(0.0, 0.0, -half_h + floor / 2.0),
+                glam::Quat::IDENTITY,
+            ),
+            Shape::Cylinder {
+                radius: radius - wall / 2.0,
+                half_height: floor / 2.0,
+            },
+        )];
+        let ring = radius - wall / 2.0;
+        let step = std::f32::consts::TAU / segments as f32;
+        // Each slab spans its sector's chord on the outer radius, so neighbours close the ring.
+        let half_len = radius * (step / 2.0).tan();
+        for k in 0..segments {
+            let a = k as f32 * step;
+            parts.push((
+                Pose::new(
+                    Vec3::new(ring * a.cos(), ring * a.sin(), 0.0),
+                    glam::Quat::from_rotation_z(a),
+                ),
+                Shape::Cuboid {
+                    half: Vec3::new(wall / 2.0, half_len, half_h),
+                },
+            ));
+        }
+        Shape::Compound(parts)
+    }
+
+    /// An open-topped box: a floor slab and four walls, centred on its bounding box.
+    pub fn open_box(size: Vec3, wall: f32, floor: f32) -> Shape {
+        let h = size / 2.0;
+        let slab =
+            |c: Vec3, half: Vec3| (Pose::new(c, glam::Quat::IDENTITY), Shape::Cuboid { half });
+        Shape::Compound(vec![
+            slab(
+                Vec3::new(0.0, 0.0, -h.z + floor / 2.0),
+                Vec3::new(h.x, h.y, floor / 2.0),
+            ),
+            slab(
+                Vec3::new(h.x - wall / 2.0, 0.0, 0.0),
+                Vec3::new(wall / 2.0, h.y, h.z),
+            ),
+            slab(
+                Vec3::new(-h.x + wall / 2.0, 0.0, 0.0),
+                Vec3::new(wall / 2.0, h.y, h.z),
+            ),
+            slab(
+                Vec3::new(0.0, h.y - wall / 2.0, 0.0),
+                Vec3::new(h.x - wall, wall / 2.0, h.z),
+            ),
+            slab(
+                Vec3::new(0.0, -h.y + wall / 2.0, 0.0),
+                Vec3::new(h.x - wall, wall / 2.0, h.z),
+            ),
+        ])
+    }
+
     /// Half extents of the shape's axis-aligned bounding box in its own frame (m).
     pub fn half_extents(&self) -> Vec3 {
         match self {

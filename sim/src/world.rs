@@ -112,7 +112,12 @@ impl SimWorld {
         pose: Pose,
         motion: Option<crate::motion::PoseTrack>,
     ) -> Result<InstanceId, String> {
+        // A dynamic body with a script rides it kinematically and is released at its end.
+        let scripted = spec.body_kind == BodyKind::Dynamic && motion.is_some();
         let builder = match spec.body_kind {
+            BodyKind::Dynamic if scripted => {
+                RigidBodyBuilder::kinematic_position_based().angular_damping(ROLLING_DAMPING)
+            }
             // Rapier has no rolling resistance: a little angular damping stands in for it, so a
             // placed ball or can comes to rest instead of rolling on forever.
             BodyKind::Dynamic => RigidBodyBuilder::dynamic().angular_damping(ROLLING_DAMPING),
@@ -195,12 +200,19 @@ impl SimWorld {
     /// end of the step, then physics integrates.
     pub fn step(&mut self) {
         let t_next = (self.steps + 1) as f64 * self.dt;
-        for inst in &self.instances {
-            if let Some(track) = &inst.motion {
-                let target = to_rapier(&track.sample(t_next));
-                if let Some(b) = self.physics.bodies.get_mut(inst.body) {
-                    b.set_next_kinematic_position(target);
-                }
+        for inst in &mut self.instances {
+            let Some(track) = &inst.motion else { continue };
+            let Some(b) = self.physics.bodies.get_mut(inst.body) else {
+                continue;
+            };
+            if inst.body_kind == BodyKind::Dynamic && t_next > track.end_time() + 0.5 * self.dt {
+                // The script is over: physics takes the body, at rest where the script left it.
+                b.set_body_type(RigidBodyType::Dynamic, true);
+                b.set_linvel(Vec3::ZERO, true);
+                b.set_angvel(Vec3::ZERO, true);
+                inst.motion = None;
+            } else {
+                b.set_next_kinematic_position(to_rapier(&track.sample(t_next)));
             }
         }
         self.physics.step();

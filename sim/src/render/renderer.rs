@@ -379,6 +379,14 @@ impl Renderer {
         self.meshes.len() - 1
     }
 
+    /// Forgets all uploaded geometry, so the renderer can draw a different world (the next
+    /// episode) without creating a new device.
+    pub fn clear_geometry(&mut self) {
+        self.meshes.clear();
+        self.items.clear();
+        self.synced = 0;
+    }
+
     /// Uploads the geometry of instances the renderer has not seen yet (all of them the first
     /// time). Called by [`Renderer::render`]; geometry of known instances is never re-uploaded.
     pub fn sync(&mut self, world: &SimWorld) {

@@ -1,0 +1,750 @@
+//! The closed loop of one episode.
+//!
+//! The sim clock runs physics at its fixed step. The camera renders at its rate; the remote side
+//! (the robot's computer) builds the ST-OVSG online from every frame, stamped with its capture
+//! time τ_n; the downlink delays each frame by Δt_n before the operator sees it (the latency tag of
+//! its frame graph). The operator issues the command at τ_u; the uplink delays it; on arrival the
+//! planner plans on the graph so far, and the skill executor runs the plan on the simulated arm
+//! while the scene keeps evolving and the camera keeps running. The episode ends when the plan
+//! is done (then the scene settles and is judged), on a failure, or at the timeout.
+//!
+//! Everything random is drawn from generators seeded from the episode seed, so the same seed gives
+//! the same record, byte for byte.
+
+use std::cell::RefCell;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use glam::Vec3;
+use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
+use stovsg_perception::eval::{EvalConfig, TrueFrame, evaluate};
+use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
+use stovsg_perception::graph::SceneGraph;
+use stovsg_perception::pipeline::Pipeline;
+use stovsg_perception::tracking::TrackerConfig;
+use stovsg_planner::{
+    Action, GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, PlaceRelation, Plan, PlanRequest,
+    Planner,
+};
+use stovsg_robot::skills::joint_limits;
+use stovsg_robot::{SimBackend, SimScene, SkillConfig, SkillError, SkillExecutor};
+use stovsg_sim::recording::true_frame;
+use stovsg_sim::{InstanceId, RecordingWriter, Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
+
+use crate::execute::destination_point;
+use crate::link::{Channel, LatencyModel};
+use crate::metrics::{
+    EpisodeConfig, EpisodeMetrics, EpisodeRecord, FailureCause, GraphScores, Profile,
+};
+use crate::scenario::Scenario;
+
+/// Which planner runs at the command's arrival.
+#[derive(Clone, Debug)]
+pub enum PlannerChoice {
+    /// The latency-aware grounded planner.
+    Grounded,
+    /// The naive grounded planner (newest frame at arrival).
+    Naive,
+    /// An LVLM over an OpenAI-compatible server.
+    Lvlm(LvlmConfig),
+}
+
+impl PlannerChoice {
+    /// Parses `grounded`, `naive` or `lvlm` (the LVLM is configured from `STOVSG_LVLM_*`).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "grounded" | "latency-aware" | "aware" => Ok(PlannerChoice::Grounded),
+            "naive" => Ok(PlannerChoice::Naive),
+            "lvlm" => LvlmConfig::from_env()
+                .map(PlannerChoice::Lvlm)
+                .map_err(|e| e.to_string()),
+            _ => Err(format!("unknown planner `{s}` (grounded, naive or lvlm)")),
+        }
+    }
+
+    /// The name used in records.
+    pub fn name(&self) -> &'static str {
+        match self {
+            PlannerChoice::Grounded => "grounded",
+            PlannerChoice::Naive => "naive",
+            PlannerChoice::Lvlm(_) => "lvlm",
+        }
+    }
+
+    fn build(&self) -> Result<Box<dyn Planner>, String> {
+        Ok(match self {
+            PlannerChoice::Grounded => Box::new(GroundedPlanner::new(Mode::LatencyAware)),
+            PlannerChoice::Naive => Box::new(GroundedPlanner::new(Mode::Naive)),
+            PlannerChoice::Lvlm(c) => {
+                Box::new(LvlmPlanner::new(c.clone()).map_err(|e| e.to_string())?)
+            }
+        })
+    }
+}
+
+/// One episode to run.
+#[derive(Clone, Debug)]
+pub struct EpisodeSpec {
+    /// The scenario.
+    pub scenario: Arc<Scenario>,
+    /// The planner.
+    pub planner: PlannerChoice,
+    /// Replace both directions of the link by this fixed one-way latency (s).
+    pub latency: Option<f64>,
+    /// Replace the scenario's seed.
+    pub seed: Option<u64>,
+    /// Index in a sweep.
+    pub index: usize,
+    /// Write frames, truth and a per-step log here.
+    pub record: Option<PathBuf>,
+}
+
+/// What an episode gives: its record (deterministic) and where the time went (not).
+#[derive(Clone, Debug)]
+pub struct EpisodeOutcome {
+    /// The JSON-line record.
+    pub record: EpisodeRecord,
+    /// Wall-clock profile.
+    pub profile: Profile,
+}
+
+thread_local! {
+    /// One renderer per worker thread, reused across episodes (creating a device is slow).
+    static RENDERER: RefCell<Option<Renderer>> = const { RefCell::new(None) };
+}
+
+/// The robot side: camera, perception and the downlink, fed every physics step.
+struct Remote {
+    sensor: RgbdSensor,
+    renderer: Renderer,
+    pipeline: Pipeline,
+    down: Channel,
+    next: u64,
+    truth: Vec<TrueFrame>,
+    /// Seen-frame PNG for image-reading planners: (capture time, colour) of the newest frame that
+    /// reached the operator by τ_u.
+    keep_image_until: Option<f64>,
+    seen_image: Option<(f64, Vec<u8>)>,
+    recorder: Option<RecordingWriter>,
+    step_log: Option<std::io::BufWriter<std::fs::File>>,
+    logged: Vec<(String, InstanceId)>,
+    phase: &'static str,
+    rendering: f64,
+    perception: f64,
+    error: Option<String>,
+}
+
+impl Remote {
+    /// Captures every frame due by the world's time.
+    fn on_step(&mut self, world: &SimWorld) {
+        if let Some(log) = &mut self.step_log {
+            use std::io::Write;
+            let poses: Vec<serde_json::Value> = self
+                .logged
+                .iter()
+                .filter_map(|(n, id)| {
+                    let p = world.pose(*id)?;
+                    Some(serde_json::json!({"name": n, "position": p.translation.to_array()}))
+                })
+                .collect();
+            let line =
+                serde_json::json!({"t": world.time(), "phase": self.phase, "objects": poses});
+            let _ = writeln!(log, "{line}");
+        }
+        let half = 0.5 * world.timestep();
+        while self.sensor.camera.frame_time(self.next) <= world.time() + half {
+            if self.error.is_some() {
+                return;
+            }
+            let n = self.next;
+            self.next += 1;
+            let t0 = Instant::now();
+            let frame = self.sensor.capture(&mut self.renderer, world, n);
+            self.rendering += t0.elapsed().as_secs_f64();
+            let mut frame = match frame {
+                Ok(f) => f,
+                Err(e) => {
+                    self.error = Some(format!("frame {n}: {e}"));
+                    return;
+                }
+            };
+            frame.latency = self.down.next_delay();
+            if let Some(until) = self.keep_image_until
+                && frame.capture_time + frame.latency <= until
+            {
+                self.seen_image = Some((frame.capture_time, frame.color.clone()));
+            }
+            let t1 = Instant::now();
+            self.truth.push(true_frame(world, &frame));
+            if let Err(e) = self.pipeline.process(&frame) {
+                self.error = Some(format!("frame {n}: {e}"));
+            }
+            self.perception += t1.elapsed().as_secs_f64();
+            if let Some(r) = &mut self.recorder
+                && let Err(e) = r.write_with_truth(&frame, world)
+            {
+                self.error = Some(format!("recording frame {n}: {e}"));
+            }
+        }
+    }
+}
+
+/// The remote side, even if a panic poisoned its lock (the episode is then recorded as failed).
+fn lock(r: &Arc<Mutex<Remote>>) -> std::sync::MutexGuard<'_, Remote> {
+    r.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// The link of an episode: the scenario's, or a fixed one-way latency both ways.
+pub fn episode_link(s: &Scenario, latency: Option<f64>) -> (LatencyModel, LatencyModel) {
+    match latency {
+        Some(l) => (
+            LatencyModel::Fixed { latency: l },
+            LatencyModel::Fixed { latency: l },
+        ),
+        None => (
+            s.file.link.downlink.get_ref().clone(),
+            s.file.link.uplink.get_ref().clone(),
+        ),
+    }
+}
+
+/// Runs one episode; any failure inside it (set-up included) is recorded as its failure.
+pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
+    let start = Instant::now();
+    let s = &spec.scenario;
+    let (down, up) = episode_link(s, spec.latency);
+    let seed = spec.seed.unwrap_or(s.file.scenario.seed);
+    let anchors = s.anchors(&down, &up);
+    let config = EpisodeConfig {
+        scenario: s.file.scenario.name.clone(),
+        source: s.source.display().to_string(),
+        family: s.file.scenario.family.clone(),
+        planner: spec.planner.name().to_string(),
+        latency: down.mean_delay(),
+        downlink: down.clone(),
+        uplink: up.clone(),
+        seed,
+        instruction: s.file.operator.instruction.clone(),
+        anchors,
+        camera_rate: s.scene.camera.rate_hz,
+        sensor_noise: s.file.scenario.sensor_noise,
+        detector_noise: s.file.scenario.detector_noise,
+        text_encoder: "lexical".into(),
+    };
+    let mut metrics = EpisodeMetrics {
+        intended: s.file.operator.target.get_ref().clone(),
+        ..Default::default()
+    };
+    let mut profile = Profile::default();
+    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        closed_loop(spec, &down, &up, seed, &mut metrics, &mut profile)
+    }));
+    let failed = match run {
+        Ok(Ok(())) => None,
+        Ok(Err(detail)) => Some(detail),
+        Err(panic) => Some(format!(
+            "panicked: {}",
+            panic
+                .downcast_ref::<String>()
+                .map(|s| s.as_str())
+                .or_else(|| panic.downcast_ref::<&str>().copied())
+                .unwrap_or("(no message)")
+        )),
+    };
+    if let Some(detail) = failed {
+        metrics.success = false;
+        metrics.failure = Some(FailureCause::Error);
+        metrics.failure_detail = Some(detail);
+    }
+    profile.total = start.elapsed().as_secs_f64();
+    profile.physics =
+        (profile.total - profile.rendering - profile.perception - profile.planning).max(0.0);
+    EpisodeOutcome {
+        record: EpisodeRecord {
+            index: spec.index,
+            config,
+            metrics,
+        },
+        profile,
+    }
+}
+
+fn detector_for(world: &SimWorld, ignore: Vec<u32>, noise: bool, seed: u64) -> GroundTruthDetector {
+    let labels = world
+        .instances()
+        .iter()
+        .map(|i| {
+            (
+                i.id.0,
+                InstanceLabel {
+                    label: i.label.clone(),
+                    synonyms: i.synonyms.clone(),
+                },
+            )
+        })
+        .collect();
+    let mut d = GroundTruthDetector::new(
+        labels,
+        if noise {
+            GtNoise::default()
+        } else {
+            GtNoise::off()
+        },
+        seed,
+    );
+    d.ignore = ignore;
+    d
+}
+
+fn centre(world: &SimWorld, id: InstanceId) -> Option<(Vec3, Vec3, Vec3)> {
+    let st = world.state(id).ok()?;
+    Some(((st.aabb_min + st.aabb_max) / 2.0, st.aabb_min, st.aabb_max))
+}
+
+/// The loop; errors are set-up or internal failures (the caller records them).
+fn closed_loop(
+    spec: &EpisodeSpec,
+    down: &LatencyModel,
+    up: &LatencyModel,
+    seed: u64,
+    m: &mut EpisodeMetrics,
+    profile: &mut Profile,
+) -> Result<(), String> {
+    let s = &spec.scenario;
+    let scene: Scene = s.build(down, up).map_err(|e| e.to_string())?;
+    let anchors = s.anchors(down, up);
+    let mut sim = SimScene::new(&scene).map_err(|e| e.to_string())?;
+    let arm = sim.arm.as_ref().ok_or("the scene has no robot")?;
+    let mut ignore: Vec<u32> = arm.links().iter().map(|l| l.1.0).collect();
+    ignore.push(1);
+    let world = &sim.world;
+    let id_of = |name: &str| {
+        world
+            .find(name)
+            .map(|i| i.id)
+            .ok_or_else(|| format!("no instance `{name}`"))
+    };
+    let target = id_of(s.file.operator.target.get_ref())?;
+    let destination = match &s.file.operator.destination {
+        Some(d) => Some(id_of(d.get_ref())?),
+        None => None,
+    };
+    let logged: Vec<(String, InstanceId)> = scene
+        .objects
+        .iter()
+        .filter_map(|o| world.find(&o.name).map(|i| (o.name.clone(), i.id)))
+        .collect();
+    let start_centres: Vec<(InstanceId, Vec3)> = logged
+        .iter()
+        .filter_map(|(_, id)| centre(world, *id).map(|c| (*id, c.0)))
+        .collect();
+    let mut pipeline = Pipeline::new(
+        Box::new(detector_for(
+            world,
+            ignore,
+            s.file.scenario.detector_noise,
+            seed,
+        )),
+        Box::new(ColourHistogram::default()),
+        Box::new(LexicalEncoder::default()),
+        TrackerConfig::default(),
+    );
+    pipeline.node_points = 32;
+    let noise = if s.file.scenario.sensor_noise {
+        SensorNoise::default()
+    } else {
+        SensorNoise::off()
+    };
+    let sensor = RgbdSensor::new(scene.camera, noise, seed);
+    let mut renderer = match RENDERER.with(|r| r.borrow_mut().take()) {
+        Some(r) => r,
+        None => Renderer::new(scene.camera.intrinsics).map_err(|e| e.to_string())?,
+    };
+    renderer.clear_geometry();
+    let (recorder, step_log) = match &spec.record {
+        Some(dir) => {
+            let rec = RecordingWriter::create(dir, &s.source.display().to_string(), &sensor)
+                .map_err(|e| e.to_string())?;
+            let log = std::fs::File::create(dir.join("steps.jsonl"))
+                .map_err(|e| format!("{}: {e}", dir.join("steps.jsonl").display()))?;
+            (Some(rec), Some(std::io::BufWriter::new(log)))
+        }
+        None => (None, None),
+    };
+    let wants_image = matches!(spec.planner, PlannerChoice::Lvlm(_));
+    let remote = Arc::new(Mutex::new(Remote {
+        sensor,
+        renderer,
+        pipeline,
+        down: Channel::new(down.clone(), seed ^ 0xd0_3a11).map_err(|e| e.to_string())?,
+        next: 0,
+        truth: Vec::new(),
+        keep_image_until: wants_image.then_some(anchors.issue),
+        seen_image: None,
+        recorder,
+        step_log,
+        logged,
+        phase: "observe",
+        rendering: 0.0,
+        perception: 0.0,
+        error: None,
+    }));
+    let mut uplink = Channel::new(up.clone(), seed ^ 0x0b_1111).map_err(|e| e.to_string())?;
+    let issued = anchors.issue;
+    let arrival = issued + uplink.next_delay();
+    m.timings.issued_at = issued;
+    m.timings.arrived_at = arrival;
+    // Until the command arrives: the scene evolves, the camera runs, the arm holds home.
+    sim.step_until(0.0);
+    lock(&remote).on_step(&sim.world);
+    while sim.world.time() + 0.5 * sim.world.timestep() < arrival {
+        sim.step();
+        lock(&remote).on_step(&sim.world);
+    }
+    if let Some(e) = lock(&remote).error.take() {
+        return Err(e);
+    }
+    // Plan on the graph as the robot has it now.
+    let t_plan = Instant::now();
+    let (graph, image) = {
+        let r = lock(&remote);
+        let img = r.seen_image.as_ref().map(|(t, c)| {
+            (
+                *t,
+                encode_png(
+                    c,
+                    r.sensor.camera.intrinsics.width,
+                    r.sensor.camera.intrinsics.height,
+                ),
+            )
+        });
+        (SceneGraph::new(r.pipeline.graphs().to_vec()), img)
+    };
+    m.timings.seen_capture = graph.seen_at(issued).map(|g| g.capture_time);
+    let frames_png: Vec<Vec<u8>> = image.into_iter().filter_map(|(_, p)| p).collect();
+    let mut planner = spec.planner.build()?;
+    let plan = planner.plan(&PlanRequest {
+        instruction: &s.file.operator.instruction,
+        issued_at: issued,
+        received_at: arrival,
+        graph: &graph,
+        frames_png: &frames_png,
+    });
+    profile.planning += t_plan.elapsed().as_secs_f64();
+    let deadline = arrival + s.file.scenario.timeout.get_ref();
+    let tol = s.file.success;
+    let finish = |m: &mut EpisodeMetrics,
+                  remote: &Arc<Mutex<Remote>>,
+                  world: &SimWorld,
+                  profile: &mut Profile|
+     -> Result<(), String> {
+        let mut r = lock(remote);
+        m.timings.end = world.time();
+        profile.sim_time = world.time();
+        let t = Instant::now();
+        let report = evaluate(&graph_of(&r.pipeline), &r.truth, &EvalConfig::default());
+        r.perception += t.elapsed().as_secs_f64();
+        m.graph = GraphScores {
+            frames: r.truth.len(),
+            node_accuracy: report.node_accuracy,
+            spatial_accuracy: report.spatial_accuracy,
+            temporal_accuracy: report.temporal_accuracy,
+            id_switches: report.id_switches,
+        };
+        profile.rendering += r.rendering;
+        profile.perception += r.perception;
+        if let Some(rec) = r.recorder.take() {
+            rec.finish(world).map_err(|e| e.to_string())?;
+        }
+        if let Some(mut log) = r.step_log.take() {
+            use std::io::Write;
+            log.flush().map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    };
+    let plan = match plan {
+        Ok(p) => p,
+        Err(e) => {
+            m.failure = Some(FailureCause::NoPlan);
+            m.failure_detail = Some(e.to_string());
+            finish(m, &remote, &sim.world, profile)?;
+            give_back(&remote);
+            return Ok(());
+        }
+    };
+    m.plan = serde_json::to_value(plan_summary(&plan)).ok();
+    // Execute while the scene keeps evolving.
+    let SimScene { world, arm, model } = sim;
+    let model = model.ok_or("the scene has no robot model")?;
+    let config = SkillConfig::default();
+    let limits = joint_limits(&model, config.joint_speed, config.joint_accel);
+    let mut backend = SimBackend::new(world, arm.ok_or("no arm")?, limits);
+    {
+        let r = remote.clone();
+        backend.set_observer(Box::new(move |w: &SimWorld| {
+            r.lock().unwrap_or_else(|p| p.into_inner()).on_step(w)
+        }));
+    }
+    lock(&remote).phase = "execute";
+    let mut exec = SkillExecutor::new(backend, &model, config);
+    m.timings.execution_start = Some(exec.backend.world.time());
+    if let Some(Action::Pick { centroid, size, .. }) = plan.actions.first()
+        && let Some((c, lo, hi)) = centre(&exec.backend.world, target)
+    {
+        m.grounding_error = Some(centroid.distance(c) as f64);
+        m.size_error = Some((*size - (hi - lo)).abs().max_element() as f64);
+    }
+    let outcome = run_plan(&plan, &mut exec, deadline, m);
+    m.timings.execution_end = Some(exec.backend.world.time());
+    lock(&remote).phase = "settle";
+    if outcome.is_ok() {
+        let _ = exec.home();
+    }
+    exec.backend.run_for(tol.settle);
+    if let Some(e) = lock(&remote).error.take() {
+        return Err(e);
+    }
+    let world = &exec.backend.world;
+    m.target_correct = m.grasped.as_deref() == Some(m.intended.as_str());
+    m.grounding_accurate = m.grounding_error.is_some_and(|e| e <= tol.grounding)
+        && m.size_error.is_some_and(|e| e <= tol.size);
+    let placed = judge_placement(
+        world,
+        target,
+        destination,
+        s.file.operator.relation,
+        &start_centres,
+        tol.placement,
+        m,
+    );
+    m.execution_success = outcome.is_ok() && placed.is_ok() && m.target_correct;
+    m.success = m.target_correct && m.grounding_accurate && m.execution_success;
+    if !m.success {
+        let (cause, detail) = match outcome {
+            Err(x) => x,
+            Ok(()) if !m.target_correct => (
+                FailureCause::WrongTarget,
+                format!("grasped {:?}, meant `{}`", m.grasped, m.intended),
+            ),
+            Ok(()) => match placed {
+                Err(x) => x,
+                Ok(()) => (
+                    FailureCause::GroundingInaccurate,
+                    format!(
+                        "centroid error {:.3} m (tolerance {}), size error {:.3} m (tolerance {})",
+                        m.grounding_error.unwrap_or(f64::NAN),
+                        tol.grounding,
+                        m.size_error.unwrap_or(f64::NAN),
+                        tol.size
+                    ),
+                ),
+            },
+        };
+        // A wrong grasp explains what follows it.
+        let cause = if m.grasped.is_some() && !m.target_correct {
+            FailureCause::WrongTarget
+        } else {
+            cause
+        };
+        m.failure = Some(cause);
+        m.failure_detail = Some(detail);
+    }
+    let world = &exec.backend.world;
+    finish(m, &remote, world, profile)?;
+    drop(exec);
+    give_back(&remote);
+    Ok(())
+}
+
+fn graph_of(p: &Pipeline) -> SceneGraph {
+    SceneGraph::new(p.graphs().to_vec())
+}
+
+/// Puts the renderer back for the next episode on this thread (the executor, whose observer
+/// shares the remote side, must have been dropped).
+fn give_back(remote: &Arc<Mutex<Remote>>) {
+    if let Ok(m) = Arc::try_unwrap(remote.clone()).map(|m| m.into_inner()) {
+        if let Ok(r) = m {
+            RENDERER.with(|slot| *slot.borrow_mut() = Some(r.renderer));
+        }
+    }
+}
+
+fn encode_png(rgb: &[u8], w: u32, h: u32) -> Option<Vec<u8>> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().ok()?;
+        wr.write_image_data(rgb).ok()?;
+    }
+    Some(out)
+}
+
+#[derive(serde::Serialize)]
+struct PlanSummary<'a> {
+    planner: &'a str,
+    actions: &'a [Action],
+    grounding: Vec<String>,
+}
+
+fn plan_summary(p: &Plan) -> PlanSummary<'_> {
+    PlanSummary {
+        planner: &p.planner,
+        actions: &p.actions,
+        grounding: p
+            .grounding
+            .iter()
+            .map(|g| format!("`{}` → track {} ({})", g.phrase, g.track.0, g.why))
+            .collect(),
+    }
+}
+
+fn skill_cause(e: &SkillError) -> FailureCause {
+    match e {
+        SkillError::GraspMissed { .. } => FailureCause::GraspMissed,
+        SkillError::ObjectDropped { .. } => FailureCause::Dropped,
+        _ => FailureCause::SkillFailed,
+    }
+}
+
+/// Runs the plan skill by skill, noting what was grasped and stopping at the deadline.
+fn run_plan(
+    plan: &Plan,
+    exec: &mut SkillExecutor<SimBackend>,
+    deadline: f64,
+    m: &mut EpisodeMetrics,
+) -> Result<(), (FailureCause, String)> {
+    let fail = |e: SkillError| (skill_cause(&e), e.to_string());
+    let check = |exec: &SkillExecutor<SimBackend>, what: &str| {
+        let t = exec.backend.world.time();
+        if t > deadline {
+            Err((
+                FailureCause::Timeout,
+                format!("still running ({what}) at {t:.2} s, past the timeout at {deadline:.2} s"),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    let mut held = [0.0; 3];
+    for a in &plan.actions {
+        match a {
+            Action::Pick { centroid, size, .. } => {
+                let (c, s) = (centroid.as_dvec3().to_array(), size.as_dvec3().to_array());
+                exec.approach(c, s).map_err(fail)?;
+                check(exec, "approach")?;
+                exec.descend(c, s).map_err(fail)?;
+                let grasp = exec.grasp();
+                m.grasped = exec
+                    .backend
+                    .grasped()
+                    .and_then(|id| exec.backend.world.instance(id).map(|i| i.name.clone()));
+                grasp.map_err(fail)?;
+                check(exec, "grasp")?;
+                exec.lift().map_err(fail)?;
+                check(exec, "lift")?;
+                held = s;
+            }
+            Action::Place { destination } => {
+                let p = destination_point(destination, held, exec.config.table_z);
+                exec.transport(p).map_err(fail)?;
+                check(exec, "transport")?;
+                exec.place(p).map_err(fail)?;
+                exec.release().map_err(fail)?;
+                exec.retreat().map_err(fail)?;
+                check(exec, "retreat")?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether the intended object ended at the destination, and nothing else was put there.
+fn judge_placement(
+    world: &SimWorld,
+    target: InstanceId,
+    destination: Option<InstanceId>,
+    relation: PlaceRelation,
+    start: &[(InstanceId, Vec3)],
+    slack: f64,
+    m: &mut EpisodeMetrics,
+) -> Result<(), (FailureCause, String)> {
+    let Some(dest) = destination else {
+        return Ok(());
+    };
+    let (Some((c, lo, _)), Some((dc, dlo, dhi))) = (centre(world, target), centre(world, dest))
+    else {
+        return Err((
+            FailureCause::Error,
+            "lost the target or the destination".into(),
+        ));
+    };
+    m.placement_error = Some(Vec3::new(c.x - dc.x, c.y - dc.y, 0.0).length() as f64);
+    let slack = slack as f32;
+    let over = |p: Vec3| {
+        p.x >= dlo.x - slack && p.x <= dhi.x + slack && p.y >= dlo.y - slack && p.y <= dhi.y + slack
+    };
+    let touching = world.contacts(target).contains(&dest);
+    let ok = match relation {
+        PlaceRelation::In | PlaceRelation::On => {
+            over(c) && touching && lo.z >= dlo.z - 0.01 && lo.z <= dhi.z + 0.01
+        }
+        PlaceRelation::NextTo => {
+            let gap_x = (lo.x - dhi.x).max(dlo.x - (c.x * 2.0 - lo.x)).max(0.0);
+            let gap_y = (lo.y - dhi.y).max(dlo.y - (c.y * 2.0 - lo.y)).max(0.0);
+            !over(c) && gap_x.hypot(gap_y) < 0.10
+        }
+    };
+    if !ok {
+        return Err((
+            FailureCause::MissedDestination,
+            format!(
+                "the target's centre ({:.3}, {:.3}, {:.3}) is not {relation:?} the destination \
+                 ({:.3}..{:.3}, {:.3}..{:.3}, top {:.3}); touching it: {touching}",
+                c.x, c.y, c.z, dlo.x, dhi.x, dlo.y, dhi.y, dhi.z
+            ),
+        ));
+    }
+    for (id, c0) in start {
+        if *id == target || *id == dest {
+            continue;
+        }
+        if let Some((c1, _, _)) = centre(world, *id)
+            && over(c1)
+            && !over(*c0)
+            && c1.z < dhi.z + 0.3
+        {
+            let name = world
+                .instance(*id)
+                .map(|i| i.name.clone())
+                .unwrap_or_default();
+            return Err((
+                FailureCause::Disturbed,
+                format!("`{name}` also ended up at the destination"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Runs the scenario at `path` once (for `stovsg run`).
+pub fn run_file(
+    path: &Path,
+    planner: PlannerChoice,
+    latency: Option<f64>,
+    seed: Option<u64>,
+    record: Option<PathBuf>,
+) -> Result<EpisodeOutcome, crate::scenario::ScenarioError> {
+    let scenario = Scenario::load(path)?;
+    Ok(run_episode(&EpisodeSpec {
+        scenario: Arc::new(scenario),
+        planner,
+        latency,
+        seed,
+        index: 0,
+        record,
+    }))
+}

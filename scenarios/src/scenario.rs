@@ -1,0 +1,942 @@
+//! Scenario files: a scene, a timeline of scripted events, the operator and the link.
+//!
+//! A scenario is TOML written by hand (the built-in ones are in `assets/scenarios/`):
+//!
+//! ```toml
+//! [scenario]
+//! name = "occlusion_red_block"
+//! family = "occlusion"              # what the summary groups it under
+//! scene = "../scenes/workcell.toml" # table, camera, robot, libraries (and any objects it has)
+//! seed = 7                          # every random draw of the episode derives from it
+//! camera_rate = 10.0                # Hz (default: the scene's)
+//! timeout = 30.0                    # s after the command arrives (the episode fails after it)
+//!
+//! [[object]]                        # objects as in scene files
+//! name = "target"
+//! kind = "block_red"
+//! position = [0.45, 0.10]           # [x, y] rests it on the table; [x, y, z] places its centre
+//!
+//! [[event]]                         # move | occlude | appear | remove
+//! type = "move"
+//! object = "target"
+//! at = 0.05                         # s after the anchor
+//! from = "seen"                     # start | seen | issue | arrival
+//! path = [[0.45, -0.12]]            # waypoints, as positions
+//! speed = 0.3                       # m/s (or `duration` in s)
+//!
+//! [operator]
+//! instruction = "Pick up the red block and put it in the bowl"
+//! seen_for = 2.0                    # issues it 2 s after the first frames reach them (or issue_time)
+//! target = "target"                 # ground truth: the object meant
+//! destination = "bowl"              # and where it should end up
+//!
+//! [link]                            # each: fixed | uniform | gilbert_elliott | trace | trace_file
+//! downlink = { model = "fixed", latency = 0.5 }
+//! uplink = { model = "fixed", latency = 0.5 }
+//!
+//! [success]
+//! grounding = 0.03                  # m, planned vs true centroid at execution start
+//! ```
+//!
+//! Anchors: `seen` is the capture time of the newest frame the operator can have seen when they
+//! issue the command (issue time − the downlink's smallest delay), `issue` is τ_u, `arrival` is
+//! τ_u + the uplink's smallest delay. An event anchored at `seen` or `issue` is finished by 60 %
+//! of the way to the arrival at the latest (faster than its `speed` if need be), so the change is
+//! complete, and observed, before the command lands whatever the latency.
+//!
+//! Every error names the file, the line and column, and the field.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use glam::{Quat, Vec3};
+use serde::{Deserialize, Serialize};
+use stovsg_perception::Pose;
+use stovsg_planner::PlaceRelation;
+use stovsg_sim::{BodyKind, PoseTrack, Scene};
+use toml::Spanned;
+
+use crate::link::LatencyModel;
+
+/// Share of the change window (first event start to arrival) an anchored event may take.
+pub const WINDOW_SHARE: f64 = 0.6;
+/// Depth below the table top where objects wait before they appear (m).
+pub const HIDDEN_DEPTH: f32 = 0.5;
+/// Height an object is lifted to when it is removed (m above where it was).
+pub const REMOVE_HEIGHT: f32 = 3.0;
+
+/// A scenario file that failed to load or validate.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[error("{file}:{line}:{column}: {field}: {message}")]
+pub struct ScenarioError {
+    /// The file.
+    pub file: PathBuf,
+    /// 1-based line (0 when the error is not about one place in the file).
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// The field at fault (dotted path).
+    pub field: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// The `[scenario]` table.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Header {
+    /// Scenario name.
+    pub name: String,
+    /// Family it is reported under (occlusion, moved_target, distractor, moved_reference,
+    /// control, demo, or anything else).
+    #[serde(default = "default_family")]
+    pub family: String,
+    /// Free text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Base scene file, relative to this file.
+    pub scene: Spanned<PathBuf>,
+    /// Episode seed.
+    #[serde(default)]
+    pub seed: u64,
+    /// Camera rate (Hz); default the scene's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_rate: Option<Spanned<f32>>,
+    /// Seconds after the command's arrival before the episode times out.
+    #[serde(default = "default_timeout")]
+    pub timeout: Spanned<f64>,
+    /// Sensor noise (depth, colour) on.
+    #[serde(default = "yes")]
+    pub sensor_noise: bool,
+    /// Detector noise (missed detections, mask erosion, label swaps) on.
+    #[serde(default = "yes")]
+    pub detector_noise: bool,
+}
+
+fn default_family() -> String {
+    "custom".into()
+}
+fn default_timeout() -> Spanned<f64> {
+    Spanned::new(0..0, 30.0)
+}
+fn yes() -> bool {
+    true
+}
+
+/// An object placed by the scenario.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    /// Unique instance name.
+    pub name: Spanned<String>,
+    /// Library kind.
+    pub kind: Spanned<String>,
+    /// `[x, y]` resting on the table or `[x, y, z]` centre (m).
+    pub position: Vec<f32>,
+    /// Roll, pitch, yaw (rad).
+    #[serde(default)]
+    pub rpy: [f32; 3],
+    /// Body kind (dynamic by default; a dynamic object with events is carried through them and
+    /// released to physics after the last).
+    #[serde(default)]
+    pub body: BodyKind,
+}
+
+/// What an event's `at` counts from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Anchor {
+    /// t = 0.
+    #[default]
+    Start,
+    /// Capture time of the newest frame the operator can have seen at the issue time.
+    Seen,
+    /// The issue time τ_u.
+    Issue,
+    /// The command's arrival at the robot.
+    Arrival,
+}
+
+/// What an event does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// Move the object along `path` at `speed` (or over `duration`).
+    Move,
+    /// Slide the object (an occluder) onto the line of sight from the camera to `target`.
+    Occlude,
+    /// Bring the object in: it waits below the table and rises to its position.
+    Appear,
+    /// Take the object away: lifted out of view (it stays kinematic).
+    Remove,
+}
+
+/// A scripted event (one flat table, so every field keeps its place in the file for errors).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EventSpec {
+    /// What happens.
+    #[serde(rename = "type")]
+    pub kind: EventKind,
+    /// The object it happens to.
+    pub object: Spanned<String>,
+    /// Start (s after the anchor).
+    pub at: Spanned<f64>,
+    /// Anchor of `at`.
+    #[serde(default)]
+    pub from: Anchor,
+    /// `move`: waypoints (`[x, y]` resting or `[x, y, z]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<Spanned<Vec<Vec<f32>>>>,
+    /// `move`: speed (m/s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<Spanned<f64>>,
+    /// Duration (s): the move, slide, rise or lift time (default 0.4 s except for `move`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration: Option<Spanned<f64>>,
+    /// `occlude`: what it hides.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<Spanned<String>>,
+    /// `occlude`: where on the line of sight, 0 = at the target, 1 = at the camera (default 0.45).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fraction: Option<Spanned<f64>>,
+    /// `occlude`: wait this far (m) to the side of the line of sight instead of at the object's
+    /// own position.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub side: Option<f32>,
+}
+
+/// Slide, rise and lift time when not given (s).
+pub const DEFAULT_SLIDE: f64 = 0.4;
+/// Where an occluder goes on the line of sight when not given.
+pub const DEFAULT_FRACTION: f64 = 0.45;
+
+impl EventSpec {
+    fn object(&self) -> &Spanned<String> {
+        &self.object
+    }
+    fn at(&self) -> (&Spanned<f64>, Anchor) {
+        (&self.at, self.from)
+    }
+    fn duration_or(&self, d: f64) -> f64 {
+        self.duration.as_ref().map_or(d, |x| *x.get_ref())
+    }
+}
+
+/// The operator.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorSpec {
+    /// The natural-language command.
+    pub instruction: String,
+    /// τ_u (s); or give `seen_for`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub issue_time: Option<Spanned<f64>>,
+    /// τ_u = the downlink's smallest delay + this (s): how long the operator watches first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seen_for: Option<Spanned<f64>>,
+    /// Ground truth: the object meant.
+    pub target: Spanned<String>,
+    /// Ground truth: where it should go (none for a pick only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub destination: Option<Spanned<String>>,
+    /// How it should end up relative to the destination.
+    #[serde(default = "default_relation")]
+    pub relation: PlaceRelation,
+}
+
+fn default_relation() -> PlaceRelation {
+    PlaceRelation::In
+}
+
+/// The `[link]` table.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSpec {
+    /// Camera frames to the operator.
+    #[serde(default = "zero_link")]
+    pub downlink: Spanned<LatencyModel>,
+    /// Commands to the robot.
+    #[serde(default = "zero_link")]
+    pub uplink: Spanned<LatencyModel>,
+}
+
+fn zero_link() -> Spanned<LatencyModel> {
+    Spanned::new(0..0, LatencyModel::Fixed { latency: 0.0 })
+}
+
+impl Default for LinkSpec {
+    fn default() -> Self {
+        Self {
+            downlink: zero_link(),
+            uplink: zero_link(),
+        }
+    }
+}
+
+/// Success tolerances.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tolerances {
+    /// Largest distance between the planned and the true centroid at execution start (m).
+    #[serde(default = "default_grounding")]
+    pub grounding: f64,
+    /// Largest error of the planned size, per axis (m).
+    #[serde(default = "default_size")]
+    pub size: f64,
+    /// Slack around the destination's footprint for the placed object's centre (m).
+    #[serde(default = "default_placement")]
+    pub placement: f64,
+    /// Time the scene settles after execution before it is judged (s).
+    #[serde(default = "default_settle")]
+    pub settle: f64,
+}
+
+fn default_grounding() -> f64 {
+    0.03
+}
+fn default_size() -> f64 {
+    0.04
+}
+fn default_placement() -> f64 {
+    0.01
+}
+fn default_settle() -> f64 {
+    0.5
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Self {
+            grounding: default_grounding(),
+            size: default_size(),
+            placement: default_placement(),
+            settle: default_settle(),
+        }
+    }
+}
+
+/// A scenario file as written.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Header.
+    pub scenario: Header,
+    /// Objects added to the scene.
+    #[serde(default)]
+    pub object: Vec<ObjectSpec>,
+    /// Timeline.
+    #[serde(default)]
+    pub event: Vec<EventSpec>,
+    /// Operator and ground truth.
+    pub operator: OperatorSpec,
+    /// Link.
+    #[serde(default)]
+    pub link: LinkSpec,
+    /// Tolerances.
+    #[serde(default)]
+    pub success: Tolerances,
+}
+
+/// A loaded, validated scenario.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// The file as written (overrides are applied on top by the runner).
+    pub file: ScenarioFile,
+    /// Where it came from (a path, or a generator's name).
+    pub source: PathBuf,
+    /// Its text, for line numbers in errors found later.
+    pub text: String,
+    /// The base scene with the scenario's objects added (no motion yet).
+    pub scene: Scene,
+}
+
+/// Times the events are anchored to, for one link.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Anchors {
+    /// Newest capture the operator can have seen at τ_u (s).
+    pub seen: f64,
+    /// τ_u (s).
+    pub issue: f64,
+    /// Earliest arrival of the command (s).
+    pub arrival: f64,
+}
+
+impl Anchors {
+    fn of(&self, a: Anchor) -> f64 {
+        match a {
+            Anchor::Start => 0.0,
+            Anchor::Seen => self.seen,
+            Anchor::Issue => self.issue,
+            Anchor::Arrival => self.arrival,
+        }
+    }
+}
+
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.chars().rev().take_while(|c| *c != '\n').count() + 1;
+    (line, column)
+}
+
+impl Scenario {
+    /// Loads and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: path.to_path_buf(),
+            line: 0,
+            column: 0,
+            field: "file".into(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml(path, &text)
+    }
+
+    /// Parses and validates scenario text; `path` names it and anchors relative paths.
+    pub fn from_toml(path: &Path, text: &str) -> Result<Scenario, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
+            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((0, 0));
+            ScenarioError {
+                file: path.to_path_buf(),
+                line,
+                column,
+                field: "toml".into(),
+                message: e.message().trim().to_string(),
+            }
+        })?;
+        let mut s = Scenario {
+            file,
+            source: path.to_path_buf(),
+            text: text.to_string(),
+            scene: Scene {
+                name: String::new(),
+                seed: 0,
+                source: PathBuf::new(),
+                physics: Default::default(),
+                table: stovsg_sim::scene::TableSpec {
+                    size: [1.0; 3],
+                    centre: [0.0; 2],
+                    colour: [0.0; 3],
+                    friction: 0.0,
+                },
+                camera: stovsg_sim::SimCamera::d435i(Pose::IDENTITY),
+                objects: Vec::new(),
+                robot: None,
+                library: Default::default(),
+            },
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// An error at `span` of this scenario's text.
+    pub fn error(
+        &self,
+        span: Range<usize>,
+        field: &str,
+        message: impl Into<String>,
+    ) -> ScenarioError {
+        let (line, column) = if span.is_empty() && span.start == 0 {
+            (0, 0)
+        } else {
+            line_col(&self.text, span.start)
+        };
+        ScenarioError {
+            file: self.source.clone(),
+            line,
+            column,
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    fn validate(&mut self) -> Result<(), ScenarioError> {
+        let f = self.file.clone();
+        let base = self.source.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let scene_path = base.join(f.scenario.scene.get_ref());
+        let mut scene = Scene::load(&scene_path).map_err(|e| {
+            self.error(
+                f.scenario.scene.span(),
+                "scenario.scene",
+                format!("cannot load the scene: {e}"),
+            )
+        })?;
+        if scene.robot.is_none() {
+            return Err(self.error(
+                f.scenario.scene.span(),
+                "scenario.scene",
+                "the scene has no [robot]; a scenario needs the arm",
+            ));
+        }
+        if let Some(rate) = &f.scenario.camera_rate {
+            let r = *rate.get_ref();
+            if !(r.is_finite() && r > 0.0 && r <= 120.0) {
+                return Err(self.error(
+                    rate.span(),
+                    "scenario.camera_rate",
+                    format!("must be in (0, 120] Hz, got {r}"),
+                ));
+            }
+            scene.camera.rate_hz = r;
+        }
+        let t = *f.scenario.timeout.get_ref();
+        if !(t.is_finite() && t > 0.0 && t <= 600.0) {
+            return Err(self.error(
+                f.scenario.timeout.span(),
+                "scenario.timeout",
+                format!("must be in (0, 600] s, got {t}"),
+            ));
+        }
+        for (k, o) in f.object.iter().enumerate() {
+            let field = format!("object[{k}]");
+            let name = o.name.get_ref();
+            if scene.objects.iter().any(|p| &p.name == name) {
+                return Err(self.error(
+                    o.name.span(),
+                    &format!("{field}.name"),
+                    format!("instance name `{name}` is used twice"),
+                ));
+            }
+            if scene.library.get(o.kind.get_ref()).is_none() {
+                let known: Vec<&str> = scene.library.iter().map(|k| k.name.as_str()).collect();
+                return Err(self.error(
+                    o.kind.span(),
+                    &format!("{field}.kind"),
+                    format!(
+                        "unknown object `{}` (the libraries have: {})",
+                        o.kind.get_ref(),
+                        known.join(", ")
+                    ),
+                ));
+            }
+            let placed = scene
+                .place_object(
+                    &self.source,
+                    &field,
+                    name,
+                    o.kind.get_ref(),
+                    &o.position,
+                    o.rpy,
+                    o.body,
+                )
+                .map_err(|e| {
+                    self.error(o.name.span(), &format!("{field}.position"), e.to_string())
+                })?;
+            scene.objects.push(placed);
+        }
+        let known = |n: &str| scene.objects.iter().any(|p| p.name == n);
+        for (k, e) in f.event.iter().enumerate() {
+            let obj = e.object();
+            if !known(obj.get_ref()) {
+                return Err(self.error(
+                    obj.span(),
+                    &format!("event[{k}].object"),
+                    format!("no object `{}` in the scene or the scenario", obj.get_ref()),
+                ));
+            }
+            let (at, _) = e.at();
+            if !at.get_ref().is_finite() {
+                return Err(self.error(at.span(), &format!("event[{k}].at"), "must be finite"));
+            }
+            let field = |n: &str| format!("event[{k}].{n}");
+            let not_for = |name: &str, present: bool| -> Result<(), ScenarioError> {
+                if present {
+                    Err(self.error(
+                        obj.span(),
+                        &field(name),
+                        format!("`{name}` does not apply to a `{:?}` event", e.kind).to_lowercase(),
+                    ))
+                } else {
+                    Ok(())
+                }
+            };
+            if e.kind != EventKind::Move {
+                not_for("path", e.path.is_some())?;
+                not_for("speed", e.speed.is_some())?;
+            }
+            if e.kind != EventKind::Occlude {
+                not_for("target", e.target.is_some())?;
+                not_for("fraction", e.fraction.is_some())?;
+                not_for("side", e.side.is_some())?;
+            }
+            if let Some(d) = &e.duration {
+                let v = *d.get_ref();
+                if !(v.is_finite() && v > 0.0 && v <= 60.0) {
+                    return Err(self.error(
+                        d.span(),
+                        &field("duration"),
+                        format!("must be in (0, 60] s, got {v}"),
+                    ));
+                }
+            }
+            match e.kind {
+                EventKind::Occlude => {
+                    let Some(target) = &e.target else {
+                        return Err(self.error(
+                            obj.span(),
+                            &field("target"),
+                            "an occlude event needs the `target` it hides",
+                        ));
+                    };
+                    if !known(target.get_ref()) {
+                        return Err(self.error(
+                            target.span(),
+                            &field("target"),
+                            format!(
+                                "no object `{}` in the scene or the scenario",
+                                target.get_ref()
+                            ),
+                        ));
+                    }
+                    if let Some(fr) = &e.fraction {
+                        let v = *fr.get_ref();
+                        if !(v > 0.0 && v < 1.0) {
+                            return Err(self.error(
+                                fr.span(),
+                                &field("fraction"),
+                                format!("must be in (0, 1), got {v}"),
+                            ));
+                        }
+                    }
+                }
+                EventKind::Move => {
+                    match &e.path {
+                        Some(p) if !p.get_ref().is_empty() => {}
+                        Some(p) => {
+                            return Err(self.error(
+                                p.span(),
+                                &field("path"),
+                                "needs at least one waypoint",
+                            ));
+                        }
+                        None => {
+                            return Err(self.error(
+                                obj.span(),
+                                &field("path"),
+                                "a move event needs a `path` of waypoints",
+                            ));
+                        }
+                    }
+                    match (&e.speed, &e.duration) {
+                        (Some(v), None) => {
+                            let x = *v.get_ref();
+                            if !(x.is_finite() && x > 0.0) {
+                                return Err(self.error(
+                                    v.span(),
+                                    &field("speed"),
+                                    format!("must be > 0 m/s, got {x}"),
+                                ));
+                            }
+                        }
+                        (None, Some(_)) => {}
+                        _ => {
+                            return Err(self.error(
+                                obj.span(),
+                                &field("speed"),
+                                "give exactly one of `speed` (> 0 m/s) or `duration` (> 0 s)",
+                            ));
+                        }
+                    }
+                }
+                EventKind::Appear | EventKind::Remove => {}
+            }
+        }
+        let op = &f.operator;
+        if op.instruction.trim().is_empty() {
+            return Err(self.error(0..0, "operator.instruction", "is empty"));
+        }
+        if !known(op.target.get_ref()) {
+            return Err(self.error(
+                op.target.span(),
+                "operator.target",
+                format!(
+                    "the target `{}` is not in the scene or the scenario",
+                    op.target.get_ref()
+                ),
+            ));
+        }
+        if let Some(d) = &op.destination
+            && !known(d.get_ref())
+        {
+            return Err(self.error(
+                d.span(),
+                "operator.destination",
+                format!(
+                    "the destination `{}` is not in the scene or the scenario",
+                    d.get_ref()
+                ),
+            ));
+        }
+        match (&op.issue_time, &op.seen_for) {
+            (Some(t), None) | (None, Some(t)) => {
+                if !(t.get_ref().is_finite() && *t.get_ref() >= 0.0) {
+                    let which = if op.issue_time.is_some() {
+                        "operator.issue_time"
+                    } else {
+                        "operator.seen_for"
+                    };
+                    return Err(self.error(
+                        t.span(),
+                        which,
+                        format!("must be ≥ 0 s, got {}", t.get_ref()),
+                    ));
+                }
+            }
+            _ => {
+                return Err(self.error(
+                    0..0,
+                    "operator.issue_time",
+                    "give exactly one of `issue_time` (τ_u, s) or `seen_for` (s after the first frames arrive)",
+                ));
+            }
+        }
+        self.scene = scene;
+        let mut link = f.link.clone();
+        for (name, m) in [
+            ("link.downlink", &mut link.downlink),
+            ("link.uplink", &mut link.uplink),
+        ] {
+            let span = m.span();
+            let resolved = m
+                .get_ref()
+                .resolve(&base)
+                .map_err(|e| self.error(span.clone(), name, e.to_string()))?;
+            resolved
+                .validate()
+                .map_err(|e| self.error(span.clone(), name, e.to_string()))?;
+            *m = Spanned::new(span, resolved);
+        }
+        self.file.link = link;
+        let tol = &f.success;
+        for (name, v) in [
+            ("success.grounding", tol.grounding),
+            ("success.size", tol.size),
+            ("success.placement", tol.placement),
+            ("success.settle", tol.settle),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(self.error(0..0, name, format!("must be ≥ 0, got {v}")));
+            }
+        }
+        // Events must give a valid timeline with the file's own link.
+        let (down, up) = (
+            self.file.link.downlink.get_ref().clone(),
+            self.file.link.uplink.get_ref().clone(),
+        );
+        self.build(&down, &up)?;
+        Ok(())
+    }
+
+    /// The anchor times for a link.
+    pub fn anchors(&self, down: &LatencyModel, up: &LatencyModel) -> Anchors {
+        let op = &self.file.operator;
+        let issue = match (&op.issue_time, &op.seen_for) {
+            (Some(t), _) => *t.get_ref(),
+            (None, Some(s)) => down.min_delay() + s.get_ref(),
+            (None, None) => 0.0,
+        };
+        Anchors {
+            seen: issue - down.min_delay(),
+            issue,
+            arrival: issue + up.min_delay(),
+        }
+    }
+
+    /// The scene of an episode over this link: objects with their scripted motion compiled from
+    /// the events.
+    pub fn build(&self, down: &LatencyModel, up: &LatencyModel) -> Result<Scene, ScenarioError> {
+        let anchors = self.anchors(down, up);
+        let mut scene = self.scene.clone();
+        let camera = scene.camera.world_from_camera.translation;
+        // Per object: keyframes so far, and whether it ends kinematic.
+        let mut keys: BTreeMap<String, Vec<(f64, Pose)>> = BTreeMap::new();
+        let mut removed: Vec<String> = Vec::new();
+        let mut order: Vec<(f64, usize)> = self
+            .file
+            .event
+            .iter()
+            .enumerate()
+            .map(|(k, e)| {
+                let (at, from) = e.at();
+                (anchors.of(from) + at.get_ref(), k)
+            })
+            .collect();
+        // Occlusions are placed after the motions of their targets are known.
+        order.sort_by(|a, b| {
+            let occ = |k: usize| self.file.event[k].kind == EventKind::Occlude;
+            (occ(a.1), a.0, a.1)
+                .partial_cmp(&(occ(b.1), b.0, b.1))
+                .expect("finite times")
+        });
+        let pose_of =
+            |scene: &Scene, keys: &BTreeMap<String, Vec<(f64, Pose)>>, name: &str, t: f64| {
+                match keys.get(name) {
+                    Some(k) if !k.is_empty() => PoseTrack::new(k.clone())
+                        .map(|tr| tr.sample(t))
+                        .unwrap_or(k[0].1),
+                    _ => scene
+                        .objects
+                        .iter()
+                        .find(|o| o.name == name)
+                        .map(|o| o.pose)
+                        .unwrap_or(Pose::IDENTITY),
+                }
+            };
+        for (start, k) in order {
+            let e = &self.file.event[k];
+            let (at, from) = e.at();
+            let field = format!("event[{k}].at");
+            if start < 0.0 {
+                return Err(self.error(
+                    at.span(),
+                    &field,
+                    format!(
+                        "the event starts at {start:.3} s, before time 0 (anchor `{from:?}` is at {:.3} s)",
+                        anchors.of(from)
+                    ),
+                ));
+            }
+            let name = e.object().get_ref().clone();
+            let placed = scene
+                .objects
+                .iter()
+                .find(|o| o.name == name)
+                .expect("validated")
+                .clone();
+            let now = pose_of(&scene, &keys, &name, start);
+            // The longest an anchored event may take.
+            let cap = match from {
+                Anchor::Seen | Anchor::Issue => {
+                    Some(((anchors.arrival - start) * WINDOW_SHARE).max(1e-3))
+                }
+                _ => None,
+            };
+            let fit = |d: f64| cap.map_or(d, |c| d.min(c)).max(1e-3);
+            let mut new_keys: Vec<(f64, Pose)> = Vec::new();
+            match e.kind {
+                EventKind::Move => {
+                    let path = e.path.as_ref().expect("validated");
+                    let mut poses = Vec::new();
+                    for (j, p) in path.get_ref().iter().enumerate() {
+                        let f = format!("event[{k}].path[{j}]");
+                        let o = scene
+                            .place_object(
+                                &self.source,
+                                &f,
+                                &name,
+                                &placed.kind.name,
+                                p,
+                                [0.0; 3],
+                                placed.body,
+                            )
+                            .map_err(|err| self.error(path.span(), &f, err.to_string()))?;
+                        poses.push(Pose::new(o.pose.translation, now.rotation));
+                    }
+                    let mut lengths = Vec::new();
+                    let mut last = now.translation;
+                    for p in &poses {
+                        lengths.push(last.distance(p.translation) as f64);
+                        last = p.translation;
+                    }
+                    let total: f64 = lengths.iter().sum::<f64>().max(1e-6);
+                    let d = fit(match &e.speed {
+                        Some(v) => total / v.get_ref(),
+                        None => e.duration_or(1.0),
+                    });
+                    new_keys.push((start, now));
+                    let mut t = start;
+                    for (p, l) in poses.iter().zip(&lengths) {
+                        t += d * (l / total).max(1e-6);
+                        new_keys.push((t, *p));
+                    }
+                }
+                EventKind::Occlude => {
+                    let target = e.target.as_ref().expect("validated");
+                    let fraction = e
+                        .fraction
+                        .as_ref()
+                        .map_or(DEFAULT_FRACTION, |f| *f.get_ref());
+                    let d = fit(e.duration_or(DEFAULT_SLIDE));
+                    let c = pose_of(&scene, &keys, target.get_ref(), start + d).translation;
+                    let p = c + (camera - c) * fraction as f32;
+                    let towards = Vec3::new(camera.x - p.x, camera.y - p.y, 0.0);
+                    let yaw = towards.y.atan2(towards.x);
+                    let at_p = Pose::new(p, Quat::from_rotation_z(yaw));
+                    let from_pose = match e.side {
+                        Some(s) => {
+                            let lateral = Vec3::new(-towards.y, towards.x, 0.0).normalize_or_zero();
+                            let waiting = Pose::new(p + lateral * s, at_p.rotation);
+                            // It waits to the side from the start.
+                            if let Some(o) = scene.objects.iter_mut().find(|o| o.name == name)
+                                && !keys.contains_key(&name)
+                            {
+                                o.pose = waiting;
+                            }
+                            waiting
+                        }
+                        None => now,
+                    };
+                    new_keys.push((start, from_pose));
+                    new_keys.push((start + d, at_p));
+                }
+                EventKind::Appear => {
+                    let d = fit(e.duration_or(DEFAULT_SLIDE));
+                    let mut hidden = placed.pose;
+                    hidden.translation.z = -HIDDEN_DEPTH;
+                    if let Some(o) = scene.objects.iter_mut().find(|o| o.name == name)
+                        && !keys.contains_key(&name)
+                    {
+                        o.pose = hidden;
+                    }
+                    new_keys.push((start, hidden));
+                    new_keys.push((start + d, placed.pose));
+                }
+                EventKind::Remove => {
+                    let d = fit(e.duration_or(DEFAULT_SLIDE));
+                    let mut up = now;
+                    up.translation.z += REMOVE_HEIGHT;
+                    new_keys.push((start, now));
+                    new_keys.push((start + d, up));
+                    removed.push(name.clone());
+                }
+            }
+            let list = keys.entry(name.clone()).or_default();
+            if let Some((t_end, _)) = list.last()
+                && new_keys[0].0 < *t_end - 1e-9
+            {
+                return Err(self.error(
+                    at.span(),
+                    &field,
+                    format!(
+                        "`{name}` is still in an earlier event until {t_end:.3} s; this one starts at {:.3} s",
+                        new_keys[0].0
+                    ),
+                ));
+            }
+            for kf in new_keys {
+                if list.last().is_none_or(|l| kf.0 > l.0 + 1e-9) {
+                    list.push(kf);
+                }
+            }
+        }
+        for o in &mut scene.objects {
+            if let Some(mut k) = keys.remove(&o.name) {
+                if k[0].0 > 0.0 {
+                    k.insert(0, (0.0, o.pose));
+                }
+                o.motion = Some(PoseTrack::new(k).map_err(|e| {
+                    self.error(0..0, &format!("event (object `{}`)", o.name), e.to_string())
+                })?);
+                if removed.contains(&o.name) {
+                    o.body = BodyKind::Kinematic;
+                }
+                if o.body == BodyKind::Fixed {
+                    o.body = BodyKind::Kinematic;
+                }
+            }
+        }
+        Ok(scene)
+    }
+}
