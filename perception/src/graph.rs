@@ -60,6 +60,22 @@ impl SceneGraph {
             .collect()
     }
 
+    /// The label a track is known by: the one its detections gave most often (first seen wins a
+    /// tie), so a detector's occasional synonym or confusion in one frame does not rename it.
+    pub fn track_label(&self, track: TrackId) -> Option<String> {
+        let mut counts: Vec<(String, usize)> = Vec::new();
+        for g in &self.frames {
+            for n in g.nodes.iter().filter(|n| n.track == track) {
+                match counts.iter_mut().find(|(l, _)| *l == n.label) {
+                    Some((_, c)) => *c += 1,
+                    None => counts.push((n.label.clone(), 1)),
+                }
+            }
+        }
+        let best = counts.iter().map(|(_, c)| *c).max()?;
+        counts.into_iter().find(|(_, c)| *c == best).map(|(l, _)| l)
+    }
+
     /// The latest node of a track (its current state; possibly from before an occlusion) and
     /// whether it is in the newest frame.
     pub fn current(&self, track: TrackId) -> Option<(&Node, bool)> {

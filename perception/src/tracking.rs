@@ -60,6 +60,9 @@ pub struct Observation {
     pub f_img: Vec<f32>,
 }
 
+/// Weight of a new view in a track's running appearance (the rest is what it looked like).
+pub const APPEARANCE_RATE: f32 = 0.3;
+
 /// A stable track id.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(transparent)]
@@ -245,7 +248,23 @@ impl Tracker {
                 label,
                 displacement,
             });
-            tr.last = observations[c].clone();
+            // The appearance the track is matched by is a running mean of its unit features,
+            // so one partly occluded view (a histogram mixed with the occluder's colours) does
+            // not replace what the object looks like.
+            let mut obs = observations[c].clone();
+            if tr.last.f_img.len() == obs.f_img.len() {
+                let unit = |f: &[f32]| {
+                    let n = f.iter().map(|x| x * x).sum::<f32>().sqrt().max(1e-12);
+                    f.iter().map(|x| x / n).collect::<Vec<f32>>()
+                };
+                let (old, new) = (unit(&tr.last.f_img), unit(&obs.f_img));
+                obs.f_img = old
+                    .iter()
+                    .zip(&new)
+                    .map(|(a, b)| (1.0 - APPEARANCE_RATE) * a + APPEARANCE_RATE * b)
+                    .collect();
+            }
+            tr.last = obs;
             tr.last_frame = frame;
             tr.last_seen = t;
             tr.state = TrackState::Active;

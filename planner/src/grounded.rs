@@ -223,11 +223,15 @@ impl GroundedPlanner {
         }
     }
 
-    fn class_score(&self, r: &Referent, n: &Node) -> f64 {
+    /// How well the node's track label (its majority label over the graph) matches the class.
+    fn class_score(&self, r: &Referent, n: &Node, graph: &SceneGraph) -> f64 {
         if r.class.is_empty() {
             return 1.0;
         }
-        cosine(&self.text.encode(&r.class), &self.text.encode(&n.label))
+        let label = graph
+            .track_label(n.track)
+            .unwrap_or_else(|| n.label.clone());
+        cosine(&self.text.encode(&r.class), &self.text.encode(&label))
     }
 
     /// The node of `frame` that `r` refers to, with a reason.
@@ -240,7 +244,7 @@ impl GroundedPlanner {
         let mut cands: Vec<(&Node, f64)> = frame
             .nodes
             .iter()
-            .map(|n| (n, self.class_score(r, n)))
+            .map(|n| (n, self.class_score(r, n, graph)))
             .filter(|(_, s)| *s >= self.min_similarity)
             .collect();
         if let Some(c) = r.colour {

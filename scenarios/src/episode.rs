@@ -493,6 +493,7 @@ fn closed_loop(
         && let Some((c, lo, hi)) = centre(&exec.backend.world, target)
     {
         m.grounding_error = Some(centroid.distance(c) as f64);
+        m.true_box = Some([c.to_array(), (hi - lo).to_array()]);
         m.size_error = Some((*size - (hi - lo)).abs().max_element() as f64);
     }
     let outcome = run_plan(&plan, &mut exec, deadline, m);
@@ -564,10 +565,11 @@ fn graph_of(p: &Pipeline) -> SceneGraph {
 /// Puts the renderer back for the next episode on this thread (the executor, whose observer
 /// shares the remote side, must have been dropped).
 fn give_back(remote: &Arc<Mutex<Remote>>) {
-    if let Ok(m) = Arc::try_unwrap(remote.clone()).map(|m| m.into_inner()) {
-        if let Ok(r) = m {
-            RENDERER.with(|slot| *slot.borrow_mut() = Some(r.renderer));
-        }
+    if let Ok(m) = Arc::try_unwrap(remote.clone()) {
+        let r = m
+            .into_inner()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        RENDERER.with(|slot| *slot.borrow_mut() = Some(r.renderer));
     }
 }
 

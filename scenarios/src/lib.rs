@@ -7,9 +7,12 @@
 pub mod bench;
 pub mod episode;
 pub mod execute;
+pub mod generator;
 pub mod graph_cmd;
 pub mod link;
 pub mod metrics;
 pub mod render_cmd;
 pub mod robot_cmd;
 pub mod scenario;
+pub mod suite;
+pub mod sweep;

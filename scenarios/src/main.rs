@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use stovsg_scenarios::{bench, episode, graph_cmd, render_cmd, robot_cmd};
+use stovsg_scenarios::{bench, episode, graph_cmd, render_cmd, robot_cmd, suite, sweep};
 
 fn fmt_m(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.3} m")).unwrap_or("-".into())
@@ -59,6 +59,66 @@ enum Command {
         /// Print the JSON record instead of a summary.
         #[arg(long)]
         json: bool,
+    },
+    /// Run a suite of episodes in parallel and write per-episode JSON lines, summaries and plots.
+    Sweep {
+        /// A built-in suite name (`ci`, `paper`), a suite file, or a folder of scenario files.
+        #[arg(long)]
+        suite: String,
+        /// Planners, comma-separated (default: the suite's).
+        #[arg(long, value_delimiter = ',')]
+        planners: Option<Vec<String>>,
+        /// One-way latencies (s), comma-separated, replacing the suite's (controls keep theirs).
+        #[arg(long, value_delimiter = ',')]
+        latencies: Option<Vec<f64>>,
+        /// Episode seeds per scenario × latency × planner (default: the suite's).
+        #[arg(long)]
+        seeds: Option<u32>,
+        /// Parallel episodes (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only shard i of n (`i/n`, 0-based): every n-th episode from the i-th.
+        #[arg(long)]
+        shard: Option<String>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Exit non-zero when the suite's gate fails.
+        #[arg(long)]
+        assert: bool,
+    },
+    /// Merge the output folders of a sharded sweep into one summary.
+    Merge {
+        /// Shard output folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Exit non-zero when the gate fails.
+        #[arg(long)]
+        assert: bool,
+    },
+    /// Write randomised scenario variants of a family as TOML files.
+    Generate {
+        /// Family: occlusion, moved_target, moved_reference, distractor, control.
+        #[arg(long)]
+        family: String,
+        /// Number of variants.
+        #[arg(long, default_value_t = 10)]
+        count: usize,
+        /// Generator seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Base scene.
+        #[arg(long, default_value = "assets/scenes/workcell.toml")]
+        scene: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Render a scene's RGB-D frames (colour, z16 depth, instance ids) into a folder.
     Render {
@@ -211,6 +271,18 @@ enum RobotCommand {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Closed-loop episodes: real-time factor and where the time goes, on one thread.
+    Episode {
+        /// Scenario file.
+        #[arg(long, default_value = "assets/scenarios/occlusion_after_command.toml")]
+        scenario: PathBuf,
+        /// Episodes to run (one after another, on one core).
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Randomised pick-and-place trials of everyday objects in physics.
     Pick {
         /// Number of trials.
@@ -290,6 +362,130 @@ fn run() -> Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
+        Command::Sweep {
+            suite,
+            planners,
+            latencies,
+            seeds,
+            jobs,
+            shard,
+            out,
+            json,
+            assert,
+        } => {
+            let overrides = suite::Overrides {
+                planners,
+                latencies,
+                seeds,
+            };
+            let suite = suite::load(&suite, &overrides)?;
+            let shard = match shard {
+                Some(s) => sweep::Shard::parse(&s).map_err(anyhow::Error::msg)?,
+                None => sweep::Shard::all(),
+            };
+            let jobs = jobs.unwrap_or_else(|| {
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1)
+            });
+            let mine = suite
+                .episodes
+                .iter()
+                .filter(|e| e.index % shard.count == shard.index)
+                .count();
+            let bar = ProgressBar::new(mine as u64);
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} episodes, {elapsed} elapsed, eta {eta} {msg}",
+                )
+                .expect("valid template"),
+            );
+            let failures = std::sync::atomic::AtomicUsize::new(0);
+            let t0 = std::time::Instant::now();
+            let (mut records, profile) = sweep::run(&suite, shard, jobs, &|o| {
+                if !o.record.metrics.success {
+                    let n = failures.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    bar.set_message(format!("({n} failed)"));
+                }
+                bar.inc(1);
+            })?;
+            bar.finish_and_clear();
+            let wall = t0.elapsed().as_secs_f64();
+            let info = sweep::SweepInfo {
+                suite: suite.name.clone(),
+                total_episodes: suite.episodes.len(),
+                shard,
+                gate: suite.gate.clone(),
+            };
+            let summary = sweep::write_outputs(&out, &info, &mut records)
+                .with_context(|| format!("writing {}", out.display()))?;
+            let timing = serde_json::json!({
+                "wall_s": wall, "jobs": jobs, "episodes": records.len(),
+                "episodes_per_minute": records.len() as f64 / wall * 60.0,
+                "simulated_s": profile.sim_time, "profile_s": profile,
+            });
+            std::fs::write(
+                out.join("timing.json"),
+                serde_json::to_string_pretty(&timing)?,
+            )?;
+            if json {
+                outln!("{}", serde_json::to_string(&summary)?);
+            } else {
+                outln!("{}", sweep::markdown(&summary));
+                outln!(
+                    "{} episodes in {:.0} s on {} jobs ({:.0} per minute); results in {}",
+                    records.len(),
+                    wall,
+                    jobs,
+                    records.len() as f64 / wall * 60.0,
+                    out.display()
+                );
+            }
+            if assert && !summary.gate_pass {
+                bail!(
+                    "the gate of suite `{}` failed (see {})",
+                    info.suite,
+                    out.join("summary.md").display()
+                );
+            }
+        }
+        Command::Merge { dirs, out, assert } => {
+            let (info, mut records) = sweep::read_shards(&dirs)?;
+            let summary = sweep::write_outputs(&out, &info, &mut records)
+                .with_context(|| format!("writing {}", out.display()))?;
+            outln!("{}", sweep::markdown(&summary));
+            if records.len() != info.total_episodes {
+                outln!(
+                    "warning: {} of the suite's {} episodes are present",
+                    records.len(),
+                    info.total_episodes
+                );
+            }
+            if assert && (!summary.gate_pass || records.len() != info.total_episodes) {
+                bail!(
+                    "the gate of suite `{}` failed or shards are missing",
+                    info.suite
+                );
+            }
+        }
+        Command::Generate {
+            family,
+            count,
+            seed,
+            scene,
+            out,
+        } => {
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let scene = scene
+                .canonicalize()
+                .with_context(|| format!("{}", scene.display()))?;
+            for k in 0..count {
+                let s = stovsg_scenarios::generator::generate(&family, seed, k, &scene)?;
+                let f = out.join(format!("{}.toml", s.file.scenario.name));
+                std::fs::write(&f, &s.text).with_context(|| format!("writing {}", f.display()))?;
+                outln!("{}", f.display());
+            }
+        }
         Command::Run {
             scenario,
             planner,
@@ -438,6 +634,78 @@ fn run() -> Result<()> {
                         r.median_ms
                     );
                 }
+            }
+        }
+        Command::Bench {
+            what:
+                BenchCommand::Episode {
+                    scenario,
+                    runs,
+                    json,
+                },
+        } => {
+            let s = std::sync::Arc::new(stovsg_scenarios::scenario::Scenario::load(&scenario)?);
+            let mut total = stovsg_scenarios::metrics::Profile::default();
+            let mut rtf = Vec::new();
+            let t0 = std::time::Instant::now();
+            for k in 0..runs.max(1) {
+                let o = episode::run_episode(&episode::EpisodeSpec {
+                    scenario: s.clone(),
+                    planner: episode::PlannerChoice::Grounded,
+                    latency: None,
+                    seed: Some(s.file.scenario.seed + k as u64),
+                    index: k,
+                    record: None,
+                });
+                if let Some(f) = o.record.metrics.failure {
+                    tracing::warn!(
+                        "run {k}: {} ({:?})",
+                        f.name(),
+                        o.record.metrics.failure_detail
+                    );
+                }
+                rtf.push(o.profile.sim_time / o.profile.total.max(1e-9));
+                total.add(&o.profile);
+            }
+            let wall = t0.elapsed().as_secs_f64();
+            rtf.sort_by(f64::total_cmp);
+            let share = |x: f64| x / total.total.max(1e-9);
+            let b = serde_json::json!({
+                "scenario": s.file.scenario.name,
+                "runs": runs.max(1),
+                "episodes_per_minute_one_core": runs.max(1) as f64 / wall * 60.0,
+                "real_time_factor_median": rtf[rtf.len() / 2],
+                "simulated_s_per_episode": total.sim_time / runs.max(1) as f64,
+                "wall_s_per_episode": total.total / runs.max(1) as f64,
+                "share": {
+                    "physics": share(total.physics),
+                    "rendering": share(total.rendering),
+                    "perception": share(total.perception),
+                    "planning": share(total.planning),
+                },
+            });
+            if json {
+                outln!("{}", serde_json::to_string(&b)?);
+            } else {
+                outln!(
+                    "{}: {} episodes of {:.1} s simulated, {:.2} s wall each (one core)",
+                    s.file.scenario.name,
+                    runs.max(1),
+                    total.sim_time / runs.max(1) as f64,
+                    total.total / runs.max(1) as f64
+                );
+                outln!(
+                    "  real-time factor (median) {:.1}, {:.1} episodes per minute",
+                    rtf[rtf.len() / 2],
+                    runs.max(1) as f64 / wall * 60.0
+                );
+                outln!(
+                    "  time: physics {:.0} %, rendering {:.0} %, perception {:.0} %, planning {:.1} %",
+                    100.0 * share(total.physics),
+                    100.0 * share(total.rendering),
+                    100.0 * share(total.perception),
+                    100.0 * share(total.planning)
+                );
             }
         }
         Command::Bench {

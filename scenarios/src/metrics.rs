@@ -123,6 +123,8 @@ pub struct EpisodeMetrics {
     pub grounding_error: Option<f64>,
     /// Largest per-axis error of the planned size vs the true size (m).
     pub size_error: Option<f64>,
+    /// The intended object's true centre and size at execution start (m).
+    pub true_box: Option<[[f32; 3]; 2]>,
     /// Horizontal distance of the intended object's final centre from the destination's (m).
     pub placement_error: Option<f64>,
     /// Track the plan picked, and the phrase grounding notes.

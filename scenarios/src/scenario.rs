@@ -54,6 +54,7 @@ use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use stovsg_perception::Pose;
 use stovsg_planner::PlaceRelation;
+use stovsg_sim::scene::NewObject;
 use stovsg_sim::{BodyKind, PoseTrack, Scene};
 use toml::Spanned;
 
@@ -515,11 +516,13 @@ impl Scenario {
                 .place_object(
                     &self.source,
                     &field,
-                    name,
-                    o.kind.get_ref(),
-                    &o.position,
-                    o.rpy,
-                    o.body,
+                    &NewObject {
+                        name,
+                        kind: o.kind.get_ref(),
+                        position: &o.position,
+                        rpy: o.rpy,
+                        body: o.body,
+                    },
                 )
                 .map_err(|e| {
                     self.error(o.name.span(), &format!("{field}.position"), e.to_string())
@@ -825,11 +828,13 @@ impl Scenario {
                             .place_object(
                                 &self.source,
                                 &f,
-                                &name,
-                                &placed.kind.name,
-                                p,
-                                [0.0; 3],
-                                placed.body,
+                                &NewObject {
+                                    name: &name,
+                                    kind: &placed.kind.name,
+                                    position: p,
+                                    rpy: [0.0; 3],
+                                    body: placed.body,
+                                },
                             )
                             .map_err(|err| self.error(path.span(), &f, err.to_string()))?;
                         poses.push(Pose::new(o.pose.translation, now.rotation));

@@ -191,6 +191,22 @@ struct KeySpec {
     rpy: [f32; 3],
 }
 
+/// An object to add to a scene: library kind, `position` `[x, y]` (resting on the table) or
+/// `[x, y, z]` (body centre), roll-pitch-yaw, body kind.
+#[derive(Clone, Copy, Debug)]
+pub struct NewObject<'a> {
+    /// Unique instance name.
+    pub name: &'a str,
+    /// Library kind.
+    pub kind: &'a str,
+    /// `[x, y]` or `[x, y, z]` (m).
+    pub position: &'a [f32],
+    /// Roll, pitch, yaw (rad).
+    pub rpy: [f32; 3],
+    /// Body kind.
+    pub body: BodyKind,
+}
+
 /// An object instance placed in a scene.
 #[derive(Clone, Debug)]
 pub struct PlacedObject {
@@ -386,18 +402,16 @@ impl Scene {
         })
     }
 
-    /// An object of library kind `kind`, placed as a scene file would place it: `position` is
-    /// `[x, y]` (resting on the table) or `[x, y, z]` (body centre). Errors name `field` of `file`.
-    pub fn place_object(
-        &self,
-        file: &Path,
-        field: &str,
-        name: &str,
-        kind: &str,
-        position: &[f32],
-        rpy: [f32; 3],
-        body: BodyKind,
-    ) -> SimResult<PlacedObject> {
+    /// An object placed as a scene file would place it (see [`NewObject`]). Errors name `field` of
+    /// `file`.
+    pub fn place_object(&self, file: &Path, field: &str, o: &NewObject) -> SimResult<PlacedObject> {
+        let NewObject {
+            name,
+            kind,
+            position,
+            rpy,
+            body,
+        } = *o;
         let kind = self.library.get(kind).cloned().ok_or_else(|| {
             let known: Vec<&str> = self.library.iter().map(|k| k.name.as_str()).collect();
             SimError::invalid(

@@ -1,0 +1,363 @@
+//! Suites: which scenarios a sweep runs, with which planners and latencies, and the gate it must
+//! pass.
+//!
+//! A suite is TOML (the built-in ones are `assets/scenarios/<name>.toml`):
+//!
+//! ```toml
+//! [suite]
+//! name = "ci"
+//! planners = ["grounded", "naive"]
+//! seed = 2026                  # generator seed
+//! scene = "../scenes/workcell.toml"
+//!
+//! [[generate]]                 # randomised variants of a family (see `generator`)
+//! family = "occlusion"
+//! variants = 10
+//! latencies = [0.25, 0.5, 1, 2, 5]   # one-way, both directions (s)
+//!
+//! [[file]]                     # a scenario file, at its own link unless latencies are given
+//! path = "demo_hand_oranges.toml"
+//!
+//! [gate]
+//! aware_min_overall = 0.95
+//! aware_min_family = 0.90
+//! naive_max_adversarial = 0.50
+//! control_min = 0.95
+//! ```
+//!
+//! A folder instead of a suite file runs every scenario file in it at its own link.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::episode::{EpisodeSpec, PlannerChoice};
+use crate::generator;
+use crate::scenario::{Scenario, ScenarioError};
+
+/// The `[suite]` table.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SuiteHeader {
+    /// Name.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Planners each episode runs with.
+    #[serde(default = "default_planners")]
+    pub planners: Vec<String>,
+    /// Seed of the generator.
+    #[serde(default)]
+    pub seed: u64,
+    /// Base scene of generated variants, relative to the suite file.
+    #[serde(default = "default_scene")]
+    pub scene: PathBuf,
+    /// Episode seeds per (scenario, latency, planner).
+    #[serde(default = "one")]
+    pub repeats: u32,
+}
+
+fn default_planners() -> Vec<String> {
+    vec!["grounded".into(), "naive".into()]
+}
+fn default_scene() -> PathBuf {
+    "../scenes/workcell.toml".into()
+}
+fn one() -> u32 {
+    1
+}
+
+/// Generated variants of a family.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateSpec {
+    /// Family (see [`generator::FAMILIES`]).
+    pub family: String,
+    /// Number of variants.
+    pub variants: usize,
+    /// One-way latencies (s) each variant runs at.
+    pub latencies: Vec<f64>,
+}
+
+/// A scenario file in a suite.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileSpec {
+    /// The file, relative to the suite file.
+    pub path: PathBuf,
+    /// One-way latencies (s); empty: the file's own link.
+    #[serde(default)]
+    pub latencies: Vec<f64>,
+}
+
+/// The thresholds a sweep must meet (`--assert`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gate {
+    /// Least success of the latency-aware planner over the adversarial families.
+    pub aware_min_overall: f64,
+    /// Least success of the latency-aware planner in every adversarial family.
+    pub aware_min_family: f64,
+    /// Most success of the naive planner in every adversarial family.
+    pub naive_max_adversarial: f64,
+    /// Least success of every planner on the control family.
+    pub control_min: f64,
+    /// The adversarial families.
+    #[serde(default = "adversarial")]
+    pub adversarial: Vec<String>,
+    /// The control families.
+    #[serde(default = "controls")]
+    pub control: Vec<String>,
+}
+
+fn adversarial() -> Vec<String> {
+    ["occlusion", "moved_target", "moved_reference", "distractor"]
+        .map(String::from)
+        .to_vec()
+}
+fn controls() -> Vec<String> {
+    vec!["control".into()]
+}
+
+/// A suite file.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SuiteFile {
+    /// Header.
+    pub suite: SuiteHeader,
+    /// Generated families.
+    #[serde(default)]
+    pub generate: Vec<GenerateSpec>,
+    /// Scenario files.
+    #[serde(default)]
+    pub file: Vec<FileSpec>,
+    /// The gate.
+    pub gate: Option<Gate>,
+}
+
+/// Why a suite could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum SuiteError {
+    /// The suite file.
+    #[error("{file}: {message}")]
+    File {
+        /// File.
+        file: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A scenario in it.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+}
+
+/// Overrides from the command line.
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    /// Planners instead of the suite's.
+    pub planners: Option<Vec<String>>,
+    /// Latencies instead of the suite's, for every non-control entry.
+    pub latencies: Option<Vec<f64>>,
+    /// Episode seeds per cell instead of the suite's repeats.
+    pub seeds: Option<u32>,
+}
+
+/// A suite expanded into episodes.
+pub struct Suite {
+    /// Name.
+    pub name: String,
+    /// The gate, if the suite has one.
+    pub gate: Option<Gate>,
+    /// The episodes, in a fixed order (their index is their position).
+    pub episodes: Vec<EpisodeSpec>,
+}
+
+/// Where the built-in suites live: `$STOVSG_ASSETS/scenarios`, else the repository's.
+pub fn builtin_dir() -> PathBuf {
+    std::env::var_os("STOVSG_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets"))
+        .join("scenarios")
+}
+
+fn err(file: &Path, message: impl Into<String>) -> SuiteError {
+    SuiteError::File {
+        file: file.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+/// Resolves `--suite`: a built-in name, a suite file or a folder of scenario files.
+pub fn load(suite: &str, o: &Overrides) -> Result<Suite, SuiteError> {
+    let p = PathBuf::from(suite);
+    let builtin = builtin_dir().join(format!("{suite}.toml"));
+    if p.is_dir() {
+        return from_folder(&p, o);
+    }
+    let path = if p.is_file() {
+        p
+    } else if builtin.is_file() {
+        builtin
+    } else {
+        return Err(err(
+            &p,
+            format!(
+                "no suite file or folder `{suite}`, and no built-in suite {}",
+                builtin.display()
+            ),
+        ));
+    };
+    let text = std::fs::read_to_string(&path).map_err(|e| err(&path, e.to_string()))?;
+    let file: SuiteFile = toml::from_str(&text).map_err(|e| {
+        let at = e
+            .span()
+            .map(|s| {
+                let before = &text[..s.start.min(text.len())];
+                format!(
+                    "{}:{}: ",
+                    before.matches('\n').count() + 1,
+                    before.chars().rev().take_while(|c| *c != '\n').count() + 1
+                )
+            })
+            .unwrap_or_default();
+        err(&path, format!("{at}{}", e.message().trim()))
+    })?;
+    from_file(&path, file, o)
+}
+
+fn planners(names: &[String], file: &Path) -> Result<Vec<PlannerChoice>, SuiteError> {
+    if names.is_empty() {
+        return Err(err(file, "no planners"));
+    }
+    names
+        .iter()
+        .map(|n| PlannerChoice::parse(n).map_err(|e| err(file, e)))
+        .collect()
+}
+
+fn check_latencies(file: &Path, l: &[f64]) -> Result<(), SuiteError> {
+    for v in l {
+        if !(v.is_finite() && (0.0..=60.0).contains(v)) {
+            return Err(err(file, format!("latency {v} s must be in [0, 60]")));
+        }
+    }
+    Ok(())
+}
+
+fn from_file(path: &Path, f: SuiteFile, o: &Overrides) -> Result<Suite, SuiteError> {
+    let base = path.parent().unwrap_or(Path::new("."));
+    let planners = planners(o.planners.as_ref().unwrap_or(&f.suite.planners), path)?;
+    let repeats = o.seeds.unwrap_or(f.suite.repeats).max(1);
+    let controls = f
+        .gate
+        .as_ref()
+        .map(|g| g.control.clone())
+        .unwrap_or_else(controls);
+    let scene = base.join(&f.suite.scene);
+    let mut cells: Vec<(Arc<Scenario>, Vec<Option<f64>>)> = Vec::new();
+    for g in &f.generate {
+        if g.variants == 0 {
+            return Err(err(
+                path,
+                format!("generate `{}`: variants must be ≥ 1", g.family),
+            ));
+        }
+        let latencies = match (&o.latencies, controls.contains(&g.family)) {
+            (Some(l), false) => l.clone(),
+            _ => g.latencies.clone(),
+        };
+        check_latencies(path, &latencies)?;
+        if latencies.is_empty() {
+            return Err(err(path, format!("generate `{}`: no latencies", g.family)));
+        }
+        for k in 0..g.variants {
+            let s = generator::generate(&g.family, f.suite.seed, k, &scene)?;
+            cells.push((Arc::new(s), latencies.iter().map(|l| Some(*l)).collect()));
+        }
+    }
+    for fs in &f.file {
+        let s = Scenario::load(&base.join(&fs.path))?;
+        let latencies = match (&o.latencies, controls.contains(&s.file.scenario.family)) {
+            (Some(l), false) => l.clone(),
+            _ => fs.latencies.clone(),
+        };
+        check_latencies(path, &latencies)?;
+        let l = if latencies.is_empty() {
+            vec![None]
+        } else {
+            latencies.iter().map(|l| Some(*l)).collect()
+        };
+        cells.push((Arc::new(s), l));
+    }
+    Ok(Suite {
+        name: f.suite.name,
+        gate: f.gate,
+        episodes: expand(&cells, &planners, repeats),
+    })
+}
+
+fn from_folder(dir: &Path, o: &Overrides) -> Result<Suite, SuiteError> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| err(dir, e.to_string()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    let planners = planners(o.planners.as_ref().unwrap_or(&default_planners()), dir)?;
+    let mut cells = Vec::new();
+    for f in files {
+        // Suite files in the folder are not scenarios.
+        let text = std::fs::read_to_string(&f).map_err(|e| err(&f, e.to_string()))?;
+        if text.lines().any(|l| l.trim() == "[suite]") {
+            continue;
+        }
+        let s = Scenario::from_toml(&f, &text)?;
+        let l = match &o.latencies {
+            Some(l) if s.file.scenario.family != "control" => {
+                check_latencies(dir, l)?;
+                l.iter().map(|v| Some(*v)).collect()
+            }
+            _ => vec![None],
+        };
+        cells.push((Arc::new(s), l));
+    }
+    if cells.is_empty() {
+        return Err(err(dir, "no scenario files (*.toml) in the folder"));
+    }
+    Ok(Suite {
+        name: dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "folder".into()),
+        gate: None,
+        episodes: expand(&cells, &planners, o.seeds.unwrap_or(1).max(1)),
+    })
+}
+
+fn expand(
+    cells: &[(Arc<Scenario>, Vec<Option<f64>>)],
+    planners: &[PlannerChoice],
+    repeats: u32,
+) -> Vec<EpisodeSpec> {
+    let mut out = Vec::new();
+    for (s, latencies) in cells {
+        for l in latencies {
+            for r in 0..repeats {
+                for p in planners {
+                    let seed = (r > 0).then(|| s.file.scenario.seed.wrapping_add(r as u64 * 7919));
+                    out.push(EpisodeSpec {
+                        scenario: s.clone(),
+                        planner: p.clone(),
+                        latency: *l,
+                        seed,
+                        index: out.len(),
+                        record: None,
+                    });
+                }
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,672 @@
+//! Sweeps: a suite's episodes run in parallel (rayon), written as JSON lines, summarised by
+//! family × latency × planner (Markdown, JSON, SVG plots) and checked against the suite's gate.
+//! `--shard i/n` runs every n-th episode so one sweep can be spread over machines; `merge`
+//! combines the shards' folders into one summary.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::episode::{EpisodeOutcome, run_episode};
+use crate::metrics::{EpisodeRecord, FailureCause, Profile};
+use crate::suite::{Gate, Suite};
+
+/// One shard of a sweep: episodes with `index % count == index_of_shard`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// This shard (0-based).
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Parses `i/n` (0 ≤ i < n).
+    pub fn parse(s: &str) -> Result<Shard, String> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("shard `{s}`: expected i/n, e.g. 0/4"))?;
+        let (index, count): (usize, usize) = (
+            i.trim()
+                .parse()
+                .map_err(|_| format!("shard `{s}`: `{i}` is not a number"))?,
+            n.trim()
+                .parse()
+                .map_err(|_| format!("shard `{s}`: `{n}` is not a number"))?,
+        );
+        if count == 0 || index >= count {
+            return Err(format!("shard `{s}`: need 0 ≤ i < n"));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The whole sweep.
+    pub fn all() -> Shard {
+        Shard { index: 0, count: 1 }
+    }
+}
+
+/// What a sweep folder says about itself (`sweep.json`), so shards can be merged.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepInfo {
+    /// Suite name.
+    pub suite: String,
+    /// Episodes in the whole suite.
+    pub total_episodes: usize,
+    /// This folder's shard.
+    pub shard: Shard,
+    /// The gate.
+    pub gate: Option<Gate>,
+}
+
+/// Success counts of one group.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    /// Episodes.
+    pub episodes: usize,
+    /// Successes.
+    pub successes: usize,
+    /// Success rate.
+    pub rate: f64,
+    /// Right target chosen.
+    pub target_correct: usize,
+    /// Failures by cause.
+    pub failures: BTreeMap<String, usize>,
+}
+
+impl Cell {
+    fn add(&mut self, r: &EpisodeRecord) {
+        self.episodes += 1;
+        if r.metrics.success {
+            self.successes += 1;
+        }
+        if r.metrics.target_correct {
+            self.target_correct += 1;
+        }
+        if let Some(f) = r.metrics.failure {
+            *self.failures.entry(f.name().into()).or_default() += 1;
+        }
+        self.rate = self.successes as f64 / self.episodes as f64;
+    }
+}
+
+/// One gate check.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Check {
+    /// What is checked.
+    pub name: String,
+    /// Measured success rate.
+    pub value: f64,
+    /// `>=` or `<=`.
+    pub op: String,
+    /// Threshold.
+    pub threshold: f64,
+    /// Whether it holds.
+    pub pass: bool,
+}
+
+/// The summary of a sweep.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Suite.
+    pub suite: String,
+    /// Episodes summarised.
+    pub episodes: usize,
+    /// By planner → family → latency (formatted, s).
+    pub cells: BTreeMap<String, BTreeMap<String, BTreeMap<String, Cell>>>,
+    /// By planner → family.
+    pub families: BTreeMap<String, BTreeMap<String, Cell>>,
+    /// By planner.
+    pub planners: BTreeMap<String, Cell>,
+    /// Gate checks (empty without a gate).
+    pub gate: Vec<Check>,
+    /// Whether every check holds.
+    pub gate_pass: bool,
+}
+
+fn latency_key(l: f64) -> String {
+    format!("{l:.2}")
+}
+
+/// Summarises records.
+pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) -> Summary {
+    let mut s = Summary {
+        suite: suite.into(),
+        episodes: records.len(),
+        ..Default::default()
+    };
+    for r in records {
+        let (p, f) = (&r.config.planner, &r.config.family);
+        s.cells
+            .entry(p.clone())
+            .or_default()
+            .entry(f.clone())
+            .or_default()
+            .entry(latency_key(r.config.latency))
+            .or_default()
+            .add(r);
+        s.families
+            .entry(p.clone())
+            .or_default()
+            .entry(f.clone())
+            .or_default()
+            .add(r);
+        s.planners.entry(p.clone()).or_default().add(r);
+    }
+    if let Some(g) = gate {
+        let rate = |planner: &str, families: &[String]| {
+            let mut c = Cell::default();
+            for r in records {
+                if r.config.planner == planner && families.contains(&r.config.family) {
+                    c.add(r);
+                }
+            }
+            c
+        };
+        let mut check = |name: String, c: &Cell, op: &str, threshold: f64| {
+            let pass = c.episodes > 0
+                && if op == ">=" {
+                    c.rate >= threshold
+                } else {
+                    c.rate <= threshold
+                };
+            s.gate.push(Check {
+                name: format!("{name} ({}/{})", c.successes, c.episodes),
+                value: c.rate,
+                op: op.into(),
+                threshold,
+                pass,
+            });
+        };
+        check(
+            "grounded, adversarial families overall".into(),
+            &rate("grounded", &g.adversarial),
+            ">=",
+            g.aware_min_overall,
+        );
+        for f in &g.adversarial {
+            check(
+                format!("grounded, {f}"),
+                &rate("grounded", std::slice::from_ref(f)),
+                ">=",
+                g.aware_min_family,
+            );
+        }
+        for f in &g.adversarial {
+            check(
+                format!("naive, {f}"),
+                &rate("naive", std::slice::from_ref(f)),
+                "<=",
+                g.naive_max_adversarial,
+            );
+        }
+        for p in ["grounded", "naive"] {
+            check(
+                format!("{p}, control"),
+                &rate(p, &g.control),
+                ">=",
+                g.control_min,
+            );
+        }
+        s.gate_pass = s.gate.iter().all(|c| c.pass);
+    } else {
+        s.gate_pass = true;
+    }
+    s
+}
+
+/// The summary as Markdown.
+pub fn markdown(s: &Summary) -> String {
+    let mut out = format!("# Sweep `{}`: {} episodes\n\n", s.suite, s.episodes);
+    let planners: Vec<&String> = s.planners.keys().collect();
+    let mut families: Vec<&String> = s.families.values().flat_map(|m| m.keys()).collect();
+    families.sort();
+    families.dedup();
+    out.push_str("Success rate (successes / episodes) by family and one-way latency.\n\n");
+    out.push_str("| family | latency (s) |");
+    for p in &planners {
+        out.push_str(&format!(" {p} |"));
+    }
+    out.push_str("\n|---|---|");
+    for _ in &planners {
+        out.push_str("---|");
+    }
+    out.push('\n');
+    let pct = |c: Option<&Cell>| {
+        c.map(|c| format!("{:.1} % ({}/{})", 100.0 * c.rate, c.successes, c.episodes))
+            .unwrap_or_else(|| "–".into())
+    };
+    for f in &families {
+        let mut lats: Vec<&String> = s
+            .cells
+            .values()
+            .filter_map(|m| m.get(*f))
+            .flat_map(|m| m.keys())
+            .collect();
+        lats.sort_by(|a, b| {
+            a.parse::<f64>()
+                .unwrap_or(0.0)
+                .total_cmp(&b.parse::<f64>().unwrap_or(0.0))
+        });
+        lats.dedup();
+        for l in lats {
+            out.push_str(&format!("| {f} | {l} |"));
+            for p in &planners {
+                let c = s
+                    .cells
+                    .get(*p)
+                    .and_then(|m| m.get(*f))
+                    .and_then(|m| m.get(l));
+                out.push_str(&format!(" {} |", pct(c)));
+            }
+            out.push('\n');
+        }
+        out.push_str(&format!("| **{f}** | all |"));
+        for p in &planners {
+            out.push_str(&format!(
+                " **{}** |",
+                pct(s.families.get(*p).and_then(|m| m.get(*f)))
+            ));
+        }
+        out.push('\n');
+    }
+    out.push_str("| **all** | all |");
+    for p in &planners {
+        out.push_str(&format!(" **{}** |", pct(s.planners.get(*p))));
+    }
+    out.push_str("\n\nFailures by cause:\n\n| planner |");
+    for c in FailureCause::ALL {
+        out.push_str(&format!(" {} |", c.name()));
+    }
+    out.push_str("\n|---|");
+    for _ in FailureCause::ALL {
+        out.push_str("---|");
+    }
+    out.push('\n');
+    for p in &planners {
+        out.push_str(&format!("| {p} |"));
+        for c in FailureCause::ALL {
+            let n = s.planners[*p].failures.get(c.name()).copied().unwrap_or(0);
+            out.push_str(&format!(" {n} |"));
+        }
+        out.push('\n');
+    }
+    if !s.gate.is_empty() {
+        out.push_str(&format!(
+            "\nGate: **{}**\n\n| check | success | threshold | |\n|---|---|---|---|\n",
+            if s.gate_pass { "pass" } else { "FAIL" }
+        ));
+        for c in &s.gate {
+            out.push_str(&format!(
+                "| {} | {:.1} % | {} {:.0} % | {} |\n",
+                c.name,
+                100.0 * c.value,
+                c.op,
+                100.0 * c.threshold,
+                if c.pass { "pass" } else { "**fail**" }
+            ));
+        }
+    }
+    out
+}
+
+/// An SVG plot of success rate against latency, one line per planner, for one family.
+pub fn svg_plot(s: &Summary, family: &str) -> String {
+    let (w, h, left, bottom, top, right) = (480.0, 320.0, 56.0, 44.0, 30.0, 110.0);
+    let (pw, ph) = (w - left - right, h - top - bottom);
+    let mut lats: Vec<f64> = s
+        .cells
+        .values()
+        .filter_map(|m| m.get(family))
+        .flat_map(|m| m.keys())
+        .filter_map(|k| k.parse().ok())
+        .collect();
+    lats.sort_by(f64::total_cmp);
+    lats.dedup();
+    let (lo, hi) = (
+        lats.first().copied().unwrap_or(0.0),
+        lats.last().copied().unwrap_or(1.0),
+    );
+    // Latencies spread over decades: a log axis when they start above zero.
+    let log = lo > 0.0 && hi / lo > 4.0;
+    let fx = |l: f64| {
+        let t = if hi == lo {
+            0.5
+        } else if log {
+            (l.ln() - lo.ln()) / (hi.ln() - lo.ln())
+        } else {
+            (l - lo) / (hi - lo)
+        };
+        left + t * pw
+    };
+    let fy = |r: f64| top + (1.0 - r) * ph;
+    let mut out = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+         <text x=\"{}\" y=\"18\" text-anchor=\"middle\" font-size=\"14\">{family}: success vs latency</text>\n",
+        left + pw / 2.0
+    );
+    out.push_str(&format!(
+        "<rect x=\"{left}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#444\"/>\n"
+    ));
+    for k in 0..=4 {
+        let r = k as f64 / 4.0;
+        out.push_str(&format!(
+            "<line x1=\"{left}\" x2=\"{}\" y1=\"{y}\" y2=\"{y}\" stroke=\"#ddd\"/><text x=\"{}\" y=\"{}\" text-anchor=\"end\">{:.0} %</text>\n",
+            left + pw,
+            left - 6.0,
+            fy(r) + 4.0,
+            100.0 * r,
+            y = fy(r)
+        ));
+    }
+    for l in &lats {
+        out.push_str(&format!(
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{l}</text>\n",
+            fx(*l),
+            top + ph + 16.0
+        ));
+    }
+    out.push_str(&format!(
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">one-way latency (s){}</text>\n",
+        left + pw / 2.0,
+        h - 8.0,
+        if log { ", log scale" } else { "" }
+    ));
+    let colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"];
+    for (k, (p, fams)) in s.cells.iter().enumerate() {
+        let Some(m) = fams.get(family) else { continue };
+        let mut pts: Vec<(f64, f64)> = m
+            .iter()
+            .filter_map(|(l, c)| l.parse::<f64>().ok().map(|l| (l, c.rate)))
+            .collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let colour = colours[k % colours.len()];
+        let path: Vec<String> = pts
+            .iter()
+            .map(|(l, r)| format!("{:.1},{:.1}", fx(*l), fy(*r)))
+            .collect();
+        out.push_str(&format!(
+            "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\" points=\"{}\"/>\n",
+            path.join(" ")
+        ));
+        for (l, r) in &pts {
+            out.push_str(&format!(
+                "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{colour}\"/>\n",
+                fx(*l),
+                fy(*r)
+            ));
+        }
+        let ly = top + 14.0 + 18.0 * k as f64;
+        out.push_str(&format!(
+            "<line x1=\"{}\" x2=\"{}\" y1=\"{ly}\" y2=\"{ly}\" stroke=\"{colour}\" stroke-width=\"2\"/><text x=\"{}\" y=\"{}\">{p}</text>\n",
+            left + pw + 10.0,
+            left + pw + 30.0,
+            left + pw + 36.0,
+            ly + 4.0
+        ));
+    }
+    out.push_str("</svg>\n");
+    out
+}
+
+/// Writes `episodes.jsonl` (sorted by index), `summary.md`, `summary.json`, `plots/*.svg` and
+/// `sweep.json` into `out`.
+pub fn write_outputs(
+    out: &Path,
+    info: &SweepInfo,
+    records: &mut [EpisodeRecord],
+) -> std::io::Result<Summary> {
+    std::fs::create_dir_all(out.join("plots"))?;
+    records.sort_by_key(|r| r.index);
+    let mut f = std::io::BufWriter::new(std::fs::File::create(out.join("episodes.jsonl"))?);
+    for r in records.iter() {
+        writeln!(f, "{}", serde_json::to_string(r)?)?;
+    }
+    f.flush()?;
+    let s = summarise(&info.suite, records, info.gate.as_ref());
+    std::fs::write(out.join("summary.md"), markdown(&s))?;
+    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&s)?)?;
+    std::fs::write(out.join("sweep.json"), serde_json::to_string_pretty(info)?)?;
+    let mut families: Vec<&String> = s.families.values().flat_map(|m| m.keys()).collect();
+    families.sort();
+    families.dedup();
+    for fam in families {
+        std::fs::write(
+            out.join("plots").join(format!("{fam}.svg")),
+            svg_plot(&s, fam),
+        )?;
+    }
+    Ok(s)
+}
+
+/// Runs the shard's episodes of `suite` on `jobs` threads, calling `progress` after each.
+pub fn run(
+    suite: &Suite,
+    shard: Shard,
+    jobs: usize,
+    progress: &(dyn Fn(&EpisodeOutcome) + Sync),
+) -> Result<(Vec<EpisodeRecord>, Profile), rayon::ThreadPoolBuildError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()?;
+    let mine: Vec<_> = suite
+        .episodes
+        .iter()
+        .filter(|e| e.index % shard.count == shard.index)
+        .collect();
+    let outcomes: Vec<EpisodeOutcome> = pool.install(|| {
+        mine.par_iter()
+            .map(|e| {
+                let o = run_episode(e);
+                progress(&o);
+                o
+            })
+            .collect()
+    });
+    let mut total = Profile::default();
+    for o in &outcomes {
+        total.add(&o.profile);
+    }
+    Ok((outcomes.into_iter().map(|o| o.record).collect(), total))
+}
+
+/// Why shards could not be merged.
+#[derive(Debug, thiserror::Error)]
+pub enum MergeError {
+    /// A file could not be read or parsed.
+    #[error("{file}: {message}")]
+    File {
+        /// File.
+        file: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The folders are not shards of one sweep.
+    #[error("{0}")]
+    Mismatch(String),
+}
+
+/// Reads shard folders and returns their info (shared) and all records.
+pub fn read_shards(dirs: &[PathBuf]) -> Result<(SweepInfo, Vec<EpisodeRecord>), MergeError> {
+    let mut info: Option<SweepInfo> = None;
+    let mut records: BTreeMap<usize, EpisodeRecord> = BTreeMap::new();
+    for d in dirs {
+        let f = d.join("sweep.json");
+        let text = std::fs::read_to_string(&f).map_err(|e| MergeError::File {
+            file: f.clone(),
+            message: e.to_string(),
+        })?;
+        let i: SweepInfo = serde_json::from_str(&text).map_err(|e| MergeError::File {
+            file: f.clone(),
+            message: e.to_string(),
+        })?;
+        if let Some(first) = &info
+            && (first.suite != i.suite || first.total_episodes != i.total_episodes)
+        {
+            return Err(MergeError::Mismatch(format!(
+                "{} is a shard of `{}` ({} episodes), not of `{}` ({} episodes)",
+                d.display(),
+                i.suite,
+                i.total_episodes,
+                first.suite,
+                first.total_episodes
+            )));
+        }
+        info.get_or_insert(i);
+        let f = d.join("episodes.jsonl");
+        let text = std::fs::read_to_string(&f).map_err(|e| MergeError::File {
+            file: f.clone(),
+            message: e.to_string(),
+        })?;
+        for (k, line) in text.lines().enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let r: EpisodeRecord = serde_json::from_str(line).map_err(|e| MergeError::File {
+                file: f.clone(),
+                message: format!("line {}: {e}", k + 1),
+            })?;
+            if let Some(old) = records.get(&r.index)
+                && old != &r
+            {
+                return Err(MergeError::Mismatch(format!(
+                    "episode {} differs between shards ({}: line {})",
+                    r.index,
+                    f.display(),
+                    k + 1
+                )));
+            }
+            records.insert(r.index, r);
+        }
+    }
+    let mut info = info.ok_or_else(|| MergeError::Mismatch("no folders to merge".into()))?;
+    info.shard = Shard::all();
+    Ok((info, records.into_values().collect()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::LatencyModel;
+    use crate::metrics::{EpisodeConfig, EpisodeMetrics};
+    use crate::scenario::Anchors;
+
+    fn record(index: usize, planner: &str, family: &str, latency: f64, ok: bool) -> EpisodeRecord {
+        EpisodeRecord {
+            index,
+            config: EpisodeConfig {
+                scenario: format!("s{index}"),
+                source: "test".into(),
+                family: family.into(),
+                planner: planner.into(),
+                latency,
+                downlink: LatencyModel::Fixed { latency },
+                uplink: LatencyModel::Fixed { latency },
+                seed: index as u64,
+                instruction: "Pick up the block".into(),
+                anchors: Anchors {
+                    seen: 1.0,
+                    issue: 1.0 + latency,
+                    arrival: 1.0 + 2.0 * latency,
+                },
+                camera_rate: 10.0,
+                sensor_noise: true,
+                detector_noise: true,
+                text_encoder: "lexical".into(),
+            },
+            metrics: EpisodeMetrics {
+                success: ok,
+                failure: (!ok).then_some(FailureCause::NoPlan),
+                ..Default::default()
+            },
+        }
+    }
+
+    fn gate() -> Gate {
+        Gate {
+            aware_min_overall: 0.95,
+            aware_min_family: 0.9,
+            naive_max_adversarial: 0.5,
+            control_min: 0.95,
+            adversarial: vec!["occlusion".into()],
+            control: vec!["control".into()],
+        }
+    }
+
+    #[test]
+    fn the_gate_counts_by_planner_and_family() {
+        let mut r = Vec::new();
+        for k in 0..20 {
+            r.push(record(r.len(), "grounded", "occlusion", 0.5, true));
+            r.push(record(r.len(), "naive", "occlusion", 0.5, k < 10));
+        }
+        for _ in 0..4 {
+            r.push(record(r.len(), "grounded", "control", 0.0, true));
+            r.push(record(r.len(), "naive", "control", 0.0, true));
+        }
+        let s = summarise("t", &r, Some(&gate()));
+        assert!(s.gate_pass, "{:#?}", s.gate);
+        assert_eq!(s.cells["naive"]["occlusion"]["0.50"].successes, 10);
+        // One more naive success in the adversarial family takes it over 50 %.
+        r.push(record(r.len(), "naive", "occlusion", 1.0, true));
+        let s = summarise("t", &r, Some(&gate()));
+        assert!(!s.gate_pass);
+        let failed: Vec<&str> = s
+            .gate
+            .iter()
+            .filter(|c| !c.pass)
+            .map(|c| c.name.as_str())
+            .collect();
+        assert_eq!(failed, ["naive, occlusion (11/21)"]);
+        let md = markdown(&s);
+        assert!(
+            md.contains("| occlusion | 1.00 |") && md.contains("FAIL"),
+            "{md}"
+        );
+        let svg = svg_plot(&s, "occlusion");
+        assert!(svg.starts_with("<svg") && svg.matches("<polyline").count() == 2);
+    }
+
+    #[test]
+    fn shards_merge_into_the_whole_sweep() {
+        let all: Vec<EpisodeRecord> = (0..7)
+            .map(|k| record(k, "grounded", "occlusion", 0.25 * k as f64, k % 3 != 0))
+            .collect();
+        let dir = tempfile::tempdir().unwrap();
+        let mut dirs = Vec::new();
+        for i in 0..3 {
+            let d = dir.path().join(format!("shard{i}"));
+            let info = SweepInfo {
+                suite: "t".into(),
+                total_episodes: 7,
+                shard: Shard { index: i, count: 3 },
+                gate: None,
+            };
+            let mut mine: Vec<EpisodeRecord> =
+                all.iter().filter(|r| r.index % 3 == i).cloned().collect();
+            write_outputs(&d, &info, &mut mine).unwrap();
+            dirs.push(d);
+        }
+        let (info, merged) = read_shards(&dirs).unwrap();
+        assert_eq!(merged, all);
+        assert_eq!(info.shard, Shard::all());
+        let whole = summarise("t", &all, None);
+        assert_eq!(summarise("t", &merged, None), whole);
+        // A folder of another sweep is refused.
+        let other = dir.path().join("other");
+        let info = SweepInfo {
+            suite: "u".into(),
+            total_episodes: 7,
+            shard: Shard::all(),
+            gate: None,
+        };
+        write_outputs(&other, &info, &mut all.clone()).unwrap();
+        dirs.push(other);
+        assert!(matches!(read_shards(&dirs), Err(MergeError::Mismatch(_))));
+        assert!(Shard::parse("3/3").is_err() && Shard::parse("1/4").is_ok());
+    }
+}

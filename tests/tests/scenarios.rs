@@ -1,0 +1,170 @@
+//! Scenarios end to end: file validation, the closed loop, determinism, failures inside a sweep.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
+use stovsg_scenarios::metrics::FailureCause;
+use stovsg_scenarios::scenario::Scenario;
+use stovsg_scenarios::suite::{self, Overrides};
+use stovsg_scenarios::sweep::{self, Shard};
+
+fn workcell() -> PathBuf {
+    stovsg_tests::repo_root().join("assets/scenes/workcell.toml")
+}
+
+fn scenario_text(body: &str) -> String {
+    format!(
+        "[scenario]\nname = \"t\"\nfamily = \"occlusion\"\nscene = \"{}\"\nseed = 3\n{body}",
+        workcell().display()
+    )
+}
+
+const GOOD: &str = r#"
+[[object]]
+name = "target"
+kind = "block_red"
+position = [0.46, -0.12]
+
+[[object]]
+name = "bowl"
+kind = "bowl_white"
+position = [0.30, 0.05]
+
+[operator]
+instruction = "Pick up the red block and put it in the bowl"
+seen_for = 1.0
+target = "target"
+destination = "bowl"
+"#;
+
+fn load(dir: &Path, body: &str) -> Result<Scenario, String> {
+    let p = dir.join("scenario.toml");
+    std::fs::write(&p, scenario_text(body)).unwrap();
+    Scenario::load(&p).map_err(|e| e.to_string())
+}
+
+#[test]
+fn bad_scenario_files_are_rejected_with_precise_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    load(dir.path(), GOOD).expect("the good file loads");
+    let cases = [
+        (
+            GOOD.replace("kind = \"block_red\"", "kind = \"block_purple\""),
+            // Lines 1–5 are the header, GOOD starts with a blank line: `kind` is line 9, column 8.
+            vec![
+                "scenario.toml:9:8",
+                "object[0].kind",
+                "unknown object `block_purple`",
+            ],
+        ),
+        (
+            format!("{GOOD}\n[[event]]\ntype = \"remove\"\nobject = \"target\"\nat = -1.0\n"),
+            vec!["event[0].at", "before time 0", "-1.000 s"],
+        ),
+        (
+            GOOD.replace("target = \"target\"", "target = \"mug\""),
+            vec!["operator.target", "the target `mug` is not in the scene"],
+        ),
+        (
+            format!("{GOOD}\n[link]\ndownlink = {{ model = \"fixed\", latency = -0.5 }}\n"),
+            vec!["link.downlink", "latency", "-0.5 must be in [0, 60]"],
+        ),
+        (
+            format!(
+                "{GOOD}\n[[event]]\ntype = \"move\"\nobject = \"nothing\"\nat = 1.0\npath = [[0.4, 0.0]]\nspeed = 0.2\n"
+            ),
+            vec!["event[0].object", "no object `nothing`"],
+        ),
+        (
+            format!("{GOOD}\n[[event]]\ntype = \"move\"\nobject = \"target\"\nat = 1.0\n"),
+            vec!["event[0].path", "needs a `path`"],
+        ),
+    ];
+    for (body, needles) in cases {
+        let err = load(dir.path(), &body).expect_err("must be rejected");
+        for n in needles {
+            assert!(err.contains(n), "expected `{n}` in: {err}");
+        }
+        assert!(err.contains("scenario.toml:"), "{err}");
+    }
+}
+
+#[test]
+fn the_built_in_occlusion_scenario_separates_the_planners_and_repeats_byte_for_byte() {
+    let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");
+    let s = Arc::new(Scenario::load(&path).unwrap());
+    let spec = |planner| EpisodeSpec {
+        scenario: s.clone(),
+        planner,
+        latency: None,
+        seed: None,
+        index: 0,
+        record: None,
+    };
+    let aware = run_episode(&spec(PlannerChoice::Grounded));
+    let m = &aware.record.metrics;
+    assert!(
+        m.success && m.target_correct && m.execution_success,
+        "latency-aware: {:?} {:?}",
+        m.failure,
+        m.failure_detail
+    );
+    // The board hides the red block before the command lands: grounding at arrival finds none.
+    let naive = run_episode(&spec(PlannerChoice::Naive));
+    assert_eq!(naive.record.metrics.failure, Some(FailureCause::NoPlan));
+    assert!(!naive.record.metrics.success);
+    let again = run_episode(&spec(PlannerChoice::Grounded));
+    assert_eq!(
+        serde_json::to_string(&aware.record).unwrap(),
+        serde_json::to_string(&again.record).unwrap(),
+        "the same seed must give the same JSON line"
+    );
+}
+
+#[test]
+fn a_failure_inside_one_episode_is_recorded_and_the_sweep_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("a_good.toml"), scenario_text(GOOD)).unwrap();
+    // Valid at its own link, but at 5 s the event anchored to what the operator saw would start
+    // before time 0: that episode fails at set-up, the other still runs.
+    let bad = GOOD.replace("seen_for = 1.0", "issue_time = 2.0")
+        + "\n[[event]]\ntype = \"remove\"\nobject = \"bowl\"\nfrom = \"seen\"\nat = 0.05\n";
+    std::fs::write(dir.path().join("b_bad.toml"), scenario_text(&bad)).unwrap();
+    let s = suite::load(
+        &dir.path().display().to_string(),
+        &Overrides {
+            planners: Some(vec!["naive".into()]),
+            latencies: Some(vec![5.0]),
+            seeds: None,
+        },
+    )
+    .unwrap();
+    assert_eq!(s.episodes.len(), 2);
+    let (records, _) = sweep::run(&s, Shard::all(), 2, &|_| {}).unwrap();
+    assert_eq!(records.len(), 2);
+    let bad = records
+        .iter()
+        .find(|r| r.config.source.ends_with("b_bad.toml"))
+        .unwrap();
+    assert_eq!(bad.metrics.failure, Some(FailureCause::Error));
+    let detail = bad.metrics.failure_detail.as_deref().unwrap_or("");
+    assert!(
+        detail.contains("event[0].at") && detail.contains("before time 0"),
+        "{detail}"
+    );
+    let good = records
+        .iter()
+        .find(|r| r.config.source.ends_with("a_good.toml"))
+        .unwrap();
+    assert_ne!(
+        good.metrics.failure,
+        Some(FailureCause::Error),
+        "{:?}",
+        good.metrics
+    );
+    assert!(
+        good.metrics.graph.frames > 50,
+        "the good episode ran its loop"
+    );
+}
