@@ -189,11 +189,6 @@ pub struct Lifted {
     /// Midpoint of the robust extents (m): for an object seen from one side, nearer its true centre
     /// than the mean, which leans towards the camera.
     pub box_centre: Vec3,
-    /// x, y: the mean of the points in the object's top band (the top face of a box or can, the
-    /// cap of a ball, the rim of a bowl); z: the box centre's. Not used for nodes: with the
-    /// D435i's depth noise (1.7 cm at 1.3 m) the band selects points pulled towards the camera and
-    /// leans more than the box centre (measured on the scenario suite).
-    pub top_centre: Vec3,
     /// Robust extents along the world axes (m).
     pub size: Vec3,
     /// Downsampled inlier points (m), at most `max_points`.
@@ -276,24 +271,11 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
         size[a] = hi - lo;
         box_centre[a] = (hi + lo) / 2.0;
     }
-    let top = box_centre.z + size.z / 2.0;
-    let band = (0.25 * size.z).max(0.015);
-    let (mut sum, mut n) = (Vec3::ZERO, 0usize);
-    for p in inliers.iter().filter(|p| p.z >= top - band) {
-        sum += *p;
-        n += 1;
-    }
-    let top_centre = if n >= 3 {
-        Vec3::new(sum.x / n as f32, sum.y / n as f32, box_centre.z)
-    } else {
-        box_centre
-    };
     let stride = inliers.len().div_ceil(cfg.max_points.max(1));
     let points = inliers.iter().step_by(stride.max(1)).copied().collect();
     Ok(Lifted {
         centroid,
         box_centre,
-        top_centre,
         size,
         points,
         valid,

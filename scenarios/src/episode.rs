@@ -32,7 +32,7 @@ use stovsg_robot::{SimBackend, SimScene, SkillConfig, SkillError, SkillExecutor}
 use stovsg_sim::recording::true_frame;
 use stovsg_sim::{InstanceId, RecordingWriter, Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
 
-use crate::execute::destination_point;
+use crate::execute::execute_with;
 use crate::link::{Channel, LatencyModel};
 use crate::metrics::{
     EpisodeConfig, EpisodeMetrics, EpisodeRecord, FailureCause, GraphScores, Profile,
@@ -176,16 +176,17 @@ impl Remote {
                 self.seen_image = Some((frame.capture_time, frame.color.clone()));
             }
             let t1 = Instant::now();
-            self.truth.push(true_frame(world, &frame));
+            let truth = true_frame(world, &frame);
             if let Err(e) = self.pipeline.process(&frame) {
                 self.error = Some(format!("frame {n}: {e}"));
             }
             self.perception += t1.elapsed().as_secs_f64();
             if let Some(r) = &mut self.recorder
-                && let Err(e) = r.write_with_truth(&frame, world)
+                && let Err(e) = r.write_frame_and_truth(&frame, truth.clone())
             {
                 self.error = Some(format!("recording frame {n}: {e}"));
             }
+            self.truth.push(truth);
         }
     }
 }
@@ -270,7 +271,14 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
     }
 }
 
-fn detector_for(world: &SimWorld, ignore: Vec<u32>, noise: bool, seed: u64) -> GroundTruthDetector {
+/// The seeded ground-truth detector for the instances of `world` (ids in `ignore` — the table, the
+/// robot — left out), with the noise model on or off.
+pub fn ground_truth_detector(
+    world: &SimWorld,
+    ignore: Vec<u32>,
+    noise: bool,
+    seed: u64,
+) -> GroundTruthDetector {
     let labels = world
         .instances()
         .iter()
@@ -340,7 +348,7 @@ fn closed_loop(
         .filter_map(|(_, id)| centre(world, *id).map(|c| (*id, c.0)))
         .collect();
     let mut pipeline = Pipeline::new(
-        Box::new(detector_for(
+        Box::new(ground_truth_detector(
             world,
             ignore,
             s.file.scenario.detector_noise,
@@ -612,6 +620,18 @@ fn skill_cause(e: &SkillError) -> FailureCause {
     }
 }
 
+/// Why a running plan stopped.
+enum Stop {
+    Skill(SkillError),
+    Timeout(String),
+}
+
+impl From<SkillError> for Stop {
+    fn from(e: SkillError) -> Self {
+        Stop::Skill(e)
+    }
+}
+
 /// Runs the plan skill by skill, noting what was grasped and stopping at the deadline.
 fn run_plan(
     plan: &Plan,
@@ -619,49 +639,25 @@ fn run_plan(
     deadline: f64,
     m: &mut EpisodeMetrics,
 ) -> Result<(), (FailureCause, String)> {
-    let fail = |e: SkillError| (skill_cause(&e), e.to_string());
-    let check = |exec: &SkillExecutor<SimBackend>, what: &str| {
+    execute_with(plan, exec, |skill, exec, result| {
+        if skill == "grasp" {
+            let b = &exec.backend;
+            m.grasped = b
+                .grasped()
+                .and_then(|id| b.world.instance(id).map(|i| i.name.clone()));
+        }
         let t = exec.backend.world.time();
-        if t > deadline {
-            Err((
-                FailureCause::Timeout,
-                format!("still running ({what}) at {t:.2} s, past the timeout at {deadline:.2} s"),
-            ))
-        } else {
-            Ok(())
+        if result.is_ok() && t > deadline {
+            return Err(Stop::Timeout(format!(
+                "still running ({skill}) at {t:.2} s, past the timeout at {deadline:.2} s"
+            )));
         }
-    };
-    let mut held = [0.0; 3];
-    for a in &plan.actions {
-        match a {
-            Action::Pick { centroid, size, .. } => {
-                let (c, s) = (centroid.as_dvec3().to_array(), size.as_dvec3().to_array());
-                exec.approach(c, s).map_err(fail)?;
-                check(exec, "approach")?;
-                exec.descend(c, s).map_err(fail)?;
-                let grasp = exec.grasp();
-                m.grasped = exec
-                    .backend
-                    .grasped()
-                    .and_then(|id| exec.backend.world.instance(id).map(|i| i.name.clone()));
-                grasp.map_err(fail)?;
-                check(exec, "grasp")?;
-                exec.lift().map_err(fail)?;
-                check(exec, "lift")?;
-                held = s;
-            }
-            Action::Place { destination } => {
-                let p = destination_point(destination, held, exec.config.table_z);
-                exec.transport(p).map_err(fail)?;
-                check(exec, "transport")?;
-                exec.place(p).map_err(fail)?;
-                exec.release().map_err(fail)?;
-                exec.retreat().map_err(fail)?;
-                check(exec, "retreat")?;
-            }
-        }
-    }
-    Ok(())
+        Ok(())
+    })
+    .map_err(|s| match s {
+        Stop::Skill(e) => (skill_cause(&e), e.to_string()),
+        Stop::Timeout(d) => (FailureCause::Timeout, d),
+    })
 }
 
 /// Whether the intended object ended at the destination, and nothing else was put there.
@@ -677,7 +673,7 @@ fn judge_placement(
     let Some(dest) = destination else {
         return Ok(());
     };
-    let (Some((c, lo, _)), Some((dc, dlo, dhi))) = (centre(world, target), centre(world, dest))
+    let (Some((c, lo, hi)), Some((dc, dlo, dhi))) = (centre(world, target), centre(world, dest))
     else {
         return Err((
             FailureCause::Error,
@@ -695,8 +691,8 @@ fn judge_placement(
             over(c) && touching && lo.z >= dlo.z - 0.01 && lo.z <= dhi.z + 0.01
         }
         PlaceRelation::NextTo => {
-            let gap_x = (lo.x - dhi.x).max(dlo.x - (c.x * 2.0 - lo.x)).max(0.0);
-            let gap_y = (lo.y - dhi.y).max(dlo.y - (c.y * 2.0 - lo.y)).max(0.0);
+            let gap_x = (lo.x - dhi.x).max(dlo.x - hi.x).max(0.0);
+            let gap_y = (lo.y - dhi.y).max(dlo.y - hi.y).max(0.0);
             !over(c) && gap_x.hypot(gap_y) < 0.10
         }
     };

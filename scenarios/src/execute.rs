@@ -43,23 +43,46 @@ pub fn execute<B: RobotBackend>(
     plan: &Plan,
     exec: &mut SkillExecutor<B>,
 ) -> Result<(), SkillError> {
+    execute_with(plan, exec, |_, _, _| Ok(()))
+}
+
+/// [`execute`] with `after` called after every skill with the skill's name and result (before a
+/// failure stops the plan), so a caller can record what happened or stop the plan itself (a
+/// deadline) by returning an error.
+pub fn execute_with<B, E>(
+    plan: &Plan,
+    exec: &mut SkillExecutor<B>,
+    mut after: impl FnMut(&'static str, &mut SkillExecutor<B>, &Result<(), SkillError>) -> Result<(), E>,
+) -> Result<(), E>
+where
+    B: RobotBackend,
+    E: From<SkillError>,
+{
+    let mut run = |name: &'static str,
+                   exec: &mut SkillExecutor<B>,
+                   skill: &dyn Fn(&mut SkillExecutor<B>) -> Result<(), SkillError>|
+     -> Result<(), E> {
+        let r = skill(exec);
+        after(name, exec, &r)?;
+        Ok(r?)
+    };
     let mut held = [0.0; 3];
     for a in &plan.actions {
         match a {
             Action::Pick { centroid, size, .. } => {
                 let (c, s) = (centroid.as_dvec3().to_array(), size.as_dvec3().to_array());
-                exec.approach(c, s)?;
-                exec.descend(c, s)?;
-                exec.grasp()?;
-                exec.lift()?;
+                run("approach", exec, &|e| e.approach(c, s))?;
+                run("descend", exec, &|e| e.descend(c, s))?;
+                run("grasp", exec, &|e| e.grasp())?;
+                run("lift", exec, &|e| e.lift())?;
                 held = s;
             }
             Action::Place { destination } => {
                 let p = destination_point(destination, held, exec.config.table_z);
-                exec.transport(p)?;
-                exec.place(p)?;
-                exec.release()?;
-                exec.retreat()?;
+                run("transport", exec, &|e| e.transport(p))?;
+                run("place", exec, &|e| e.place(p))?;
+                run("release", exec, &|e| e.release())?;
+                run("retreat", exec, &|e| e.retreat())?;
             }
         }
     }

@@ -214,12 +214,6 @@ pub const DEFAULT_SLIDE: f64 = 0.4;
 pub const DEFAULT_FRACTION: f64 = 0.45;
 
 impl EventSpec {
-    fn object(&self) -> &Spanned<String> {
-        &self.object
-    }
-    fn at(&self) -> (&Spanned<f64>, Anchor) {
-        (&self.at, self.from)
-    }
     fn duration_or(&self, d: f64) -> f64 {
         self.duration.as_ref().map_or(d, |x| *x.get_ref())
     }
@@ -375,7 +369,30 @@ impl Anchors {
     }
 }
 
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
+/// An error at `span` of `text` (line and column 0 for an empty span at 0: not one place).
+fn error_at(
+    file: &Path,
+    text: &str,
+    span: Range<usize>,
+    field: &str,
+    message: String,
+) -> ScenarioError {
+    let (line, column) = if span.is_empty() && span.start == 0 {
+        (0, 0)
+    } else {
+        line_col(text, span.start)
+    };
+    ScenarioError {
+        file: file.to_path_buf(),
+        line,
+        column,
+        field: field.into(),
+        message,
+    }
+}
+
+/// 1-based line and column of byte `offset` in `text`.
+pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
     let line = before.matches('\n').count() + 1;
     let column = before.chars().rev().take_while(|c| *c != '\n').count() + 1;
@@ -407,26 +424,31 @@ impl Scenario {
                 message: e.message().trim().to_string(),
             }
         })?;
+        // The base scene first: the rest is checked against it.
+        let at = |span: Range<usize>, field: &str, message: String| {
+            error_at(path, text, span, field, message)
+        };
+        let base = path.parent().unwrap_or(Path::new("."));
+        let span = file.scenario.scene.span();
+        let scene = Scene::load(&base.join(file.scenario.scene.get_ref())).map_err(|e| {
+            at(
+                span.clone(),
+                "scenario.scene",
+                format!("cannot load the scene: {e}"),
+            )
+        })?;
+        if scene.robot.is_none() {
+            return Err(at(
+                span,
+                "scenario.scene",
+                "the scene has no [robot]; a scenario needs the arm".into(),
+            ));
+        }
         let mut s = Scenario {
             file,
             source: path.to_path_buf(),
             text: text.to_string(),
-            scene: Scene {
-                name: String::new(),
-                seed: 0,
-                source: PathBuf::new(),
-                physics: Default::default(),
-                table: stovsg_sim::scene::TableSpec {
-                    size: [1.0; 3],
-                    centre: [0.0; 2],
-                    colour: [0.0; 3],
-                    friction: 0.0,
-                },
-                camera: stovsg_sim::SimCamera::d435i(Pose::IDENTITY),
-                objects: Vec::new(),
-                robot: None,
-                library: Default::default(),
-            },
+            scene,
         };
         s.validate()?;
         Ok(s)
@@ -439,38 +461,13 @@ impl Scenario {
         field: &str,
         message: impl Into<String>,
     ) -> ScenarioError {
-        let (line, column) = if span.is_empty() && span.start == 0 {
-            (0, 0)
-        } else {
-            line_col(&self.text, span.start)
-        };
-        ScenarioError {
-            file: self.source.clone(),
-            line,
-            column,
-            field: field.into(),
-            message: message.into(),
-        }
+        error_at(&self.source, &self.text, span, field, message.into())
     }
 
     fn validate(&mut self) -> Result<(), ScenarioError> {
         let f = self.file.clone();
         let base = self.source.parent().unwrap_or(Path::new(".")).to_path_buf();
-        let scene_path = base.join(f.scenario.scene.get_ref());
-        let mut scene = Scene::load(&scene_path).map_err(|e| {
-            self.error(
-                f.scenario.scene.span(),
-                "scenario.scene",
-                format!("cannot load the scene: {e}"),
-            )
-        })?;
-        if scene.robot.is_none() {
-            return Err(self.error(
-                f.scenario.scene.span(),
-                "scenario.scene",
-                "the scene has no [robot]; a scenario needs the arm",
-            ));
-        }
+        let mut scene = self.scene.clone();
         if let Some(rate) = &f.scenario.camera_rate {
             let r = *rate.get_ref();
             if !(r.is_finite() && r > 0.0 && r <= 120.0) {
@@ -531,7 +528,7 @@ impl Scenario {
         }
         let known = |n: &str| scene.objects.iter().any(|p| p.name == n);
         for (k, e) in f.event.iter().enumerate() {
-            let obj = e.object();
+            let obj = &e.object;
             if !known(obj.get_ref()) {
                 return Err(self.error(
                     obj.span(),
@@ -539,7 +536,7 @@ impl Scenario {
                     format!("no object `{}` in the scene or the scenario", obj.get_ref()),
                 ));
             }
-            let (at, _) = e.at();
+            let at = &e.at;
             if !at.get_ref().is_finite() {
                 return Err(self.error(at.span(), &format!("event[{k}].at"), "must be finite"));
             }
@@ -762,7 +759,7 @@ impl Scenario {
             .iter()
             .enumerate()
             .map(|(k, e)| {
-                let (at, from) = e.at();
+                let (at, from) = (&e.at, e.from);
                 (anchors.of(from) + at.get_ref(), k)
             })
             .collect();
@@ -789,7 +786,7 @@ impl Scenario {
             };
         for (start, k) in order {
             let e = &self.file.event[k];
-            let (at, from) = e.at();
+            let (at, from) = (&e.at, e.from);
             let field = format!("event[{k}].at");
             if start < 0.0 {
                 return Err(self.error(
@@ -801,7 +798,7 @@ impl Scenario {
                     ),
                 ));
             }
-            let name = e.object().get_ref().clone();
+            let name = e.object.get_ref().clone();
             let placed = scene
                 .objects
                 .iter()

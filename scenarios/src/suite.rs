@@ -214,12 +214,8 @@ pub fn load(suite: &str, o: &Overrides) -> Result<Suite, SuiteError> {
         let at = e
             .span()
             .map(|s| {
-                let before = &text[..s.start.min(text.len())];
-                format!(
-                    "{}:{}: ",
-                    before.matches('\n').count() + 1,
-                    before.chars().rev().take_while(|c| *c != '\n').count() + 1
-                )
+                let (line, column) = crate::scenario::line_col(&text, s.start);
+                format!("{line}:{column}: ")
             })
             .unwrap_or_default();
         err(&path, format!("{at}{}", e.message().trim()))

@@ -143,7 +143,12 @@ impl RecordingWriter {
 
     /// Writes one frame's images and records its ground truth from `world`.
     pub fn write_with_truth(&mut self, frame: &RgbdFrame, world: &SimWorld) -> SimResult<()> {
-        self.truth.push(true_frame(world, frame));
+        self.write_frame_and_truth(frame, true_frame(world, frame))
+    }
+
+    /// Writes one frame's images with ground truth the caller already computed.
+    pub fn write_frame_and_truth(&mut self, frame: &RgbdFrame, truth: TrueFrame) -> SimResult<()> {
+        self.truth.push(truth);
         self.write(frame)
     }
 

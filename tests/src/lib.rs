@@ -245,24 +245,9 @@ pub fn gt_pipeline(
     ignore: Vec<u32>,
     seed: u64,
 ) -> stovsg_perception::pipeline::Pipeline {
-    use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
     use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
     use stovsg_perception::tracking::TrackerConfig;
-    let labels = world
-        .instances()
-        .iter()
-        .map(|i| {
-            (
-                i.id.0,
-                InstanceLabel {
-                    label: i.label.clone(),
-                    synonyms: i.synonyms.clone(),
-                },
-            )
-        })
-        .collect();
-    let mut detector = GroundTruthDetector::new(labels, GtNoise::default(), seed);
-    detector.ignore = ignore;
+    let detector = stovsg_scenarios::episode::ground_truth_detector(world, ignore, true, seed);
     stovsg_perception::pipeline::Pipeline::new(
         Box::new(detector),
         Box::new(ColourHistogram::default()),
