@@ -4,7 +4,7 @@ use std::collections::BTreeSet;
 
 use glam::Vec3;
 use stovsg_sim::{InstanceId, Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
-use stovsg_tests::{Primitive, cast_exact, hit, pixel_ray, tabletop, temp_scene};
+use stovsg_tests::{Primitive, cast_exact, hit, pixel_ray, small_scene, tabletop, temp_scene};
 
 const ANALYTIC_SCENE: &str = r#"
 [scene]
@@ -216,4 +216,32 @@ fn back_projected_pixels_of_an_id_recover_its_visible_surface() {
             hits.len()
         );
     }
+}
+
+#[test]
+fn a_renderer_cleared_for_another_world_draws_it_as_a_fresh_one_does() {
+    let world_of = |objects: &str| {
+        let (_dir, path) = temp_scene(&small_scene("reuse", objects));
+        let scene = Scene::load(&path).unwrap();
+        (SimWorld::from_scene(&scene).unwrap(), scene.camera)
+    };
+    let (first, _) =
+        world_of("[[object]]\nname = \"b\"\nkind = \"cracker_box\"\nposition = [0.1, 0.1]\n");
+    // Round shapes are ray-cast on a shared proxy mesh: the case a reset must not break.
+    let (second, cam) = world_of(
+        "[[object]]\nname = \"ball\"\nkind = \"orange\"\nposition = [0.0, -0.1]\n\
+         [[object]]\nname = \"can\"\nkind = \"soda_can\"\nposition = [0.1, 0.15]\n",
+    );
+    let mut reused = Renderer::new(cam.intrinsics).unwrap();
+    reused.render(&first, &cam.world_from_camera).unwrap();
+    reused.clear_geometry();
+    let a = reused.render(&second, &cam.world_from_camera).unwrap();
+    let b = Renderer::new(cam.intrinsics)
+        .unwrap()
+        .render(&second, &cam.world_from_camera)
+        .unwrap();
+    assert!(a.ids.iter().any(|i| *i == 2) && a.ids.iter().any(|i| *i == 3));
+    assert_eq!(a.ids, b.ids);
+    assert_eq!(a.depth, b.depth);
+    assert_eq!(a.color, b.color);
 }

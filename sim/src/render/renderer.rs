@@ -382,7 +382,8 @@ impl Renderer {
     /// Forgets all uploaded geometry, so the renderer can draw a different world (the next
     /// episode) without creating a new device.
     pub fn clear_geometry(&mut self) {
-        self.meshes.clear();
+        // Mesh 0 is the unit cube every analytic primitive is drawn on: it stays.
+        self.meshes.truncate(1);
         self.items.clear();
         self.synced = 0;
     }
