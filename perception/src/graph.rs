@@ -42,6 +42,15 @@ impl SceneGraph {
             .max_by(|a, b| a.capture_time.total_cmp(&b.capture_time))
     }
 
+    /// The newest frame graph captured by time `t` on the robot's side (no link in between):
+    /// what the robot sees at `t`.
+    pub fn captured_by(&self, t: f64) -> Option<&FrameGraph> {
+        self.frames
+            .iter()
+            .filter(|g| g.capture_time <= t)
+            .max_by(|a, b| a.capture_time.total_cmp(&b.capture_time))
+    }
+
     /// Every observation of a track, oldest first.
     pub fn history(&self, track: TrackId) -> Vec<HistoryEntry> {
         self.frames
@@ -74,6 +83,30 @@ impl SceneGraph {
         }
         let best = counts.iter().map(|(_, c)| *c).max()?;
         counts.into_iter().find(|(_, c)| *c == best).map(|(l, _)| l)
+    }
+
+    /// The clearest recent view of a track: among its observations since it last moved (centroid
+    /// within `still` m of the latest), the one with the largest image box. When an occluder
+    /// slides in front of an object, its last views are partial (a clipped box, a shifted
+    /// centroid); this returns the full view from before, at the same place.
+    pub fn clearest_recent(&self, track: TrackId, still: f32) -> Option<&Node> {
+        let mut nodes = self
+            .frames
+            .iter()
+            .rev()
+            .filter_map(|g| g.nodes.iter().find(|n| n.track == track));
+        let latest = nodes.next()?;
+        let area = |n: &Node| {
+            let [u0, v0, u1, v1] = n.bbox;
+            (u1.saturating_sub(u0) as u64 + 1) * (v1.saturating_sub(v0) as u64 + 1)
+        };
+        let mut best = latest;
+        for n in nodes.take_while(|n| n.centroid.distance(latest.centroid) <= still) {
+            if area(n) > area(best) {
+                best = n;
+            }
+        }
+        Some(best)
     }
 
     /// The latest node of a track (its current state; possibly from before an occlusion) and
@@ -114,6 +147,7 @@ mod tests {
             bbox: [0; 4],
             centroid: Vec3::new(x, 0.0, 0.0),
             size: Vec3::splat(0.08),
+            footprint: None,
             points: vec![],
             f_img: vec![],
             f_txt: vec![],

@@ -137,6 +137,22 @@ pub struct LiftConfig {
     pub size_trim: f32,
     /// Fewest valid points for a result.
     pub min_points: usize,
+    /// Radius (pixels) of the median filter on depth inside the mask before lifting, as a depth
+    /// camera's spatial filter does (librealsense ships one); 0 = off. Only the mask's own valid
+    /// pixels enter a window, so the filter never mixes in the background.
+    #[serde(default = "default_median")]
+    pub depth_median: u32,
+    /// Complete the side hidden from the camera by symmetry (see [`complete_hidden_side`]).
+    #[serde(default = "yes")]
+    pub complete_hidden_side: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn default_median() -> u32 {
+    2
 }
 
 impl Default for LiftConfig {
@@ -147,6 +163,8 @@ impl Default for LiftConfig {
             outlier_floor: 0.005,
             size_trim: 0.02,
             min_points: 10,
+            depth_median: default_median(),
+            complete_hidden_side: true,
         }
     }
 }
@@ -181,6 +199,102 @@ pub enum LiftError {
     },
 }
 
+/// An object's footprint on the table as an oriented rectangle: the yaw of its first axis about
+/// world z and its extents along its own axes. Skills grasp across it, not across the
+/// axis-aligned box (a cube turned by 45° is 7 cm wide on the world axes but 5 cm on its own).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Footprint {
+    /// Yaw of the footprint's x axis (rad, in [0, π/2)).
+    pub yaw: f32,
+    /// Extents along the footprint's x and y axes (m).
+    pub extents: [f32; 2],
+}
+
+/// The correction of [`complete_hidden_side`].
+struct Completion {
+    /// Horizontal shift of the centre, away from the camera (m).
+    shift: Vec3,
+    /// The completed footprint, aligned with the viewing direction.
+    footprint: Footprint,
+}
+
+/// Symmetry completion of a one-sided view (as in Bohg et al., "Mind the gap", ICRA 2011, which
+/// mirrors the visible part of an object to fill its hidden back): horizontally, a camera sees an
+/// object's near side and only part of its far side. The width across the line of sight is seen
+/// whole; when the seen depth along the line of sight is shorter than that width, the object is
+/// taken to be as deep as it is wide (round and square cross-sections — balls, fruit, cans, cubes
+/// — are), its far side is put that deep behind the near silhouette, and the centre moves back
+/// accordingly. An object that really is shallower than it is wide (a box seen broadside) is
+/// completed too deep: the limit of this prior.
+fn complete_hidden_side(
+    points: &[Vec3],
+    camera: Vec3,
+    centre: Vec3,
+    trim: f32,
+) -> Option<Completion> {
+    let d = Vec3::new(centre.x - camera.x, centre.y - camera.y, 0.0).normalize_or_zero();
+    if d == Vec3::ZERO || points.len() < 3 {
+        return None;
+    }
+    let p = Vec3::new(-d.y, d.x, 0.0);
+    let mut along: Vec<f32> = points.iter().map(|q| d.dot(*q)).collect();
+    let mut across: Vec<f32> = points.iter().map(|q| p.dot(*q)).collect();
+    let (s_lo, s_hi) = (quantile(&mut along, trim), quantile(&mut along, 1.0 - trim));
+    let (t_lo, t_hi) = (
+        quantile(&mut across, trim),
+        quantile(&mut across, 1.0 - trim),
+    );
+    let (depth, width) = (s_hi - s_lo, t_hi - t_lo);
+    if depth >= width {
+        return None;
+    }
+    let shift = d * ((s_lo + width) - s_hi) / 2.0;
+    let yaw = d.y.atan2(d.x).rem_euclid(std::f32::consts::FRAC_PI_2);
+    Some(Completion {
+        shift,
+        footprint: Footprint {
+            yaw,
+            extents: [width, width],
+        },
+    })
+}
+
+/// Yaw steps searched for the footprint (every 3° over a quarter turn).
+const FOOTPRINT_STEPS: usize = 30;
+
+/// The smallest-area oriented rectangle (trimmed by `trim` at each end of both axes) around the
+/// points' horizontal positions.
+pub fn footprint(points: &[Vec3], trim: f32) -> Option<Footprint> {
+    if points.len() < 3 {
+        return None;
+    }
+    let mut best: Option<(f32, Footprint)> = None;
+    let mut a = Vec::with_capacity(points.len());
+    let mut b = Vec::with_capacity(points.len());
+    for k in 0..FOOTPRINT_STEPS {
+        let yaw = k as f32 * std::f32::consts::FRAC_PI_2 / FOOTPRINT_STEPS as f32;
+        let (s, c) = yaw.sin_cos();
+        a.clear();
+        b.clear();
+        for p in points {
+            a.push(c * p.x + s * p.y);
+            b.push(-s * p.x + c * p.y);
+        }
+        let ex = quantile(&mut a, 1.0 - trim) - quantile(&mut a, trim);
+        let ey = quantile(&mut b, 1.0 - trim) - quantile(&mut b, trim);
+        if best.is_none_or(|(area, _)| ex * ey < area) {
+            best = Some((
+                ex * ey,
+                Footprint {
+                    yaw,
+                    extents: [ex, ey],
+                },
+            ));
+        }
+    }
+    best.map(|b| b.1)
+}
+
 /// An object lifted to 3D (world frame).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Lifted {
@@ -191,6 +305,8 @@ pub struct Lifted {
     pub box_centre: Vec3,
     /// Robust extents along the world axes (m).
     pub size: Vec3,
+    /// The oriented footprint (none with fewer than three points).
+    pub footprint: Option<Footprint>,
     /// Downsampled inlier points (m), at most `max_points`.
     pub points: Vec<Vec3>,
     /// Mask pixels with valid depth.
@@ -214,6 +330,54 @@ fn quantile(v: &mut [f32], q: f32) -> f32 {
     *x
 }
 
+/// World points of the mask's pixels with valid depth, each at the median depth of the mask's
+/// valid pixels within `radius` of it (radius 0: the raw depth).
+fn mask_points(frame: &RgbdFrame, mask: &Mask, radius: u32) -> Vec<Vec3> {
+    let k = &frame.intrinsics;
+    let valid = |z: f32| z > 0.0 && z.is_finite();
+    let Some([u0, v0, u1, v1]) = mask.bbox() else {
+        return Vec::new();
+    };
+    // The mask's depths on a grid over its box (0 where not in the mask or invalid).
+    let (bw, bh) = ((u1 - u0 + 1) as usize, (v1 - v0 + 1) as usize);
+    let mut grid = vec![0.0f32; bw * bh];
+    for &idx in &mask.pixels {
+        let (u, v) = (idx % k.width, idx / k.width);
+        let z = frame.depth.get(idx as usize).copied().unwrap_or(0.0);
+        if valid(z) {
+            grid[(v - v0) as usize * bw + (u - u0) as usize] = z;
+        }
+    }
+    let r = radius as i64;
+    let mut window = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
+    let mut out = Vec::with_capacity(mask.pixels.len());
+    for &idx in &mask.pixels {
+        let (u, v) = (idx % k.width, idx / k.width);
+        let (gx, gy) = ((u - u0) as i64, (v - v0) as i64);
+        let z0 = grid[gy as usize * bw + gx as usize];
+        if z0 == 0.0 {
+            continue;
+        }
+        let z = if r == 0 {
+            z0
+        } else {
+            window.clear();
+            for y in (gy - r).max(0)..=(gy + r).min(bh as i64 - 1) {
+                for x in (gx - r).max(0)..=(gx + r).min(bw as i64 - 1) {
+                    let z = grid[y as usize * bw + x as usize];
+                    if z > 0.0 {
+                        window.push(z);
+                    }
+                }
+            }
+            median(&mut window)
+        };
+        let p = k.deproject(u as f32, v as f32, z);
+        out.push(frame.world_from_camera.transform_point(p));
+    }
+    out
+}
+
 /// Lifts the pixels of `mask` in `frame` to the world frame.
 pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, LiftError> {
     let k = &frame.intrinsics;
@@ -225,18 +389,11 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
             frame_h: k.height,
         });
     }
-    let mut pts = Vec::new();
-    let mut pixels = 0;
-    for &idx in &mask.pixels {
-        pixels += 1;
-        let (u, v) = (idx % k.width, idx / k.width);
-        if let Some(p) = frame.point_world(u, v) {
-            pts.push(p);
-        }
-    }
+    let pixels = mask.pixels.len();
     if pixels == 0 {
         return Err(LiftError::EmptyMask);
     }
+    let pts = mask_points(frame, mask, cfg.depth_median);
     if pts.len() < cfg.min_points {
         return Err(LiftError::TooFewPoints {
             pixels,
@@ -272,11 +429,22 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
         box_centre[a] = (hi + lo) / 2.0;
     }
     let stride = inliers.len().div_ceil(cfg.max_points.max(1));
-    let points = inliers.iter().step_by(stride.max(1)).copied().collect();
+    let points: Vec<Vec3> = inliers.iter().step_by(stride.max(1)).copied().collect();
+    let mut footprint = footprint(&points, cfg.size_trim);
+    if cfg.complete_hidden_side {
+        let camera = frame.world_from_camera.translation;
+        if let Some(c) = complete_hidden_side(&points, camera, box_centre, cfg.size_trim) {
+            box_centre += c.shift;
+            size.x += c.shift.x.abs() * 2.0;
+            size.y += c.shift.y.abs() * 2.0;
+            footprint = Some(c.footprint);
+        }
+    }
     Ok(Lifted {
         centroid,
         box_centre,
         size,
+        footprint,
         points,
         valid,
         invalid_depth: pixels - valid,
@@ -287,6 +455,26 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_footprint_of_a_turned_rectangle_is_found() {
+        // A 0.10 × 0.04 m rectangle of points turned by 30°.
+        let yaw = 30f32.to_radians();
+        let (s, c) = yaw.sin_cos();
+        let mut pts = Vec::new();
+        for i in 0..=50 {
+            for j in 0..=20 {
+                let (x, y) = (i as f32 * 0.002 - 0.05, j as f32 * 0.002 - 0.02);
+                pts.push(Vec3::new(c * x - s * y + 0.4, s * x + c * y, 0.02));
+            }
+        }
+        let f = footprint(&pts, 0.0).unwrap();
+        assert!((f.yaw - yaw).abs() < 0.03, "{f:?}");
+        assert!(
+            (f.extents[0] - 0.10).abs() < 0.003 && (f.extents[1] - 0.04).abs() < 0.003,
+            "{f:?}"
+        );
+    }
     use crate::{Intrinsics, Pose};
 
     fn frame(depth: Vec<f32>, w: u32, h: u32) -> RgbdFrame {
@@ -357,8 +545,17 @@ mod tests {
         d[6 * 20 + 6] = 9.0; // a far outlier (a background pixel under the mask edge)
         let f = frame(d, 20, 20);
         let m = square(5, 15);
-        let l = lift(&f, &m, &LiftConfig::default()).unwrap();
+        // The outlier test on its own (no depth median).
+        let raw = LiftConfig {
+            depth_median: 0,
+            ..Default::default()
+        };
+        let l = lift(&f, &m, &raw).unwrap();
         assert_eq!((l.valid, l.invalid_depth, l.outliers), (98, 2, 1));
+        assert!((l.centroid.z - 2.0).abs() < 1e-6);
+        // The default median filter already replaces the spike by its neighbours' depth.
+        let l = lift(&f, &m, &LiftConfig::default()).unwrap();
+        assert_eq!((l.valid, l.invalid_depth, l.outliers), (98, 2, 0));
         assert!((l.centroid.z - 2.0).abs() < 1e-6);
     }
 

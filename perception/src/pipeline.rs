@@ -112,6 +112,9 @@ pub struct Node {
     pub centroid: Vec3,
     /// Size (m).
     pub size: Vec3,
+    /// Oriented footprint on the table.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub footprint: Option<crate::lifting::Footprint>,
     /// Downsampled points (m, world).
     pub points: Vec<Vec3>,
     /// Visual feature f_img.
@@ -270,6 +273,7 @@ impl Pipeline {
                         bbox: d.bbox,
                         centroid: l.box_centre,
                         size: l.size,
+                        footprint: l.footprint,
                         points: {
                             let stride = l.points.len().div_ceil(self.node_points.max(1)).max(1);
                             l.points.iter().step_by(stride).copied().collect()

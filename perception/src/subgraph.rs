@@ -280,6 +280,7 @@ mod tests {
             bbox: [0; 4],
             centroid: Vec3::new(x, 0.0, 0.0),
             size: Vec3::splat(0.08),
+            footprint: None,
             points: vec![],
             f_img: vec![1.0],
             f_txt: enc.encode(label),

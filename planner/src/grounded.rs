@@ -4,7 +4,8 @@
 //! - **Latency-aware**: grounds the referent in the frame graph the operator was seeing when the
 //!   command was issued (τ_u), then follows that track to its current state (its last known pose
 //!   when it is occluded now).
-//! - **Naive**: grounds in the newest frame graph at receive time, as a planner that ignores latency.
+//! - **Naive**: grounds in the newest frame the robot has captured when the command arrives, as a
+//!   planner that ignores latency.
 //!
 //! Matching of class words goes through the text encoder's similarity, not a class list; colour
 //! words are checked against the node's colour histogram; size words pick the largest/smallest;
@@ -25,7 +26,7 @@ use crate::plan::{Action, Destination, Grounding, PlaceRelation, Plan, SCHEMA};
 pub enum Mode {
     /// The frame the operator saw at τ_u, followed to the current state.
     LatencyAware,
-    /// The newest frame at receive time.
+    /// The newest frame the robot has when the command arrives.
     Naive,
 }
 
@@ -49,6 +50,13 @@ pub enum GroundError {
         frame: u64,
     },
 }
+
+/// Movement (m) below which two observations of a track count as the same place (the tracker's
+/// `moved` threshold).
+const STILL: f32 = 0.03;
+
+/// How far back (s) grounding looks when the referent was not detected in its frame.
+const MISS_WINDOW: f64 = 0.25;
 
 const PICK_VERBS: [&str; 8] = [
     "pick up", "pick", "grasp", "grab", "take", "collect", "fetch", "move",
@@ -294,6 +302,37 @@ impl GroundedPlanner {
         cands.first().map(|(n, _)| (*n, why))
     }
 
+    /// [`Self::ground`] in `frame`, or else in the frames captured up to [`MISS_WINDOW`] before
+    /// it (newest first): a detector that misses an object in one frame does not take it out of
+    /// the scene someone was looking at. Gives the node, the reason and the frame used.
+    fn ground_around<'a>(
+        &self,
+        r: &Referent,
+        frame: &'a FrameGraph,
+        graph: &'a SceneGraph,
+    ) -> Option<(&'a Node, String, u64)> {
+        if let Some((n, why)) = self.ground(r, frame, graph) {
+            return Some((n, why, frame.frame));
+        }
+        graph
+            .frames
+            .iter()
+            .rev()
+            .filter(|g| {
+                g.capture_time < frame.capture_time
+                    && g.capture_time >= frame.capture_time - MISS_WINDOW
+            })
+            .find_map(|g| {
+                self.ground(r, g, graph).map(|(n, why)| {
+                    (
+                        n,
+                        format!("{why} (not detected in frame {})", frame.frame),
+                        g.frame,
+                    )
+                })
+            })
+    }
+
     /// The frame to ground in for this mode.
     fn frame<'a>(
         &self,
@@ -301,17 +340,23 @@ impl GroundedPlanner {
         issued_at: f64,
         received_at: f64,
     ) -> Result<&'a FrameGraph, GroundError> {
-        let t = match self.mode {
-            Mode::LatencyAware => issued_at,
-            Mode::Naive => received_at,
-        };
-        graph.seen_at(t).ok_or(GroundError::NoFrame(t))
+        match self.mode {
+            // What the operator was looking at when issuing: frames reach them late.
+            Mode::LatencyAware => graph
+                .seen_at(issued_at)
+                .ok_or(GroundError::NoFrame(issued_at)),
+            // What the robot sees when the command arrives.
+            Mode::Naive => graph
+                .captured_by(received_at)
+                .ok_or(GroundError::NoFrame(received_at)),
+        }
     }
 
-    /// The state to act on: latency-aware follows the track to its latest observation.
+    /// The state to act on: latency-aware follows the track to its latest place, taken from the
+    /// clearest view of it there (see [`SceneGraph::clearest_recent`]).
     fn act_on<'a>(&self, graph: &'a SceneGraph, n: &'a Node) -> &'a Node {
         match self.mode {
-            Mode::LatencyAware => graph.current(n.track).map(|(m, _)| m).unwrap_or(n),
+            Mode::LatencyAware => graph.clearest_recent(n.track, STILL).unwrap_or(n),
             Mode::Naive => n,
         }
     }
@@ -375,8 +420,8 @@ impl GroundedPlanner {
         let pick_phrase = rest[..cut].trim().to_string();
         let after = &rest[cut..];
         let referent = parse_referent(&pick_phrase);
-        let (node, why) =
-            self.ground(&referent, frame, graph)
+        let (node, why, pick_frame) =
+            self.ground_around(&referent, frame, graph)
                 .ok_or_else(|| GroundError::NoMatch {
                     phrase: pick_phrase.clone(),
                     frame: frame.frame,
@@ -386,12 +431,13 @@ impl GroundedPlanner {
             target: node.track,
             centroid: target.centroid,
             size: target.size,
+            footprint: target.footprint,
         }];
         let mut grounding = vec![Grounding {
             phrase: pick_phrase,
             track: node.track,
-            frame: frame.frame,
-            why: format!("{why} in frame {} ({:?})", frame.frame, self.mode),
+            frame: pick_frame,
+            why: format!("{why} in frame {pick_frame} ({:?})", self.mode),
         }];
         // The destination: "(place it) in/into/on/onto/next to/to the X".
         let dest = [
@@ -408,12 +454,12 @@ impl GroundedPlanner {
         if let Some((i, len, relation)) = dest {
             let phrase = after[i + len..].trim().to_string();
             let r = parse_referent(&phrase);
-            let (dn, dwhy) = self
-                .ground(&r, frame, graph)
-                .ok_or_else(|| GroundError::NoMatch {
-                    phrase: phrase.clone(),
-                    frame: frame.frame,
-                })?;
+            let (dn, dwhy, dest_frame) =
+                self.ground_around(&r, frame, graph)
+                    .ok_or_else(|| GroundError::NoMatch {
+                        phrase: phrase.clone(),
+                        frame: frame.frame,
+                    })?;
             let d = self.act_on(graph, dn);
             actions.push(Action::Place {
                 destination: Destination::Object {
@@ -426,7 +472,7 @@ impl GroundedPlanner {
             grounding.push(Grounding {
                 phrase,
                 track: dn.track,
-                frame: frame.frame,
+                frame: dest_frame,
                 why: dwhy,
             });
         }

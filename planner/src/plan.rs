@@ -54,6 +54,10 @@ pub enum Action {
         centroid: Vec3,
         /// Grounded size, full extents (m).
         size: Vec3,
+        /// Grounded oriented footprint, when the perception gives one: the gripper closes across
+        /// it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        footprint: Option<stovsg_perception::lifting::Footprint>,
     },
     /// Place the held object at `destination`.
     Place {
@@ -205,6 +209,7 @@ pub fn validate(plan: &Plan, known_tracks: &[TrackId], ws: &Workspace) -> Result
                 target,
                 centroid,
                 size,
+                footprint,
             } => {
                 if holding {
                     return Err(PlanError::Sequence {
@@ -215,6 +220,15 @@ pub fn validate(plan: &Plan, known_tracks: &[TrackId], ws: &Workspace) -> Result
                 check_track(target)?;
                 check_point("pick centroid", *centroid)?;
                 check_size(*size)?;
+                if let Some(f) = footprint {
+                    check_size(Vec3::new(f.extents[0], f.extents[1], 1.0))?;
+                    if !f.yaw.is_finite() {
+                        return Err(PlanError::BadSize {
+                            action: i,
+                            size: [f.extents[0], f.extents[1], f.yaw],
+                        });
+                    }
+                }
                 holding = true;
             }
             Action::Place { destination } => {
@@ -263,6 +277,7 @@ mod tests {
             target: TrackId(t),
             centroid: Vec3::new(x, 0.0, 0.05),
             size: Vec3::splat(0.08),
+            footprint: None,
         }
     }
 

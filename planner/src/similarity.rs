@@ -69,6 +69,7 @@ mod tests {
             target: TrackId(1),
             centroid: Vec3::ZERO,
             size: Vec3::ONE,
+            footprint: None,
         };
         let place = Action::Place {
             destination: Destination::Object {

@@ -32,6 +32,7 @@ fn node(track: u64, label: &str, at: [f32; 2], rgb: [u8; 3]) -> Node {
         bbox: [0; 4],
         centroid: Vec3::new(at[0], at[1], 0.05),
         size: Vec3::splat(0.08),
+        footprint: None,
         points: vec![],
         f_img: hist(rgb),
         f_txt: vec![],
@@ -267,7 +268,13 @@ fn instruction_families_ground_alike() {
         ));
         assert!(p.plan(&g, "sing a song", 1.0, 1.0).is_err());
         assert!(p.plan(&g, "pick up the giraffe", 1.0, 1.0).is_err());
-        assert!(p.plan(&g, "pick up the mug", 0.1, 0.1).is_err());
+        // Before the capture no planner has a frame; at 0.1 s the operator still has none (the
+        // frame reaches them at 0.5 s), while the robot, where the naive planner grounds, has it.
+        assert!(p.plan(&g, "pick up the mug", -0.1, -0.1).is_err());
+        assert_eq!(
+            p.plan(&g, "pick up the mug", 0.1, 0.1).is_err(),
+            mode == Mode::LatencyAware
+        );
     }
     // Through the trait, plans come validated.
     use stovsg_planner::{PlanRequest, Planner};

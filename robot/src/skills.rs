@@ -68,7 +68,7 @@ impl Default for SkillConfig {
             grasp_force: 15.0,
             carry_joint_speed: 1.2,
             carry_joint_accel: 4.0,
-            open_margin: 0.02,
+            open_margin: 0.04,
             table_z: 0.0,
             fingertip_clearance: 0.006,
             fingertip_below_tcp: 0.02,
@@ -385,6 +385,13 @@ impl<B: RobotBackend> SkillExecutor<B> {
         let s = self.backend.gripper_close(self.config.grasp_force, 2.0)?;
         if !s.holding {
             return Err(SkillError::GraspMissed { width: s.width });
+        }
+        // Release opens wider than the object really is, not than it was estimated to be.
+        if let Some(h) = &mut self.held {
+            h.open_width = h
+                .open_width
+                .max(s.width + self.config.open_margin)
+                .min(self.max_width);
         }
         Ok(())
     }

@@ -280,6 +280,7 @@ pub fn graph_bench(scene: &Path, assets_root: &Path) -> anyhow::Result<GraphBenc
                 bbox: [0; 4],
                 centroid: o.centroid,
                 size: o.size,
+                footprint: None,
                 points: vec![],
                 f_img: o.f_img.clone(),
                 f_txt: vec![],

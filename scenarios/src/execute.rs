@@ -69,9 +69,22 @@ where
     let mut held = [0.0; 3];
     for a in &plan.actions {
         match a {
-            Action::Pick { centroid, size, .. } => {
+            Action::Pick {
+                centroid,
+                size,
+                footprint,
+                ..
+            } => {
                 let (c, s) = (centroid.as_dvec3().to_array(), size.as_dvec3().to_array());
-                run("approach", exec, &|e| e.approach(c, s))?;
+                // Across the oriented footprint when there is one, else the axis-aligned box.
+                let (along, yaw) = match footprint {
+                    Some(f) => (
+                        [f.extents[0] as f64, f.extents[1] as f64, s[2]],
+                        f.yaw as f64,
+                    ),
+                    None => (s, 0.0),
+                };
+                run("approach", exec, &|e| e.approach_oriented(c, along, yaw))?;
                 run("descend", exec, &|e| e.descend(c, s))?;
                 run("grasp", exec, &|e| e.grasp())?;
                 run("lift", exec, &|e| e.lift())?;
