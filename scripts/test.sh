@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The test command (README, CI): set-up, formatting, lints, and every test of the workspace.
+# The test command (README, CI): set-up, formatting, lints, every test of the workspace, and the
+# scenario gate.
 # Tests run in release mode: the renderer and ray-cast references are heavy in debug builds, and
 # the release build is shared with `scripts/run.sh`.
 set -euo pipefail
@@ -13,3 +14,7 @@ scripts/fetch_pybullet_xarm.sh
 cargo fmt --all -- --check
 cargo clippy --release --workspace --all-targets -- -D warnings
 cargo test --release --workspace
+# The latency-robustness regression gate: the built-in `ci` suite (442 closed-loop episodes,
+# about 11 minutes on 2 cores); fails when the latency-aware planner drops below its thresholds,
+# the naive one rises above its own, or the zero-latency controls fail.
+cargo run --release -q -- sweep --suite ci --out target/sweep-ci --assert

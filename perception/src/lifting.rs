@@ -249,12 +249,25 @@ fn complete_hidden_side(
         return None;
     }
     let shift = d * ((s_lo + width) - s_hi) / 2.0;
-    let yaw = d.y.atan2(d.x).rem_euclid(std::f32::consts::FRAC_PI_2);
+    // The footprint's first axis runs along the line of sight. Its extent is the completed depth
+    // plus the length that was guessed (the hidden part), so it is never the narrower axis: a
+    // gripper closes across the measured width, where the centre is known, and the guess only
+    // shifts the grasp along the fingers.
+    use std::f32::consts::{FRAC_PI_2, PI};
+    let yaw = d.y.atan2(d.x);
+    let guessed = 2.0 * width - depth;
+    // The footprint's first axis (yaw mod 90°) is the line of sight when its yaw mod 180° is
+    // below 90°, else the second axis is.
+    let extents = if yaw.rem_euclid(PI) < FRAC_PI_2 {
+        [guessed, width]
+    } else {
+        [width, guessed]
+    };
     Some(Completion {
         shift,
         footprint: Footprint {
-            yaw,
-            extents: [width, width],
+            yaw: yaw.rem_euclid(FRAC_PI_2),
+            extents,
         },
     })
 }
@@ -313,7 +326,7 @@ pub struct Lifted {
     pub valid: usize,
     /// Mask pixels skipped for invalid depth (0, NaN, infinite).
     pub invalid_depth: usize,
-    /// Points rejected as outliers.
+    /// Points rejected as outliers (of those lifted: a large mask is sampled).
     pub outliers: usize,
 }
 
@@ -330,13 +343,18 @@ fn quantile(v: &mut [f32], q: f32) -> f32 {
     *x
 }
 
-/// World points of the mask's pixels with valid depth, each at the median depth of the mask's
-/// valid pixels within `radius` of it (radius 0: the raw depth).
-fn mask_points(frame: &RgbdFrame, mask: &Mask, radius: u32) -> Vec<Vec3> {
+/// Pixels of a mask lifted with the depth median, at most (a large mask is sampled evenly; its
+/// robust statistics do not need every pixel).
+const FILTERED_SAMPLES: usize = 1024;
+
+/// World points of (an even sample of at most [`FILTERED_SAMPLES`] of) the mask's pixels with
+/// valid depth, each at the median depth of the mask's valid pixels within `radius` of it
+/// (radius 0: the raw depth), and the number of mask pixels with valid depth.
+fn mask_points(frame: &RgbdFrame, mask: &Mask, radius: u32) -> (Vec<Vec3>, usize) {
     let k = &frame.intrinsics;
     let valid = |z: f32| z > 0.0 && z.is_finite();
     let Some([u0, v0, u1, v1]) = mask.bbox() else {
-        return Vec::new();
+        return (Vec::new(), 0);
     };
     // The mask's depths on a grid over its box (0 where not in the mask or invalid).
     let (bw, bh) = ((u1 - u0 + 1) as usize, (v1 - v0 + 1) as usize);
@@ -350,12 +368,19 @@ fn mask_points(frame: &RgbdFrame, mask: &Mask, radius: u32) -> Vec<Vec3> {
     }
     let r = radius as i64;
     let mut window = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
-    let mut out = Vec::with_capacity(mask.pixels.len());
+    let valid_count = grid.iter().filter(|z| **z > 0.0).count();
+    let stride = valid_count.div_ceil(FILTERED_SAMPLES).max(1);
+    let mut out = Vec::with_capacity(valid_count.min(FILTERED_SAMPLES));
+    let mut seen = 0usize;
     for &idx in &mask.pixels {
         let (u, v) = (idx % k.width, idx / k.width);
         let (gx, gy) = ((u - u0) as i64, (v - v0) as i64);
         let z0 = grid[gy as usize * bw + gx as usize];
         if z0 == 0.0 {
+            continue;
+        }
+        seen += 1;
+        if !(seen - 1).is_multiple_of(stride) {
             continue;
         }
         let z = if r == 0 {
@@ -375,7 +400,7 @@ fn mask_points(frame: &RgbdFrame, mask: &Mask, radius: u32) -> Vec<Vec3> {
         let p = k.deproject(u as f32, v as f32, z);
         out.push(frame.world_from_camera.transform_point(p));
     }
-    out
+    (out, valid_count)
 }
 
 /// Lifts the pixels of `mask` in `frame` to the world frame.
@@ -393,15 +418,15 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
     if pixels == 0 {
         return Err(LiftError::EmptyMask);
     }
-    let pts = mask_points(frame, mask, cfg.depth_median);
+    let (pts, valid) = mask_points(frame, mask, cfg.depth_median);
     if pts.len() < cfg.min_points {
         return Err(LiftError::TooFewPoints {
             pixels,
-            valid: pts.len(),
+            valid,
             needed: cfg.min_points,
         });
     }
-    let valid = pts.len();
+    let sampled = pts.len();
     // Per-axis median and MAD.
     let mut med = [0.0f32; 3];
     let mut spread = [0.0f32; 3];
@@ -415,7 +440,7 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
         .into_iter()
         .filter(|p| (0..3).all(|a| (p[a] - med[a]).abs() <= cfg.outlier_k * spread[a]))
         .collect();
-    let outliers = valid - inliers.len();
+    let outliers = sampled - inliers.len();
     let centroid = inliers.iter().copied().sum::<Vec3>() / inliers.len() as f32;
     let mut size = Vec3::ZERO;
     let mut box_centre = Vec3::ZERO;
@@ -430,7 +455,13 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
     }
     let stride = inliers.len().div_ceil(cfg.max_points.max(1));
     let points: Vec<Vec3> = inliers.iter().step_by(stride.max(1)).copied().collect();
-    let mut footprint = footprint(&points, cfg.size_trim);
+    // The footprint search (30 yaws) runs on at most 128 of them.
+    let few: Vec<Vec3> = points
+        .iter()
+        .step_by(points.len().div_ceil(128).max(1))
+        .copied()
+        .collect();
+    let mut footprint = footprint(&few, cfg.size_trim);
     if cfg.complete_hidden_side {
         let camera = frame.world_from_camera.translation;
         if let Some(c) = complete_hidden_side(&points, camera, box_centre, cfg.size_trim) {
@@ -455,6 +486,40 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_hidden_half_of_a_round_object_is_completed_by_symmetry() {
+        // The near half (towards a camera on +x) of a disc of radius 0.04 centred at (0.5, 0.1).
+        let (c, r) = (Vec3::new(0.5, 0.1, 0.03), 0.04f32);
+        let mut pts = Vec::new();
+        for i in 0..=40 {
+            for j in 0..=80 {
+                let (x, y) = (i as f32 / 40.0 * r, (j as f32 / 40.0 - 1.0) * r);
+                if x * x + y * y <= r * r {
+                    pts.push(c + Vec3::new(x, y, 0.0));
+                }
+            }
+        }
+        let visible_centre = c + Vec3::new(r / 2.0, 0.0, 0.0);
+        let done =
+            complete_hidden_side(&pts, Vec3::new(2.0, 0.1, 1.0), visible_centre, 0.0).unwrap();
+        assert!(
+            (visible_centre + done.shift - c).length() < 1e-3,
+            "{:?}",
+            done.shift
+        );
+        // Along the line of sight (world x here): the completed depth plus the guessed half.
+        let [along, across] = done.footprint.extents;
+        assert!(
+            (across - 2.0 * r).abs() < 1e-3 && (along - 3.0 * r).abs() < 1e-3,
+            "{:?}",
+            done.footprint
+        );
+        assert!(done.footprint.yaw.abs() < 1e-6);
+        // A view that already shows the full depth is left alone.
+        let full: Vec<Vec3> = pts.iter().flat_map(|p| [*p, 2.0 * c - *p]).collect();
+        assert!(complete_hidden_side(&full, Vec3::new(2.0, 0.1, 1.0), c, 0.0).is_none());
+    }
 
     #[test]
     fn the_footprint_of_a_turned_rectangle_is_found() {

@@ -402,10 +402,13 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                 if layout_of == "moved_target" {
                     // Away from the landmark: clear of it by ≥ 0.15 m, clear of the rest.
                     let (lc, lh) = (b.find("landmark").at, b.find("landmark").half);
-                    let yaw = b.find("target").yaw;
+                    let (from, yaw) = (b.find("target").at, b.find("target").yaw);
+                    // Far enough from the landmark to no longer be next to it, near enough to be a
+                    // hand's nudge (12–25 cm).
                     let at = b
                         .spot_where(ka, yaw, 0.06, &["target"], &|_, at, half| {
-                            box_gap(at, half, lc, lh) >= 0.16
+                            let moved = (at[0] - from[0]).hypot(at[1] - from[1]);
+                            box_gap(at, half, lc, lh) >= 0.16 && (0.12..=0.25).contains(&moved)
                         })
                         .ok_or("no spot to move the target to")?;
                     b.events.push(format!(

@@ -7,10 +7,11 @@
 //! channel. Every draw comes from a ChaCha8 generator seeded with the episode seed and keyed by the
 //! frame index, so a frame's noise does not depend on which frames were rendered before it.
 //!
-//! A frame needs over a million Gaussian draws; they come from a 65 536-entry inverse-CDF table
-//! indexed by 16 random bits (four draws per 64-bit word), which is several times faster than a
-//! ziggurat per draw. The table holds Φ⁻¹((i + ½) / 65 536), so the draws are a 16-bit quantile
-//! discretisation of N(0, 1): unit variance to 1e-4, tails to ±4.3σ.
+//! A frame needs over a million Gaussian draws; depth draws come from a 65 536-entry inverse-CDF
+//! table indexed by 16 random bits (four draws per 64-bit word), which is several times faster
+//! than a ziggurat per draw. The table holds Φ⁻¹((i + ½) / 65 536), so the draws are a 16-bit
+//! quantile discretisation of N(0, 1): unit variance to 1e-4, tails to ±4.3σ. Colour noise, whole
+//! 8-bit levels, comes from a 256-entry table of rounded quantiles (8 draws per word).
 
 use std::sync::OnceLock;
 
@@ -177,17 +178,31 @@ impl SensorNoise {
                     };
                 }
             }
-            for c in out.color.iter_mut() {
-                *c = (*c as f32 + normal.next() * self.color_sigma)
-                    .round()
-                    .clamp(0.0, 255.0) as u8;
+            // Colour noise rounds to whole levels, so it is drawn whole: 8 draws per 64-bit word
+            // from a 256-entry table of round(σ·Φ⁻¹((i + ½) / 256)) (tails to ±2.7σ).
+            let levels: Vec<i16> = (0..256)
+                .map(|i| {
+                    (self.color_sigma as f64 * normal_quantile((i as f64 + 0.5) / 256.0)).round()
+                        as i16
+                })
+                .collect();
+            let rng = normal.rng;
+            for chunk in out.color.chunks_mut(8) {
+                let mut word = rng.next_u64();
+                for c in chunk {
+                    let n = levels[(word & 0xff) as usize];
+                    word >>= 8;
+                    *c = (*c as i16 + n).clamp(0, 255) as u8;
+                }
             }
         }
         for z in out.depth.iter_mut() {
             *z = if *z < range.0 || *z > range.1 || !z.is_finite() {
                 0.0
             } else {
-                (*z / self.depth_unit).round() * self.depth_unit
+                // z > 0 here, so adding ½ and truncating is `round` (half away from zero) without
+                // a libm call per pixel.
+                ((*z / self.depth_unit + 0.5) as u32) as f32 * self.depth_unit
             };
         }
     }

@@ -240,7 +240,7 @@ fn a_renderer_cleared_for_another_world_draws_it_as_a_fresh_one_does() {
         .unwrap()
         .render(&second, &cam.world_from_camera)
         .unwrap();
-    assert!(a.ids.iter().any(|i| *i == 2) && a.ids.iter().any(|i| *i == 3));
+    assert!(a.ids.contains(&2) && a.ids.contains(&3));
     assert_eq!(a.ids, b.ids);
     assert_eq!(a.depth, b.depth);
     assert_eq!(a.color, b.color);
