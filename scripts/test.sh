@@ -15,6 +15,6 @@ cargo fmt --all -- --check
 cargo clippy --release --workspace --all-targets -- -D warnings
 cargo test --release --workspace
 # The latency-robustness regression gate: the built-in `ci` suite (442 closed-loop episodes,
-# about 11 minutes on 2 cores); fails when the latency-aware planner drops below its thresholds,
+# about 7–8 minutes on 2 cores); fails when the latency-aware planner drops below its thresholds,
 # the naive one rises above its own, or the zero-latency controls fail.
 cargo run --release -q -- sweep --suite ci --out target/sweep-ci --assert

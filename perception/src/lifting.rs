@@ -272,8 +272,10 @@ fn complete_hidden_side(
     })
 }
 
-/// Yaw steps searched for the footprint (every 3° over a quarter turn).
-const FOOTPRINT_STEPS: usize = 30;
+/// The footprint search: yaws every 10° over a quarter turn, then every 2.5° around the best.
+const COARSE_STEP_DEG: f32 = 10.0;
+/// See [`COARSE_STEP_DEG`].
+const FINE_STEP_DEG: f32 = 2.5;
 
 /// The smallest-area oriented rectangle (trimmed by `trim` at each end of both axes) around the
 /// points' horizontal positions.
@@ -281,11 +283,9 @@ pub fn footprint(points: &[Vec3], trim: f32) -> Option<Footprint> {
     if points.len() < 3 {
         return None;
     }
-    let mut best: Option<(f32, Footprint)> = None;
     let mut a = Vec::with_capacity(points.len());
     let mut b = Vec::with_capacity(points.len());
-    for k in 0..FOOTPRINT_STEPS {
-        let yaw = k as f32 * std::f32::consts::FRAC_PI_2 / FOOTPRINT_STEPS as f32;
+    let mut at = |yaw: f32| {
         let (s, c) = yaw.sin_cos();
         a.clear();
         b.clear();
@@ -295,17 +295,35 @@ pub fn footprint(points: &[Vec3], trim: f32) -> Option<Footprint> {
         }
         let ex = quantile(&mut a, 1.0 - trim) - quantile(&mut a, trim);
         let ey = quantile(&mut b, 1.0 - trim) - quantile(&mut b, trim);
-        if best.is_none_or(|(area, _)| ex * ey < area) {
-            best = Some((
-                ex * ey,
-                Footprint {
-                    yaw,
-                    extents: [ex, ey],
-                },
-            ));
+        // Yaws are kept in [0, π/2): wrapping by an odd number of quarter turns swaps the axes.
+        let quarter = (yaw / std::f32::consts::FRAC_PI_2).floor() as i32;
+        Footprint {
+            yaw: yaw.rem_euclid(std::f32::consts::FRAC_PI_2),
+            extents: if quarter.rem_euclid(2) == 1 {
+                [ey, ex]
+            } else {
+                [ex, ey]
+            },
         }
-    }
-    best.map(|b| b.1)
+    };
+    let area = |f: &Footprint| f.extents[0] * f.extents[1];
+    let best_of = |fs: Vec<Footprint>| {
+        fs.into_iter()
+            .min_by(|x, y| area(x).total_cmp(&area(y)))
+            .expect("at least one yaw")
+    };
+    let coarse = best_of(
+        (0..(90.0 / COARSE_STEP_DEG) as usize)
+            .map(|k| at((k as f32 * COARSE_STEP_DEG).to_radians()))
+            .collect(),
+    );
+    let steps = (COARSE_STEP_DEG / FINE_STEP_DEG) as i32;
+    let mut fine: Vec<Footprint> = (-steps..=steps)
+        .filter(|k| *k != 0)
+        .map(|k| at(coarse.yaw + (k as f32 * FINE_STEP_DEG).to_radians()))
+        .collect();
+    fine.push(coarse);
+    Some(best_of(fine))
 }
 
 /// An object lifted to 3D (world frame).
@@ -345,7 +363,7 @@ fn quantile(v: &mut [f32], q: f32) -> f32 {
 
 /// Pixels of a mask lifted with the depth median, at most (a large mask is sampled evenly; its
 /// robust statistics do not need every pixel).
-const FILTERED_SAMPLES: usize = 1024;
+const FILTERED_SAMPLES: usize = 256;
 
 /// World points of (an even sample of at most [`FILTERED_SAMPLES`] of) the mask's pixels with
 /// valid depth, each at the median depth of the mask's valid pixels within `radius` of it
@@ -455,22 +473,34 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
     }
     let stride = inliers.len().div_ceil(cfg.max_points.max(1));
     let points: Vec<Vec3> = inliers.iter().step_by(stride.max(1)).copied().collect();
-    // The footprint search (30 yaws) runs on at most 128 of them.
-    let few: Vec<Vec3> = points
-        .iter()
-        .step_by(points.len().div_ceil(128).max(1))
-        .copied()
-        .collect();
-    let mut footprint = footprint(&few, cfg.size_trim);
-    if cfg.complete_hidden_side {
-        let camera = frame.world_from_camera.translation;
-        if let Some(c) = complete_hidden_side(&points, camera, box_centre, cfg.size_trim) {
+    // The completion gives the footprint of what it completes; the others get the search (17
+    // yaws, on at most 96 of the points).
+    let completed = if cfg.complete_hidden_side {
+        complete_hidden_side(
+            &points,
+            frame.world_from_camera.translation,
+            box_centre,
+            cfg.size_trim,
+        )
+    } else {
+        None
+    };
+    let footprint = match completed {
+        Some(c) => {
             box_centre += c.shift;
             size.x += c.shift.x.abs() * 2.0;
             size.y += c.shift.y.abs() * 2.0;
-            footprint = Some(c.footprint);
+            Some(c.footprint)
         }
-    }
+        None => {
+            let few: Vec<Vec3> = points
+                .iter()
+                .step_by(points.len().div_ceil(96).max(1))
+                .copied()
+                .collect();
+            footprint(&few, cfg.size_trim)
+        }
+    };
     Ok(Lifted {
         centroid,
         box_centre,
