@@ -44,6 +44,16 @@ pub struct RelationProposal {
 /// Why a detector failed on a frame.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum DetectError {
+    /// A detector backed by a model or a server failed (its own message names the cause).
+    #[error("detector {detector}, frame {frame}: {message}")]
+    Backend {
+        /// The detector's name.
+        detector: String,
+        /// Frame index.
+        frame: u64,
+        /// What went wrong.
+        message: String,
+    },
     /// The ground-truth detector needs an id image.
     #[error("frame {0} has no ground-truth id image")]
     NoIds(u64),

@@ -1,4 +1,4 @@
-//! Feature encoders behind traits, so learned encoders (ONNX, a later issue) drop in unchanged.
+//! Feature encoders behind traits; the learned ones on ONNX Runtime are in [`crate::learned`].
 //!
 //! Defaults, both deterministic and dependency-free:
 //! - [`ColourHistogram`]: a joint RGB histogram (4 bins per channel) of the masked pixels,
@@ -9,23 +9,53 @@
 use crate::RgbdFrame;
 use crate::lifting::Mask;
 
+/// Why an encoder could not produce a feature (a learned model failing at run time).
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[error("{encoder}: {message}")]
+pub struct EncodeError {
+    /// The encoder's name.
+    pub encoder: String,
+    /// What went wrong.
+    pub message: String,
+}
+
 /// Image features of a masked region.
-pub trait VisualEncoder: Send {
+pub trait VisualEncoder: Send + Sync {
     /// Name written into results.
     fn name(&self) -> &str;
     /// The feature of the pixels under `mask` (same size as the frame).
-    fn encode(&self, frame: &RgbdFrame, mask: &Mask) -> Vec<f32>;
+    fn encode(&self, frame: &RgbdFrame, mask: &Mask) -> Result<Vec<f32>, EncodeError>;
 }
 
 /// Text features.
-pub trait TextEncoder: Send {
+pub trait TextEncoder: Send + Sync {
     /// Name written into results.
     fn name(&self) -> &str;
     /// The feature of a phrase.
-    fn encode(&self, text: &str) -> Vec<f32>;
+    fn encode(&self, text: &str) -> Result<Vec<f32>, EncodeError>;
 }
 
-fn normalise(mut v: Vec<f32>) -> Vec<f32> {
+/// A shared encoder is an encoder: one loaded model serves every episode of a sweep.
+impl<T: TextEncoder + ?Sized> TextEncoder for std::sync::Arc<T> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn encode(&self, text: &str) -> Result<Vec<f32>, EncodeError> {
+        (**self).encode(text)
+    }
+}
+
+impl<T: VisualEncoder + ?Sized> VisualEncoder for std::sync::Arc<T> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn encode(&self, frame: &RgbdFrame, mask: &Mask) -> Result<Vec<f32>, EncodeError> {
+        (**self).encode(frame, mask)
+    }
+}
+
+/// Scales `v` to unit length (a zero vector stays zero).
+pub fn normalise(mut v: Vec<f32>) -> Vec<f32> {
     let n = v.iter().map(|x| x * x).sum::<f32>().sqrt();
     if n > 0.0 {
         for x in &mut v {
@@ -53,7 +83,7 @@ impl VisualEncoder for ColourHistogram {
         "colour-histogram"
     }
 
-    fn encode(&self, frame: &RgbdFrame, mask: &Mask) -> Vec<f32> {
+    fn encode(&self, frame: &RgbdFrame, mask: &Mask) -> Result<Vec<f32>, EncodeError> {
         let b = self.bins.max(1);
         let mut h = vec![0.0f32; b * b * b];
         let level = |c: u8| (c as usize * b / 256).min(b - 1);
@@ -64,7 +94,7 @@ impl VisualEncoder for ColourHistogram {
             };
             h[(level(px[0]) * b + level(px[1])) * b + level(px[2])] += 1.0;
         }
-        normalise(h)
+        Ok(normalise(h))
     }
 }
 
@@ -92,7 +122,7 @@ impl TextEncoder for LexicalEncoder {
         "lexical-hash"
     }
 
-    fn encode(&self, text: &str) -> Vec<f32> {
+    fn encode(&self, text: &str) -> Result<Vec<f32>, EncodeError> {
         let d = self.dim.max(1);
         let mut v = vec![0.0f32; d];
         let lower = text.to_lowercase();
@@ -107,7 +137,7 @@ impl TextEncoder for LexicalEncoder {
                 v[(fnv1a(&g) % d as u64) as usize] += 1.0;
             }
         }
-        normalise(v)
+        Ok(normalise(v))
     }
 }
 
@@ -138,8 +168,12 @@ mod tests {
             ids: None,
         };
         let enc = ColourHistogram::default();
-        let red = enc.encode(&f, &Mask::from_bits(2, 1, &[true, false]));
-        let blue = enc.encode(&f, &Mask::from_bits(2, 1, &[false, true]));
+        let red = enc
+            .encode(&f, &Mask::from_bits(2, 1, &[true, false]))
+            .unwrap();
+        let blue = enc
+            .encode(&f, &Mask::from_bits(2, 1, &[false, true]))
+            .unwrap();
         assert_eq!(red.len(), 64);
         // (200, 20, 20) falls in bins (3, 0, 0): index 48.
         assert_eq!(red[48], 1.0);
@@ -149,10 +183,11 @@ mod tests {
     #[test]
     fn lexical_similarity_follows_shared_words() {
         let e = LexicalEncoder::default();
-        let mug = e.encode("mug");
-        assert!(cosine(&mug, &e.encode("coffee mug")) > 0.5);
-        assert!(cosine(&mug, &e.encode("Mug")) > 0.999);
-        assert!(cosine(&mug, &e.encode("banana")) < 0.3);
-        assert_eq!(e.encode("mug"), e.encode("mug"));
+        let enc = |t: &str| e.encode(t).unwrap();
+        let mug = enc("mug");
+        assert!(cosine(&mug, &enc("coffee mug")) > 0.5);
+        assert!(cosine(&mug, &enc("Mug")) > 0.999);
+        assert!(cosine(&mug, &enc("banana")) < 0.3);
+        assert_eq!(enc("mug"), enc("mug"));
     }
 }

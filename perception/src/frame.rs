@@ -32,6 +32,24 @@ pub struct RgbdFrame {
 }
 
 impl RgbdFrame {
+    /// The colour image as an 8-bit RGB PNG (what image-reading models are sent); `None` when
+    /// the colour buffer does not match the intrinsics.
+    pub fn color_png(&self) -> Option<Vec<u8>> {
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        if self.color.len() != 3 * self.intrinsics.pixel_count() {
+            return None;
+        }
+        let mut out = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut out, w, h);
+            enc.set_color(png::ColorType::Rgb);
+            enc.set_depth(png::BitDepth::Eight);
+            let mut wr = enc.write_header().ok()?;
+            wr.write_image_data(&self.color).ok()?;
+        }
+        Some(out)
+    }
+
     /// Index of pixel `(i, j)` (column, row) in the image buffers.
     pub fn pixel_index(&self, i: u32, j: u32) -> usize {
         j as usize * self.intrinsics.width as usize + i as usize

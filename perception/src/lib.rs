@@ -1,7 +1,8 @@
 //! # stovsg-perception
 //!
-//! The sensor-agnostic half of stovsg: RGB-D frame and camera types, 3D lifting, and (in later
-//! issues) detectors, features and the spatio-temporal open-vocabulary scene graph (ST-OVSG).
+//! The sensor-agnostic half of stovsg: RGB-D frame and camera types, detectors, 3D lifting,
+//! features (hand-written and learned, on ONNX Runtime), and the spatio-temporal open-vocabulary
+//! scene graph (ST-OVSG) with its queries and task subgraph.
 //!
 //! This crate knows nothing of Rapier or wgpu: a frame from the simulator and a frame from a real
 //! Intel RealSense D435i look the same here.
@@ -18,10 +19,12 @@ pub mod eval;
 pub mod features;
 pub mod frame;
 pub mod graph;
+pub mod learned;
 pub mod lifting;
 pub mod pipeline;
 pub mod pose;
 pub mod recording;
+pub mod segment;
 pub mod spatial;
 pub mod subgraph;
 pub mod tracking;

@@ -11,7 +11,7 @@ use crate::RgbdFrame;
 use crate::assignment::AssignmentError;
 use crate::detector::RelationProposal;
 use crate::detector::{DetectError, Detector};
-use crate::features::{TextEncoder, VisualEncoder};
+use crate::features::{EncodeError, TextEncoder, VisualEncoder};
 use crate::lifting::{LiftConfig, lift};
 use crate::spatial::{Box2, Box3, Relation, ResolveWeights, SpatialConfig, relations, resolve};
 use crate::tracking::{Observation, TemporalEdge, TrackId, Tracker, TrackerConfig};
@@ -153,6 +153,9 @@ pub enum PipelineError {
     /// The detector failed.
     #[error(transparent)]
     Detect(#[from] DetectError),
+    /// An encoder failed.
+    #[error(transparent)]
+    Encode(#[from] EncodeError),
     /// Association failed (non-finite costs from non-finite inputs).
     #[error(transparent)]
     Assign(#[from] AssignmentError),
@@ -227,6 +230,11 @@ impl Pipeline {
         &self.graphs
     }
 
+    /// The names of the visual and the text encoder (written into result files).
+    pub fn encoder_names(&self) -> (&str, &str) {
+        (self.visual.name(), self.text.name())
+    }
+
     /// The tracker.
     pub fn tracker(&self) -> &Tracker {
         &self.tracker
@@ -257,7 +265,7 @@ impl Pipeline {
         for d in detections {
             match lift(frame, &d.mask, &self.lift) {
                 Ok(l) => {
-                    let f_img = self.visual.encode(frame, &d.mask);
+                    let f_img = self.visual.encode(frame, &d.mask)?;
                     proposals.push(d.relations.clone());
                     observations.push(Observation {
                         label: d.label.clone(),
@@ -267,7 +275,7 @@ impl Pipeline {
                     });
                     nodes.push(Node {
                         track: TrackId(0),
-                        f_txt: self.text.encode(&d.label),
+                        f_txt: self.text.encode(&d.label)?,
                         label: d.label,
                         score: d.score,
                         bbox: d.bbox,

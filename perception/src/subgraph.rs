@@ -1,13 +1,15 @@
 //! The task-oriented subgraph for a command u issued at τ_u: g_u = Φ_t(u); every node of the frame
-//! graph the operator was seeing at τ_u is scored s_i = cos(g_u, f_txt,i) + β·cos(g_u, f_img,i)
-//! (β = 0 unless the image features live in the text space); the top K are kept, expanded with
+//! graph the operator was seeing at τ_u is scored s_i = cos(g_u, f_txt,i) + β·cos(g'_u, f_img,i),
+//! where g'_u is the command embedded by the image encoder's own text tower (a CLIP-like model);
+//! without one the image term is dropped (β = 0), since f_img then shares no space with any
+//! text. The top K are kept, expanded with
 //! their spatial neighbours in that frame graph and their temporal history, and serialised to
 //! compact JSON for the planner (schema: `assets/schemas/subgraph.schema.json`).
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use crate::features::TextEncoder;
+use crate::features::{EncodeError, TextEncoder};
 use crate::graph::SceneGraph;
 use crate::spatial::Relation;
 use crate::tracking::{TemporalLabel, TrackId, cosine};
@@ -20,10 +22,8 @@ pub const SCHEMA: &str = "stovsg-subgraph/1";
 pub struct SubgraphConfig {
     /// Nodes kept by score.
     pub top_k: usize,
-    /// β, the weight of the image–text similarity.
+    /// β, the weight of the image–text similarity (used when an image-space text encoder is given).
     pub beta: f64,
-    /// Whether the image features share the text space (else β is treated as 0).
-    pub image_in_text_space: bool,
     /// History entries kept per node (most recent).
     pub history: usize,
     /// Changes listed in the dynamics summary, at most.
@@ -35,7 +35,6 @@ impl Default for SubgraphConfig {
         Self {
             top_k: 5,
             beta: 0.5,
-            image_in_text_space: false,
             history: 8,
             dynamics: 12,
         }
@@ -121,18 +120,23 @@ pub enum SubgraphError {
     /// No frame had reached the operator by τ_u.
     #[error("no frame graph had reached the operator by t = {0} s")]
     NothingSeen(f64),
+    /// An encoder failed.
+    #[error(transparent)]
+    Encode(#[from] EncodeError),
 }
 
 fn arr(v: Vec3) -> [f32; 3] {
     v.to_array()
 }
 
-/// Builds the task-oriented subgraph of `command` issued at `issued_at`.
+/// Builds the task-oriented subgraph of `command` issued at `issued_at`. `text` is the encoder of
+/// the nodes' f_txt; `image_text`, when given, embeds the command into the space of f_img.
 pub fn task_subgraph(
     graph: &SceneGraph,
     command: &str,
     issued_at: f64,
     text: &dyn TextEncoder,
+    image_text: Option<&dyn TextEncoder>,
     cfg: &SubgraphConfig,
 ) -> Result<Subgraph, SubgraphError> {
     let aligned = graph
@@ -143,26 +147,21 @@ pub fn task_subgraph(
         .last()
         .map(|g| g.frame)
         .unwrap_or(aligned.frame);
-    let g_u = text.encode(command);
-    let beta = if cfg.image_in_text_space {
-        cfg.beta
-    } else {
-        0.0
-    };
-    let mut scored: Vec<(f64, usize)> = aligned
-        .nodes
-        .iter()
-        .enumerate()
-        .map(|(i, n)| {
-            // f_txt is not stored in saved graphs; recompute it from the label.
-            let f_txt = if n.f_txt.is_empty() {
-                text.encode(&n.label)
-            } else {
-                n.f_txt.clone()
-            };
-            (cosine(&g_u, &f_txt) + beta * cosine(&g_u, &n.f_img), i)
-        })
-        .collect();
+    let g_u = text.encode(command)?;
+    let g_img = image_text.map(|e| e.encode(command)).transpose()?;
+    let mut scored: Vec<(f64, usize)> = Vec::with_capacity(aligned.nodes.len());
+    for (i, n) in aligned.nodes.iter().enumerate() {
+        // f_txt is not stored in saved graphs; recompute it from the label.
+        let f_txt = if n.f_txt.is_empty() {
+            text.encode(&n.label)?
+        } else {
+            n.f_txt.clone()
+        };
+        let image_term = g_img
+            .as_ref()
+            .map_or(0.0, |g| cfg.beta * cosine(g, &n.f_img));
+        scored.push((cosine(&g_u, &f_txt) + image_term, i));
+    }
     scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     let top: Vec<(f64, usize)> = scored.into_iter().take(cfg.top_k).collect();
     let top_tracks: Vec<TrackId> = top.iter().map(|(_, i)| aligned.nodes[*i].track).collect();
@@ -283,7 +282,7 @@ mod tests {
             footprint: None,
             points: vec![],
             f_img: vec![1.0],
-            f_txt: enc.encode(label),
+            f_txt: enc.encode(label).unwrap(),
             observed_at: at,
             gt_id: None,
         }
@@ -338,6 +337,7 @@ mod tests {
             "pick up the coffee mug",
             0.6,
             &LexicalEncoder::default(),
+            None,
             &cfg,
         )
         .unwrap();
@@ -369,6 +369,51 @@ mod tests {
         let json = serde_json::to_value(&s).unwrap();
         assert_eq!(json["schema"], SCHEMA);
         assert_eq!(json["nodes"][0]["relations"][0]["relation"], "next_to");
-        assert!(task_subgraph(&g, "mug", 0.1, &LexicalEncoder::default(), &cfg).is_err());
+        assert!(task_subgraph(&g, "mug", 0.1, &LexicalEncoder::default(), None, &cfg).is_err());
+    }
+
+    /// A text encoder into a two-dimensional "image" space: red things along x, the rest along y.
+    struct ToyImageText;
+    impl TextEncoder for ToyImageText {
+        fn name(&self) -> &str {
+            "toy"
+        }
+        fn encode(&self, text: &str) -> Result<Vec<f32>, EncodeError> {
+            Ok(if text.contains("red") {
+                vec![1.0, 0.0]
+            } else {
+                vec![0.0, 1.0]
+            })
+        }
+    }
+
+    #[test]
+    fn the_image_term_counts_only_with_an_image_space_text_encoder() {
+        // Two mugs with the same label; only their image features tell red from blue.
+        let mut red = node(1, "mug", 0.0, 0.0);
+        red.f_img = vec![1.0, 0.0];
+        let mut blue = node(2, "mug", 0.2, 0.0);
+        blue.f_img = vec![0.0, 1.0];
+        let g = SceneGraph::new(vec![FrameGraph {
+            frame: 0,
+            capture_time: 0.0,
+            latency: 0.0,
+            nodes: vec![blue, red],
+            temporal: vec![],
+            spatial: vec![],
+            skipped: vec![],
+        }]);
+        let cfg = SubgraphConfig {
+            top_k: 1,
+            ..Default::default()
+        };
+        let lex = LexicalEncoder::default();
+        let with = task_subgraph(&g, "the red mug", 0.5, &lex, Some(&ToyImageText), &cfg).unwrap();
+        assert_eq!(with.nodes[0].track, TrackId(1));
+        let score = with.nodes[0].score.unwrap();
+        let text_only = task_subgraph(&g, "the red mug", 0.5, &lex, None, &cfg).unwrap();
+        // Without it the mugs tie on text and the frame's order decides; with it, β·1 is added.
+        assert_eq!(text_only.nodes[0].track, TrackId(2));
+        assert!((score - text_only.nodes[0].score.unwrap() - cfg.beta).abs() < 1e-6);
     }
 }

@@ -11,8 +11,10 @@
 //! words are checked against the node's colour histogram; size words pick the largest/smallest;
 //! a landmark relation ("next to the bowl") must hold in the frame graph used for grounding.
 
+use std::collections::HashMap;
+
 use serde::{Deserialize, Serialize};
-use stovsg_perception::features::{LexicalEncoder, TextEncoder};
+use stovsg_perception::features::{EncodeError, LexicalEncoder, TextEncoder};
 use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::pipeline::{FrameGraph, Node};
 use stovsg_perception::spatial::Relation;
@@ -41,6 +43,9 @@ pub enum GroundError {
     /// No frame graph at the needed time.
     #[error("no frame graph had arrived by t = {0} s")]
     NoFrame(f64),
+    /// The text encoder failed.
+    #[error(transparent)]
+    Encode(#[from] EncodeError),
     /// Nothing in the graph matches the phrase.
     #[error("nothing in frame {frame} matches `{phrase}`")]
     NoMatch {
@@ -203,6 +208,9 @@ fn find_marker(text: &str, marker: &str) -> Option<usize> {
     None
 }
 
+/// Embeddings of the words a plan compares.
+type Vocab = HashMap<String, Vec<f32>>;
+
 /// The deterministic grounded planner.
 pub struct GroundedPlanner {
     /// Grounding mode.
@@ -231,15 +239,52 @@ impl GroundedPlanner {
         }
     }
 
+    /// The name of the text encoder.
+    pub fn encoder_name(&self) -> &str {
+        self.text.name()
+    }
+
+    /// The embeddings of every class word of `referents` (landmarks included) and of every label
+    /// in `graph`, computed once per plan so grounding itself cannot fail on the encoder.
+    fn vocabulary(
+        &self,
+        graph: &SceneGraph,
+        referents: &[&Referent],
+    ) -> Result<Vocab, EncodeError> {
+        let mut words: Vec<String> = Vec::new();
+        let mut stack: Vec<&Referent> = referents.to_vec();
+        while let Some(r) = stack.pop() {
+            words.push(r.class.clone());
+            if let Some((_, lm)) = &r.landmark {
+                stack.push(lm);
+            }
+        }
+        for f in &graph.frames {
+            for n in &f.nodes {
+                words.push(n.label.clone());
+                words.extend(graph.track_label(n.track));
+            }
+        }
+        words.sort();
+        words.dedup();
+        words
+            .into_iter()
+            .map(|w| Ok((w.clone(), self.text.encode(&w)?)))
+            .collect()
+    }
+
     /// How well the node's track label (its majority label over the graph) matches the class.
-    fn class_score(&self, r: &Referent, n: &Node, graph: &SceneGraph) -> f64 {
+    fn class_score(&self, r: &Referent, n: &Node, graph: &SceneGraph, vocab: &Vocab) -> f64 {
         if r.class.is_empty() {
             return 1.0;
         }
         let label = graph
             .track_label(n.track)
             .unwrap_or_else(|| n.label.clone());
-        cosine(&self.text.encode(&r.class), &self.text.encode(&label))
+        match (vocab.get(&r.class), vocab.get(&label)) {
+            (Some(a), Some(b)) => cosine(a, b),
+            _ => 0.0,
+        }
     }
 
     /// The node of `frame` that `r` refers to, with a reason.
@@ -248,11 +293,12 @@ impl GroundedPlanner {
         r: &Referent,
         frame: &'a FrameGraph,
         graph: &SceneGraph,
+        vocab: &Vocab,
     ) -> Option<(&'a Node, String)> {
         let mut cands: Vec<(&Node, f64)> = frame
             .nodes
             .iter()
-            .map(|n| (n, self.class_score(r, n, graph)))
+            .map(|n| (n, self.class_score(r, n, graph, vocab)))
             .filter(|(_, s)| *s >= self.min_similarity)
             .collect();
         if let Some(c) = r.colour {
@@ -271,7 +317,7 @@ impl GroundedPlanner {
         }
         let mut why = format!("`{}` matched by class similarity", r.class);
         if let Some((rel, lm)) = &r.landmark {
-            let (landmark, _) = self.ground(lm, frame, graph)?;
+            let (landmark, _) = self.ground(lm, frame, graph, vocab)?;
             cands.retain(|(n, _)| {
                 n.track != landmark.track
                     && frame.spatial.iter().any(|e| {
@@ -310,8 +356,9 @@ impl GroundedPlanner {
         r: &Referent,
         frame: &'a FrameGraph,
         graph: &'a SceneGraph,
+        vocab: &Vocab,
     ) -> Option<(&'a Node, String, u64)> {
-        if let Some((n, why)) = self.ground(r, frame, graph) {
+        if let Some((n, why)) = self.ground(r, frame, graph, vocab) {
             return Some((n, why, frame.frame));
         }
         graph
@@ -323,7 +370,7 @@ impl GroundedPlanner {
                     && g.capture_time >= frame.capture_time - MISS_WINDOW
             })
             .find_map(|g| {
-                self.ground(r, g, graph).map(|(n, why)| {
+                self.ground(r, g, graph, vocab).map(|(n, why)| {
                     (
                         n,
                         format!("{why} (not detected in frame {})", frame.frame),
@@ -420,12 +467,32 @@ impl GroundedPlanner {
         let pick_phrase = rest[..cut].trim().to_string();
         let after = &rest[cut..];
         let referent = parse_referent(&pick_phrase);
-        let (node, why, pick_frame) =
-            self.ground_around(&referent, frame, graph)
-                .ok_or_else(|| GroundError::NoMatch {
-                    phrase: pick_phrase.clone(),
-                    frame: frame.frame,
-                })?;
+        // The destination: "(place it) in/into/on/onto/next to/to the X".
+        let dest = [
+            (" into ", PlaceRelation::In),
+            (" in ", PlaceRelation::In),
+            (" onto ", PlaceRelation::On),
+            (" on ", PlaceRelation::On),
+            (" next to ", PlaceRelation::NextTo),
+            (" to ", PlaceRelation::In),
+        ]
+        .iter()
+        .filter_map(|(m, rel)| find_marker(after, m).map(|i| (i, m.len(), *rel)))
+        .min_by_key(|x| x.0)
+        .map(|(i, len, relation)| {
+            let phrase = after[i + len..].trim().to_string();
+            let r = parse_referent(&phrase);
+            (phrase, r, relation)
+        });
+        let mut referents = vec![&referent];
+        referents.extend(dest.as_ref().map(|d| &d.1));
+        let vocab = self.vocabulary(graph, &referents)?;
+        let (node, why, pick_frame) = self
+            .ground_around(&referent, frame, graph, &vocab)
+            .ok_or_else(|| GroundError::NoMatch {
+                phrase: pick_phrase.clone(),
+                frame: frame.frame,
+            })?;
         let target = self.act_on(graph, node);
         let mut actions = vec![Action::Pick {
             target: node.track,
@@ -439,23 +506,9 @@ impl GroundedPlanner {
             frame: pick_frame,
             why: format!("{why} in frame {pick_frame} ({:?})", self.mode),
         }];
-        // The destination: "(place it) in/into/on/onto/next to/to the X".
-        let dest = [
-            (" into ", PlaceRelation::In),
-            (" in ", PlaceRelation::In),
-            (" onto ", PlaceRelation::On),
-            (" on ", PlaceRelation::On),
-            (" next to ", PlaceRelation::NextTo),
-            (" to ", PlaceRelation::In),
-        ]
-        .iter()
-        .filter_map(|(m, rel)| find_marker(after, m).map(|i| (i, m.len(), *rel)))
-        .min_by_key(|x| x.0);
-        if let Some((i, len, relation)) = dest {
-            let phrase = after[i + len..].trim().to_string();
-            let r = parse_referent(&phrase);
+        if let Some((phrase, r, relation)) = dest {
             let (dn, dwhy, dest_frame) =
-                self.ground_around(&r, frame, graph)
+                self.ground_around(&r, frame, graph, &vocab)
                     .ok_or_else(|| GroundError::NoMatch {
                         phrase: phrase.clone(),
                         frame: frame.frame,

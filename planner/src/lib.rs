@@ -3,16 +3,22 @@
 //! Planners turn an operator's instruction and the ST-OVSG into a grounded, validated plan. Today:
 //! the plan schema and its validation (`plan`), the deterministic grounded planner in its
 //! latency-aware and naive modes (`grounded`), the LVLM planner for OpenAI-compatible servers
-//! (`lvlm`), and the plan-similarity metric (`similarity`).
+//! (`lvlm`) over the shared chat client (`chat`), the detection–description detector on the same
+//! client (`lvlm_detector`, perception's `Detector` trait), and the plan-similarity metric
+//! (`similarity`).
 
+pub mod chat;
 pub mod grounded;
 pub mod lvlm;
+pub mod lvlm_detector;
 pub mod plan;
 pub mod planner;
 pub mod similarity;
 
+pub use chat::{ChatClient, LvlmConfig, LvlmError};
 pub use grounded::{GroundError, GroundedPlanner, Mode};
-pub use lvlm::{LvlmConfig, LvlmError, LvlmPlanner};
+pub use lvlm::LvlmPlanner;
+pub use lvlm_detector::{DescConfig, LvlmDetector};
 pub use plan::{
     Action, Destination, Grounding, PlaceRelation, Plan, PlanError, Workspace, validate,
 };

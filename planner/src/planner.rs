@@ -1,7 +1,6 @@
 //! The planner trait: an instruction, its issue and receive times, and the ST-OVSG in; a grounded,
 //! validated plan out (with what was grounded and why).
 
-use stovsg_perception::features::LexicalEncoder;
 use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::subgraph::{SubgraphConfig, SubgraphError, task_subgraph};
 
@@ -79,7 +78,7 @@ impl Planner for GroundedPlanner {
 
 impl Planner for LvlmPlanner {
     fn name(&self) -> String {
-        format!("lvlm:{}", self.config.model)
+        format!("lvlm:{}", self.config().model)
     }
 
     fn plan(&mut self, req: &PlanRequest) -> Result<Plan, PlannerError> {
@@ -87,7 +86,8 @@ impl Planner for LvlmPlanner {
             req.graph,
             req.instruction,
             req.issued_at,
-            &LexicalEncoder::default(),
+            self.text.as_ref(),
+            self.image_text.as_deref(),
             &SubgraphConfig::default(),
         )?;
         Ok(LvlmPlanner::plan(

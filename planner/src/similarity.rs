@@ -4,7 +4,7 @@
 //! Sequence similarity: the mean, over aligned positions, of the cosine similarity of the two
 //! plans' sentence embeddings, divided by the longer length (so missing or extra steps cost).
 
-use stovsg_perception::features::TextEncoder;
+use stovsg_perception::features::{EncodeError, TextEncoder};
 use stovsg_perception::tracking::cosine;
 
 use crate::plan::{Action, Destination, PlaceRelation, Plan};
@@ -30,17 +30,20 @@ pub fn sentence(action: &Action, class_of: &dyn Fn(u64) -> String) -> String {
 }
 
 /// Similarity in [−1, 1] of two plans' sentence sequences.
-pub fn plan_similarity(a: &[String], b: &[String], text: &dyn TextEncoder) -> f64 {
+pub fn plan_similarity(
+    a: &[String],
+    b: &[String],
+    text: &dyn TextEncoder,
+) -> Result<f64, EncodeError> {
     let n = a.len().max(b.len());
     if n == 0 {
-        return 1.0;
+        return Ok(1.0);
     }
-    let sum: f64 = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| cosine(&text.encode(x), &text.encode(y)))
-        .sum();
-    sum / n as f64
+    let mut sum = 0.0;
+    for (x, y) in a.iter().zip(b) {
+        sum += cosine(&text.encode(x)?, &text.encode(y)?);
+    }
+    Ok(sum / n as f64)
 }
 
 /// The sentences of a plan, with object classes from its grounding notes.
@@ -81,12 +84,13 @@ mod tests {
         };
         let a = vec![sentence(&pick, &class), sentence(&place, &class)];
         assert_eq!(a, ["pick up the orange", "place it in the hand"]);
-        assert!((plan_similarity(&a, &a, &e) - 1.0).abs() < 1e-9);
+        let sim = |x: &[String], y: &[String]| plan_similarity(x, y, &e).unwrap();
+        assert!((sim(&a, &a) - 1.0).abs() < 1e-9);
         // Half the plan: at most one half.
-        assert!(plan_similarity(&a, &a[..1], &e) <= 0.5 + 1e-9);
+        assert!(sim(&a, &a[..1]) <= 0.5 + 1e-9);
         // Another object scores lower than the same one.
         let other = vec!["pick up the banana".to_string(), a[1].clone()];
-        assert!(plan_similarity(&a, &other, &e) < 0.95);
-        assert_eq!(plan_similarity(&[], &[], &e), 1.0);
+        assert!(sim(&a, &other) < 0.95);
+        assert_eq!(sim(&[], &[]), 1.0);
     }
 }

@@ -19,8 +19,8 @@ use std::time::Instant;
 use glam::Vec3;
 use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
 use stovsg_perception::eval::{EvalConfig, TrueFrame, evaluate};
-use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
 use stovsg_perception::graph::SceneGraph;
+use stovsg_perception::learned::Encoders;
 use stovsg_perception::pipeline::Pipeline;
 use stovsg_perception::tracking::TrackerConfig;
 use stovsg_planner::{
@@ -72,12 +72,22 @@ impl PlannerChoice {
         }
     }
 
-    fn build(&self) -> Result<Box<dyn Planner>, String> {
+    /// The planner, using `enc` for its text comparisons.
+    fn build(&self, enc: &Encoders) -> Result<Box<dyn Planner>, String> {
         Ok(match self {
-            PlannerChoice::Grounded => Box::new(GroundedPlanner::new(Mode::LatencyAware)),
-            PlannerChoice::Naive => Box::new(GroundedPlanner::new(Mode::Naive)),
+            PlannerChoice::Grounded => Box::new(GroundedPlanner::with_encoder(
+                Mode::LatencyAware,
+                Box::new(enc.text.clone()),
+            )),
+            PlannerChoice::Naive => Box::new(GroundedPlanner::with_encoder(
+                Mode::Naive,
+                Box::new(enc.text.clone()),
+            )),
             PlannerChoice::Lvlm(c) => {
-                Box::new(LvlmPlanner::new(c.clone()).map_err(|e| e.to_string())?)
+                let mut p = LvlmPlanner::new(c.clone()).map_err(|e| e.to_string())?;
+                p.text = enc.text.clone();
+                p.image_text = enc.image_text.clone();
+                Box::new(p)
             }
         })
     }
@@ -98,6 +108,8 @@ pub struct EpisodeSpec {
     pub index: usize,
     /// Write frames, truth and a per-step log here.
     pub record: Option<PathBuf>,
+    /// The feature encoders (shared by the episodes of a sweep).
+    pub encoders: Encoders,
 }
 
 /// What an episode gives: its record (deterministic) and where the time went (not).
@@ -231,7 +243,8 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
         camera_rate: s.scene.camera.rate_hz,
         sensor_noise: s.file.scenario.sensor_noise,
         detector_noise: s.file.scenario.detector_noise,
-        text_encoder: "lexical".into(),
+        text_encoder: spec.encoders.text.name().to_string(),
+        visual_encoder: spec.encoders.visual.name().to_string(),
     };
     let mut metrics = EpisodeMetrics {
         intended: s.file.operator.target.get_ref().clone(),
@@ -354,8 +367,8 @@ fn closed_loop(
             s.file.scenario.detector_noise,
             seed,
         )),
-        Box::new(ColourHistogram::default()),
-        Box::new(LexicalEncoder::default()),
+        Box::new(spec.encoders.visual.clone()),
+        Box::new(spec.encoders.text.clone()),
         TrackerConfig::default(),
     );
     pipeline.node_points = 32;
@@ -431,7 +444,7 @@ fn closed_loop(
     };
     m.timings.seen_capture = graph.seen_at(issued).map(|g| g.capture_time);
     let frames_png: Vec<Vec<u8>> = image.into_iter().filter_map(|(_, p)| p).collect();
-    let mut planner = spec.planner.build()?;
+    let mut planner = spec.planner.build(&spec.encoders)?;
     let plan = planner.plan(&PlanRequest {
         instruction: &s.file.operator.instruction,
         issued_at: issued,
@@ -735,6 +748,7 @@ pub fn run_file(
     latency: Option<f64>,
     seed: Option<u64>,
     record: Option<PathBuf>,
+    encoders: Encoders,
 ) -> Result<EpisodeOutcome, crate::scenario::ScenarioError> {
     let scenario = Scenario::load(path)?;
     Ok(run_episode(&EpisodeSpec {
@@ -744,5 +758,6 @@ pub fn run_file(
         seed,
         index: 0,
         record,
+        encoders,
     }))
 }

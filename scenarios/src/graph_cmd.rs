@@ -7,8 +7,8 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
 use stovsg_perception::eval::{EvalConfig, EvalReport, TrueFrame, evaluate};
-use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
 use stovsg_perception::graph::SceneGraph;
+use stovsg_perception::learned::Encoders;
 use stovsg_perception::pipeline::Pipeline;
 use stovsg_perception::recording::RecordingReader;
 use stovsg_perception::subgraph::{Subgraph, SubgraphConfig, task_subgraph};
@@ -34,7 +34,8 @@ pub struct Built {
 
 /// Builds the scene graph of a recording with the ground-truth detector (noise on, seeded with
 /// the recording's seed).
-pub fn build(dir: &Path) -> Result<Built> {
+/// Builds the graph of the recording in `dir` with `enc`.
+pub fn build(dir: &Path, enc: &Encoders) -> Result<Built> {
     let rec = RecordingReader::open(dir)?;
     let labels: HashMap<u32, InstanceLabel> = rec
         .instances
@@ -58,8 +59,8 @@ pub fn build(dir: &Path) -> Result<Built> {
         .collect();
     let mut pipeline = Pipeline::new(
         Box::new(detector),
-        Box::new(ColourHistogram::default()),
-        Box::new(LexicalEncoder::default()),
+        Box::new(enc.visual.clone()),
+        Box::new(enc.text.clone()),
         TrackerConfig::default(),
     );
     let mut bad = Vec::new();
@@ -84,8 +85,8 @@ pub fn build(dir: &Path) -> Result<Built> {
             "detector".to_string(),
             "ground-truth (noise on)".to_string(),
         ),
-        ("visual_encoder".to_string(), "colour-histogram".to_string()),
-        ("text_encoder".to_string(), "lexical-hash".to_string()),
+        ("visual_encoder".to_string(), enc.visual.name().to_string()),
+        ("text_encoder".to_string(), enc.text.name().to_string()),
     ]);
     Ok(Built {
         frames: rec.len(),
@@ -111,8 +112,8 @@ pub struct Evaluated {
 }
 
 /// Builds and evaluates.
-pub fn eval(dir: &Path) -> Result<Evaluated> {
-    let built = build(dir)?;
+pub fn eval(dir: &Path, enc: &Encoders) -> Result<Evaluated> {
+    let built = build(dir, enc)?;
     let tp = dir.join("truth.json");
     let text = std::fs::read_to_string(&tp)
         .with_context(|| format!("{}: cannot read the ground truth", tp.display()))?;
@@ -142,13 +143,14 @@ pub fn load_graph(graph: &Path) -> Result<SceneGraph> {
 }
 
 /// The task subgraph of `command` issued at `issued_at` from a saved graph.
-pub fn query(graph: &Path, command: &str, issued_at: f64) -> Result<Subgraph> {
+pub fn query(graph: &Path, command: &str, issued_at: f64, enc: &Encoders) -> Result<Subgraph> {
     let g = load_graph(graph)?;
     Ok(task_subgraph(
         &g,
         command,
         issued_at,
-        &LexicalEncoder::default(),
+        enc.text.as_ref(),
+        enc.image_text.as_deref(),
         &SubgraphConfig::default(),
     )?)
 }

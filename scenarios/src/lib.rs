@@ -1,10 +1,12 @@
 //! # stovsg-scenarios
 //!
 //! Wires the crates together for the `stovsg` command line: rendering a scene to a recording
-//! folder, the arm's kinematics, and the benchmarks (renderer, physics, IK, pick-and-place). Scenario files, the latency link and the episode runner
-//! arrive with issue 6.
+//! folder, the arm's kinematics, scenario files, the latency link, the closed-loop episode runner,
+//! suites and sweeps with their metrics and reports, and the benchmarks (renderer, physics, IK,
+//! pick-and-place, graph, episodes, encoders).
 
 pub mod bench;
+pub mod encoder_bench;
 pub mod episode;
 pub mod execute;
 pub mod generator;

@@ -30,6 +30,20 @@ macro_rules! outln {
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Text encoder: auto (MiniLM when `models/all-MiniLM-L6-v2` is there, else lexical),
+    /// lexical, minilm, or a sentence-transformers ONNX folder.
+    #[arg(long, global = true, default_value = "auto")]
+    text_encoder: String,
+    /// A CLIP-like image encoder's TOML configuration (default: the colour histogram).
+    #[arg(long, global = true)]
+    clip: Option<PathBuf>,
+}
+
+/// The encoders the command line asks for.
+fn encoders(cli_text: &str, clip: Option<&Path>) -> Result<stovsg_perception::learned::Encoders> {
+    let choice: stovsg_perception::learned::TextChoice =
+        cli_text.parse().map_err(anyhow::Error::msg)?;
+    Ok(stovsg_perception::learned::Encoders::load(&choice, clip)?)
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -40,6 +54,15 @@ enum OnOff {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Print the text encoder's embeddings of phrases (and their cosine similarities).
+    Embed {
+        /// Phrases.
+        #[arg(required = true)]
+        texts: Vec<String>,
+        /// Print JSON: the encoder's name and every embedding.
+        #[arg(long)]
+        json: bool,
+    },
     /// Run one scenario episode in closed loop and print its metrics.
     Run {
         /// Scenario file (TOML).
@@ -271,6 +294,16 @@ enum RobotCommand {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Text encoders: open-vocabulary query ranks over the object library and time per label;
+    /// image encoders: time per mask.
+    Encoders {
+        /// Scene rendered for the image-encoder timing.
+        #[arg(long, default_value = "assets/scenes/tabletop.toml")]
+        scene: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Closed-loop episodes: real-time factor and where the time goes, on one thread.
     Episode {
         /// Scenario file.
@@ -361,6 +394,7 @@ fn run() -> Result<()> {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
+    let enc = || encoders(&cli.text_encoder, cli.clip.as_deref());
     match cli.command {
         Command::Sweep {
             suite,
@@ -378,7 +412,7 @@ fn run() -> Result<()> {
                 latencies,
                 seeds,
             };
-            let suite = suite::load(&suite, &overrides)?;
+            let suite = suite::load(&suite, &overrides, &enc()?)?;
             let shard = match shard {
                 Some(s) => sweep::Shard::parse(&s).map_err(anyhow::Error::msg)?,
                 None => sweep::Shard::all(),
@@ -495,7 +529,7 @@ fn run() -> Result<()> {
             json,
         } => {
             let planner = episode::PlannerChoice::parse(&planner).map_err(anyhow::Error::msg)?;
-            let out = episode::run_file(&scenario, planner, latency, seed, record)?;
+            let out = episode::run_file(&scenario, planner, latency, seed, record, enc()?)?;
             if json {
                 outln!("{}", serde_json::to_string(&out.record)?);
             } else {
@@ -647,6 +681,7 @@ fn run() -> Result<()> {
             let s = std::sync::Arc::new(stovsg_scenarios::scenario::Scenario::load(&scenario)?);
             let mut total = stovsg_scenarios::metrics::Profile::default();
             let mut rtf = Vec::new();
+            let encoders = enc()?;
             let t0 = std::time::Instant::now();
             for k in 0..runs.max(1) {
                 let o = episode::run_episode(&episode::EpisodeSpec {
@@ -656,6 +691,7 @@ fn run() -> Result<()> {
                     seed: Some(s.file.scenario.seed + k as u64),
                     index: k,
                     record: None,
+                    encoders: encoders.clone(),
                 });
                 if let Some(f) = o.record.metrics.failure {
                     tracing::warn!(
@@ -754,6 +790,97 @@ fn run() -> Result<()> {
                 );
             }
         }
+        Command::Embed { texts, json } => {
+            let e = enc()?;
+            let vs: Vec<Vec<f32>> = texts
+                .iter()
+                .map(|t| e.text.encode(t))
+                .collect::<Result<_, _>>()?;
+            if json {
+                let items: Vec<_> = texts
+                    .iter()
+                    .zip(&vs)
+                    .map(|(t, v)| serde_json::json!({"text": t, "embedding": v}))
+                    .collect();
+                outln!(
+                    "{}",
+                    serde_json::json!({"encoder": e.text.name(), "dim": vs[0].len(), "embeddings": items})
+                );
+            } else {
+                outln!("encoder: {} ({} dimensions)", e.text.name(), vs[0].len());
+                for (t, v) in texts.iter().zip(&vs) {
+                    let head: Vec<String> = v.iter().take(6).map(|x| format!("{x:+.4}")).collect();
+                    outln!("{t:?}: [{}, ...]", head.join(", "));
+                }
+                if texts.len() > 1 {
+                    outln!("cosine similarity:");
+                    for (i, a) in vs.iter().enumerate() {
+                        let row: Vec<String> = vs
+                            .iter()
+                            .map(|b| format!("{:6.3}", stovsg_perception::tracking::cosine(a, b)))
+                            .collect();
+                        outln!("  {:>3} {}  {:?}", i, row.join(" "), texts[i]);
+                    }
+                }
+            }
+        }
+        Command::Bench {
+            what: BenchCommand::Encoders { scene, json },
+        } => {
+            use stovsg_perception::learned::{SentenceEncoder, models_dir};
+            use stovsg_scenarios::encoder_bench as eb;
+            let labels = eb::library_labels(&assets().join("objects/everyday.toml"))?;
+            let mut text = vec![eb::text_report(
+                &stovsg_perception::features::LexicalEncoder::default(),
+                &labels,
+            )?];
+            match SentenceEncoder::load(&models_dir().join("all-MiniLM-L6-v2")) {
+                Ok(m) => text.push(eb::text_report(&m, &labels)?),
+                Err(e) => tracing::warn!("MiniLM not benchmarked: {e}"),
+            }
+            let mut visual = vec![eb::visual_report(
+                &stovsg_perception::features::ColourHistogram::default(),
+                &scene,
+            )?];
+            if cli.clip.is_some() {
+                visual.push(eb::visual_report(enc()?.visual.as_ref(), &scene)?);
+            }
+            if json {
+                outln!("{}", serde_json::json!({"text": text, "visual": visual}));
+            } else {
+                for r in &text {
+                    outln!(
+                        "{} ({} d): {:.3} ms per new label, {:.2} µs cached; {} of {} queries rank the intended label first (mean rank {:.2})",
+                        r.encoder,
+                        r.dim,
+                        r.label_ms,
+                        r.cached_label_us,
+                        r.top1,
+                        r.queries.len(),
+                        r.mean_rank
+                    );
+                    for q in &r.queries {
+                        let top: Vec<String> =
+                            q.top.iter().map(|(l, s)| format!("{l} {s:.2}")).collect();
+                        outln!(
+                            "  {:34} -> {:7} rank {:2}   top: {}",
+                            format!("{:?}", q.query),
+                            q.intended,
+                            q.rank,
+                            top.join(", ")
+                        );
+                    }
+                }
+                for r in &visual {
+                    outln!(
+                        "{}: {:.3} ms per mask ({} masks)",
+                        r.encoder,
+                        r.mask_ms,
+                        r.masks
+                    );
+                }
+            }
+        }
         Command::Bench {
             what: BenchCommand::Graph { scene, json },
         } => {
@@ -831,7 +958,7 @@ fn run() -> Result<()> {
         Command::Graph {
             what: GraphCommand::Build { frames, out },
         } => {
-            let built = graph_cmd::build(&frames)?;
+            let built = graph_cmd::build(&frames, &enc()?)?;
             std::fs::write(&out, serde_json::to_string(&built)?)
                 .with_context(|| format!("{}: cannot write", out.display()))?;
             outln!(
@@ -855,7 +982,7 @@ fn run() -> Result<()> {
         Command::Graph {
             what: GraphCommand::Eval { frames, json },
         } => {
-            let e = graph_cmd::eval(&frames)?;
+            let e = graph_cmd::eval(&frames, &enc()?)?;
             if json {
                 outln!("{}", serde_json::to_string(&e)?);
             } else {
@@ -887,7 +1014,7 @@ fn run() -> Result<()> {
                         },
                 },
         } => {
-            let s = graph_cmd::query(&graph, &command, issued_at)?;
+            let s = graph_cmd::query(&graph, &command, issued_at, &enc()?)?;
             outln!("{}", serde_json::to_string_pretty(&s)?);
         }
         Command::Robot {

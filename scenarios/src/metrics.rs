@@ -164,8 +164,11 @@ pub struct EpisodeConfig {
     pub sensor_noise: bool,
     /// Detector noise on.
     pub detector_noise: bool,
-    /// Encoder used for text features.
+    /// Encoder of text features (f_txt and the planners' text comparisons).
     pub text_encoder: String,
+    /// Encoder of image features (f_img).
+    #[serde(default)]
+    pub visual_encoder: String,
 }
 
 /// One JSON line of a sweep.

@@ -32,6 +32,8 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
+use stovsg_perception::learned::Encoders;
+
 use crate::episode::{EpisodeSpec, PlannerChoice};
 use crate::generator;
 use crate::scenario::{Scenario, ScenarioError};
@@ -190,11 +192,12 @@ fn err(file: &Path, message: impl Into<String>) -> SuiteError {
 }
 
 /// Resolves `--suite`: a built-in name, a suite file or a folder of scenario files.
-pub fn load(suite: &str, o: &Overrides) -> Result<Suite, SuiteError> {
+/// Episodes use `encoders` for their features and planners.
+pub fn load(suite: &str, o: &Overrides, encoders: &Encoders) -> Result<Suite, SuiteError> {
     let p = PathBuf::from(suite);
     let builtin = builtin_dir().join(format!("{suite}.toml"));
     if p.is_dir() {
-        return from_folder(&p, o);
+        return from_folder(&p, o, encoders);
     }
     let path = if p.is_file() {
         p
@@ -220,7 +223,7 @@ pub fn load(suite: &str, o: &Overrides) -> Result<Suite, SuiteError> {
             .unwrap_or_default();
         err(&path, format!("{at}{}", e.message().trim()))
     })?;
-    from_file(&path, file, o)
+    from_file(&path, file, o, encoders)
 }
 
 fn planners(names: &[String], file: &Path) -> Result<Vec<PlannerChoice>, SuiteError> {
@@ -242,7 +245,12 @@ fn check_latencies(file: &Path, l: &[f64]) -> Result<(), SuiteError> {
     Ok(())
 }
 
-fn from_file(path: &Path, f: SuiteFile, o: &Overrides) -> Result<Suite, SuiteError> {
+fn from_file(
+    path: &Path,
+    f: SuiteFile,
+    o: &Overrides,
+    encoders: &Encoders,
+) -> Result<Suite, SuiteError> {
     let base = path.parent().unwrap_or(Path::new("."));
     let planners = planners(o.planners.as_ref().unwrap_or(&f.suite.planners), path)?;
     let repeats = o.seeds.unwrap_or(f.suite.repeats).max(1);
@@ -290,11 +298,11 @@ fn from_file(path: &Path, f: SuiteFile, o: &Overrides) -> Result<Suite, SuiteErr
     Ok(Suite {
         name: f.suite.name,
         gate: f.gate,
-        episodes: expand(&cells, &planners, repeats),
+        episodes: expand(&cells, &planners, repeats, encoders),
     })
 }
 
-fn from_folder(dir: &Path, o: &Overrides) -> Result<Suite, SuiteError> {
+fn from_folder(dir: &Path, o: &Overrides, encoders: &Encoders) -> Result<Suite, SuiteError> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| err(dir, e.to_string()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -328,7 +336,7 @@ fn from_folder(dir: &Path, o: &Overrides) -> Result<Suite, SuiteError> {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "folder".into()),
         gate: None,
-        episodes: expand(&cells, &planners, o.seeds.unwrap_or(1).max(1)),
+        episodes: expand(&cells, &planners, o.seeds.unwrap_or(1).max(1), encoders),
     })
 }
 
@@ -336,6 +344,7 @@ fn expand(
     cells: &[(Arc<Scenario>, Vec<Option<f64>>)],
     planners: &[PlannerChoice],
     repeats: u32,
+    encoders: &Encoders,
 ) -> Vec<EpisodeSpec> {
     let mut out = Vec::new();
     for (s, latencies) in cells {
@@ -350,6 +359,7 @@ fn expand(
                         seed,
                         index: out.len(),
                         record: None,
+                        encoders: encoders.clone(),
                     });
                 }
             }

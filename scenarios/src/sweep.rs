@@ -115,6 +115,10 @@ pub struct Summary {
     pub suite: String,
     /// Episodes summarised.
     pub episodes: usize,
+    /// The text encoders the episodes used (one, unless shards ran with different models).
+    pub text_encoders: Vec<String>,
+    /// The image encoders the episodes used.
+    pub visual_encoders: Vec<String>,
     /// By planner → family → latency (formatted, s).
     pub cells: BTreeMap<String, BTreeMap<String, BTreeMap<String, Cell>>>,
     /// By planner → family.
@@ -138,6 +142,16 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
         episodes: records.len(),
         ..Default::default()
     };
+    for r in records {
+        for (list, name) in [
+            (&mut s.text_encoders, &r.config.text_encoder),
+            (&mut s.visual_encoders, &r.config.visual_encoder),
+        ] {
+            if !list.contains(name) {
+                list.push(name.clone());
+            }
+        }
+    }
     for r in records {
         let (p, f) = (&r.config.planner, &r.config.family);
         s.cells
@@ -220,7 +234,13 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
 
 /// The summary as Markdown.
 pub fn markdown(s: &Summary) -> String {
-    let mut out = format!("# Sweep `{}`: {} episodes\n\n", s.suite, s.episodes);
+    let mut out = format!(
+        "# Sweep `{}`: {} episodes\n\nEncoders: text {}; image {}.\n\n",
+        s.suite,
+        s.episodes,
+        s.text_encoders.join(", "),
+        s.visual_encoders.join(", ")
+    );
     let planners: Vec<&String> = s.planners.keys().collect();
     let mut families: Vec<&String> = s.families.values().flat_map(|m| m.keys()).collect();
     families.sort();
@@ -576,7 +596,8 @@ mod tests {
                 camera_rate: 10.0,
                 sensor_noise: true,
                 detector_noise: true,
-                text_encoder: "lexical".into(),
+                text_encoder: "lexical-hash".into(),
+                visual_encoder: "colour-histogram".into(),
             },
             metrics: EpisodeMetrics {
                 success: ok,

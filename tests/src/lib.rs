@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 use stovsg_perception::{Intrinsics, Pose};
 
+pub mod chat_server;
+
 /// The repository root (the tests crate sits one level below it).
 pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use stovsg_perception::learned::{Encoders, TextChoice};
 
 use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
 use stovsg_scenarios::metrics::FailureCause;
@@ -94,6 +95,8 @@ fn bad_scenario_files_are_rejected_with_precise_messages() {
 fn the_built_in_occlusion_scenario_separates_the_planners_and_repeats_byte_for_byte() {
     let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");
     let s = Arc::new(Scenario::load(&path).unwrap());
+    // The default encoders (MiniLM once scripts/fetch_models.sh has run).
+    let encoders = Encoders::load(&TextChoice::Auto, None).unwrap();
     let spec = |planner| EpisodeSpec {
         scenario: s.clone(),
         planner,
@@ -101,6 +104,7 @@ fn the_built_in_occlusion_scenario_separates_the_planners_and_repeats_byte_for_b
         seed: None,
         index: 0,
         record: None,
+        encoders: encoders.clone(),
     };
     let aware = run_episode(&spec(PlannerChoice::Grounded));
     let m = &aware.record.metrics;
@@ -138,6 +142,7 @@ fn a_failure_inside_one_episode_is_recorded_and_the_sweep_goes_on() {
             latencies: Some(vec![5.0]),
             seeds: None,
         },
+        &Encoders::lexical(),
     )
     .unwrap();
     assert_eq!(s.episodes.len(), 2);

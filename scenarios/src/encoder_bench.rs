@@ -1,0 +1,184 @@
+//! `stovsg bench encoders`: how open-vocabulary queries rank the object library's labels with each
+//! text encoder ("coffee cup" should find the mug, "citrus" the orange), and what an encoder
+//! costs per node (a detection's label; an image crop).
+
+use std::path::Path;
+use std::time::Instant;
+
+use serde::Serialize;
+use stovsg_perception::features::{TextEncoder, VisualEncoder};
+use stovsg_perception::tracking::cosine;
+
+/// Queries and the label each should rank first. None of them is a label of the library, and
+/// the synonyms the library lists are not used: only the encoder can connect them.
+pub const QUERIES: &[(&str, &str)] = &[
+    ("coffee cup", "mug"),
+    ("citrus", "orange"),
+    ("something to drink coffee from", "mug"),
+    ("a soda", "can"),
+    ("cell phone", "phone"),
+    ("a tool for driving nails", "hammer"),
+    ("tennis ball", "ball"),
+    ("a place to put fruit", "bowl"),
+    ("a sour yellow fruit", "lemon"),
+    ("a long yellow fruit", "banana"),
+    ("a cube", "block"),
+    ("a serving platter", "tray"),
+];
+
+/// One query's outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct QueryRank {
+    /// The query.
+    pub query: String,
+    /// The label it should find.
+    pub intended: String,
+    /// Its rank among the labels (1 = first).
+    pub rank: usize,
+    /// The three best labels with their cosine similarity.
+    pub top: Vec<(String, f64)>,
+}
+
+/// One encoder's figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct TextEncoderReport {
+    /// Encoder name.
+    pub encoder: String,
+    /// Embedding dimension.
+    pub dim: usize,
+    /// Median time to embed one label the first time (ms).
+    pub label_ms: f64,
+    /// Median time per label once the cache has it (µs); what a node costs in the pipeline.
+    pub cached_label_us: f64,
+    /// Queries whose intended label ranks first.
+    pub top1: usize,
+    /// Mean rank of the intended label.
+    pub mean_rank: f64,
+    /// Every query.
+    pub queries: Vec<QueryRank>,
+}
+
+/// One image encoder's cost per node.
+#[derive(Clone, Debug, Serialize)]
+pub struct VisualEncoderReport {
+    /// Encoder name.
+    pub encoder: String,
+    /// Median time per mask of a rendered tabletop frame (ms).
+    pub mask_ms: f64,
+    /// Masks in the frame.
+    pub masks: usize,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// Ranks the labels for every query with `enc` and times it (pass an encoder without a cache:
+/// the first embedding of each label is what is timed as uncached).
+pub fn text_report(enc: &dyn TextEncoder, labels: &[String]) -> anyhow::Result<TextEncoderReport> {
+    let mut times = Vec::new();
+    let mut embedded = Vec::new();
+    for l in labels {
+        let t = Instant::now();
+        let v = enc.encode(l)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        embedded.push((l.clone(), v));
+    }
+    let label_ms = median(times);
+    let cache = stovsg_perception::learned::CachedText::new(EncoderRef(enc));
+    for l in labels {
+        cache.encode(l)?;
+    }
+    let mut cached = Vec::new();
+    for _ in 0..20 {
+        for l in labels {
+            let t = Instant::now();
+            std::hint::black_box(cache.encode(l)?);
+            cached.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    let mut queries = Vec::new();
+    for (q, intended) in QUERIES {
+        let g = enc.encode(q)?;
+        let mut scored: Vec<(String, f64)> = embedded
+            .iter()
+            .map(|(l, v)| (l.clone(), cosine(&g, v)))
+            .collect();
+        scored.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        let rank = scored
+            .iter()
+            .position(|(l, _)| l == intended)
+            .map_or(labels.len() + 1, |p| p + 1);
+        scored.truncate(3);
+        queries.push(QueryRank {
+            query: q.to_string(),
+            intended: intended.to_string(),
+            rank,
+            top: scored,
+        });
+    }
+    Ok(TextEncoderReport {
+        encoder: enc.name().to_string(),
+        dim: embedded.first().map_or(0, |(_, v)| v.len()),
+        label_ms,
+        cached_label_us: median(cached),
+        top1: queries.iter().filter(|q| q.rank == 1).count(),
+        mean_rank: queries.iter().map(|q| q.rank as f64).sum::<f64>() / queries.len() as f64,
+        queries,
+    })
+}
+
+/// A borrowed encoder as an encoder (for the cache timing).
+struct EncoderRef<'a>(&'a dyn TextEncoder);
+
+impl TextEncoder for EncoderRef<'_> {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+    fn encode(&self, text: &str) -> Result<Vec<f32>, stovsg_perception::features::EncodeError> {
+        self.0.encode(text)
+    }
+}
+
+/// The distinct labels of the object library at `path`.
+pub fn library_labels(path: &Path) -> anyhow::Result<Vec<String>> {
+    let mut lib = stovsg_sim::library::ObjectLibrary::new();
+    lib.load(path)?;
+    let mut labels: Vec<String> = lib.iter().map(|k| k.label.clone()).collect();
+    labels.sort();
+    labels.dedup();
+    Ok(labels)
+}
+
+/// Times `enc` on every object mask of a rendered frame of `scene`.
+pub fn visual_report(enc: &dyn VisualEncoder, scene: &Path) -> anyhow::Result<VisualEncoderReport> {
+    use stovsg_perception::lifting::Mask;
+    let spec = stovsg_sim::Scene::load(scene)?;
+    let mut sim = stovsg_robot::SimScene::new(&spec)?;
+    sim.step_until(0.3);
+    let mut r = stovsg_sim::Renderer::new(spec.camera.intrinsics)?;
+    let sensor =
+        stovsg_sim::RgbdSensor::new(spec.camera, stovsg_sim::SensorNoise::default(), spec.seed);
+    let frame = sensor.capture(&mut r, &sim.world, 0)?;
+    let ids = frame.ids.clone().unwrap_or_default();
+    let k = frame.intrinsics;
+    let masks: Vec<Mask> = Mask::all_from_ids(&ids, k.width, k.height)
+        .into_iter()
+        .filter(|(id, _)| *id > 1)
+        .map(|(_, m)| m)
+        .collect();
+    let mut times = Vec::new();
+    for _ in 0..10 {
+        for m in &masks {
+            let t = Instant::now();
+            std::hint::black_box(enc.encode(&frame, m)?);
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    Ok(VisualEncoderReport {
+        encoder: enc.name().to_string(),
+        mask_ms: median(times),
+        masks: masks.len(),
+    })
+}
