@@ -5,6 +5,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use serde::Serialize;
+use stovsg_perception::detector::Detector;
 use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
 use stovsg_perception::eval::{EvalConfig, EvalReport, TrueFrame, evaluate};
 use stovsg_perception::graph::SceneGraph;
@@ -13,6 +14,7 @@ use stovsg_perception::pipeline::Pipeline;
 use stovsg_perception::recording::RecordingReader;
 use stovsg_perception::subgraph::{Subgraph, SubgraphConfig, task_subgraph};
 use stovsg_perception::tracking::TrackerConfig;
+use stovsg_planner::{DescConfig, LvlmConfig, LvlmDetector};
 
 /// Labels of instances that are not objects for the graph (the table and the robot's links).
 pub const NOT_OBJECTS: [&str; 4] = ["table", "robot arm", "gripper", "robot base"];
@@ -32,10 +34,10 @@ pub struct Built {
     pub components: HashMap<String, String>,
 }
 
-/// Builds the scene graph of a recording with the ground-truth detector (noise on, seeded with
-/// the recording's seed).
-/// Builds the graph of the recording in `dir` with `enc`.
-pub fn build(dir: &Path, enc: &Encoders) -> Result<Built> {
+/// Builds the scene graph of the recording in `dir` with the encoders `enc`, and the
+/// detection–description LVLM on the server of `lvlm` when given, else the ground-truth detector
+/// (noise on, seeded with the recording's seed).
+pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Built> {
     let rec = RecordingReader::open(dir)?;
     let labels: HashMap<u32, InstanceLabel> = rec
         .instances
@@ -57,8 +59,16 @@ pub fn build(dir: &Path, enc: &Encoders) -> Result<Built> {
         .filter(|i| NOT_OBJECTS.contains(&i.label.as_str()))
         .map(|i| i.id)
         .collect();
+    let detector: Box<dyn Detector> = match lvlm {
+        Some(c) => Box::new(LvlmDetector::new(DescConfig::new(c.clone()))?),
+        None => Box::new(detector),
+    };
+    let detector_name = match lvlm {
+        Some(_) => detector.name().to_string(),
+        None => "ground-truth (noise on)".to_string(),
+    };
     let mut pipeline = Pipeline::new(
-        Box::new(detector),
+        detector,
         Box::new(enc.visual.clone()),
         Box::new(enc.text.clone()),
         TrackerConfig::default(),
@@ -81,10 +91,7 @@ pub fn build(dir: &Path, enc: &Encoders) -> Result<Built> {
     let graph = SceneGraph::new(pipeline.graphs().to_vec());
     let skipped = graph.frames.iter().map(|g| g.skipped.len()).sum();
     let components = HashMap::from([
-        (
-            "detector".to_string(),
-            "ground-truth (noise on)".to_string(),
-        ),
+        ("detector".to_string(), detector_name),
         ("visual_encoder".to_string(), enc.visual.name().to_string()),
         ("text_encoder".to_string(), enc.text.name().to_string()),
     ]);
@@ -112,8 +119,8 @@ pub struct Evaluated {
 }
 
 /// Builds and evaluates.
-pub fn eval(dir: &Path, enc: &Encoders) -> Result<Evaluated> {
-    let built = build(dir, enc)?;
+pub fn eval(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Evaluated> {
+    let built = build(dir, enc, lvlm)?;
     let tp = dir.join("truth.json");
     let text = std::fs::read_to_string(&tp)
         .with_context(|| format!("{}: cannot read the ground truth", tp.display()))?;

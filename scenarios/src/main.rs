@@ -222,6 +222,10 @@ enum GraphCommand {
         /// Output file.
         #[arg(long, default_value = "graph.json")]
         out: PathBuf,
+        /// Detector: gt (the recording's ground truth with the noise model) or lvlm (the
+        /// detection–description model on the server of STOVSG_LVLM_*).
+        #[arg(long, default_value = "gt")]
+        detector: String,
     },
     /// Build the graph and score it against the recording's truth.json.
     Eval {
@@ -956,9 +960,19 @@ fn run() -> Result<()> {
             outln!("{}", serde_json::to_string_pretty(&plan)?);
         }
         Command::Graph {
-            what: GraphCommand::Build { frames, out },
+            what:
+                GraphCommand::Build {
+                    frames,
+                    out,
+                    detector,
+                },
         } => {
-            let built = graph_cmd::build(&frames, &enc()?)?;
+            let lvlm = match detector.as_str() {
+                "gt" => None,
+                "lvlm" => Some(stovsg_planner::LvlmConfig::from_env()?),
+                other => bail!("--detector: unknown detector `{other}` (gt or lvlm)"),
+            };
+            let built = graph_cmd::build(&frames, &enc()?, lvlm.as_ref())?;
             std::fs::write(&out, serde_json::to_string(&built)?)
                 .with_context(|| format!("{}: cannot write", out.display()))?;
             outln!(
@@ -982,7 +996,7 @@ fn run() -> Result<()> {
         Command::Graph {
             what: GraphCommand::Eval { frames, json },
         } => {
-            let e = graph_cmd::eval(&frames, &enc()?)?;
+            let e = graph_cmd::eval(&frames, &enc()?, None)?;
             if json {
                 outln!("{}", serde_json::to_string(&e)?);
             } else {
