@@ -15,6 +15,7 @@ pub mod sim_arm;
 pub mod sim_backend;
 pub mod skills;
 pub mod trajectory;
+pub mod xarm;
 
 pub use backend::{GripperState, RobotBackend, RobotError};
 pub use error::{KinematicsError, ModelError};
