@@ -99,12 +99,27 @@ fn is_round(shape: &stovsg_sim::Shape) -> bool {
     matches!(shape, stovsg_sim::Shape::Sphere { .. })
 }
 
-/// Runs `trials` randomised trials with `seed`; `progress` is called after each.
+/// Runs `trials` randomised trials with `seed` on the simulated arm; `progress` is called after
+/// each.
 pub fn run(
     assets: &Path,
     trials: usize,
     seed: u64,
+    progress: impl FnMut(usize),
+) -> Result<PickReport, ModelError> {
+    run_with(assets, trials, seed, progress, |trial, model| {
+        Ok(trial.run_on_sim(model))
+    })
+}
+
+/// Runs the same trials as [`run`], each executed by `execute` (e.g. through the xArm driver
+/// and emulator).
+pub fn run_with(
+    assets: &Path,
+    trials: usize,
+    seed: u64,
     mut progress: impl FnMut(usize),
+    mut execute: impl FnMut(PreparedTrial, &RobotModel) -> Result<TrialResult, ModelError>,
 ) -> Result<PickReport, ModelError> {
     let model = RobotModel::xarm6(assets)?;
     let mut library = ObjectLibrary::new();
@@ -117,7 +132,8 @@ pub fn run(
     for trial in 0..trials {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(trial as u64);
-        results.push(one_trial(&model, &library, trial, &mut rng)?);
+        let prepared = prepare(&model, &library, trial, &mut rng)?;
+        results.push(execute(prepared, &model)?);
         progress(trial + 1);
     }
     let successes = results.iter().filter(|r| r.success).count();
@@ -167,12 +183,36 @@ fn sample_xy(rng: &mut ChaCha8Rng, taken: &[Vec3], clearance: f32) -> Option<Vec
     None
 }
 
-fn one_trial(
+/// A trial set up and settled, not yet run: its world with the arm, and what a perfect
+/// perception would ground.
+pub struct PreparedTrial {
+    /// The world and the arm.
+    pub backend: SimBackend,
+    /// Trial index.
+    pub trial: usize,
+    kind_name: &'static str,
+    target_kind: stovsg_sim::ObjectKind,
+    /// The target (first) and the distractors.
+    pub ids: Vec<InstanceId>,
+    before: Vec<Pose>,
+    /// Target centroid (m).
+    pub centroid: [f64; 3],
+    /// Target extents along its footprint axes, and height (m).
+    pub size: [f64; 3],
+    /// Footprint yaw (rad).
+    pub yaw: f64,
+    /// Where to place it (m).
+    pub destination: [f64; 3],
+    /// The skill settings.
+    pub config: SkillConfig,
+}
+
+fn prepare(
     model: &RobotModel,
     library: &ObjectLibrary,
     trial: usize,
     rng: &mut ChaCha8Rng,
-) -> Result<TrialResult, ModelError> {
+) -> Result<PreparedTrial, ModelError> {
     let kind_name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
     let missing = |name: &str| ModelError::Invalid {
         file: "assets/objects/everyday.toml".into(),
@@ -292,79 +332,185 @@ fn one_trial(
         truth.aabb_max.z - truth.aabb_min.z,
     );
     let destination = [dest.x as f64, dest.y as f64, config.table_z];
-    let kin = Kinematics::new(model);
-    let t0 = backend.world.time();
-    let mut exec = SkillExecutor::new(backend, model, config);
-    let c = centroid.to_array();
-    let s = size;
-    // Run the sequence step by step so the slip during transport can be measured.
-    let tool_rel = |exec: &mut SkillExecutor<SimBackend>| -> Option<Vec3> {
-        let q = exec.backend.current_joint_positions().ok()?;
-        let tcp = crate::model::to_pose(&kin.fk(&q).ok()?);
-        let obj = exec.backend.world.pose(ids[0])?;
-        Some(tcp.inverse().transform_point(obj.translation))
-    };
+    Ok(PreparedTrial {
+        backend,
+        trial,
+        kind_name,
+        target_kind,
+        ids,
+        before,
+        centroid: centroid.to_array(),
+        size,
+        yaw: footprint_yaw,
+        destination,
+        config,
+    })
+}
+
+/// The skill sequence of a trial on any backend; `object_in_tool` gives the target's position
+/// in the tool frame (for the slip during transport). Returns the outcome and the slip (m).
+pub fn execute<B: RobotBackend>(
+    exec: &mut SkillExecutor<B>,
+    t: &PreparedTrialPlan,
+    object_in_tool: &mut dyn FnMut(&mut SkillExecutor<B>) -> Option<Vec3>,
+) -> (Result<(), crate::skills::SkillError>, f64) {
     let mut slip = 0.0;
     let outcome = (|| {
-        exec.approach_oriented(c, s, footprint_yaw)?;
-        exec.descend(c, s)?;
+        exec.approach_oriented(t.centroid, t.size, t.yaw)?;
+        exec.descend(t.centroid, t.size)?;
         exec.grasp()?;
         exec.lift()?;
-        let a = tool_rel(&mut exec);
-        exec.transport(destination)?;
-        let b = tool_rel(&mut exec);
+        let a = object_in_tool(exec);
+        exec.transport(t.destination)?;
+        let b = object_in_tool(exec);
         if let (Some(a), Some(b)) = (a, b) {
             slip = a.distance(b) as f64;
         }
-        exec.place(destination)?;
+        exec.place(t.destination)?;
         exec.release()?;
         exec.retreat()?;
         exec.home()
     })();
-    let mut backend = exec.backend;
-    backend.run_for(0.5);
-    let after: Vec<Pose> = ids
-        .iter()
-        .map(|id| backend.world.pose(*id).expect("pose"))
-        .collect();
-    let end = backend.world.state(ids[0]).expect("target");
-    let bottom = Vec3::new(
-        (end.aabb_min.x + end.aabb_max.x) / 2.0,
-        (end.aabb_min.y + end.aabb_max.y) / 2.0,
-        end.aabb_min.z,
-    );
-    let placement_error = bottom.distance(Vec3::new(dest.x, dest.y, 0.0)) as f64;
-    let disturbance = before[1..]
-        .iter()
-        .zip(&after[1..])
-        .map(|(a, b)| a.translation.distance(b.translation) as f64)
-        .fold(0.0, f64::max);
-    let failure = match outcome {
-        Err(e) => Some(e.to_string()),
-        Ok(()) if placement_error > 0.02 => Some(format!(
-            "misplaced: {placement_error:.3} m from the destination"
-        )),
-        Ok(()) if !is_round(&target_kind.shape) && upright(&before[0]) && !upright(&after[0]) => {
-            Some("toppled: the object ended not upright".to_string())
+    (outcome, slip)
+}
+
+/// What [`execute`] needs of a trial.
+#[derive(Clone, Copy, Debug)]
+pub struct PreparedTrialPlan {
+    /// Target centroid (m).
+    pub centroid: [f64; 3],
+    /// Target size along its footprint (m).
+    pub size: [f64; 3],
+    /// Footprint yaw (rad).
+    pub yaw: f64,
+    /// Destination (m).
+    pub destination: [f64; 3],
+}
+
+impl PreparedTrial {
+    /// The grounded arguments of the trial's skills.
+    pub fn plan(&self) -> PreparedTrialPlan {
+        PreparedTrialPlan {
+            centroid: self.centroid,
+            size: self.size,
+            yaw: self.yaw,
+            destination: self.destination,
         }
-        Ok(()) if disturbance > 0.01 => Some(format!(
-            "disturbed: another object moved {disturbance:.3} m"
-        )),
-        Ok(()) if slip > 0.01 => Some(format!(
-            "slipped: {slip:.3} m in the fingers during transport"
-        )),
-        Ok(()) => None,
-    };
-    Ok(TrialResult {
-        trial,
-        object: kind_name.to_string(),
-        success: failure.is_none(),
-        failure,
-        placement_error,
-        disturbance,
-        slip,
-        sim_time: backend.world.time() - t0,
-    })
+    }
+
+    /// Runs the trial on the simulated arm directly.
+    pub fn run_on_sim(self, model: &RobotModel) -> TrialResult {
+        let kin = Kinematics::new(model);
+        let target = self.ids[0];
+        let plan = self.plan();
+        let (backend, judge) = self.split();
+        let t0 = backend.world.time();
+        let mut exec = SkillExecutor::new(backend, model, judge.config.clone());
+        let mut tool_rel = |exec: &mut SkillExecutor<SimBackend>| -> Option<Vec3> {
+            let q = exec.backend.current_joint_positions().ok()?;
+            let tcp = crate::model::to_pose(&kin.fk(&q).ok()?);
+            let obj = exec.backend.world.pose(target)?;
+            Some(tcp.inverse().transform_point(obj.translation))
+        };
+        let (outcome, slip) = execute(&mut exec, &plan, &mut tool_rel);
+        judge.judge(exec.backend, outcome, slip, t0)
+    }
+
+    /// The world, and what judging the trial afterwards needs.
+    pub fn split(self) -> (SimBackend, TrialJudge) {
+        (
+            self.backend,
+            TrialJudge {
+                trial: self.trial,
+                kind_name: self.kind_name,
+                target_kind: self.target_kind,
+                ids: self.ids,
+                before: self.before,
+                destination: self.destination,
+                config: self.config,
+            },
+        )
+    }
+}
+
+/// Judges a trial from the world after it.
+pub struct TrialJudge {
+    trial: usize,
+    kind_name: &'static str,
+    target_kind: stovsg_sim::ObjectKind,
+    ids: Vec<InstanceId>,
+    before: Vec<Pose>,
+    destination: [f64; 3],
+    /// The skill settings.
+    pub config: SkillConfig,
+}
+
+impl TrialJudge {
+    /// Settles the world for 0.5 s and judges the placement, toppling, disturbance and slip;
+    /// `t0` is the simulated time the trial started at.
+    pub fn judge(
+        self,
+        mut backend: SimBackend,
+        outcome: Result<(), crate::skills::SkillError>,
+        slip: f64,
+        t0: f64,
+    ) -> TrialResult {
+        let TrialJudge {
+            trial,
+            kind_name,
+            target_kind,
+            ids,
+            before,
+            destination,
+            ..
+        } = self;
+        let dest = Vec3::new(destination[0] as f32, destination[1] as f32, 0.0);
+        backend.run_for(0.5);
+        let after: Vec<Pose> = ids
+            .iter()
+            .map(|id| backend.world.pose(*id).expect("pose"))
+            .collect();
+        let end = backend.world.state(ids[0]).expect("target");
+        let bottom = Vec3::new(
+            (end.aabb_min.x + end.aabb_max.x) / 2.0,
+            (end.aabb_min.y + end.aabb_max.y) / 2.0,
+            end.aabb_min.z,
+        );
+        let placement_error = bottom.distance(Vec3::new(dest.x, dest.y, 0.0)) as f64;
+        let disturbance = before[1..]
+            .iter()
+            .zip(&after[1..])
+            .map(|(a, b)| a.translation.distance(b.translation) as f64)
+            .fold(0.0, f64::max);
+        let failure = match outcome {
+            Err(e) => Some(e.to_string()),
+            Ok(()) if placement_error > 0.02 => Some(format!(
+                "misplaced: {placement_error:.3} m from the destination"
+            )),
+            Ok(())
+                if !is_round(&target_kind.shape) && upright(&before[0]) && !upright(&after[0]) =>
+            {
+                Some("toppled: the object ended not upright".to_string())
+            }
+            Ok(()) if disturbance > 0.01 => Some(format!(
+                "disturbed: another object moved {disturbance:.3} m"
+            )),
+            Ok(()) if slip > 0.01 => Some(format!(
+                "slipped: {slip:.3} m in the fingers during transport"
+            )),
+            Ok(()) => None,
+        };
+        TrialResult {
+            trial,
+            object: kind_name.to_string(),
+            success: failure.is_none(),
+            failure,
+            placement_error,
+            disturbance,
+            slip,
+            sim_time: backend.world.time() - t0,
+        }
+    }
 }
 
 fn rest_pose(kind: &stovsg_sim::ObjectKind, at: Vec3, rpy: [f32; 3]) -> Pose {
