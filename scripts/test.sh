@@ -18,6 +18,8 @@ scripts/fetch_models.sh
 cargo fmt --all -- --check
 cargo clippy --release --workspace --all-targets -- -D warnings
 cargo test --release --workspace
+# UFACTORY's official Python SDK (PyPI xarm-python-sdk, in .venv) drives `stovsg emulator`.
+scripts/xarm_sdk_check.sh
 # The latency-robustness regression gate: the built-in `ci` suite (442 closed-loop episodes,
 # about 7–8 minutes on 2 cores); fails when the latency-aware planner drops below its thresholds,
 # the naive one rises above its own, or the zero-latency controls fail.

@@ -119,6 +119,8 @@ pub struct EpisodeOutcome {
     pub record: EpisodeRecord,
     /// Wall-clock profile.
     pub profile: Profile,
+    /// The validated plan, when the planner gave one (for running it on another backend).
+    pub plan: Option<Plan>,
 }
 
 thread_local! {
@@ -251,8 +253,17 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
         ..Default::default()
     };
     let mut profile = Profile::default();
+    let mut plan = None;
     let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        closed_loop(spec, &down, &up, seed, &mut metrics, &mut profile)
+        closed_loop(
+            spec,
+            &down,
+            &up,
+            seed,
+            &mut metrics,
+            &mut profile,
+            &mut plan,
+        )
     }));
     let failed = match run {
         Ok(Ok(())) => None,
@@ -281,6 +292,7 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
             metrics,
         },
         profile,
+        plan,
     }
 }
 
@@ -331,6 +343,7 @@ fn closed_loop(
     seed: u64,
     m: &mut EpisodeMetrics,
     profile: &mut Profile,
+    plan_out: &mut Option<Plan>,
 ) -> Result<(), String> {
     let s = &spec.scenario;
     let scene: Scene = s.build(down, up).map_err(|e| e.to_string())?;
@@ -495,6 +508,7 @@ fn closed_loop(
         }
     };
     m.plan = serde_json::to_value(plan_summary(&plan)).ok();
+    *plan_out = Some(plan.clone());
     // Execute while the scene keeps evolving.
     let SimScene { world, arm, model } = sim;
     let model = model.ok_or("the scene has no robot model")?;

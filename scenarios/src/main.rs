@@ -82,6 +82,56 @@ enum Command {
         /// Print the JSON record instead of a summary.
         #[arg(long)]
         json: bool,
+        /// Where the plan runs after the closed-loop episode: `sim` (only the simulated arm) or
+        /// `xarm` (then also on the xArm controller at --xarm-host, real or `stovsg emulator`).
+        #[arg(long, default_value = "sim")]
+        backend: String,
+        /// The xArm controller's address (with --backend xarm).
+        #[arg(long)]
+        xarm_host: Option<String>,
+        /// Its command port.
+        #[arg(long, default_value_t = 502)]
+        xarm_port: u16,
+        /// Its rich report port.
+        #[arg(long, default_value_t = 30002)]
+        xarm_report_port: u16,
+        /// Stream trajectories in servo mode instead of point-to-point moves.
+        #[arg(long)]
+        xarm_servo: bool,
+    },
+    /// Serve the xArm controller's TCP protocol (command and report ports) in front of the
+    /// simulated arm of a scene, for the xArm driver or UFACTORY's Python SDK.
+    Emulator {
+        /// Address to bind (loopback unless told otherwise).
+        #[arg(long, default_value = "127.0.0.1")]
+        bind: std::net::IpAddr,
+        /// Command port (the controller's is 502, which needs privileges below 1024).
+        #[arg(long, default_value_t = 502)]
+        port: u16,
+        /// Report port (default: the standard port of the report type: 30001/30002/30003).
+        #[arg(long)]
+        report_port: Option<u16>,
+        /// Report stream: rich (the SDK's default), normal or real.
+        #[arg(long, default_value = "rich")]
+        report_type: String,
+        /// Report frames per second.
+        #[arg(long, default_value_t = 10.0)]
+        report_hz: f64,
+        /// Scene with a [robot].
+        #[arg(long, default_value = "assets/scenes/tabletop.toml")]
+        scene: PathBuf,
+        /// Or a scenario file: its scene with its objects (and scripted events, from time 0).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Simulated seconds per wall-clock second.
+        #[arg(long, default_value_t = 1.0)]
+        time_scale: f64,
+        /// Clients per port.
+        #[arg(long, default_value_t = 4)]
+        max_clients: usize,
+        /// Stop after this many seconds (default: run until killed).
+        #[arg(long)]
+        duration: Option<f64>,
     },
     /// Run a suite of episodes in parallel and write per-episode JSON lines, summaries and plots.
     Sweep {
@@ -524,6 +574,64 @@ fn run() -> Result<()> {
                 outln!("{}", f.display());
             }
         }
+        Command::Emulator {
+            bind,
+            port,
+            report_port,
+            report_type,
+            report_hz,
+            scene,
+            scenario,
+            time_scale,
+            max_clients,
+            duration,
+        } => {
+            use stovsg_robot::xarm::{Controller, Emulator, EmulatorConfig, ReportKind};
+            let kind = match report_type.as_str() {
+                "rich" => ReportKind::Rich,
+                "normal" => ReportKind::Normal,
+                "real" => ReportKind::Real,
+                other => bail!("--report-type: `{other}` is not rich, normal or real"),
+            };
+            if !(time_scale.is_finite() && time_scale > 0.0) {
+                bail!("--time-scale: expected a positive number, got {time_scale}");
+            }
+            let (controller, source) = match &scenario {
+                Some(path) => {
+                    let s = stovsg_scenarios::scenario::Scenario::load(path)?;
+                    let (down, up) = episode::episode_link(&s, None);
+                    let spec = s.build(&down, &up)?;
+                    (Controller::for_scene(&spec)?, path.display().to_string())
+                }
+                None => (Controller::from_scene(&scene)?, scene.display().to_string()),
+            };
+            let cfg = EmulatorConfig {
+                bind,
+                port,
+                report_port: report_port.unwrap_or(kind.port()),
+                report_kind: kind,
+                report_hz,
+                max_clients,
+                time_scale,
+            };
+            let em = Emulator::start(controller, &cfg)
+                .with_context(|| format!("binding {bind}:{port} and {bind}:{}", cfg.report_port))?;
+            outln!(
+                "xArm emulator: commands on {}, {:?} reports on {} ({} Hz), scene {}, time scale {}",
+                em.command_addr,
+                kind,
+                em.report_addr,
+                report_hz,
+                source,
+                time_scale
+            );
+            let t0 = std::time::Instant::now();
+            while duration.is_none_or(|d| t0.elapsed().as_secs_f64() < d) {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+            }
+            let c = em.shutdown();
+            outln!("stopped at {:.2} s simulated", c.sim_time());
+        }
         Command::Run {
             scenario,
             planner,
@@ -531,9 +639,57 @@ fn run() -> Result<()> {
             seed,
             record,
             json,
+            backend,
+            xarm_host,
+            xarm_port,
+            xarm_report_port,
+            xarm_servo,
         } => {
             let planner = episode::PlannerChoice::parse(&planner).map_err(anyhow::Error::msg)?;
+            let xarm = match (backend.as_str(), xarm_host) {
+                ("sim", _) => None,
+                ("xarm", Some(host)) => Some(stovsg_robot::xarm::DriverConfig {
+                    port: xarm_port,
+                    report_port: xarm_report_port,
+                    motion: if xarm_servo {
+                        stovsg_robot::xarm::driver::MotionMode::Servo
+                    } else {
+                        stovsg_robot::xarm::driver::MotionMode::PointToPoint
+                    },
+                    ..stovsg_robot::xarm::DriverConfig::new(&host)
+                }),
+                ("xarm", None) => bail!("--backend xarm needs --xarm-host"),
+                (other, _) => bail!("--backend: `{other}` is not sim or xarm"),
+            };
             let out = episode::run_file(&scenario, planner, latency, seed, record, enc()?)?;
+            if let Some(cfg) = xarm {
+                let plan = out.plan.clone().ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "no plan to run on the xArm: {}",
+                        out.record
+                            .metrics
+                            .failure_detail
+                            .clone()
+                            .unwrap_or_default()
+                    )
+                })?;
+                let model = stovsg_robot::RobotModel::xarm6(&assets())?;
+                let host = cfg.host.clone();
+                let driver = stovsg_robot::xarm::XArmDriver::connect(cfg, &model)
+                    .with_context(|| format!("connecting to the xArm at {host}"))?;
+                let mut exec = stovsg_robot::SkillExecutor::new(
+                    driver,
+                    &model,
+                    stovsg_robot::SkillConfig::default(),
+                );
+                let result =
+                    stovsg_scenarios::execute::execute(&plan, &mut exec).and_then(|()| exec.home());
+                match &result {
+                    Ok(()) => outln!("xArm at {host}: the plan ran to its end"),
+                    Err(e) => outln!("xArm at {host}: the plan stopped: {e}"),
+                }
+                result.with_context(|| format!("running the plan on the xArm at {host}"))?;
+            }
             if json {
                 outln!("{}", serde_json::to_string(&out.record)?);
             } else {

@@ -394,3 +394,88 @@ fn graph_build_eval_and_query_on_a_rendered_recording() {
         "{err}"
     );
 }
+
+#[test]
+fn run_with_the_xarm_backend_executes_the_plan_through_the_emulator() {
+    use std::io::{BufRead, BufReader};
+    let dir = tempfile::tempdir().unwrap();
+    let o = stovsg(&[
+        "generate",
+        "--family",
+        "control",
+        "--count",
+        "1",
+        "--seed",
+        "3",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let scenario = String::from_utf8_lossy(&o.stdout).trim().to_string();
+    // The emulator in front of the same scenario's scene, on free ports.
+    let mut em = Command::new(env!("CARGO_BIN_EXE_stovsg"))
+        .args([
+            "emulator",
+            "--port",
+            "0",
+            "--report-port",
+            "0",
+            "--time-scale",
+            "4",
+            "--duration",
+            "120",
+            "--scenario",
+            &scenario,
+        ])
+        .current_dir(root())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(em.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    // "xArm emulator: commands on 127.0.0.1:P, Rich reports on 127.0.0.1:R (...)"
+    let port_after = |key: &str| -> String {
+        let rest = &line[line.find(key).unwrap() + key.len()..];
+        rest.split(|c: char| !c.is_ascii_digit() && c != '.' && c != ':')
+            .next()
+            .unwrap()
+            .rsplit(':')
+            .next()
+            .unwrap()
+            .to_string()
+    };
+    let (p, r) = (port_after("commands on "), port_after("reports on "));
+    let o = stovsg(&[
+        "--text-encoder",
+        "lexical",
+        "run",
+        &scenario,
+        "--backend",
+        "xarm",
+        "--xarm-host",
+        "127.0.0.1",
+        "--xarm-port",
+        &p,
+        "--xarm-report-port",
+        &r,
+    ]);
+    let _ = em.kill();
+    let _ = em.wait();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        out.contains("xArm at 127.0.0.1: the plan ran to its end"),
+        "{out}"
+    );
+    // Without a host, or with an unknown backend: a clear error before anything runs.
+    let o = stovsg(&["run", &scenario, "--backend", "xarm"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--backend xarm needs --xarm-host"));
+    let o = stovsg(&["run", &scenario, "--backend", "ur5"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("`ur5` is not sim or xarm"));
+}

@@ -86,9 +86,17 @@ impl Controller {
             message,
         };
         let spec = stovsg_sim::Scene::load(scene).map_err(|e| invalid(e.to_string()))?;
-        let sim = crate::scene_robot::SimScene::new(&spec)?;
+        Self::for_scene(&spec)
+    }
+
+    /// A controller for the robot of a loaded scene (which must have a `[robot]`).
+    pub fn for_scene(spec: &stovsg_sim::Scene) -> Result<Self, crate::error::ModelError> {
+        let sim = crate::scene_robot::SimScene::new(spec)?;
         let (Some(arm), Some(model)) = (sim.arm, sim.model) else {
-            return Err(invalid("the scene has no [robot]".into()));
+            return Err(crate::error::ModelError::Invalid {
+                file: spec.source.clone().into(),
+                message: "the scene has no [robot]".into(),
+            });
         };
         let backend = SimBackend::new(sim.world, arm, limit_of(&model));
         Ok(Self::new(backend, &model))

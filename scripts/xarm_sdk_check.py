@@ -1,0 +1,63 @@
+#!/usr/bin/env python3
+"""UFACTORY's official xArm Python SDK (xarm-python-sdk from PyPI) driving `stovsg emulator`:
+connect, clean errors and warnings, enable, set mode and state, several joint moves with
+wait=True whose read-back angles must match within 0.5 degrees, a TCP pose read, and the gripper
+enabled, opened and closed with waits. Exits non-zero, naming the step, on any failure.
+
+usage: xarm_sdk_check.py HOST COMMAND_PORT
+The SDK hard-codes the command port 502; this script overrides that constant before connecting.
+The report port is the standard 30002 (the SDK picks its report parser by that number).
+"""
+
+import json
+import sys
+
+from xarm.core.config.x_config import XCONF
+
+host, port = sys.argv[1], int(sys.argv[2])
+XCONF.SocketConf.TCP_CONTROL_PORT = port
+from xarm.wrapper import XArmAPI  # noqa: E402  (after the port override)
+
+steps = []
+
+
+def check(name, ok, detail=""):
+    steps.append({"step": name, "ok": bool(ok), "detail": detail})
+    if not ok:
+        print(json.dumps({"steps": steps}, indent=1))
+        sys.exit(f"xarm_sdk_check: {name} failed: {detail}")
+
+
+arm = XArmAPI(host, is_radian=False, forbid_uds=True)
+check("connect", arm.connected, f"version {arm.version}")
+check("clean_error", arm.clean_error() == 0)
+check("clean_warn", arm.clean_warn() == 0)
+check("motion_enable", arm.motion_enable(enable=True) == 0)
+check("set_mode(0)", arm.set_mode(0) == 0)
+check("set_state(0)", arm.set_state(state=0) == 0)
+targets = [
+    [10, -10, -20, 0, 30, 0],
+    [0, -30, -40, 0, 60, 0],
+    [-15, -20, -30, 10, 50, 20],
+    [0, -34, -57, 0, 92, 0],
+]
+for t in targets:
+    code = arm.set_servo_angle(angle=t, speed=60, mvacc=600, wait=True)
+    check(f"set_servo_angle({t}, wait=True)", code == 0, f"code {code}")
+    code, angles = arm.get_servo_angle()
+    err = max(abs(a - b) for a, b in zip(angles[:6], t))
+    check(f"get_servo_angle after {t}", code == 0 and err <= 0.5, f"code {code}, angles {angles}, error {err:.3f} deg")
+code, pose = arm.get_position()
+check("get_position", code == 0 and len(pose) == 6 and abs(pose[0]) < 1000, f"code {code}, pose {pose}")
+check("set_gripper_enable", arm.set_gripper_enable(True) == 0)
+check("set_gripper_mode(0)", arm.set_gripper_mode(0) == 0)
+code = arm.set_gripper_position(850, wait=True)
+check("set_gripper_position(850, wait=True)", code == 0, f"code {code}")
+code, p = arm.get_gripper_position()
+check("get_gripper_position (open)", code == 0 and abs(p - 850) <= 10, f"code {code}, position {p}")
+code = arm.set_gripper_position(0, wait=True)
+check("set_gripper_position(0, wait=True)", code == 0, f"code {code}")
+code, p = arm.get_gripper_position()
+check("get_gripper_position (closed)", code == 0 and abs(p) <= 10, f"code {code}, position {p}")
+arm.disconnect()
+print(json.dumps({"ok": True, "steps": steps}))
