@@ -94,7 +94,7 @@ impl Controller {
         let sim = crate::scene_robot::SimScene::new(spec)?;
         let (Some(arm), Some(model)) = (sim.arm, sim.model) else {
             return Err(crate::error::ModelError::Invalid {
-                file: spec.source.clone().into(),
+                file: spec.source.clone(),
                 message: "the scene has no [robot]".into(),
             });
         };
