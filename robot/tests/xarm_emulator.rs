@@ -8,14 +8,15 @@ use std::net::{TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use stovsg_robot::pick_bench::{self, execute};
+use stovsg_robot::pick_bench;
 use stovsg_robot::trajectory::joint_move;
 use stovsg_robot::xarm::Controller;
 use stovsg_robot::xarm::command::Command;
 use stovsg_robot::xarm::driver::{DriverConfig, MotionMode, XArmDriver, XArmError};
 use stovsg_robot::xarm::emulator::{Emulator, EmulatorConfig};
+use stovsg_robot::xarm::pick::trial_through_emulator;
 use stovsg_robot::xarm::wire::{FrameReader, RawFrame, Response, STATUS_INVALID};
-use stovsg_robot::{Kinematics, RobotBackend, RobotError, RobotModel, SkillExecutor};
+use stovsg_robot::{RobotBackend, RobotError, RobotModel};
 
 fn assets() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets")
@@ -53,26 +54,7 @@ fn pick_and_place_through_tcp_matches_the_direct_sim_backend() {
         trials,
         1,
         |_| {},
-        |trial, model| {
-            let plan = trial.plan();
-            let target = trial.ids[0];
-            let (backend, judge) = trial.split();
-            let t0 = backend.world.time();
-            let em = Emulator::start(Controller::new(backend, model), &config(4.0)).unwrap();
-            let drv = XArmDriver::connect(driver_config(&em), model).unwrap();
-            let kin = Kinematics::new(model);
-            let mut exec = SkillExecutor::new(drv, model, judge.config.clone());
-            let mut object_in_tool = |exec: &mut SkillExecutor<XArmDriver>| {
-                let q = exec.backend.current_joint_positions().ok()?;
-                let tcp = stovsg_robot::model::to_pose(&kin.fk(&q).ok()?);
-                let obj = em.with_controller(|c| c.backend.world.pose(target))?;
-                Some(tcp.inverse().transform_point(obj.translation))
-            };
-            let (outcome, slip) = execute(&mut exec, &plan, &mut object_in_tool);
-            drop(exec);
-            let controller = em.shutdown();
-            Ok(judge.judge(controller.backend, outcome, slip, t0))
-        },
+        |trial, model| trial_through_emulator(trial, model, 4.0, MotionMode::PointToPoint),
     )
     .unwrap();
     let show = |r: &pick_bench::PickReport| {

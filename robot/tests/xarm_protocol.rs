@@ -263,3 +263,56 @@ proptest! {
         }
     }
 }
+
+fn shared_controller() -> &'static std::sync::Mutex<Controller> {
+    static C: std::sync::OnceLock<std::sync::Mutex<Controller>> = std::sync::OnceLock::new();
+    C.get_or_init(|| {
+        let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/tabletop.toml");
+        let mut c = Controller::from_scene(&scene).unwrap();
+        c.handle(&Command::MotionEnable {
+            servo: 8,
+            enable: true,
+        });
+        c.handle(&Command::SetState(0));
+        std::sync::Mutex::new(c)
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(3000))]
+
+    /// Any register with any parameters (NaN, infinities, huge joint targets, odd lengths) is
+    /// answered without a panic, echoing the register, and the controller keeps stepping.
+    #[test]
+    fn the_controller_answers_any_request_without_panicking(
+        register in any::<u8>(),
+        params in proptest::collection::vec(any::<u8>(), 0..64),
+        floats in proptest::collection::vec(any::<f32>(), 10),
+        as_move in any::<bool>(),
+    ) {
+        let mut c = shared_controller().lock().unwrap_or_else(|p| p.into_inner());
+        let body = if as_move {
+            // A well-formed MOVE_JOINT or MOVE_SERVOJ with arbitrary floats.
+            let mut b = vec![if register % 2 == 0 { 23 } else { 29 }];
+            b.extend(stovsg_robot::xarm::wire::f32_bytes(&floats));
+            b
+        } else {
+            let mut b = vec![register];
+            b.extend(&params);
+            b
+        };
+        let f = RawFrame { transaction: 7, protocol: 3, body: body.clone() };
+        let r = answer(&mut c, &f).expect("protocol 3 is answered");
+        prop_assert_eq!(r.register, body[0]);
+        prop_assert_eq!(r.transaction, 7);
+        for _ in 0..3 {
+            c.tick();
+        }
+        // Recover from whatever the request did, for the next case.
+        c.handle(&Command::CleanError);
+        c.handle(&Command::CleanWarning);
+        c.handle(&Command::SetMode { mode: 0, detection: Some(0) });
+        c.handle(&Command::MotionEnable { servo: 8, enable: true });
+        c.handle(&Command::SetState(0));
+    }
+}

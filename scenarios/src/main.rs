@@ -348,6 +348,19 @@ enum RobotCommand {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// The xArm driver against the emulator on loopback: request round trip, report rate, and
+    /// pick-and-place trials through TCP next to the same trials on the simulated arm.
+    Xarm {
+        /// Pick-and-place trials each way.
+        #[arg(long, default_value_t = 12)]
+        trials: usize,
+        /// Emulator time scale for the TCP trials.
+        #[arg(long, default_value_t = 4.0)]
+        time_scale: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Text encoders: open-vocabulary query ranks over the object library and time per label;
     /// image encoders: time per mask.
     Encoders {
@@ -982,6 +995,38 @@ fn run() -> Result<()> {
                         outln!("  {:>3} {}  {:?}", i, row.join(" "), texts[i]);
                     }
                 }
+            }
+        }
+        Command::Bench {
+            what:
+                BenchCommand::Xarm {
+                    trials,
+                    time_scale,
+                    json,
+                },
+        } => {
+            let b = bench::xarm_bench(&assets(), trials.max(1), time_scale)?;
+            if json {
+                outln!("{}", serde_json::to_string(&b)?);
+            } else {
+                outln!(
+                    "xArm driver <-> emulator on loopback: GET_STATE round trip median {:.0} µs (p95 {:.0} µs); {:.0} report frames/s",
+                    b.round_trip_us,
+                    b.round_trip_p95_us,
+                    b.report_hz
+                );
+                outln!(
+                    "pick and place, {} trials: direct {} ok ({:.1} s simulated, {:.2} s wall each), through TCP {} ok ({:.1} s simulated, {:.2} s wall each at time scale {}); {} outcomes differ",
+                    b.trials,
+                    b.direct_successes,
+                    b.direct_sim_s_per_trial,
+                    b.direct_s_per_trial,
+                    b.tcp_successes,
+                    b.tcp_sim_s_per_trial,
+                    b.tcp_s_per_trial,
+                    b.time_scale,
+                    b.differing_outcomes
+                );
             }
         }
         Command::Bench {

@@ -24,10 +24,16 @@ use super::wire::{STATUS_ERROR, STATUS_INVALID, STATUS_NOT_READY, STATUS_WARNING
 pub const MAX_JOINT_SPEED: f64 = std::f64::consts::PI;
 /// Joint acceleration cap of the controller (rad/s²).
 pub const MAX_JOINT_ACCEL: f64 = 20.0;
+/// Slowest joint speed a move is executed at (rad/s); slower requests are raised to it.
+pub const MIN_JOINT_SPEED: f64 = 0.01;
+/// Lowest joint acceleration a move is executed at (rad/s²).
+pub const MIN_JOINT_ACCEL: f64 = 0.1;
 /// Error code: joint limit.
 pub const ERROR_JOINT_LIMIT: u8 = 23;
-/// Warning code: parameter error.
-pub const WARN_PARAMETER: u8 = 12;
+/// Motion commands queued at most (the SDK stalls at this count too).
+pub const MAX_QUEUE: usize = 512;
+/// Warning code: command cache full.
+pub const WARN_CACHE_FULL: u8 = 11;
 /// Warning code: command does not exist.
 pub const WARN_NO_COMMAND: u8 = 13;
 /// Gripper force per finger the emulator closes with (N); the protocol has no force register.
@@ -253,6 +259,10 @@ impl Controller {
                 if !self.ready() || self.mode != 0 {
                     return (status | STATUS_NOT_READY, vec![]);
                 }
+                if self.queue.len() >= MAX_QUEUE {
+                    self.warn = WARN_CACHE_FULL;
+                    return (self.status() | STATUS_INVALID, vec![]);
+                }
                 self.queue_move(joints, *speed as f64, *accel as f64);
                 vec![]
             }
@@ -349,12 +359,12 @@ impl Controller {
             return;
         }
         let speed = if speed.is_finite() && speed > 0.0 {
-            speed.min(MAX_JOINT_SPEED)
+            speed.clamp(MIN_JOINT_SPEED, MAX_JOINT_SPEED)
         } else {
             MAX_JOINT_SPEED / 4.0
         };
         let accel = if accel.is_finite() && accel > 0.0 {
-            accel.min(MAX_JOINT_ACCEL)
+            accel.clamp(MIN_JOINT_ACCEL, MAX_JOINT_ACCEL)
         } else {
             MAX_JOINT_ACCEL / 4.0
         };
@@ -500,7 +510,8 @@ impl Controller {
                     })
                     .collect();
                 let names = self.backend.joint_names();
-                let traj = joint_move(&names, &limits, &q0, &m.goal, self.backend.world.timestep());
+                // Sampled every 10 ms (the arm interpolates between samples).
+                let traj = joint_move(&names, &limits, &q0, &m.goal, 0.01);
                 self.backend.arm.follow(&self.backend.world, traj);
                 self.target = m.goal;
                 self.running = true;

@@ -131,6 +131,7 @@ impl From<XArmError> for RobotError {
 #[derive(Default)]
 struct ReportSlot {
     latest: Option<Report>,
+    frames: u64,
     lost: Option<String>,
 }
 
@@ -222,6 +223,7 @@ fn read_reports(mut s: TcpStream, slot: Arc<Mutex<ReportSlot>>, stop: Arc<Atomic
                 Ok(r) => {
                     if let Ok(mut slot) = slot.lock() {
                         slot.latest = Some(r);
+                        slot.frames += 1;
                     }
                 }
                 Err(e) => return fail(format!("bad report frame: {e}")),
@@ -335,6 +337,11 @@ impl XArmDriver {
         self.checked(&Command::SetState(0))?;
         self.mode = mode;
         Ok(())
+    }
+
+    /// Report frames received so far.
+    pub fn report_frames(&self) -> u64 {
+        self.report.lock().map_or(0, |r| r.frames)
     }
 
     /// The newest report frame, if one has arrived.

@@ -4,7 +4,8 @@
 //!   [`report`]: the report streams; [`gripper`]: the gripper's Modbus registers;
 //! - [`driver`]: [`XArmDriver`], the real-hardware driver behind [`crate::RobotBackend`];
 //! - [`controller`] and [`emulator`]: a controller emulator fronting the simulated arm, which
-//!   our driver and UFACTORY's own Python SDK can drive.
+//!   our driver and UFACTORY's own Python SDK can drive; [`pick`]: the pick-and-place benchmark
+//!   trials through it.
 //!
 //! SI units inside (rad, m, s); radians and millimetres only at the wire.
 
@@ -13,6 +14,7 @@ pub mod controller;
 pub mod driver;
 pub mod emulator;
 pub mod gripper;
+pub mod pick;
 pub mod report;
 pub mod wire;
 
