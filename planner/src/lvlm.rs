@@ -73,6 +73,18 @@ impl LvlmPlanner {
         })
     }
 
+    /// Uses `text` for the subgraph's text scores and `image_text` (a CLIP-like model's text
+    /// tower) for its image term.
+    pub fn with_encoders(
+        mut self,
+        text: Arc<dyn TextEncoder>,
+        image_text: Option<Arc<dyn TextEncoder>>,
+    ) -> Self {
+        self.text = text;
+        self.image_text = image_text;
+        self
+    }
+
     /// The server settings.
     pub fn config(&self) -> &LvlmConfig {
         &self.chat.config

@@ -84,10 +84,8 @@ impl PlannerChoice {
                 Box::new(enc.text.clone()),
             )),
             PlannerChoice::Lvlm(c) => {
-                let mut p = LvlmPlanner::new(c.clone()).map_err(|e| e.to_string())?;
-                p.text = enc.text.clone();
-                p.image_text = enc.image_text.clone();
-                Box::new(p)
+                let p = LvlmPlanner::new(c.clone()).map_err(|e| e.to_string())?;
+                Box::new(p.with_encoders(enc.text.clone(), enc.image_text.clone()))
             }
         })
     }
@@ -508,6 +506,9 @@ fn closed_loop(
         }
     };
     m.plan = serde_json::to_value(plan_summary(&plan)).ok();
+    m.plan_similarity = Some(intended_plan_similarity(
+        s, &sim.world, &graph, &plan, spec,
+    )?);
     *plan_out = Some(plan.clone());
     // Execute while the scene keeps evolving.
     let SimScene { world, arm, model } = sim;
@@ -606,6 +607,43 @@ fn give_back(remote: &Arc<Mutex<Remote>>) {
             .unwrap_or_else(|poisoned| poisoned.into_inner());
         RENDERER.with(|slot| *slot.borrow_mut() = Some(r.renderer));
     }
+}
+
+/// The plan-similarity metric of `plan` against the operator's intended plan, object classes
+/// taken from the world's labels (intended) and the graph's track labels (planned).
+fn intended_plan_similarity(
+    s: &Scenario,
+    world: &SimWorld,
+    graph: &SceneGraph,
+    plan: &Plan,
+    spec: &EpisodeSpec,
+) -> Result<f64, String> {
+    use stovsg_planner::similarity::{plan_similarity, sentence, sentences};
+    let label = |name: &str| {
+        world
+            .find(name)
+            .map(|i| i.label.clone())
+            .unwrap_or_else(|| name.to_string())
+    };
+    let op = &s.file.operator;
+    let mut intended = vec![format!("pick up the {}", label(op.target.get_ref()))];
+    if let Some(d) = &op.destination {
+        let place = Action::Place {
+            destination: stovsg_planner::Destination::Object {
+                track: stovsg_perception::tracking::TrackId(0),
+                centroid: Vec3::ZERO,
+                size: Vec3::ZERO,
+                relation: op.relation,
+            },
+        };
+        intended.push(sentence(&place, &|_| label(d.get_ref())));
+    }
+    let planned = sentences(plan, &|t| {
+        graph
+            .track_label(stovsg_perception::tracking::TrackId(t))
+            .unwrap_or_else(|| "object".into())
+    });
+    plan_similarity(&planned, &intended, spec.encoders.text.as_ref()).map_err(|e| e.to_string())
 }
 
 fn encode_png(rgb: &[u8], w: u32, h: u32) -> Option<Vec<u8>> {

@@ -1132,12 +1132,15 @@ fn run() -> Result<()> {
             lvlm_model,
         } => {
             let g = graph_cmd::load_graph(&graph)?;
+            let e = enc()?;
             let mut planner: Box<dyn stovsg_planner::Planner> = match planner {
-                PlannerKind::Grounded => Box::new(stovsg_planner::GroundedPlanner::new(
+                PlannerKind::Grounded => Box::new(stovsg_planner::GroundedPlanner::with_encoder(
                     stovsg_planner::Mode::LatencyAware,
+                    Box::new(e.text.clone()),
                 )),
-                PlannerKind::Naive => Box::new(stovsg_planner::GroundedPlanner::new(
+                PlannerKind::Naive => Box::new(stovsg_planner::GroundedPlanner::with_encoder(
                     stovsg_planner::Mode::Naive,
+                    Box::new(e.text.clone()),
                 )),
                 PlannerKind::Lvlm => {
                     let mut cfg = stovsg_planner::LvlmConfig::from_env()?;
@@ -1147,7 +1150,10 @@ fn run() -> Result<()> {
                     if let Some(m) = lvlm_model {
                         cfg.model = m;
                     }
-                    Box::new(stovsg_planner::LvlmPlanner::new(cfg)?)
+                    Box::new(
+                        stovsg_planner::LvlmPlanner::new(cfg)?
+                            .with_encoders(e.text.clone(), e.image_text.clone()),
+                    )
                 }
             };
             // Plans come validated from the trait.

@@ -129,6 +129,11 @@ pub struct EpisodeMetrics {
     pub placement_error: Option<f64>,
     /// Track the plan picked, and the phrase grounding notes.
     pub plan: Option<serde_json::Value>,
+    /// The paper's plan similarity (in [−1, 1]) of the plan to the operator's intended one
+    /// ("pick up the <target> / place it <relation> the <destination>"), with the episode's text
+    /// encoder. Sentences name classes, so it cannot tell which of two oranges was picked.
+    #[serde(default)]
+    pub plan_similarity: Option<f64>,
     /// Simulated timings.
     pub timings: Timings,
     /// Graph accuracies.
