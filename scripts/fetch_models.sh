@@ -46,7 +46,7 @@ fetch() { # wheel-file sha256 pip-requirement
   local whl="$dl/$1"
   if [ ! -f "$whl" ] || ! echo "$2  $whl" | sha256sum --quiet -c - >/dev/null 2>&1; then
     rm -f "$whl"
-    python3 -m pip download -q --no-deps --only-binary=:all: --platform manylinux_2_28_x86_64 \
+    "$py" -m pip download -q --no-deps --only-binary=:all: --platform manylinux_2_28_x86_64 \
       --python-version 3.11 --implementation cp "$3" -d "$dl" \
       || fail "could not download $3 from PyPI (offline?)"
     [ -f "$whl" ] || fail "PyPI gave no $1 for $3"
