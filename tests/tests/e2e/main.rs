@@ -1,0 +1,14 @@
+//! End-to-end tests across the crates, in one test binary (one link instead of one per file).
+
+mod graph_accuracy;
+mod learned_encoders;
+mod lvlm_detector;
+mod lvlm_planner;
+mod official_urdf;
+mod perception_occlusion;
+mod plan_execution;
+mod recording_roundtrip;
+mod render_truth;
+mod scenarios;
+mod sensor_model;
+mod world_truth;
