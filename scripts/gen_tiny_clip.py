@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Writes a tiny CLIP-like model pair and numpy's reference outputs, for the ONNX image encoder's
-test (tests/tests/learned_encoders.rs). Seeded: the same files every run.
+test (tests/tests/e2e/learned_encoders.rs). Seeded: the same files every run.
 
 OUT/image.onnx   input `pixels` [1, 3, 24, 32] float32 -> output `embedding` [1, 16]:
                  8x8 patches (a ViT-style patchify), a linear layer + tanh per patch, the mean
