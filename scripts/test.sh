@@ -21,6 +21,6 @@ cargo test --release --workspace
 # UFACTORY's official Python SDK (PyPI xarm-python-sdk, in .venv) drives `stovsg emulator`.
 scripts/xarm_sdk_check.sh
 # The latency-robustness regression gate: the built-in `ci` suite (442 closed-loop episodes,
-# about 7–8 minutes on 2 cores); fails when the latency-aware planner drops below its thresholds,
+# about 6 minutes on 2 cores); fails when the latency-aware planner drops below its thresholds,
 # the naive one rises above its own, or the zero-latency controls fail.
 cargo run --release -q -- sweep --suite ci --out target/sweep-ci --assert
