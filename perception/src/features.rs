@@ -35,6 +35,16 @@ pub trait TextEncoder: Send + Sync {
     fn encode(&self, text: &str) -> Result<Vec<f32>, EncodeError>;
 }
 
+/// A borrowed encoder is an encoder (e.g. behind a [`crate::learned::CachedText`]).
+impl<T: TextEncoder + ?Sized> TextEncoder for &T {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn encode(&self, text: &str) -> Result<Vec<f32>, EncodeError> {
+        (**self).encode(text)
+    }
+}
+
 /// A shared encoder is an encoder: one loaded model serves every episode of a sweep.
 impl<T: TextEncoder + ?Sized> TextEncoder for std::sync::Arc<T> {
     fn name(&self) -> &str {

@@ -31,23 +31,27 @@ pub struct RgbdFrame {
     pub ids: Option<Vec<u32>>,
 }
 
+/// An 8-bit RGB image of `w`×`h` as PNG; `None` when `rgb` does not have 3·w·h bytes.
+pub fn rgb_png(rgb: &[u8], w: u32, h: u32) -> Option<Vec<u8>> {
+    if rgb.len() != 3 * w as usize * h as usize {
+        return None;
+    }
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().ok()?;
+        wr.write_image_data(rgb).ok()?;
+    }
+    Some(out)
+}
+
 impl RgbdFrame {
     /// The colour image as an 8-bit RGB PNG (what image-reading models are sent); `None` when
     /// the colour buffer does not match the intrinsics.
     pub fn color_png(&self) -> Option<Vec<u8>> {
-        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
-        if self.color.len() != 3 * self.intrinsics.pixel_count() {
-            return None;
-        }
-        let mut out = Vec::new();
-        {
-            let mut enc = png::Encoder::new(&mut out, w, h);
-            enc.set_color(png::ColorType::Rgb);
-            enc.set_depth(png::BitDepth::Eight);
-            let mut wr = enc.write_header().ok()?;
-            wr.write_image_data(&self.color).ok()?;
-        }
-        Some(out)
+        rgb_png(&self.color, self.intrinsics.width, self.intrinsics.height)
     }
 
     /// Index of pixel `(i, j)` (column, row) in the image buffers.

@@ -144,6 +144,16 @@ pub struct ChatClient {
     client: reqwest::blocking::Client,
 }
 
+/// A reply with one fenced code block around it (```json … ``` or ``` … ```) unwrapped; other
+/// text is left as it is.
+pub fn strip_code_fence(reply: &str) -> &str {
+    let t = reply.trim();
+    t.strip_prefix("```json")
+        .or_else(|| t.strip_prefix("```"))
+        .map(|s| s.trim_end().trim_end_matches("```"))
+        .unwrap_or(t)
+}
+
 /// The first 300 characters of a reply, for error messages.
 pub fn snippet(s: &str) -> String {
     s.chars().take(300).collect()

@@ -259,12 +259,16 @@ impl GroundedPlanner {
                 stack.push(lm);
             }
         }
+        let mut tracks = Vec::new();
         for f in &graph.frames {
             for n in &f.nodes {
                 words.push(n.label.clone());
-                words.extend(graph.track_label(n.track));
+                tracks.push(n.track);
             }
         }
+        tracks.sort();
+        tracks.dedup();
+        words.extend(tracks.into_iter().filter_map(|t| graph.track_label(t)));
         words.sort();
         words.dedup();
         words

@@ -138,12 +138,7 @@ impl LvlmPlanner {
     /// Parses and validates one reply.
     fn check(&self, reply: &str, instruction: &str, known: &[TrackId]) -> Result<Plan, String> {
         // Tolerate a fenced code block around the JSON, nothing else.
-        let t = reply.trim();
-        let t = t
-            .strip_prefix("```json")
-            .or_else(|| t.strip_prefix("```"))
-            .map(|s| s.trim_end().trim_end_matches("```"))
-            .unwrap_or(t);
+        let t = crate::chat::strip_code_fence(reply);
         let r: Reply =
             serde_json::from_str(t).map_err(|e| format!("not a valid plan JSON: {e}"))?;
         let plan = Plan {

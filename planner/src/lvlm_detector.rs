@@ -163,12 +163,7 @@ fn parse_box(
 /// Parses and validates a reply for a `w`×`h` image. A fenced code block around the JSON is
 /// tolerated; anything else that is not the schema is an error naming the path at fault.
 pub fn parse_reply(text: &str, w: u32, h: u32, cfg: &DescConfig) -> Result<DescReply, ReplyError> {
-    let t = text.trim();
-    let t = t
-        .strip_prefix("```json")
-        .or_else(|| t.strip_prefix("```"))
-        .map(|s| s.trim_end().trim_end_matches("```"))
-        .unwrap_or(t);
+    let t = crate::chat::strip_code_fence(text);
     let v: Value = serde_json::from_str(t).map_err(|e| err("reply", format!("not JSON: {e}")))?;
     let objects = v
         .get("objects")

@@ -220,16 +220,43 @@ pub struct GraphBench {
     pub assignment_100_us: f64,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The median of `v` (NaN when empty).
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// The first frame of `scene` (after 0.3 s of physics, sensor noise on) and the ground-truth
+/// mask of every instance in it but the background and the table.
+pub(crate) fn object_masks(
+    scene: &Path,
+) -> anyhow::Result<(
+    stovsg_perception::RgbdFrame,
+    Vec<stovsg_perception::lifting::Mask>,
+)> {
+    use stovsg_perception::lifting::Mask;
+    let spec = Scene::load(scene)?;
+    let mut sim = SimScene::new(&spec)?;
+    sim.step_until(0.3);
+    let mut r = Renderer::new(spec.camera.intrinsics)?;
+    let sensor =
+        stovsg_sim::RgbdSensor::new(spec.camera, stovsg_sim::SensorNoise::default(), spec.seed);
+    let frame = sensor.capture(&mut r, &sim.world, 0)?;
+    let ids = frame.ids.clone().unwrap_or_default();
+    let k = frame.intrinsics;
+    let masks = Mask::all_from_ids(&ids, k.width, k.height)
+        .into_iter()
+        .filter(|(id, _)| *id > 1)
+        .map(|(_, m)| m)
+        .collect();
+    Ok((frame, masks))
 }
 
 /// Times the graph update for 50 objects, lifting a frame, and a 100×100 assignment.
 pub fn graph_bench(scene: &Path, assets_root: &Path) -> anyhow::Result<GraphBench> {
     use rand::{RngExt, SeedableRng};
     use stovsg_perception::assignment::{CostMatrix, solve};
-    use stovsg_perception::lifting::{LiftConfig, Mask, lift};
+    use stovsg_perception::lifting::{LiftConfig, lift};
     use stovsg_perception::pipeline::{Node, spatial_edges};
     use stovsg_perception::spatial::SpatialConfig;
     use stovsg_perception::tracking::{Observation, TrackId, Tracker, TrackerConfig};
@@ -295,21 +322,7 @@ pub fn graph_bench(scene: &Path, assets_root: &Path) -> anyhow::Result<GraphBenc
     }
     let update_ms = median(times);
     // Lifting: every object mask of the standard scene, ideal render with noise.
-    let spec = Scene::load(scene)?;
-    let mut sim = SimScene::new(&spec)?;
-    sim.step_until(0.3);
-    let mut r = Renderer::new(spec.camera.intrinsics)?;
-    let sensor =
-        stovsg_sim::RgbdSensor::new(spec.camera, stovsg_sim::SensorNoise::default(), spec.seed);
-    let frame = sensor.capture(&mut r, &sim.world, 0)?;
-    let ids = frame.ids.clone().unwrap_or_default();
-    let k = frame.intrinsics;
-    // Every instance but the background and the table.
-    let masks: Vec<Mask> = Mask::all_from_ids(&ids, k.width, k.height)
-        .into_iter()
-        .filter(|(id, _)| *id > 1)
-        .map(|(_, m)| m)
-        .collect();
+    let (frame, masks) = object_masks(scene)?;
     let mut times = Vec::new();
     for _ in 0..30 {
         let t = Instant::now();

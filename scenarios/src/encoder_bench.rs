@@ -9,6 +9,8 @@ use serde::Serialize;
 use stovsg_perception::features::{TextEncoder, VisualEncoder};
 use stovsg_perception::tracking::cosine;
 
+use crate::bench::median;
+
 /// Queries and the label each should rank first. None of them is a label of the library, and
 /// the synonyms the library lists are not used: only the encoder can connect them.
 pub const QUERIES: &[(&str, &str)] = &[
@@ -69,11 +71,6 @@ pub struct VisualEncoderReport {
     pub masks: usize,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-}
-
 /// Ranks the labels for every query with `enc` and times it (pass an encoder without a cache:
 /// the first embedding of each label is what is timed as uncached).
 pub fn text_report(enc: &dyn TextEncoder, labels: &[String]) -> anyhow::Result<TextEncoderReport> {
@@ -86,7 +83,7 @@ pub fn text_report(enc: &dyn TextEncoder, labels: &[String]) -> anyhow::Result<T
         embedded.push((l.clone(), v));
     }
     let label_ms = median(times);
-    let cache = stovsg_perception::learned::CachedText::new(EncoderRef(enc));
+    let cache = stovsg_perception::learned::CachedText::new(enc);
     for l in labels {
         cache.encode(l)?;
     }
@@ -129,18 +126,6 @@ pub fn text_report(enc: &dyn TextEncoder, labels: &[String]) -> anyhow::Result<T
     })
 }
 
-/// A borrowed encoder as an encoder (for the cache timing).
-struct EncoderRef<'a>(&'a dyn TextEncoder);
-
-impl TextEncoder for EncoderRef<'_> {
-    fn name(&self) -> &str {
-        self.0.name()
-    }
-    fn encode(&self, text: &str) -> Result<Vec<f32>, stovsg_perception::features::EncodeError> {
-        self.0.encode(text)
-    }
-}
-
 /// The distinct labels of the object library at `path`.
 pub fn library_labels(path: &Path) -> anyhow::Result<Vec<String>> {
     let mut lib = stovsg_sim::library::ObjectLibrary::new();
@@ -153,21 +138,7 @@ pub fn library_labels(path: &Path) -> anyhow::Result<Vec<String>> {
 
 /// Times `enc` on every object mask of a rendered frame of `scene`.
 pub fn visual_report(enc: &dyn VisualEncoder, scene: &Path) -> anyhow::Result<VisualEncoderReport> {
-    use stovsg_perception::lifting::Mask;
-    let spec = stovsg_sim::Scene::load(scene)?;
-    let mut sim = stovsg_robot::SimScene::new(&spec)?;
-    sim.step_until(0.3);
-    let mut r = stovsg_sim::Renderer::new(spec.camera.intrinsics)?;
-    let sensor =
-        stovsg_sim::RgbdSensor::new(spec.camera, stovsg_sim::SensorNoise::default(), spec.seed);
-    let frame = sensor.capture(&mut r, &sim.world, 0)?;
-    let ids = frame.ids.clone().unwrap_or_default();
-    let k = frame.intrinsics;
-    let masks: Vec<Mask> = Mask::all_from_ids(&ids, k.width, k.height)
-        .into_iter()
-        .filter(|(id, _)| *id > 1)
-        .map(|(_, m)| m)
-        .collect();
+    let (frame, masks) = crate::bench::object_masks(scene)?;
     let mut times = Vec::new();
     for _ in 0..10 {
         for m in &masks {

@@ -444,7 +444,7 @@ fn closed_loop(
         let img = r.seen_image.as_ref().map(|(t, c)| {
             (
                 *t,
-                encode_png(
+                stovsg_perception::frame::rgb_png(
                     c,
                     r.sensor.camera.intrinsics.width,
                     r.sensor.camera.intrinsics.height,
@@ -644,18 +644,6 @@ fn intended_plan_similarity(
             .unwrap_or_else(|| "object".into())
     });
     plan_similarity(&planned, &intended, spec.encoders.text.as_ref()).map_err(|e| e.to_string())
-}
-
-fn encode_png(rgb: &[u8], w: u32, h: u32) -> Option<Vec<u8>> {
-    let mut out = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut out, w, h);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        let mut wr = enc.write_header().ok()?;
-        wr.write_image_data(rgb).ok()?;
-    }
-    Some(out)
 }
 
 #[derive(serde::Serialize)]

@@ -23,7 +23,7 @@ use ort::value::Tensor;
 use serde::{Deserialize, Serialize};
 use tokenizers::{PaddingParams, PaddingStrategy, Tokenizer, TruncationParams};
 
-use super::runtime::{OnnxError, check_io, require, session};
+use super::runtime::{OnnxError, check_io, require, session, token_rows};
 use crate::RgbdFrame;
 use crate::features::{EncodeError, TextEncoder, VisualEncoder, normalise};
 use crate::lifting::Mask;
@@ -372,17 +372,12 @@ impl TextEncoder for ClipTextEncoder {
     }
 
     fn encode(&self, text: &str) -> Result<Vec<f32>, EncodeError> {
-        let enc = self
-            .tokenizer
-            .encode(text, true)
-            .map_err(|e| self.fail(e))?;
-        let ids: Vec<i64> = enc.get_ids().iter().map(|&i| i as i64).collect();
+        let (ids, mask) = token_rows(&self.tokenizer, text).map_err(|e| self.fail(e))?;
         let n = ids.len();
         let mut inputs = ort::inputs![
             self.cfg.text_input.clone() => Tensor::from_array(([1usize, n], ids)).map_err(|e| self.fail(e))?
         ];
         if let Some(m) = &self.cfg.text_mask_input {
-            let mask: Vec<i64> = enc.get_attention_mask().iter().map(|&m| m as i64).collect();
             inputs.push((
                 m.clone().into(),
                 Tensor::from_array(([1usize, n], mask))

@@ -175,6 +175,19 @@ pub fn check_io(
     }
 }
 
+/// The token ids and attention mask of `text` (special tokens added), as the int64 rows an ONNX
+/// text model takes.
+pub fn token_rows(
+    tokenizer: &tokenizers::Tokenizer,
+    text: &str,
+) -> Result<(Vec<i64>, Vec<i64>), tokenizers::Error> {
+    let enc = tokenizer.encode(text, true)?;
+    Ok((
+        enc.get_ids().iter().map(|&i| i as i64).collect(),
+        enc.get_attention_mask().iter().map(|&m| m as i64).collect(),
+    ))
+}
+
 /// Checks that a file exists, naming it and how to get it when not.
 pub fn require(path: &Path) -> Result<(), OnnxError> {
     if path.is_file() {

@@ -13,7 +13,7 @@ use ort::session::Session;
 use ort::value::Tensor;
 use tokenizers::{Tokenizer, TruncationParams};
 
-use super::runtime::{OnnxError, check_io, require, session};
+use super::runtime::{OnnxError, check_io, require, session, token_rows};
 use crate::features::{EncodeError, TextEncoder, normalise};
 
 /// The folder of the default model under the models folder.
@@ -95,12 +95,7 @@ impl TextEncoder for SentenceEncoder {
     }
 
     fn encode(&self, text: &str) -> Result<Vec<f32>, EncodeError> {
-        let enc = self
-            .tokenizer
-            .encode(text, true)
-            .map_err(|e| self.fail(e))?;
-        let ids: Vec<i64> = enc.get_ids().iter().map(|&i| i as i64).collect();
-        let mask: Vec<i64> = enc.get_attention_mask().iter().map(|&m| m as i64).collect();
+        let (ids, mask) = token_rows(&self.tokenizer, text).map_err(|e| self.fail(e))?;
         let n = ids.len();
         let ids = Tensor::from_array(([1usize, n], ids)).map_err(|e| self.fail(e))?;
         let mask_t = Tensor::from_array(([1usize, n], mask.clone())).map_err(|e| self.fail(e))?;

@@ -45,6 +45,7 @@ fn minilm_matches_sentence_transformers() {
     let reference = json(&stovsg_tests::repo_root().join("tests/data/minilm-embeddings.json"));
     let sentences = reference["sentences"].as_array().unwrap();
     assert_eq!(sentences.len(), 6);
+    let mut worst = f64::INFINITY;
     for s in sentences {
         let text = s["text"].as_str().unwrap();
         let want = floats(&s["embedding"]);
@@ -52,10 +53,12 @@ fn minilm_matches_sentence_transformers() {
         assert_eq!(got.len(), 384, "{text}");
         let c = cosine(&got, &want);
         assert!(c >= 0.999, "{text}: cosine {c}");
+        worst = worst.min(c);
         // Unit length, as sentence-transformers' normalize_embeddings gives.
         let n: f32 = got.iter().map(|x| x * x).sum::<f32>().sqrt();
         assert!((n - 1.0).abs() < 1e-5, "{text}: norm {n}");
     }
+    eprintln!("MiniLM vs sentence-transformers: lowest cosine {worst:.11} over 6 sentences");
     // Open-vocabulary: a coffee cup is nearer a mug than a bowl; citrus nearer an orange than a mug.
     let e = |t: &str| enc.encode(t).unwrap();
     assert!(cosine(&e("coffee cup"), &e("mug")) > cosine(&e("coffee cup"), &e("bowl")));
