@@ -121,6 +121,23 @@ impl SceneGraph {
         })
     }
 
+    /// Whether the robot, with the frames captured by `t`, has evidence that `track` left the place
+    /// it was last seen: it was not detected since, and the depth in the last `frames` frames that
+    /// classified it (at least that many) saw through its place or had it out of view (see
+    /// [`crate::visibility`]). An occluded track is not gone however long it stays hidden.
+    pub fn gone_by(&self, track: TrackId, t: f64, frames: usize) -> bool {
+        let mut recent = Vec::new();
+        for g in self.frames.iter().rev().filter(|g| g.capture_time <= t) {
+            if g.nodes.iter().any(|n| n.track == track) {
+                break;
+            }
+            if let Some(u) = g.unseen.iter().find(|u| u.track == track) {
+                recent.push(u.visibility);
+            }
+        }
+        frames > 0 && recent.len() >= frames && recent[..frames].iter().all(|v| v.is_gone())
+    }
+
     /// Temporal edges of frames observed in (t0, t1].
     pub fn changes_between(&self, t0: f64, t1: f64) -> Vec<&TemporalEdge> {
         self.frames
@@ -171,6 +188,7 @@ mod tests {
             temporal,
             spatial: vec![],
             skipped: vec![],
+            unseen: vec![],
         }
     }
 
@@ -205,5 +223,43 @@ mod tests {
         assert_eq!((n.centroid.x, now), (1.0, false));
         assert_eq!(g.changes_between(0.6, 0.7), vec![&moved]);
         assert!(g.changes_between(0.0, 0.6).is_empty());
+    }
+
+    #[test]
+    fn a_track_is_gone_only_on_repeated_free_space_evidence() {
+        use crate::visibility::{Unseen, Visibility};
+        let unseen = |v: Visibility| Unseen {
+            track: TrackId(1),
+            visibility: v,
+        };
+        let mut frames = vec![frame(0, 0.0, 0.0, vec![node(1, 0.0, 0.0)], vec![])];
+        for (k, v) in [
+            Visibility::Occluded,
+            Visibility::Vacated,
+            Visibility::Vacated,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let mut f = frame(k as u64 + 1, 0.1 * (k + 1) as f64, 0.0, vec![], vec![]);
+            f.unseen.push(unseen(v));
+            frames.push(f);
+        }
+        let g = SceneGraph::new(frames.clone());
+        // Two vacated frames in a row, the newest first.
+        assert!(g.gone_by(TrackId(1), 1.0, 2));
+        // By 0.25 s only one vacated frame had been captured; by 0.15 s it was occluded.
+        assert!(!g.gone_by(TrackId(1), 0.25, 2));
+        assert!(!g.gone_by(TrackId(1), 0.15, 1));
+        // Occluded in the newest frame: not gone.
+        let mut f = frame(4, 0.4, 0.0, vec![], vec![]);
+        f.unseen.push(unseen(Visibility::Occluded));
+        frames.push(f);
+        assert!(!SceneGraph::new(frames.clone()).gone_by(TrackId(1), 1.0, 2));
+        // Seen again afterwards: not gone.
+        frames.push(frame(5, 0.5, 0.0, vec![node(1, 0.0, 0.5)], vec![]));
+        assert!(!SceneGraph::new(frames).gone_by(TrackId(1), 1.0, 1));
+        // A track never classified is not gone either.
+        assert!(!g.gone_by(TrackId(7), 1.0, 1));
     }
 }

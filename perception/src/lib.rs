@@ -28,6 +28,7 @@ pub mod segment;
 pub mod spatial;
 pub mod subgraph;
 pub mod tracking;
+pub mod visibility;
 
 pub use camera::{CameraError, Intrinsics, Resolution};
 pub use frame::RgbdFrame;

@@ -14,7 +14,8 @@ use crate::detector::{DetectError, Detector};
 use crate::features::{EncodeError, TextEncoder, VisualEncoder};
 use crate::lifting::{LiftConfig, lift};
 use crate::spatial::{Box2, Box3, Relation, ResolveWeights, SpatialConfig, relations, resolve};
-use crate::tracking::{Observation, TemporalEdge, TrackId, Tracker, TrackerConfig};
+use crate::tracking::{Observation, TemporalEdge, TrackId, TrackState, Tracker, TrackerConfig};
+use crate::visibility::{Unseen, VisibilityConfig, classify};
 
 /// A spatial edge `subject relation object` between two nodes of a frame graph.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -145,6 +146,10 @@ pub struct FrameGraph {
     pub spatial: Vec<SpatialEdge>,
     /// Detections dropped, with the reason (empty mask, no valid depth, …).
     pub skipped: Vec<String>,
+    /// Confirmed tracks not detected in this frame (and not yet gone past the grace period), with
+    /// what the depth image says about the place they were last seen (see [`crate::visibility`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unseen: Vec<Unseen>,
 }
 
 /// Why a frame could not be processed at all.
@@ -186,8 +191,12 @@ pub struct Pipeline {
     pub spatial: SpatialConfig,
     /// Weights of the relation-proposal resolution.
     pub resolve: ResolveWeights,
+    /// Thresholds of the occluded / vacated test of undetected tracks.
+    pub visibility: VisibilityConfig,
     tracker: Tracker,
     graphs: Vec<FrameGraph>,
+    /// Each track's surface points from its last observation (world frame).
+    last_points: std::collections::HashMap<TrackId, Vec<Vec3>>,
 }
 
 impl Pipeline {
@@ -206,8 +215,10 @@ impl Pipeline {
             node_points: 64,
             spatial: SpatialConfig::default(),
             resolve: ResolveWeights::default(),
+            visibility: VisibilityConfig::default(),
             tracker: Tracker::new(tracker),
             graphs: Vec::new(),
+            last_points: std::collections::HashMap::new(),
         }
     }
 
@@ -299,7 +310,9 @@ impl Pipeline {
             .update(frame.index, observed_at, &observations)?;
         for (node, track) in nodes.iter_mut().zip(&assoc.tracks) {
             node.track = *track;
+            self.last_points.insert(*track, node.points.clone());
         }
+        let unseen = self.unseen(frame, &assoc.tracks);
         let mut spatial = spatial_edges(&nodes, &frame.world_from_camera, &self.spatial);
         spatial.extend(proposed_edges(&nodes, &proposals, &self.resolve));
         self.graphs.push(FrameGraph {
@@ -310,8 +323,30 @@ impl Pipeline {
             temporal: assoc.edges,
             spatial,
             skipped,
+            unseen,
         });
         Ok(self.graphs.last().expect("just pushed"))
+    }
+
+    /// The confirmed, not yet gone tracks that `frame` did not match, each classified by the depth
+    /// at its last seen surface.
+    fn unseen(&self, frame: &RgbdFrame, matched: &[TrackId]) -> Vec<Unseen> {
+        self.tracker
+            .tracks()
+            .iter()
+            .filter(|t| {
+                t.confirmed(&self.tracker.config)
+                    && t.state != TrackState::Gone
+                    && !matched.contains(&t.id)
+            })
+            .filter_map(|t| {
+                let points = self.last_points.get(&t.id)?;
+                Some(Unseen {
+                    track: t.id,
+                    visibility: classify(points, frame, &self.visibility),
+                })
+            })
+            .collect()
     }
 }
 

@@ -309,6 +309,7 @@ mod tests {
                 temporal: vec![],
                 spatial: vec![next_to.clone()],
                 skipped: vec![],
+                unseen: vec![],
             },
             // Later the mug moved; the operator (issuing at 0.6 s) had not seen that yet.
             FrameGraph {
@@ -325,6 +326,7 @@ mod tests {
                 }],
                 spatial: vec![],
                 skipped: vec![],
+                unseen: vec![],
             },
         ];
         let g = SceneGraph::new(frames);
@@ -402,6 +404,7 @@ mod tests {
             temporal: vec![],
             spatial: vec![],
             skipped: vec![],
+            unseen: vec![],
         }]);
         let cfg = SubgraphConfig {
             top_k: 1,

@@ -18,9 +18,12 @@ use stovsg_perception::features::{EncodeError, LexicalEncoder, TextEncoder};
 use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::pipeline::{FrameGraph, Node};
 use stovsg_perception::spatial::Relation;
-use stovsg_perception::tracking::cosine;
+use stovsg_perception::tracking::{TrackId, cosine};
 
-use crate::plan::{Action, Destination, Grounding, PlaceRelation, Plan, SCHEMA};
+use crate::plan::{
+    AbstainReason, Abstention, Action, Decision, Destination, Grounding, PlaceRelation, Plan,
+    SCHEMA,
+};
 
 /// Which frame graph referents are grounded in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -46,14 +49,6 @@ pub enum GroundError {
     /// The text encoder failed.
     #[error(transparent)]
     Encode(#[from] EncodeError),
-    /// Nothing in the graph matches the phrase.
-    #[error("nothing in frame {frame} matches `{phrase}`")]
-    NoMatch {
-        /// The phrase.
-        phrase: String,
-        /// The frame searched.
-        frame: u64,
-    },
 }
 
 /// Movement (m) below which two observations of a track count as the same place (the tracker's
@@ -62,6 +57,14 @@ const STILL: f32 = 0.03;
 
 /// How far back (s) grounding looks when the referent was not detected in its frame.
 const MISS_WINDOW: f64 = 0.25;
+
+/// Frames in a row whose depth must show a referent's place empty (or out of view) before the
+/// latency-aware planner takes it as gone (see [`SceneGraph::gone_by`]).
+pub const GONE_FRAMES: usize = 2;
+
+/// How much lower than the original referent's class score a substitute for a gone referent may
+/// score: a substitute must be of the same class, not merely above the floor.
+const SUBSTITUTE_MARGIN: f64 = 0.05;
 
 const PICK_VERBS: [&str; 8] = [
     "pick up", "pick", "grasp", "grab", "take", "collect", "fetch", "move",
@@ -277,93 +280,123 @@ impl GroundedPlanner {
             .collect()
     }
 
-    /// How well the node's track label (its majority label over the graph) matches the class.
-    fn class_score(&self, r: &Referent, n: &Node, graph: &SceneGraph, vocab: &Vocab) -> f64 {
-        if r.class.is_empty() {
-            return 1.0;
-        }
+    /// How well the node's track label (its majority label over the graph) matches the class, and
+    /// that label.
+    fn class_score(
+        &self,
+        r: &Referent,
+        n: &Node,
+        graph: &SceneGraph,
+        vocab: &Vocab,
+    ) -> (f64, String) {
         let label = graph
             .track_label(n.track)
             .unwrap_or_else(|| n.label.clone());
-        match (vocab.get(&r.class), vocab.get(&label)) {
+        if r.class.is_empty() {
+            return (1.0, label);
+        }
+        let score = match (vocab.get(&r.class), vocab.get(&label)) {
             (Some(a), Some(b)) => cosine(a, b),
             _ => 0.0,
-        }
+        };
+        (score, label)
     }
 
-    /// The node of `frame` that `r` refers to, with a reason.
+    /// The node of `frame` that `r` refers to among those whose class scores at least `floor`
+    /// (tracks in `exclude` left out).
     fn ground<'a>(
         &self,
         r: &Referent,
         frame: &'a FrameGraph,
         graph: &SceneGraph,
         vocab: &Vocab,
-    ) -> Option<(&'a Node, String)> {
-        let mut cands: Vec<(&Node, f64)> = frame
+        floor: f64,
+        exclude: &[TrackId],
+    ) -> Option<Match<'a>> {
+        let mut cands: Vec<(&Node, f64, String)> = frame
             .nodes
             .iter()
-            .map(|n| (n, self.class_score(r, n, graph, vocab)))
-            .filter(|(_, s)| *s >= self.min_similarity)
+            .filter(|n| !exclude.contains(&n.track))
+            .map(|n| {
+                let (score, label) = self.class_score(r, n, graph, vocab);
+                (n, score, label)
+            })
+            .filter(|(_, s, _)| *s >= floor)
             .collect();
         if let Some(c) = r.colour {
-            cands.retain(|(n, _)| node_colour(n).is_some_and(|nc| colour_name(nc) == c));
+            cands.retain(|(n, _, _)| node_colour(n).is_some_and(|nc| colour_name(nc) == c));
         }
         if r.moved {
-            cands.retain(|(n, _)| {
+            cands.retain(|(n, _, _)| {
                 frame.temporal.iter().any(|e| {
                     e.track == n.track
                         && e.label == stovsg_perception::tracking::TemporalLabel::Moved
                 }) || graph
                     .history(n.track)
                     .windows(2)
-                    .any(|w| w[0].centroid.distance(w[1].centroid) > 0.03)
+                    .any(|w| w[0].centroid.distance(w[1].centroid) > STILL)
             });
         }
-        let mut why = format!("`{}` matched by class similarity", r.class);
+        let mut why = String::new();
         if let Some((rel, lm)) = &r.landmark {
-            let (landmark, _) = self.ground(lm, frame, graph, vocab)?;
-            cands.retain(|(n, _)| {
-                n.track != landmark.track
-                    && frame.spatial.iter().any(|e| {
-                        e.subject == n.track && e.object == landmark.track && e.relation == *rel
-                    })
+            let landmark = self.ground(lm, frame, graph, vocab, self.min_similarity, &[])?;
+            let l = landmark.node;
+            cands.retain(|(n, _, _)| {
+                n.track != l.track
+                    && frame
+                        .spatial
+                        .iter()
+                        .any(|e| e.subject == n.track && e.object == l.track && e.relation == *rel)
             });
-            why = format!("{why}, {rel:?} track {} (`{}`)", landmark.track.0, lm.text);
+            why = format!(
+                ", {rel:?} track {} (`{}` → `{}`, similarity {:.2})",
+                l.track.0, lm.text, landmark.label, landmark.score
+            );
             // Among several, the one closest to the landmark.
             cands.sort_by(|a, b| {
                 a.0.centroid
-                    .distance(landmark.centroid)
-                    .total_cmp(&b.0.centroid.distance(landmark.centroid))
+                    .distance(l.centroid)
+                    .total_cmp(&b.0.centroid.distance(l.centroid))
             });
-            return cands.first().map(|(n, _)| (*n, why));
-        }
-        match r.size {
-            Some(big) => {
-                let vol = |n: &Node| n.size.x * n.size.y * n.size.z;
-                cands.sort_by(|a, b| vol(b.0).total_cmp(&vol(a.0)));
-                if !big {
-                    cands.reverse();
+        } else {
+            match r.size {
+                Some(big) => {
+                    let vol = |n: &Node| n.size.x * n.size.y * n.size.z;
+                    cands.sort_by(|a, b| vol(b.0).total_cmp(&vol(a.0)));
+                    if !big {
+                        cands.reverse();
+                    }
+                    why = format!(", the {} one", if big { "largest" } else { "smallest" });
                 }
-                why = format!("{why}, {} one", if big { "largest" } else { "smallest" });
+                // Best class score; ties keep the frame's order.
+                None => cands.sort_by(|a, b| b.1.total_cmp(&a.1)),
             }
-            // Best class score; ties keep the frame's order.
-            None => cands.sort_by(|a, b| b.1.total_cmp(&a.1)),
         }
-        cands.first().map(|(n, _)| (*n, why))
+        cands.into_iter().next().map(|(node, score, label)| Match {
+            why: format!(
+                "`{}` matched track label `{label}` (similarity {score:.2}){why}",
+                r.class
+            ),
+            node,
+            score,
+            label,
+            frame: frame.frame,
+        })
     }
 
     /// [`Self::ground`] in `frame`, or else in the frames captured up to [`MISS_WINDOW`] before
     /// it (newest first): a detector that misses an object in one frame does not take it out of
-    /// the scene someone was looking at. Gives the node, the reason and the frame used.
+    /// the scene someone was looking at.
     fn ground_around<'a>(
         &self,
         r: &Referent,
         frame: &'a FrameGraph,
         graph: &'a SceneGraph,
         vocab: &Vocab,
-    ) -> Option<(&'a Node, String, u64)> {
-        if let Some((n, why)) = self.ground(r, frame, graph, vocab) {
-            return Some((n, why, frame.frame));
+    ) -> Option<Match<'a>> {
+        let floor = self.min_similarity;
+        if let Some(m) = self.ground(r, frame, graph, vocab, floor, &[]) {
+            return Some(m);
         }
         graph
             .frames
@@ -374,14 +407,56 @@ impl GroundedPlanner {
                     && g.capture_time >= frame.capture_time - MISS_WINDOW
             })
             .find_map(|g| {
-                self.ground(r, g, graph, vocab).map(|(n, why)| {
-                    (
-                        n,
-                        format!("{why} (not detected in frame {})", frame.frame),
-                        g.frame,
-                    )
+                self.ground(r, g, graph, vocab, floor, &[]).map(|mut m| {
+                    m.why = format!("{} (not detected in frame {})", m.why, frame.frame);
+                    m
                 })
             })
+    }
+
+    /// Grounds `r` for acting at `received_at`: in this mode's frame, then (latency-aware) checks
+    /// that the referent is still where it was; when the robot's frames show its place empty, a
+    /// substitute of the same class in the newest frame, else `Err` with the abstention.
+    fn ground_for_action<'a>(
+        &self,
+        r: &Referent,
+        phrase: &str,
+        frame: &'a FrameGraph,
+        graph: &'a SceneGraph,
+        vocab: &Vocab,
+        received_at: f64,
+    ) -> Result<Match<'a>, Abstention> {
+        let m = self
+            .ground_around(r, frame, graph, vocab)
+            .ok_or_else(|| Abstention {
+                reason: AbstainReason::NotFound,
+                detail: format!(
+                    "nothing in frame {} matches `{phrase}` (class similarity floor {:.2})",
+                    frame.frame, self.min_similarity
+                ),
+            })?;
+        if self.mode != Mode::LatencyAware || !graph.gone_by(m.node.track, received_at, GONE_FRAMES)
+        {
+            return Ok(m);
+        }
+        let gone = format!(
+            "`{phrase}` (track {}, `{}`) is gone: the robot's camera sees its place empty",
+            m.node.track.0, m.label
+        );
+        let newest = graph
+            .captured_by(received_at)
+            .filter(|g| g.frame != m.frame);
+        let floor = (m.score - SUBSTITUTE_MARGIN).max(self.min_similarity);
+        match newest.and_then(|g| self.ground(r, g, graph, vocab, floor, &[m.node.track])) {
+            Some(mut sub) => {
+                sub.why = format!("{gone}; in its stead {}", sub.why);
+                Ok(sub)
+            }
+            None => Err(Abstention {
+                reason: AbstainReason::NotFound,
+                detail: format!("{gone}, and nothing else in the newest frame matches"),
+            }),
+        }
     }
 
     /// The frame to ground in for this mode.
@@ -412,14 +487,17 @@ impl GroundedPlanner {
         }
     }
 
-    /// Plans `instruction` issued at `issued_at` and received at `received_at`.
+    /// Plans `instruction` issued at `issued_at` and received at `received_at`: a plan, or an
+    /// abstention when no class in the graph matches above [`Self::min_similarity`] or
+    /// (latency-aware) the referent is gone by the command's arrival with nothing of its class in
+    /// its stead.
     pub fn plan(
         &self,
         graph: &SceneGraph,
         instruction: &str,
         issued_at: f64,
         received_at: f64,
-    ) -> Result<Plan, GroundError> {
+    ) -> Result<Decision, GroundError> {
         let text: String = instruction
             .to_lowercase()
             .chars()
@@ -491,36 +569,39 @@ impl GroundedPlanner {
         let mut referents = vec![&referent];
         referents.extend(dest.as_ref().map(|d| &d.1));
         let vocab = self.vocabulary(graph, &referents)?;
-        let (node, why, pick_frame) = self
-            .ground_around(&referent, frame, graph, &vocab)
-            .ok_or_else(|| GroundError::NoMatch {
-                phrase: pick_phrase.clone(),
-                frame: frame.frame,
-            })?;
-        let target = self.act_on(graph, node);
+        let pick = match self.ground_for_action(
+            &referent,
+            &pick_phrase,
+            frame,
+            graph,
+            &vocab,
+            received_at,
+        ) {
+            Ok(m) => m,
+            Err(a) => return Ok(Decision::Abstain(a)),
+        };
+        let target = self.act_on(graph, pick.node);
         let mut actions = vec![Action::Pick {
-            target: node.track,
+            target: pick.node.track,
             centroid: target.centroid,
             size: target.size,
             footprint: target.footprint,
         }];
         let mut grounding = vec![Grounding {
             phrase: pick_phrase,
-            track: node.track,
-            frame: pick_frame,
-            why: format!("{why} in frame {pick_frame} ({:?})", self.mode),
+            track: pick.node.track,
+            frame: pick.frame,
+            why: format!("{} in frame {} ({:?})", pick.why, pick.frame, self.mode),
         }];
         if let Some((phrase, r, relation)) = dest {
-            let (dn, dwhy, dest_frame) =
-                self.ground_around(&r, frame, graph, &vocab)
-                    .ok_or_else(|| GroundError::NoMatch {
-                        phrase: phrase.clone(),
-                        frame: frame.frame,
-                    })?;
-            let d = self.act_on(graph, dn);
+            let m = match self.ground_for_action(&r, &phrase, frame, graph, &vocab, received_at) {
+                Ok(m) => m,
+                Err(a) => return Ok(Decision::Abstain(a)),
+            };
+            let d = self.act_on(graph, m.node);
             actions.push(Action::Place {
                 destination: Destination::Object {
-                    track: dn.track,
+                    track: m.node.track,
                     centroid: d.centroid,
                     size: d.size,
                     relation,
@@ -528,12 +609,12 @@ impl GroundedPlanner {
             });
             grounding.push(Grounding {
                 phrase,
-                track: dn.track,
-                frame: dest_frame,
-                why: dwhy,
+                track: m.node.track,
+                frame: m.frame,
+                why: format!("{} in frame {} ({:?})", m.why, m.frame, self.mode),
             });
         }
-        Ok(Plan {
+        Ok(Decision::Act(Plan {
             schema: SCHEMA.into(),
             planner: format!(
                 "grounded-{}",
@@ -546,6 +627,15 @@ impl GroundedPlanner {
             instruction: instruction.to_string(),
             actions,
             grounding,
-        })
+        }))
     }
+}
+
+/// A node a phrase was grounded to: the node, its class score and track label, the frame, why.
+struct Match<'a> {
+    node: &'a Node,
+    score: f64,
+    label: String,
+    frame: u64,
+    why: String,
 }

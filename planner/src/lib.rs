@@ -20,6 +20,7 @@ pub use grounded::{GroundError, GroundedPlanner, Mode};
 pub use lvlm::LvlmPlanner;
 pub use lvlm_detector::{DescConfig, LvlmDetector};
 pub use plan::{
-    Action, Destination, Grounding, PlaceRelation, Plan, PlanError, Workspace, validate,
+    AbstainReason, Abstention, Action, Decision, Destination, Grounding, PlaceRelation, Plan,
+    PlanError, Workspace, validate,
 };
 pub use planner::{PlanRequest, Planner, PlannerError};

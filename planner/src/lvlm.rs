@@ -19,7 +19,9 @@ use stovsg_perception::subgraph::Subgraph;
 use stovsg_perception::tracking::TrackId;
 
 use crate::chat::ChatClient;
-use crate::plan::{Action, Grounding, Plan, PlanError, SCHEMA, Workspace, validate};
+use crate::plan::{
+    Abstention, Action, Decision, Grounding, Plan, PlanError, SCHEMA, Workspace, validate,
+};
 
 pub use crate::chat::{LvlmConfig, LvlmError};
 
@@ -32,14 +34,19 @@ where ACTION is one of
 {"action": "pick", "target": TRACK_ID, "centroid": [x, y, z], "size": [sx, sy, sz]}
 {"action": "place", "destination": {"kind": "object", "track": TRACK_ID, "centroid": [x, y, z], "size": [sx, sy, sz], "relation": "in" | "on" | "next_to"}}
 {"action": "place", "destination": {"kind": "point", "point": [x, y, z]}}
-Use only track ids from the scene graph and copy their centroids and sizes. Every place follows a pick."#;
+Use only track ids from the scene graph and copy their centroids and sizes. Every place follows a pick.
+If the object the operator means is not in the scene graph (any more), several fit equally well, or it cannot be grasped, do not guess: reply instead
+{"abstain": {"reason": "not_found" | "ambiguous" | "cannot_grasp", "detail": "a sentence for the operator"}}"#;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Reply {
-    actions: Vec<Action>,
+    #[serde(default)]
+    actions: Option<Vec<Action>>,
     #[serde(default)]
     grounding: Vec<ReplyGrounding>,
+    #[serde(default)]
+    abstain: Option<Abstention>,
 }
 
 #[derive(Deserialize)]
@@ -90,14 +97,15 @@ impl LvlmPlanner {
         &self.chat.config
     }
 
-    /// Plans `instruction` (issued at `issued_at`) on `subgraph`, with optional PNG frames.
+    /// Plans `instruction` (issued at `issued_at`) on `subgraph`, with optional PNG frames: a
+    /// validated plan, or the model's abstention.
     pub fn plan(
         &self,
         subgraph: &Subgraph,
         instruction: &str,
         issued_at: f64,
         frames_png: &[Vec<u8>],
-    ) -> Result<Plan, LvlmError> {
+    ) -> Result<Decision, LvlmError> {
         let graph =
             serde_json::to_string(subgraph).map_err(|e| LvlmError::Protocol(e.to_string()))?;
         let mut content = vec![json!({
@@ -136,16 +144,24 @@ impl LvlmPlanner {
     }
 
     /// Parses and validates one reply.
-    fn check(&self, reply: &str, instruction: &str, known: &[TrackId]) -> Result<Plan, String> {
+    fn check(&self, reply: &str, instruction: &str, known: &[TrackId]) -> Result<Decision, String> {
         // Tolerate a fenced code block around the JSON, nothing else.
         let t = crate::chat::strip_code_fence(reply);
         let r: Reply =
             serde_json::from_str(t).map_err(|e| format!("not a valid plan JSON: {e}"))?;
+        let actions = match (r.actions, r.abstain) {
+            (Some(a), None) => a,
+            (None, Some(abstention)) => return Ok(Decision::Abstain(abstention)),
+            (Some(_), Some(_)) => {
+                return Err("the reply has both `actions` and `abstain`; give one".into());
+            }
+            (None, None) => return Err("the reply has neither `actions` nor `abstain`".into()),
+        };
         let plan = Plan {
             schema: SCHEMA.into(),
             planner: format!("lvlm:{}", self.chat.config.model),
             instruction: instruction.into(),
-            actions: r.actions,
+            actions,
             grounding: r
                 .grounding
                 .into_iter()
@@ -158,6 +174,6 @@ impl LvlmPlanner {
                 .collect(),
         };
         validate(&plan, known, &self.workspace).map_err(|e: PlanError| e.to_string())?;
-        Ok(plan)
+        Ok(Decision::Act(plan))
     }
 }

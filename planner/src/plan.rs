@@ -95,6 +95,60 @@ pub struct Plan {
     pub grounding: Vec<Grounding>,
 }
 
+/// Why a planner declines to act.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AbstainReason {
+    /// Nothing in the scene is what the operator referred to (any more).
+    NotFound,
+    /// Several objects fit the description equally well.
+    Ambiguous,
+    /// The referent is there but the robot cannot grasp it (too wide, out of reach).
+    CannotGrasp,
+}
+
+impl AbstainReason {
+    /// The snake-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            AbstainReason::NotFound => "not_found",
+            AbstainReason::Ambiguous => "ambiguous",
+            AbstainReason::CannotGrasp => "cannot_grasp",
+        }
+    }
+}
+
+/// A planner's answer that it will not act, with the reason to tell the operator.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Abstention {
+    /// The kind of reason.
+    pub reason: AbstainReason,
+    /// A sentence for the operator.
+    #[serde(default)]
+    pub detail: String,
+}
+
+/// What a planner decided: a validated plan to run, or an abstention (the arm does not move).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decision {
+    /// Run this plan.
+    Act(Plan),
+    /// Do nothing, and tell the operator why.
+    Abstain(Abstention),
+}
+
+impl Decision {
+    /// The plan, when the planner acts.
+    pub fn plan(&self) -> Option<&Plan> {
+        match self {
+            Decision::Act(p) => Some(p),
+            Decision::Abstain(_) => None,
+        }
+    }
+}
+
 /// The robot's reachable workspace (world frame, m): an axis-aligned box.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Workspace {

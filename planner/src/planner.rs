@@ -6,7 +6,7 @@ use stovsg_perception::subgraph::{SubgraphConfig, SubgraphError, task_subgraph};
 
 use crate::grounded::{GroundError, GroundedPlanner};
 use crate::lvlm::{LvlmError, LvlmPlanner};
-use crate::plan::{Plan, PlanError, Workspace, validate};
+use crate::plan::{Decision, PlanError, Workspace, validate};
 
 /// What a planner is asked.
 pub struct PlanRequest<'a> {
@@ -43,8 +43,8 @@ pub enum PlannerError {
 pub trait Planner {
     /// Its name, written into plans and reports.
     fn name(&self) -> String;
-    /// A validated plan for the request.
-    fn plan(&mut self, req: &PlanRequest) -> Result<Plan, PlannerError>;
+    /// A validated plan for the request, or an abstention with its reason.
+    fn plan(&mut self, req: &PlanRequest) -> Result<Decision, PlannerError>;
 }
 
 fn tracks(g: &SceneGraph) -> Vec<stovsg_perception::tracking::TrackId> {
@@ -63,16 +63,18 @@ impl Planner for GroundedPlanner {
         format!("grounded-{:?}", self.mode).to_lowercase()
     }
 
-    fn plan(&mut self, req: &PlanRequest) -> Result<Plan, PlannerError> {
-        let p = GroundedPlanner::plan(
+    fn plan(&mut self, req: &PlanRequest) -> Result<Decision, PlannerError> {
+        let d = GroundedPlanner::plan(
             self,
             req.graph,
             req.instruction,
             req.issued_at,
             req.received_at,
         )?;
-        validate(&p, &tracks(req.graph), &Workspace::default())?;
-        Ok(p)
+        if let Decision::Act(p) = &d {
+            validate(p, &tracks(req.graph), &Workspace::default())?;
+        }
+        Ok(d)
     }
 }
 
@@ -81,7 +83,7 @@ impl Planner for LvlmPlanner {
         format!("lvlm:{}", self.config().model)
     }
 
-    fn plan(&mut self, req: &PlanRequest) -> Result<Plan, PlannerError> {
+    fn plan(&mut self, req: &PlanRequest) -> Result<Decision, PlannerError> {
         let sub = task_subgraph(
             req.graph,
             req.instruction,

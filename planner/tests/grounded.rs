@@ -7,8 +7,10 @@ use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::pipeline::{FrameGraph, Node, SpatialEdge};
 use stovsg_perception::spatial::Relation;
 use stovsg_perception::tracking::TrackId;
+use stovsg_perception::visibility::{Unseen, Visibility};
 use stovsg_planner::{
-    Action, Destination, GroundedPlanner, Mode, PlaceRelation, Workspace, validate,
+    AbstainReason, Action, Decision, Destination, GroundedPlanner, Mode, PlaceRelation, Plan,
+    Workspace, validate,
 };
 
 /// A colour histogram (4 bins per channel) of one colour.
@@ -58,6 +60,15 @@ fn frame(n: u64, t: f64, nodes: Vec<Node>, spatial: Vec<(u64, Relation, u64)>) -
             })
             .collect(),
         skipped: vec![],
+        unseen: vec![],
+    }
+}
+
+/// The plan of a decision to act (panics on an abstention).
+fn act(d: Decision) -> Plan {
+    match d {
+        Decision::Act(p) => p,
+        Decision::Abstain(a) => panic!("abstained: {a:?}"),
     }
 }
 
@@ -72,17 +83,13 @@ fn picked(p: &stovsg_planner::Plan) -> (TrackId, Vec3) {
 
 /// Issued at 1.0 s (the operator then saw frame 0, which arrived at 0.5 s); received at 2.0 s
 /// (the newest frame, 1, arrived at 1.5 s).
-fn plans(
-    g: &SceneGraph,
-    instruction: &str,
-) -> (
-    stovsg_planner::Plan,
-    Result<stovsg_planner::Plan, stovsg_planner::GroundError>,
-) {
-    let aware = GroundedPlanner::new(Mode::LatencyAware)
+fn plans(g: &SceneGraph, instruction: &str) -> (Plan, Decision) {
+    let aware = act(GroundedPlanner::new(Mode::LatencyAware)
+        .plan(g, instruction, 1.0, 2.0)
+        .unwrap());
+    let naive = GroundedPlanner::new(Mode::Naive)
         .plan(g, instruction, 1.0, 2.0)
         .unwrap();
-    let naive = GroundedPlanner::new(Mode::Naive).plan(g, instruction, 1.0, 2.0);
     (aware, naive)
 }
 
@@ -105,7 +112,10 @@ fn target_occluded_after_issue() {
     // Latency-aware: the red mug, at its last known pose.
     assert_eq!(picked(&aware), (TrackId(1), Vec3::new(0.4, 0.1, 0.05)));
     // Naive: there is no red mug in the newest frame.
-    assert!(naive.is_err(), "{naive:?}");
+    assert!(
+        matches!(&naive, Decision::Abstain(a) if a.reason == AbstainReason::NotFound),
+        "{naive:?}"
+    );
 }
 
 #[test]
@@ -136,7 +146,7 @@ fn target_moved_after_issue() {
     let (aware, naive) = plans(&g, "grab the mug next to the bowl");
     // Latency-aware: mug 1, where it is now.
     assert_eq!(picked(&aware), (TrackId(1), Vec3::new(0.3, -0.3, 0.05)));
-    assert_eq!(picked(&naive.unwrap()).0, TrackId(2));
+    assert_eq!(picked(&act(naive)).0, TrackId(2));
 }
 
 #[test]
@@ -156,7 +166,7 @@ fn same_class_lookalike_added_after_issue() {
     ]);
     let (aware, naive) = plans(&g, "take the red mug");
     assert_eq!(picked(&aware).0, TrackId(1));
-    assert_eq!(picked(&naive.unwrap()).0, TrackId(7));
+    assert_eq!(picked(&act(naive)).0, TrackId(7));
 }
 
 #[test]
@@ -206,7 +216,7 @@ fn landmark_moved_after_issue() {
         }
         a => panic!("{a:?}"),
     }
-    assert_eq!(picked(&naive.unwrap()).0, TrackId(1));
+    assert_eq!(picked(&act(naive)).0, TrackId(1));
     validate(
         &aware,
         &[TrackId(1), TrackId(2), TrackId(5)],
@@ -248,14 +258,14 @@ fn instruction_families_ground_alike() {
             ("move the red mug into the bowl", 1),
             ("drop the blue mug in the bowl", 2),
         ] {
-            let plan = p
+            let plan = act(p
                 .plan(&g, instruction, 1.0, 1.0)
-                .unwrap_or_else(|e| panic!("{instruction}: {e}"));
+                .unwrap_or_else(|e| panic!("{instruction}: {e}")));
             assert_eq!(picked(&plan).0, TrackId(track), "{instruction}");
         }
-        let plan = p
+        let plan = act(p
             .plan(&g, "take the coffee mug and put it on the tray", 1.0, 1.0)
-            .unwrap();
+            .unwrap());
         assert!(matches!(
             &plan.actions[1],
             Action::Place {
@@ -267,7 +277,11 @@ fn instruction_families_ground_alike() {
             }
         ));
         assert!(p.plan(&g, "sing a song", 1.0, 1.0).is_err());
-        assert!(p.plan(&g, "pick up the giraffe", 1.0, 1.0).is_err());
+        // Nothing matches: an abstention, not an error.
+        assert!(matches!(
+            p.plan(&g, "pick up the giraffe", 1.0, 1.0),
+            Ok(Decision::Abstain(a)) if a.reason == AbstainReason::NotFound
+        ));
         // Before the capture no planner has a frame; at 0.1 s the operator still has none (the
         // frame reaches them at 0.5 s), while the robot, where the naive planner grounds, has it.
         assert!(p.plan(&g, "pick up the mug", -0.1, -0.1).is_err());
@@ -286,7 +300,10 @@ fn instruction_families_ground_alike() {
         graph: &g,
         frames_png: &[],
     };
-    assert_eq!(picked(&Planner::plan(&mut p, &req).unwrap()).0, TrackId(2));
+    assert_eq!(
+        picked(&act(Planner::plan(&mut p, &req).unwrap())).0,
+        TrackId(2)
+    );
     assert_eq!(Planner::name(&p), "grounded-latencyaware");
 }
 
@@ -314,9 +331,103 @@ fn temporal_words_pick_the_one_that_moved() {
         ),
     ]);
     for mode in [Mode::LatencyAware, Mode::Naive] {
-        let p = GroundedPlanner::new(mode)
+        let p = act(GroundedPlanner::new(mode)
             .plan(&g, "grab the mug that just moved", 1.0, 2.0)
-            .unwrap();
+            .unwrap());
         assert_eq!(picked(&p).0, TrackId(3), "{mode:?}");
     }
+}
+
+/// Frame 0 (seen by the operator) has the red mug (track 1) and a bowl; in frames 1 and 2 the
+/// robot's depth sees the mug's place empty (`vacated`), and `others` are in view.
+fn removed_mug(others: Vec<Node>, evidence: Visibility) -> SceneGraph {
+    let mut frames = vec![frame(
+        0,
+        0.0,
+        vec![
+            node(1, "mug", [0.4, 0.1], RED),
+            node(5, "bowl", [0.5, 0.3], BLUE),
+        ],
+        vec![],
+    )];
+    for (n, t) in [(1, 0.2), (2, 0.4)] {
+        let mut nodes = vec![node(5, "bowl", [0.5, 0.3], BLUE)];
+        nodes.extend(others.clone());
+        let mut f = frame(n, t, nodes, vec![]);
+        f.unseen.push(Unseen {
+            track: TrackId(1),
+            visibility: evidence,
+        });
+        frames.push(f);
+    }
+    SceneGraph::new(frames)
+}
+
+#[test]
+fn a_removed_referent_is_abstained_on_unless_its_class_is_still_there() {
+    let instruction = "pick up the red mug and put it in the bowl";
+    let aware = GroundedPlanner::new(Mode::LatencyAware);
+    // Taken away: its place is seen empty in the newest two frames, nothing else is a mug.
+    let g = removed_mug(vec![node(7, "ball", [0.3, -0.2], RED)], Visibility::Vacated);
+    match aware.plan(&g, instruction, 0.6, 0.5).unwrap() {
+        Decision::Abstain(a) => {
+            assert_eq!(a.reason, AbstainReason::NotFound);
+            assert!(
+                a.detail.contains("track 1") && a.detail.contains("empty"),
+                "{}",
+                a.detail
+            );
+        }
+        d => panic!("acted on a removed mug: {d:?}"),
+    }
+    // Hidden behind something instead: its last known place is still the answer.
+    let g = removed_mug(vec![], Visibility::Occluded);
+    let p = act(aware.plan(&g, instruction, 0.6, 0.5).unwrap());
+    assert_eq!(picked(&p).0, TrackId(1));
+    // By 0.3 s only one empty frame had been captured: not yet evidence enough.
+    let g = removed_mug(vec![], Visibility::Vacated);
+    assert_eq!(
+        picked(&act(aware.plan(&g, instruction, 0.6, 0.3).unwrap())).0,
+        TrackId(1)
+    );
+    // Another red mug in view stands in for it, and the note says so.
+    let g = removed_mug(vec![node(9, "mug", [0.3, -0.2], RED)], Visibility::Vacated);
+    let p = act(aware.plan(&g, instruction, 0.6, 0.5).unwrap());
+    assert_eq!(picked(&p).0, TrackId(9));
+    assert!(
+        p.grounding[0].why.contains("in its stead"),
+        "{}",
+        p.grounding[0].why
+    );
+}
+
+#[test]
+fn notes_state_the_matched_label_and_its_score() {
+    let g = SceneGraph::new(vec![frame(
+        0,
+        0.0,
+        vec![
+            node(1, "mug", [0.4, 0.1], RED),
+            node(5, "bowl", [0.5, 0.3], BLUE),
+        ],
+        vec![],
+    )]);
+    let p = act(GroundedPlanner::new(Mode::LatencyAware)
+        .plan(&g, "pick up the mug and put it in the bowl", 1.0, 1.0)
+        .unwrap());
+    assert_eq!(p.grounding.len(), 2);
+    assert!(
+        p.grounding[0]
+            .why
+            .starts_with("`mug` matched track label `mug` (similarity 1.00)"),
+        "{}",
+        p.grounding[0].why
+    );
+    assert!(
+        p.grounding[1]
+            .why
+            .contains("track label `bowl` (similarity 1.00)"),
+        "{}",
+        p.grounding[1].why
+    );
 }

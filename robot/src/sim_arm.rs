@@ -220,6 +220,7 @@ impl SimArm {
                     mass: 0.0,
                     friction: 0.0,
                     body_kind: BodyKind::Fixed,
+                    interior: None,
                 };
                 let collider = ColliderBuilder::ball(0.001)
                     .collision_groups(InteractionGroups::none())
@@ -318,6 +319,7 @@ impl SimArm {
                 } else {
                     BodyKind::Dynamic
                 },
+                interior: None,
             };
             let id = world.add_custom(spec, body, collider, None);
             links.push((link.name.clone(), id));
@@ -552,10 +554,19 @@ impl SimArm {
 
     /// Current opening between the finger pads (m): the sum of both fingers' travel.
     pub fn gripper_width(&self, world: &SimWorld) -> f64 {
-        self.fingers
+        // Contact softness lets the fingers sink a fraction of a millimetre into each other when
+        // closed on nothing; an opening is never negative nor wider than the stroke.
+        let w: f64 = self
+            .fingers
             .iter()
             .map(|f| Self::coord(world, f.handle, 0))
-            .sum()
+            .sum();
+        w.clamp(0.0, self.gripper_max_width().max(0.0))
+    }
+
+    /// The instance ids of the gripper's fingers (empty without a gripper).
+    pub fn finger_ids(&self) -> &[InstanceId] {
+        &self.finger_ids
     }
 
     /// Widest opening (m).

@@ -24,8 +24,8 @@ use stovsg_perception::learned::Encoders;
 use stovsg_perception::pipeline::Pipeline;
 use stovsg_perception::tracking::TrackerConfig;
 use stovsg_planner::{
-    Action, GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, PlaceRelation, Plan, PlanRequest,
-    Planner,
+    Action, Decision, GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, PlaceRelation, Plan,
+    PlanRequest, Planner,
 };
 use stovsg_robot::skills::joint_limits;
 use stovsg_robot::{SimBackend, SimScene, SkillConfig, SkillError, SkillExecutor};
@@ -35,7 +35,8 @@ use stovsg_sim::{InstanceId, RecordingWriter, Renderer, RgbdSensor, Scene, Senso
 use crate::execute::execute_with;
 use crate::link::{Channel, LatencyModel};
 use crate::metrics::{
-    EpisodeConfig, EpisodeMetrics, EpisodeRecord, FailureCause, GraphScores, Profile,
+    Collateral, EpisodeConfig, EpisodeMetrics, EpisodeRecord, ExecStop, GraphScores, GraspStage,
+    HOLD_TIME, LIFT_CLEARANCE, Outcome, Planned, Profile, decide,
 };
 use crate::scenario::Scenario;
 
@@ -142,14 +143,18 @@ struct Remote {
     step_log: Option<std::io::BufWriter<std::fs::File>>,
     logged: Vec<(String, InstanceId)>,
     phase: &'static str,
+    hold: HoldMonitor,
     rendering: f64,
     perception: f64,
     error: Option<String>,
 }
 
 impl Remote {
-    /// Captures every frame due by the world's time.
+    /// Captures every frame due by the world's time (and watches the grasp while executing).
     fn on_step(&mut self, world: &SimWorld) {
+        if self.phase == "execute" {
+            self.hold.on_step(world);
+        }
         if let Some(log) = &mut self.step_log {
             use std::io::Write;
             let poses: Vec<serde_json::Value> = self
@@ -198,7 +203,57 @@ impl Remote {
             {
                 self.error = Some(format!("recording frame {n}: {e}"));
             }
+            // The graph is scored on the objects only (the table and the arm are not detected).
+            let mut truth = truth;
+            truth
+                .instances
+                .retain(|i| !self.hold.not_objects.contains(&InstanceId(i.id)));
             self.truth.push(truth);
+        }
+    }
+}
+
+/// Watches the gripper every physics step: a body is *held* once it has stayed lifted clear of the
+/// table (bottom [`LIFT_CLEARANCE`] above the top, no contact with the table) between both fingers
+/// for [`HOLD_TIME`]. Touching is not holding.
+struct HoldMonitor {
+    fingers: Vec<InstanceId>,
+    /// Robot links and the table: never what is held.
+    not_objects: Vec<InstanceId>,
+    table: InstanceId,
+    /// The body lifted between the fingers now, and since when (s).
+    current: Option<(InstanceId, f64)>,
+    /// The first body held.
+    held: Option<InstanceId>,
+}
+
+impl HoldMonitor {
+    fn on_step(&mut self, world: &SimWorld) {
+        let [a, b] = self.fingers[..] else {
+            return;
+        };
+        let cb = world.contacts(b);
+        let between = world
+            .contacts(a)
+            .into_iter()
+            .find(|x| cb.contains(x) && !self.not_objects.contains(x));
+        let lifted = between.filter(|id| {
+            world.state(*id).is_ok_and(|s| {
+                s.aabb_min.z > world.table_top() + LIFT_CLEARANCE
+                    && !s.contacts.contains(&self.table)
+            })
+        });
+        let t = world.time();
+        self.current = match (lifted, self.current) {
+            (Some(id), Some((c, since))) if c == id => Some((c, since)),
+            (Some(id), _) => Some((id, t)),
+            (None, _) => None,
+        };
+        if let Some((id, since)) = self.current
+            && self.held.is_none()
+            && t - since + 0.5 * world.timestep() >= HOLD_TIME
+        {
+            self.held = Some(id);
         }
     }
 }
@@ -248,6 +303,7 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
     };
     let mut metrics = EpisodeMetrics {
         intended: s.file.operator.target.get_ref().clone(),
+        expect: s.file.operator.expect,
         ..Default::default()
     };
     let mut profile = Profile::default();
@@ -277,8 +333,8 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
     };
     if let Some(detail) = failed {
         metrics.success = false;
-        metrics.failure = Some(FailureCause::Error);
-        metrics.failure_detail = Some(detail);
+        metrics.outcome = Outcome::Error;
+        metrics.outcome_detail = Some(detail);
     }
     profile.total = start.elapsed().as_secs_f64();
     profile.physics =
@@ -350,6 +406,7 @@ fn closed_loop(
     let arm = sim.arm.as_ref().ok_or("the scene has no robot")?;
     let mut ignore: Vec<u32> = arm.links().iter().map(|l| l.1.0).collect();
     ignore.push(1);
+    let ignore_ids: Vec<InstanceId> = ignore.iter().map(|i| InstanceId(*i)).collect();
     let world = &sim.world;
     let id_of = |name: &str| {
         world
@@ -418,6 +475,13 @@ fn closed_loop(
         step_log,
         logged,
         phase: "observe",
+        hold: HoldMonitor {
+            fingers: arm.finger_ids().to_vec(),
+            not_objects: ignore_ids.clone(),
+            table: InstanceId(1),
+            current: None,
+            held: None,
+        },
         rendering: 0.0,
         perception: 0.0,
         error: None,
@@ -456,7 +520,7 @@ fn closed_loop(
     m.timings.seen_capture = graph.seen_at(issued).map(|g| g.capture_time);
     let frames_png: Vec<Vec<u8>> = image.into_iter().filter_map(|(_, p)| p).collect();
     let mut planner = spec.planner.build(&spec.encoders)?;
-    let plan = planner.plan(&PlanRequest {
+    let decision = planner.plan(&PlanRequest {
         instruction: &s.file.operator.instruction,
         issued_at: issued,
         received_at: arrival,
@@ -475,13 +539,19 @@ fn closed_loop(
         m.timings.end = world.time();
         profile.sim_time = world.time();
         let t = Instant::now();
-        let report = evaluate(&graph_of(&r.pipeline), &r.truth, &EvalConfig::default());
+        let report = evaluate(
+            &graph_of(&r.pipeline),
+            &r.truth,
+            &EvalConfig::default(),
+            &r.pipeline.tracker().config,
+        );
         r.perception += t.elapsed().as_secs_f64();
         m.graph = GraphScores {
             frames: r.truth.len(),
-            node_accuracy: report.node_accuracy,
-            spatial_accuracy: report.spatial_accuracy,
-            temporal_accuracy: report.temporal_accuracy,
+            node_accuracy: report.node_accuracy.value,
+            object_recall: report.object_recall.value,
+            spatial_accuracy: report.spatial_accuracy.value,
+            temporal_accuracy: report.temporal_accuracy.value,
             id_switches: report.id_switches,
         };
         profile.rendering += r.rendering;
@@ -495,11 +565,20 @@ fn closed_loop(
         }
         Ok(())
     };
-    let plan = match plan {
-        Ok(p) => p,
+    let plan = match decision {
+        Ok(Decision::Act(p)) => p,
+        Ok(Decision::Abstain(a)) => {
+            // The arm does not move; the scene keeps going until it would have been judged.
+            m.abstained = Some(a);
+            (m.outcome, m.outcome_detail) = verdict(m, Planned::Abstained, &tol);
+            m.success = m.outcome.is_success();
+            finish(m, &remote, &sim.world, profile)?;
+            give_back(&remote);
+            return Ok(());
+        }
         Err(e) => {
-            m.failure = Some(FailureCause::NoPlan);
-            m.failure_detail = Some(e.to_string());
+            let why = e.to_string();
+            (m.outcome, m.outcome_detail) = verdict(m, Planned::Failed(&why), &tol);
             finish(m, &remote, &sim.world, profile)?;
             give_back(&remote);
             return Ok(());
@@ -525,14 +604,9 @@ fn closed_loop(
     lock(&remote).phase = "execute";
     let mut exec = SkillExecutor::new(backend, &model, config);
     m.timings.execution_start = Some(exec.backend.world.time());
-    if let Some(Action::Pick { centroid, size, .. }) = plan.actions.first()
-        && let Some((c, lo, hi)) = centre(&exec.backend.world, target)
-    {
-        m.grounding_error = Some(centroid.distance(c) as f64);
-        m.true_box = Some([c.to_array(), (hi - lo).to_array()]);
-        m.size_error = Some((*size - (hi - lo)).abs().max_element() as f64);
-    }
-    let outcome = run_plan(&plan, &mut exec, deadline, m);
+    let before = SceneBefore::take(&exec.backend.world, &start_centres, target);
+    judge_grounding(m, &plan, &graph, &exec.backend.world, target);
+    let outcome = run_plan(&plan, &mut exec, deadline);
     m.timings.execution_end = Some(exec.backend.world.time());
     lock(&remote).phase = "settle";
     if outcome.is_ok() {
@@ -543,55 +617,130 @@ fn closed_loop(
         return Err(e);
     }
     let world = &exec.backend.world;
-    m.target_correct = m.grasped.as_deref() == Some(m.intended.as_str());
-    m.grounding_accurate = m.grounding_error.is_some_and(|e| e <= tol.grounding)
-        && m.size_error.is_some_and(|e| e <= tol.size);
-    let placed = judge_placement(
+    m.grasp = {
+        let held = lock(&remote).hold.held;
+        GraspStage {
+            held: held.is_some(),
+            instance: held.and_then(|id| world.instance(id).map(|i| i.name.clone())),
+        }
+    };
+    m.collateral = before.collateral(world, tol.collateral);
+    m.placement = judge_placement(
         world,
         target,
         destination,
         s.file.operator.relation,
-        &start_centres,
         tol.placement,
-        m,
     );
-    m.execution_success = outcome.is_ok() && placed.is_ok() && m.target_correct;
-    m.success = m.target_correct && m.grounding_accurate && m.execution_success;
-    if !m.success {
-        let (cause, detail) = match outcome {
-            Err(x) => x,
-            Ok(()) if !m.target_correct => (
-                FailureCause::WrongTarget,
-                format!("grasped {:?}, meant `{}`", m.grasped, m.intended),
-            ),
-            Ok(()) => match placed {
-                Err(x) => x,
-                Ok(()) => (
-                    FailureCause::GroundingInaccurate,
-                    format!(
-                        "centroid error {:.3} m (tolerance {}), size error {:.3} m (tolerance {})",
-                        m.grounding_error.unwrap_or(f64::NAN),
-                        tol.grounding,
-                        m.size_error.unwrap_or(f64::NAN),
-                        tol.size
-                    ),
-                ),
-            },
-        };
-        // A wrong grasp explains what follows it.
-        let cause = if m.grasped.is_some() && !m.target_correct {
-            FailureCause::WrongTarget
-        } else {
-            cause
-        };
-        m.failure = Some(cause);
-        m.failure_detail = Some(detail);
-    }
-    let world = &exec.backend.world;
+    let stop = outcome.err();
+    let target_lost = world.lost().contains(&target) && !before.lost.contains(&target);
+    (m.outcome, m.outcome_detail) = verdict(
+        m,
+        Planned::Acted {
+            stop: stop.as_ref(),
+            target_lost,
+        },
+        &tol,
+    );
+    m.success = m.outcome.is_success();
     finish(m, &remote, world, profile)?;
     drop(exec);
     give_back(&remote);
     Ok(())
+}
+
+/// The outcome and its detail (none for a success without one), by [`decide`].
+fn verdict(
+    m: &EpisodeMetrics,
+    planned: Planned,
+    tol: &crate::scenario::Tolerances,
+) -> (Outcome, Option<String>) {
+    let (o, detail) = decide(m, planned, tol.grounding, tol.size);
+    (o, (!detail.is_empty()).then_some(detail))
+}
+
+/// The grounding stage at execution start: the true instance behind the planned pick track (its
+/// latest observation in the graph the plan was made on) and the planned centroid and size
+/// against the intended object's true box.
+fn judge_grounding(
+    m: &mut EpisodeMetrics,
+    plan: &Plan,
+    graph: &SceneGraph,
+    world: &SimWorld,
+    target: InstanceId,
+) {
+    let Some(Action::Pick {
+        target: track,
+        centroid,
+        size,
+        ..
+    }) = plan.actions.first()
+    else {
+        return;
+    };
+    let owner = graph
+        .frames
+        .iter()
+        .rev()
+        .find_map(|g| g.nodes.iter().find(|n| n.track == *track))
+        .and_then(|n| n.gt_id);
+    m.grounding.track = Some(track.0);
+    m.grounding.instance =
+        owner.and_then(|id| world.instance(InstanceId(id)).map(|i| i.name.clone()));
+    m.grounding.correct = owner.map(|id| id == target.0);
+    if let Some((c, lo, hi)) = centre(world, target) {
+        m.grounding.error_m = Some(centroid.distance(c) as f64);
+        m.true_box = Some([c.to_array(), (hi - lo).to_array()]);
+        m.grounding.size_error_m = Some((*size - (hi - lo)).abs().max_element() as f64);
+    }
+}
+
+/// What the scene was at execution start, to measure what execution changed.
+struct SceneBefore {
+    /// Centres of the bodies physics (and so the arm) can move: dynamic, without a script.
+    movable: Vec<(InstanceId, Vec3)>,
+    /// Bodies already lost.
+    lost: Vec<InstanceId>,
+}
+
+impl SceneBefore {
+    /// The scene's movable bodies other than `target` (among `objects`), now.
+    fn take(world: &SimWorld, objects: &[(InstanceId, Vec3)], target: InstanceId) -> Self {
+        let movable = objects
+            .iter()
+            .filter(|(id, _)| *id != target)
+            .filter(|(id, _)| {
+                world.instance(*id).is_some_and(|i| {
+                    i.body_kind == stovsg_sim::BodyKind::Dynamic && i.motion.is_none()
+                })
+            })
+            .filter_map(|(id, _)| centre(world, *id).map(|c| (*id, c.0)))
+            .collect();
+        Self {
+            movable,
+            lost: world.lost().to_vec(),
+        }
+    }
+
+    /// Every movable body that moved more than `tolerance` (m) since, or was lost since.
+    fn collateral(&self, world: &SimWorld, tolerance: f64) -> Vec<Collateral> {
+        self.movable
+            .iter()
+            .filter_map(|(id, c0)| {
+                let (c1, _, _) = centre(world, *id)?;
+                let displacement = c1.distance(*c0) as f64;
+                let lost = world.lost().contains(id) && !self.lost.contains(id);
+                (lost || displacement > tolerance).then(|| Collateral {
+                    name: world
+                        .instance(*id)
+                        .map(|i| i.name.clone())
+                        .unwrap_or_default(),
+                    displacement_m: (displacement * 1000.0).round() / 1000.0,
+                    lost,
+                })
+            })
+            .collect()
+    }
 }
 
 fn graph_of(p: &Pipeline) -> SceneGraph {
@@ -665,11 +814,11 @@ fn plan_summary(p: &Plan) -> PlanSummary<'_> {
     }
 }
 
-fn skill_cause(e: &SkillError) -> FailureCause {
+fn skill_stop(e: &SkillError) -> ExecStop {
     match e {
-        SkillError::GraspMissed { .. } => FailureCause::GraspMissed,
-        SkillError::ObjectDropped { .. } => FailureCause::Dropped,
-        _ => FailureCause::SkillFailed,
+        SkillError::GraspMissed { .. } => ExecStop::GraspMissed(e.to_string()),
+        SkillError::ObjectDropped { .. } => ExecStop::Dropped(e.to_string()),
+        _ => ExecStop::Skill(e.to_string()),
     }
 }
 
@@ -685,20 +834,13 @@ impl From<SkillError> for Stop {
     }
 }
 
-/// Runs the plan skill by skill, noting what was grasped and stopping at the deadline.
+/// Runs the plan skill by skill, stopping at the deadline.
 fn run_plan(
     plan: &Plan,
     exec: &mut SkillExecutor<SimBackend>,
     deadline: f64,
-    m: &mut EpisodeMetrics,
-) -> Result<(), (FailureCause, String)> {
+) -> Result<(), ExecStop> {
     execute_with(plan, exec, |skill, exec, result| {
-        if skill == "grasp" {
-            let b = &exec.backend;
-            m.grasped = b
-                .grasped()
-                .and_then(|id| b.world.instance(id).map(|i| i.name.clone()));
-        }
         let t = exec.backend.world.time();
         if result.is_ok() && t > deadline {
             return Err(Stop::Timeout(format!(
@@ -708,32 +850,33 @@ fn run_plan(
         Ok(())
     })
     .map_err(|s| match s {
-        Stop::Skill(e) => (skill_cause(&e), e.to_string()),
-        Stop::Timeout(d) => (FailureCause::Timeout, d),
+        Stop::Skill(e) => skill_stop(&e),
+        Stop::Timeout(d) => ExecStop::Timeout(d),
     })
 }
 
-/// Whether the intended object ended at the destination, and nothing else was put there.
+/// The placement stage: whether the intended object ended at the destination in the stated
+/// relation (none without a destination).
 fn judge_placement(
     world: &SimWorld,
     target: InstanceId,
     destination: Option<InstanceId>,
     relation: PlaceRelation,
-    start: &[(InstanceId, Vec3)],
     slack: f64,
-    m: &mut EpisodeMetrics,
-) -> Result<(), (FailureCause, String)> {
+) -> crate::metrics::PlacementStage {
+    use crate::metrics::PlacementStage;
     let Some(dest) = destination else {
-        return Ok(());
+        return PlacementStage::default();
     };
     let (Some((c, lo, hi)), Some((dc, dlo, dhi))) = (centre(world, target), centre(world, dest))
     else {
-        return Err((
-            FailureCause::Error,
-            "lost the target or the destination".into(),
-        ));
+        return PlacementStage {
+            ok: Some(false),
+            detail: Some("the target or the destination is not in the world".into()),
+            ..Default::default()
+        };
     };
-    m.placement_error = Some(Vec3::new(c.x - dc.x, c.y - dc.y, 0.0).length() as f64);
+    let error_m = Some(Vec3::new(c.x - dc.x, c.y - dc.y, 0.0).length() as f64);
     let slack = slack as f32;
     let over = |p: Vec3| {
         p.x >= dlo.x - slack && p.x <= dhi.x + slack && p.y >= dlo.y - slack && p.y <= dhi.y + slack
@@ -749,36 +892,17 @@ fn judge_placement(
             !over(c) && gap_x.hypot(gap_y) < 0.10
         }
     };
-    if !ok {
-        return Err((
-            FailureCause::MissedDestination,
+    PlacementStage {
+        error_m,
+        ok: Some(ok),
+        detail: (!ok).then(|| {
             format!(
                 "the target's centre ({:.3}, {:.3}, {:.3}) is not {relation:?} the destination \
                  ({:.3}..{:.3}, {:.3}..{:.3}, top {:.3}); touching it: {touching}",
                 c.x, c.y, c.z, dlo.x, dhi.x, dlo.y, dhi.y, dhi.z
-            ),
-        ));
+            )
+        }),
     }
-    for (id, c0) in start {
-        if *id == target || *id == dest {
-            continue;
-        }
-        if let Some((c1, _, _)) = centre(world, *id)
-            && over(c1)
-            && !over(*c0)
-            && c1.z < dhi.z + 0.3
-        {
-            let name = world
-                .instance(*id)
-                .map(|i| i.name.clone())
-                .unwrap_or_default();
-            return Err((
-                FailureCause::Disturbed,
-                format!("`{name}` also ended up at the destination"),
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// Runs the scenario at `path` once (for `stovsg run`).

@@ -10,7 +10,10 @@
 //! - `moved_reference`: "the X next to the L", two X's; the landmark moves next to the other one
 //!   (the landmark is a bowl, a tray, or a hand that is also the destination, as in the paper's demo).
 //! - `distractor`: a look-alike of the target comes into view while the target gets hidden.
-//! - `control`: a variant of one of the four with its events removed (run at zero latency).
+//! - `removed_target`: the target is taken away (lifted out of view) after the operator saw it and
+//!   before the command arrives, with nothing of its description left; the scenario expects the
+//!   planner to abstain and tell the operator.
+//! - `control`: a variant of one of the first four with its events removed (run at zero latency).
 
 use std::path::{Path, PathBuf};
 
@@ -21,12 +24,14 @@ use stovsg_sim::Scene;
 use crate::scenario::{Scenario, ScenarioError};
 
 /// The generator families.
-pub const FAMILIES: [&str; 5] = [
+// New families go at the end: a family's position seeds its random stream.
+pub const FAMILIES: [&str; 6] = [
     "occlusion",
     "moved_target",
     "moved_reference",
     "distractor",
     "control",
+    "removed_target",
 ];
 
 /// A graspable object the generator uses: kind, how the operator names it, class word.
@@ -305,7 +310,7 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
     let mut dest_phrase = dest_word.to_string();
     let mut extra_objects = String::new();
     match layout_of {
-        "occlusion" | "distractor" => {
+        "occlusion" | "distractor" | "removed_target" => {
             let t = &TARGETS[b.rng.random_range(0..TARGETS.len())];
             target_phrase = t.phrase.to_string();
             b.place_or("dest", dest_kind, 0.08)?;
@@ -319,7 +324,12 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                 }
                 b.place_or(&format!("other_{j}"), o.kind, 0.05)?;
             }
-            if !control {
+            if layout_of == "removed_target" {
+                b.events.push(
+                    "\n[[event]]\ntype = \"remove\"\nobject = \"target\"\nfrom = \"seen\"\nat = 0.05\n"
+                        .to_string(),
+                );
+            } else if !control {
                 let side = if b.rng.random_bool(0.5) { 0.6 } else { -0.6 };
                 extra_objects.push_str(
                     "\n[[object]]\nname = \"board\"\nkind = \"panel\"\nposition = [1.2, 0.0, 0.5]\nbody = \"kinematic\"\n",
@@ -487,8 +497,13 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
         }
     }
     text.push_str(&format!(
-        "\n[operator]\ninstruction = \"{instruction}\"\nseen_for = {seen_for:.3}\ntarget = \"target\"\ndestination = \"{destination}\"\nrelation = \"{}\"\n",
-        if dest_relation == "on" { "on" } else { "in" }
+        "\n[operator]\ninstruction = \"{instruction}\"\nseen_for = {seen_for:.3}\ntarget = \"target\"\ndestination = \"{destination}\"\nrelation = \"{}\"\n{}",
+        if dest_relation == "on" { "on" } else { "in" },
+        if family == "removed_target" {
+            "expect = \"abstain\"\n"
+        } else {
+            ""
+        }
     ));
     Ok(text)
 }

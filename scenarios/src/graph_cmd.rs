@@ -130,7 +130,13 @@ pub fn eval(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Eva
         t.instances
             .retain(|i| !NOT_OBJECTS.contains(&i.label.as_str()));
     }
-    let report = evaluate(&built.graph, &truth, &EvalConfig::default());
+    // The tracker settings the graph was built with (its moved threshold and min_hits).
+    let report = evaluate(
+        &built.graph,
+        &truth,
+        &EvalConfig::default(),
+        &TrackerConfig::default(),
+    );
     Ok(Evaluated {
         report,
         frames: built.frames,

@@ -678,10 +678,11 @@ fn run() -> Result<()> {
             if let Some(cfg) = xarm {
                 let plan = out.plan.clone().ok_or_else(|| {
                     anyhow::anyhow!(
-                        "no plan to run on the xArm: {}",
+                        "no plan to run on the xArm ({}): {}",
+                        out.record.metrics.outcome.name(),
                         out.record
                             .metrics
-                            .failure_detail
+                            .outcome_detail
                             .clone()
                             .unwrap_or_default()
                     )
@@ -718,27 +719,43 @@ fn run() -> Result<()> {
                 );
                 outln!("  \"{}\"", c.instruction);
                 outln!(
-                    "  success {}  target correct {}  grounding accurate {}  executed {}",
+                    "  outcome {} (success {}, expected to {:?}){}",
+                    m.outcome.name(),
                     m.success,
-                    m.target_correct,
-                    m.grounding_accurate,
-                    m.execution_success
+                    m.expect,
+                    m.outcome_detail
+                        .as_ref()
+                        .map(|d| format!(" — {d}"))
+                        .unwrap_or_default()
                 );
-                if let Some(f) = m.failure {
+                if let Some(a) = &m.abstained {
+                    outln!("  abstained: {} — {}", a.reason.name(), a.detail);
+                }
+                let g = &m.grounding;
+                outln!(
+                    "  grounding: track {} = `{}` (meant `{}`, correct {:?}), centroid error {}, size error {}",
+                    g.track.map_or("-".into(), |t| t.to_string()),
+                    g.instance.as_deref().unwrap_or("-"),
+                    m.intended,
+                    g.correct,
+                    fmt_m(g.error_m),
+                    fmt_m(g.size_error_m)
+                );
+                outln!(
+                    "  grasp: held {} ({}); placement: ok {:?}, error {}",
+                    m.grasp.held,
+                    m.grasp.instance.as_deref().unwrap_or("-"),
+                    m.placement.ok,
+                    fmt_m(m.placement.error_m)
+                );
+                for c in &m.collateral {
                     outln!(
-                        "  failure: {} — {}",
-                        f.name(),
-                        m.failure_detail.clone().unwrap_or_default()
+                        "  collateral: `{}` moved {:.3} m{}",
+                        c.name,
+                        c.displacement_m,
+                        if c.lost { ", lost off the table" } else { "" }
                     );
                 }
-                outln!(
-                    "  grasped {:?} (meant {}), grounding error {}, size error {}, placement error {}",
-                    m.grasped,
-                    m.intended,
-                    fmt_m(m.grounding_error),
-                    fmt_m(m.size_error),
-                    fmt_m(m.placement_error)
-                );
                 let t = &m.timings;
                 outln!(
                     "  issued {:.2} s (seeing the frame of {}), arrived {:.2} s, executed {}–{}, end {:.2} s",
@@ -755,12 +772,14 @@ fn run() -> Result<()> {
                         .unwrap_or("-".into()),
                     t.end
                 );
+                let acc = |v: Option<f64>| v.map_or("none".into(), |v| format!("{v:.3}"));
                 outln!(
-                    "  graph over {} frames: node {:.3}, spatial {:.3}, temporal {:.3}",
+                    "  graph over {} frames: node {}, recall {}, spatial {}, temporal {}",
                     m.graph.frames,
-                    m.graph.node_accuracy,
-                    m.graph.spatial_accuracy,
-                    m.graph.temporal_accuracy
+                    acc(m.graph.node_accuracy),
+                    acc(m.graph.object_recall),
+                    acc(m.graph.spatial_accuracy),
+                    acc(m.graph.temporal_accuracy)
                 );
                 let p = &out.profile;
                 outln!(
@@ -866,11 +885,11 @@ fn run() -> Result<()> {
                     record: None,
                     encoders: encoders.clone(),
                 });
-                if let Some(f) = o.record.metrics.failure {
+                if !o.record.metrics.success {
                     tracing::warn!(
                         "run {k}: {} ({:?})",
-                        f.name(),
-                        o.record.metrics.failure_detail
+                        o.record.metrics.outcome.name(),
+                        o.record.metrics.outcome_detail
                     );
                 }
                 rtf.push(o.profile.sim_time / o.profile.total.max(1e-9));
@@ -1156,15 +1175,24 @@ fn run() -> Result<()> {
                     )
                 }
             };
-            // Plans come validated from the trait.
-            let plan = planner.plan(&stovsg_planner::PlanRequest {
+            // Plans come validated from the trait; an abstention is printed as
+            // `{"abstain": {"reason": …, "detail": …}}`.
+            let decision = planner.plan(&stovsg_planner::PlanRequest {
                 instruction: &command,
                 issued_at,
                 received_at: received_at.unwrap_or(issued_at),
                 graph: &g,
                 frames_png: &[],
             })?;
-            outln!("{}", serde_json::to_string_pretty(&plan)?);
+            match decision {
+                stovsg_planner::Decision::Act(plan) => {
+                    outln!("{}", serde_json::to_string_pretty(&plan)?)
+                }
+                stovsg_planner::Decision::Abstain(a) => outln!(
+                    "{}",
+                    serde_json::to_string_pretty(&serde_json::json!({ "abstain": a }))?
+                ),
+            }
         }
         Command::Graph {
             what:
@@ -1208,19 +1236,27 @@ fn run() -> Result<()> {
                 outln!("{}", serde_json::to_string(&e)?);
             } else {
                 let r = &e.report;
+                let acc = |a: &stovsg_perception::eval::Accuracy| match a.value {
+                    Some(v) => format!("{v:.3} ({}/{})", a.correct, a.total),
+                    None => format!("none ({})", a.reason.as_deref().unwrap_or("")),
+                };
                 outln!(
-                    "node accuracy {:.3} ({}/{} tracks), spatial-edge accuracy {:.3} ({} edges), temporal-edge accuracy {:.3} ({} edges), {} ID switches, {} fragmentations; {} frames, {} unreadable",
-                    r.node_accuracy,
-                    r.correct_tracks,
-                    r.tracks,
-                    r.spatial_accuracy,
-                    r.spatial_edges,
-                    r.temporal_accuracy,
-                    r.temporal_edges,
+                    "node accuracy {}, object recall {}, spatial-edge accuracy {}, temporal-edge accuracy {}, {} ID switches, {} fragmentations; {} frames, {} unreadable",
+                    acc(&r.node_accuracy),
+                    acc(&r.object_recall),
+                    acc(&r.spatial_accuracy),
+                    acc(&r.temporal_accuracy),
                     r.id_switches,
                     r.fragmentations,
                     e.frames,
                     e.bad_frames.len()
+                );
+            }
+            if !e.report.scored() {
+                bail!(
+                    "{}: nothing could be scored ({}): no accuracy to report",
+                    frames.display(),
+                    e.report.node_accuracy.reason.as_deref().unwrap_or("")
                 );
             }
         }

@@ -29,6 +29,7 @@
 //! seen_for = 2.0                    # issues it 2 s after the first frames reach them (or issue_time)
 //! target = "target"                 # ground truth: the object meant
 //! destination = "bowl"              # and where it should end up
+//! expect = "act"                    # or "abstain": the right answer is to refuse
 //!
 //! [link]                            # each: fixed | uniform | gilbert_elliott | trace | trace_file
 //! downlink = { model = "fixed", latency = 0.5 }
@@ -239,6 +240,10 @@ pub struct OperatorSpec {
     /// How it should end up relative to the destination.
     #[serde(default = "default_relation")]
     pub relation: PlaceRelation,
+    /// What the robot should do: `act` (default) or `abstain` (e.g. the referent is taken away
+    /// before the command arrives: the right answer is to refuse and tell the operator).
+    #[serde(default)]
+    pub expect: crate::metrics::Expect,
 }
 
 fn default_relation() -> PlaceRelation {
@@ -286,6 +291,10 @@ pub struct Tolerances {
     /// Time the scene settles after execution before it is judged (s).
     #[serde(default = "default_settle")]
     pub settle: f64,
+    /// A body other than the target that moves more than this during execution is collateral
+    /// damage (m).
+    #[serde(default = "default_collateral")]
+    pub collateral: f64,
 }
 
 fn default_grounding() -> f64 {
@@ -300,6 +309,9 @@ fn default_placement() -> f64 {
 fn default_settle() -> f64 {
     0.5
 }
+fn default_collateral() -> f64 {
+    0.02
+}
 
 impl Default for Tolerances {
     fn default() -> Self {
@@ -308,6 +320,7 @@ impl Default for Tolerances {
             size: default_size(),
             placement: default_placement(),
             settle: default_settle(),
+            collateral: default_collateral(),
         }
     }
 }

@@ -109,6 +109,10 @@ pub struct Gate {
     /// The adversarial families.
     #[serde(default = "adversarial")]
     pub adversarial: Vec<String>,
+    /// Families where the right answer is to abstain: the latency-aware planner must reach
+    /// `aware_min_family` there (no ceiling for the naive one, which cannot see the referent either).
+    #[serde(default = "abstention")]
+    pub abstention: Vec<String>,
     /// The control families.
     #[serde(default = "controls")]
     pub control: Vec<String>,
@@ -118,6 +122,9 @@ fn adversarial() -> Vec<String> {
     ["occlusion", "moved_target", "moved_reference", "distractor"]
         .map(String::from)
         .to_vec()
+}
+fn abstention() -> Vec<String> {
+    vec!["removed_target".into()]
 }
 fn controls() -> Vec<String> {
     vec!["control".into()]

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::episode::{EpisodeOutcome, run_episode};
-use crate::metrics::{EpisodeRecord, FailureCause, Profile};
+use crate::metrics::{EpisodeRecord, Outcome, Profile};
 use crate::suite::{Gate, Suite};
 
 /// One shard of a sweep: episodes with `index % count == index_of_shard`.
@@ -62,33 +62,58 @@ pub struct SweepInfo {
     pub gate: Option<Gate>,
 }
 
-/// Success counts of one group.
+/// Success and per-stage counts of one group.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Cell {
     /// Episodes.
     pub episodes: usize,
-    /// Successes.
+    /// Successes (`success` or `abstained_correctly`).
     pub successes: usize,
     /// Success rate.
     pub rate: f64,
-    /// Right target chosen.
-    pub target_correct: usize,
-    /// Failures by cause.
-    pub failures: BTreeMap<String, usize>,
+    /// Episodes by outcome.
+    pub outcomes: BTreeMap<String, usize>,
+    /// Episodes whose planner abstained.
+    pub abstained: usize,
+    /// Episodes whose planned track could be judged against the intended instance.
+    pub grounding_judged: usize,
+    /// Of those, grounded on the intended instance.
+    pub grounding_correct: usize,
+    /// Episodes whose plan ran on the arm.
+    pub acted: usize,
+    /// Of those, the intended object was held (lifted clear of the table between both fingers).
+    pub held: usize,
+    /// Of those with a destination, the intended object ended there.
+    pub placed: usize,
+    /// Acted episodes with a destination to judge.
+    pub placement_judged: usize,
+    /// Bodies moved or lost as collateral, summed over the episodes.
+    pub collateral: usize,
 }
 
 impl Cell {
     fn add(&mut self, r: &EpisodeRecord) {
+        let m = &r.metrics;
         self.episodes += 1;
-        if r.metrics.success {
+        if m.success {
             self.successes += 1;
         }
-        if r.metrics.target_correct {
-            self.target_correct += 1;
+        *self.outcomes.entry(m.outcome.name().into()).or_default() += 1;
+        self.abstained += m.abstained.is_some() as usize;
+        if let Some(c) = m.grounding.correct {
+            self.grounding_judged += 1;
+            self.grounding_correct += c as usize;
         }
-        if let Some(f) = r.metrics.failure {
-            *self.failures.entry(f.name().into()).or_default() += 1;
+        if m.timings.execution_start.is_some() {
+            self.acted += 1;
+            self.held +=
+                (m.grasp.held && m.grasp.instance.as_deref() == Some(&m.intended)) as usize;
+            if let Some(ok) = m.placement.ok {
+                self.placement_judged += 1;
+                self.placed += ok as usize;
+            }
         }
+        self.collateral += m.collateral.len();
         self.rate = self.successes as f64 / self.episodes as f64;
     }
 }
@@ -217,6 +242,16 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
                 g.naive_max_adversarial,
             );
         }
+        // Where the right answer is to refuse, the latency-aware planner must abstain; a naive
+        // planner that cannot see the referent abstains too, so it has no ceiling there.
+        for f in &g.abstention {
+            check(
+                format!("grounded, {f} (abstained correctly)"),
+                &rate("grounded", std::slice::from_ref(f)),
+                ">=",
+                g.aware_min_family,
+            );
+        }
         for p in ["grounded", "naive"] {
             check(
                 format!("{p}, control"),
@@ -246,73 +281,53 @@ pub fn markdown(s: &Summary) -> String {
     families.sort();
     families.dedup();
     out.push_str("Success rate (successes / episodes) by family and one-way latency.\n\n");
-    out.push_str("| family | latency (s) |");
-    for p in &planners {
-        out.push_str(&format!(" {p} |"));
-    }
-    out.push_str("\n|---|---|");
-    for _ in &planners {
-        out.push_str("---|");
-    }
-    out.push('\n');
-    let pct = |c: Option<&Cell>| {
-        c.map(|c| format!("{:.1} % ({}/{})", 100.0 * c.rate, c.successes, c.episodes))
-            .unwrap_or_else(|| "–".into())
-    };
-    for f in &families {
-        let mut lats: Vec<&String> = s
-            .cells
-            .values()
-            .filter_map(|m| m.get(*f))
-            .flat_map(|m| m.keys())
-            .collect();
-        lats.sort_by(|a, b| {
-            a.parse::<f64>()
-                .unwrap_or(0.0)
-                .total_cmp(&b.parse::<f64>().unwrap_or(0.0))
-        });
-        lats.dedup();
-        for l in lats {
-            out.push_str(&format!("| {f} | {l} |"));
-            for p in &planners {
-                let c = s
-                    .cells
-                    .get(*p)
-                    .and_then(|m| m.get(*f))
-                    .and_then(|m| m.get(l));
-                out.push_str(&format!(" {} |", pct(c)));
-            }
-            out.push('\n');
-        }
-        out.push_str(&format!("| **{f}** | all |"));
-        for p in &planners {
-            out.push_str(&format!(
-                " **{}** |",
-                pct(s.families.get(*p).and_then(|m| m.get(*f)))
-            ));
-        }
-        out.push('\n');
-    }
-    out.push_str("| **all** | all |");
-    for p in &planners {
-        out.push_str(&format!(" **{}** |", pct(s.planners.get(*p))));
-    }
-    out.push_str("\n\nFailures by cause:\n\n| planner |");
-    for c in FailureCause::ALL {
+    let pct = |c: &Cell| format!("{:.1} % ({}/{})", 100.0 * c.rate, c.successes, c.episodes);
+    table(&mut out, s, &planners, &families, &pct);
+    out.push_str("\n\nOutcomes (precedence in `scenarios/src/metrics.rs`):\n\n| planner |");
+    for c in Outcome::ALL {
         out.push_str(&format!(" {} |", c.name()));
     }
     out.push_str("\n|---|");
-    for _ in FailureCause::ALL {
+    for _ in Outcome::ALL {
         out.push_str("---|");
     }
     out.push('\n');
     for p in &planners {
         out.push_str(&format!("| {p} |"));
-        for c in FailureCause::ALL {
-            let n = s.planners[*p].failures.get(c.name()).copied().unwrap_or(0);
+        for c in Outcome::ALL {
+            let n = s.planners[*p].outcomes.get(c.name()).copied().unwrap_or(0);
             out.push_str(&format!(" {n} |"));
         }
         out.push('\n');
+    }
+    let ratio = |a: usize, b: usize| {
+        if b == 0 {
+            "–".to_string()
+        } else {
+            format!("{:.0} % ({a}/{b})", 100.0 * a as f64 / b as f64)
+        }
+    };
+    let stages: [(&str, &dyn Fn(&Cell) -> String); 4] = [
+        (
+            "Grounding correct (the planned track is the intended instance; of the episodes with a judged plan)",
+            &|c| ratio(c.grounding_correct, c.grounding_judged),
+        ),
+        (
+            "Held (the intended object lifted clear of the table between both fingers; of the episodes that acted)",
+            &|c| ratio(c.held, c.acted),
+        ),
+        (
+            "Placed (the intended object at the destination; of the episodes that acted)",
+            &|c| ratio(c.placed, c.placement_judged),
+        ),
+        (
+            "Collateral (bodies other than the target moved beyond the tolerance or lost, summed)",
+            &|c| c.collateral.to_string(),
+        ),
+    ];
+    for (title, value) in stages {
+        out.push_str(&format!("\n{title}:\n\n"));
+        table(&mut out, s, &planners, &families, value);
     }
     if !s.gate.is_empty() {
         out.push_str(&format!(
@@ -331,6 +346,66 @@ pub fn markdown(s: &Summary) -> String {
         }
     }
     out
+}
+
+/// One Markdown table of `value` per family × latency (rows) and planner (columns), with each
+/// family's and the planners' totals.
+fn table(
+    out: &mut String,
+    s: &Summary,
+    planners: &[&String],
+    families: &[&String],
+    value: &dyn Fn(&Cell) -> String,
+) {
+    out.push_str("| family | latency (s) |");
+    for p in planners {
+        out.push_str(&format!(" {p} |"));
+    }
+    out.push_str("\n|---|---|");
+    for _ in planners {
+        out.push_str("---|");
+    }
+    out.push('\n');
+    let cell = |c: Option<&Cell>| c.map(value).unwrap_or_else(|| "–".into());
+    for f in families {
+        let mut lats: Vec<&String> = s
+            .cells
+            .values()
+            .filter_map(|m| m.get(*f))
+            .flat_map(|m| m.keys())
+            .collect();
+        lats.sort_by(|a, b| {
+            a.parse::<f64>()
+                .unwrap_or(0.0)
+                .total_cmp(&b.parse::<f64>().unwrap_or(0.0))
+        });
+        lats.dedup();
+        for l in lats {
+            out.push_str(&format!("| {f} | {l} |"));
+            for p in planners {
+                let c = s
+                    .cells
+                    .get(*p)
+                    .and_then(|m| m.get(*f))
+                    .and_then(|m| m.get(l));
+                out.push_str(&format!(" {} |", cell(c)));
+            }
+            out.push('\n');
+        }
+        out.push_str(&format!("| **{f}** | all |"));
+        for p in planners {
+            out.push_str(&format!(
+                " **{}** |",
+                cell(s.families.get(*p).and_then(|m| m.get(*f)))
+            ));
+        }
+        out.push('\n');
+    }
+    out.push_str("| **all** | all |");
+    for p in planners {
+        out.push_str(&format!(" **{}** |", cell(s.planners.get(*p))));
+    }
+    out.push('\n');
 }
 
 /// An SVG plot of success rate against latency, one line per planner, for one family.
@@ -601,7 +676,11 @@ mod tests {
             },
             metrics: EpisodeMetrics {
                 success: ok,
-                failure: (!ok).then_some(FailureCause::NoPlan),
+                outcome: if ok {
+                    Outcome::Success
+                } else {
+                    Outcome::NoPlan
+                },
                 ..Default::default()
             },
         }
@@ -614,6 +693,7 @@ mod tests {
             naive_max_adversarial: 0.5,
             control_min: 0.95,
             adversarial: vec!["occlusion".into()],
+            abstention: vec![],
             control: vec!["control".into()],
         }
     }

@@ -38,6 +38,8 @@ pub struct Instance {
     pub body_kind: BodyKind,
     /// Scripted motion still to run (a dynamic body's script is dropped once it is released).
     pub motion: Option<PoseTrack>,
+    /// The open interior, for containers (body frame).
+    pub interior: Option<crate::shape::Interior>,
     pub(crate) body: RigidBodyHandle,
     pub(crate) collider: ColliderHandle,
 }

@@ -64,6 +64,8 @@ pub struct ObjectKind {
     pub friction: f32,
     /// Linear RGB colour.
     pub colour: [f32; 3],
+    /// The open interior, for containers.
+    pub interior: Option<crate::shape::Interior>,
 }
 
 #[derive(Deserialize)]
@@ -183,6 +185,7 @@ fn validate(path: &Path, field: &str, spec: ObjectSpec) -> SimResult<ObjectKind>
         mass: spec.mass,
         friction: spec.friction,
         colour: spec.colour,
+        interior: spec.shape.interior(),
     })
 }
 

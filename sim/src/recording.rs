@@ -22,7 +22,12 @@ pub struct RecordingWriter {
     truth: Vec<TrueFrame>,
 }
 
-/// The ground truth of a frame: every instance's world box and how many pixels of it are seen.
+/// Largest gap (m) between a body's bottom and a support's top for it to rest *on* that support
+/// (with the two in contact).
+pub const ON_CONTACT_TOL: f32 = 0.015;
+
+/// The ground truth of a frame: every instance's world box, how many pixels of it are seen, what
+/// it rests on (contact with the support's top face) and which container's interior holds it.
 pub fn true_frame(world: &SimWorld, frame: &RgbdFrame) -> TrueFrame {
     let mut visible: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
     if let Some(ids) = &frame.ids {
@@ -43,21 +48,49 @@ pub fn true_frame(world: &SimWorld, frame: &RgbdFrame) -> TrueFrame {
             *visible.entry(id).or_default() += n;
         }
     }
+    let states: Vec<crate::ObjectState> = world
+        .instances()
+        .iter()
+        .filter_map(|i| world.state(i.id).ok())
+        .collect();
+    let containers: Vec<(u32, stovsg_perception::Pose, crate::shape::Interior)> = world
+        .instances()
+        .iter()
+        .filter_map(|i| Some((i.id.0, world.pose(i.id)?, i.interior?)))
+        .collect();
     TrueFrame {
         frame: frame.index,
         world_from_camera: frame.world_from_camera,
-        instances: world
-            .instances()
+        instances: states
             .iter()
-            .filter_map(|i| {
-                let s = world.state(i.id).ok()?;
+            .filter_map(|s| {
+                let i = world.instance(s.id)?;
+                let centre = (s.aabb_min + s.aabb_max) / 2.0;
+                let on = s
+                    .contacts
+                    .iter()
+                    .filter_map(|c| states.iter().find(|o| o.id == *c))
+                    .filter(|o| {
+                        (s.aabb_min.z - o.aabb_max.z).abs() <= ON_CONTACT_TOL
+                            && centre.z > o.aabb_max.z
+                    })
+                    .map(|o| o.id.0)
+                    .collect();
+                let inside = containers
+                    .iter()
+                    .find(|(id, pose, interior)| {
+                        *id != s.id.0 && interior.contains(pose.inverse().transform_point(centre))
+                    })
+                    .map(|c| c.0);
                 Some(TrueInstance {
-                    id: i.id.0,
+                    id: s.id.0,
                     label: i.label.clone(),
                     synonyms: i.synonyms.clone(),
-                    centre: (s.aabb_min + s.aabb_max) / 2.0,
+                    centre,
                     size: s.aabb_max - s.aabb_min,
-                    visible_pixels: visible.get(&i.id.0).copied().unwrap_or(0),
+                    visible_pixels: visible.get(&s.id.0).copied().unwrap_or(0),
+                    on,
+                    inside,
                 })
             })
             .collect(),

@@ -140,7 +140,74 @@ fn positive(file: &Path, field: &str, v: f32) -> SimResult<()> {
     }
 }
 
+/// The open interior of a container (a bowl or an open box), in the body frame: what "inside it"
+/// means for ground truth.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Interior {
+    /// The horizontal section.
+    pub section: Section,
+    /// Height of the floor's top face (m, body frame).
+    pub floor: f32,
+    /// Height of the rim (m, body frame).
+    pub rim: f32,
+}
+
+/// The horizontal section of an [`Interior`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Section {
+    /// A disc of this radius about the body z axis (m).
+    Round {
+        /// Inner radius (m).
+        radius: f32,
+    },
+    /// A rectangle of these half extents along body x and y (m).
+    Rect {
+        /// Inner half extents (m).
+        half: [f32; 2],
+    },
+}
+
+impl Interior {
+    /// Whether `p` (body frame) lies inside.
+    pub fn contains(&self, p: Vec3) -> bool {
+        let across = match self.section {
+            Section::Round { radius } => p.x.hypot(p.y) <= radius,
+            Section::Rect { half } => p.x.abs() <= half[0] && p.y.abs() <= half[1],
+        };
+        across && p.z >= self.floor && p.z <= self.rim
+    }
+}
+
 impl ShapeSpec {
+    /// The interior of a container shape (bowls and open boxes), none for solids. Only meaningful
+    /// for a spec that [`ShapeSpec::resolve`] accepts.
+    pub fn interior(&self) -> Option<Interior> {
+        match *self {
+            ShapeSpec::Bowl {
+                radius,
+                height,
+                wall,
+                floor,
+                ..
+            } => Some(Interior {
+                section: Section::Round {
+                    radius: radius - wall,
+                },
+                floor: -height / 2.0 + floor,
+                rim: height / 2.0,
+            }),
+            ShapeSpec::OpenBox { size, wall, floor } => Some(Interior {
+                section: Section::Rect {
+                    half: [size[0] / 2.0 - wall, size[1] / 2.0 - wall],
+                },
+                floor: -size[2] / 2.0 + floor,
+                rim: size[2] / 2.0,
+            }),
+            _ => None,
+        }
+    }
+
     /// Validates the spec and loads any mesh. `file` is the file that holds the spec (mesh paths
     /// are relative to its folder) and `field` the spec's dotted path in it, for error messages.
     pub fn resolve(&self, file: &Path, field: &str) -> SimResult<Shape> {

@@ -14,6 +14,10 @@ use crate::shape::Shape;
 /// Angular damping of dynamic objects (1/s), standing in for rolling resistance.
 pub const ROLLING_DAMPING: f32 = 1.5;
 
+/// How far below the table top (m) a falling body is taken as lost: it is frozen there and
+/// reported by [`SimWorld::lost`] instead of falling forever.
+pub const LOST_DEPTH: f32 = 0.5;
+
 /// Converts a perception pose to Rapier's.
 pub fn to_rapier(p: &Pose) -> RPose {
     RPose::from_parts(p.translation, p.rotation)
@@ -32,6 +36,10 @@ pub struct SimWorld {
     steps: u64,
     dt: f64,
     seed: u64,
+    /// Height of the table top (m).
+    table_top: f32,
+    /// Bodies that fell more than [`LOST_DEPTH`] below the table top, frozen where they were.
+    lost: Vec<InstanceId>,
 }
 
 impl SimWorld {
@@ -61,9 +69,13 @@ impl SimWorld {
             steps: 0,
             dt: scene.physics.timestep,
             seed: scene.seed,
+            table_top: 0.0,
+            lost: Vec::new(),
         };
         let t = &scene.table;
         let half = Vec3::from(t.size) / 2.0;
+        // The table's top face is z = 0 (REP-103 world frame on the table).
+        world.table_top = 0.0;
         world
             .add_body(
                 InstanceSpec {
@@ -75,6 +87,7 @@ impl SimWorld {
                     mass: 1.0,
                     friction: t.friction,
                     body_kind: BodyKind::Fixed,
+                    interior: None,
                 },
                 Pose::new(
                     Vec3::new(t.centre[0], t.centre[1], -half.z),
@@ -95,6 +108,7 @@ impl SimWorld {
                         mass: o.kind.mass,
                         friction: o.kind.friction,
                         body_kind: o.body,
+                        interior: o.kind.interior,
                     },
                     o.pose,
                     o.motion.clone(),
@@ -163,6 +177,7 @@ impl SimWorld {
             colour: spec.colour,
             body_kind: spec.body_kind,
             motion,
+            interior: spec.interior,
             body,
             collider,
         });
@@ -218,6 +233,36 @@ impl SimWorld {
         self.physics.step();
         self.steps += 1;
         self.time = t_next;
+        self.freeze_fallen();
+    }
+
+    /// Freezes every dynamic body that fell more than [`LOST_DEPTH`] below the table top and
+    /// records it as lost.
+    fn freeze_fallen(&mut self) {
+        let floor = self.table_top - LOST_DEPTH;
+        for inst in &self.instances {
+            let Some(b) = self.physics.bodies.get_mut(inst.body) else {
+                continue;
+            };
+            if b.is_dynamic() && b.translation().z < floor {
+                b.set_linvel(Vec3::ZERO, false);
+                b.set_angvel(Vec3::ZERO, false);
+                b.set_body_type(RigidBodyType::Fixed, false);
+                if !self.lost.contains(&inst.id) {
+                    self.lost.push(inst.id);
+                }
+            }
+        }
+    }
+
+    /// The bodies lost off the table so far (frozen where they fell past [`LOST_DEPTH`]).
+    pub fn lost(&self) -> &[InstanceId] {
+        &self.lost
+    }
+
+    /// Height of the table top (m, world frame).
+    pub fn table_top(&self) -> f32 {
+        self.table_top
     }
 
     /// Steps until the clock reaches `t` (s); does nothing if it is already there.
@@ -379,4 +424,6 @@ pub struct InstanceSpec {
     pub friction: f32,
     /// How it moves.
     pub body_kind: BodyKind,
+    /// The open interior, for containers (body frame).
+    pub interior: Option<crate::shape::Interior>,
 }
