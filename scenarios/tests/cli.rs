@@ -315,14 +315,19 @@ fn graph_build_eval_and_query_on_a_rendered_recording() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     for k in [
         "node_accuracy",
+        "object_recall",
         "spatial_accuracy",
         "temporal_accuracy",
-        "id_switches",
-        "fragmentations",
     ] {
+        assert!(
+            v[k]["value"].is_number() && v[k]["total"].as_u64().unwrap() > 0,
+            "{k} missing: {v}"
+        );
+    }
+    for k in ["id_switches", "fragmentations"] {
         assert!(v[k].is_number(), "{k} missing: {v}");
     }
-    assert!(v["node_accuracy"].as_f64().unwrap() >= 0.9, "{v}");
+    assert!(v["node_accuracy"]["value"].as_f64().unwrap() >= 0.9, "{v}");
     let o = stovsg(&[
         "graph",
         "query",
@@ -364,10 +369,13 @@ fn graph_build_eval_and_query_on_a_rendered_recording() {
         "--issued-at",
         "1.0",
     ]);
-    let err = String::from_utf8_lossy(&o.stderr);
+    // Nothing matches: the planner abstains (a valid answer, printed as JSON), it does not fail.
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let a: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(a["abstain"]["reason"], "not_found", "{a}");
     assert!(
-        !o.status.success() && err.contains("giraffe") && !err.contains("panicked"),
-        "{err}"
+        a["abstain"]["detail"].as_str().unwrap().contains("giraffe"),
+        "{a}"
     );
     // A damaged recording: a missing frame is reported and counted, not fatal; a missing
     // manifest is an error naming it.
@@ -393,6 +401,40 @@ fn graph_build_eval_and_query_on_a_rendered_recording() {
         !o.status.success() && err.contains("camera.json") && !err.contains("panicked"),
         "{err}"
     );
+}
+
+#[test]
+fn graph_eval_of_a_recording_with_nothing_to_track_reports_no_accuracy_and_fails() {
+    // An empty table: the detector finds nothing, so there is no track or edge to score.
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let scene = dir.path().join("empty.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "[scene]\nname = \"empty\"\nseed = 1\nlibraries = [\"{}\"]\n\n[table]\nsize = [1.2, 1.2, 0.04]\ncentre = [0.45, 0.0]\n\n[camera]\nresolution = \"640x480\"\nposition = [1.55, 0.35, 1.0]\nlook_at = [0.36, 0.0, 0.2]\n",
+            root.join("assets/objects/everyday.toml").display()
+        ),
+    )
+    .unwrap();
+    let rec = dir.path().join("rec");
+    let o = stovsg(&[
+        "render",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--out",
+        rec.to_str().unwrap(),
+        "--frames",
+        "5",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = stovsg(&["graph", "eval", "--frames", rec.to_str().unwrap(), "--json"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "an empty graph must not pass: {err}");
+    assert!(err.contains("nothing could be scored"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["node_accuracy"]["value"].is_null(), "{v}");
+    assert_eq!(v["node_accuracy"]["reason"], "no tracks to score", "{v}");
 }
 
 #[test]

@@ -9,6 +9,13 @@ use stovsg_robot::SimScene;
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise};
 use stovsg_tests::{gt_pipeline, repo_root};
 
+/// Measured: see BENCHMARKS.md (`cargo test --release -p stovsg-tests graph_accuracy --
+/// --nocapture` prints the report).
+const NODE_MIN: f64 = 0.99;
+const RECALL_MIN: f64 = 0.99;
+const SPATIAL_MIN: f64 = 0.96;
+const TEMPORAL_MIN: f64 = 0.94;
+
 #[test]
 fn graph_accuracy_on_the_dynamic_tabletop_meets_the_bar() {
     let scene = Scene::load(&repo_root().join("assets/scenes/tabletop_dynamic.toml")).unwrap();
@@ -36,17 +43,30 @@ fn graph_accuracy_on_the_dynamic_tabletop_meets_the_bar() {
         pipeline.process(&frame).unwrap();
     }
     let graph = SceneGraph::new(pipeline.graphs().to_vec());
-    let r = evaluate(&graph, &truth, &EvalConfig::default());
-    eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
-    assert!(r.node_accuracy >= 0.9, "node accuracy {}", r.node_accuracy);
-    assert!(
-        r.spatial_accuracy >= 0.85,
-        "spatial accuracy {}",
-        r.spatial_accuracy
+    let r = evaluate(
+        &graph,
+        &truth,
+        &EvalConfig::default(),
+        &pipeline.tracker().config,
     );
+    eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
+    // There must be something to score: the scene's objects as tracks, edges of both kinds.
+    assert!(r.node_accuracy.total >= 5, "{:?}", r.node_accuracy);
+    assert!(r.spatial_accuracy.total >= 500, "{:?}", r.spatial_accuracy);
     assert!(
-        r.temporal_accuracy >= 0.85,
-        "temporal accuracy {}",
+        r.temporal_accuracy.total >= 500,
+        "{:?}",
         r.temporal_accuracy
     );
+    let value = |a: &stovsg_perception::eval::Accuracy| a.value.unwrap_or(0.0);
+    // Thresholds just under the values measured on this sequence (printed above), so a
+    // regression fails the test.
+    for (name, a, min) in [
+        ("node", &r.node_accuracy, NODE_MIN),
+        ("object recall", &r.object_recall, RECALL_MIN),
+        ("spatial", &r.spatial_accuracy, SPATIAL_MIN),
+        ("temporal", &r.temporal_accuracy, TEMPORAL_MIN),
+    ] {
+        assert!(value(a) >= min, "{name} accuracy {:?} below {min}", a);
+    }
 }

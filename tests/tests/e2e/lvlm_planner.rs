@@ -73,7 +73,10 @@ fn a_valid_reply_becomes_a_plan_and_the_request_carries_graph_and_images() {
             5.5,
             &[vec![137, 80, 78, 71]],
         )
-        .unwrap();
+        .unwrap()
+        .plan()
+        .cloned()
+        .expect("a plan, not an abstention");
     assert!(matches!(
         plan.actions[0],
         Action::Pick {
@@ -109,7 +112,10 @@ fn malformed_and_hallucinated_replies_are_asked_again_then_refused() {
     ]);
     let plan = planner(url)
         .plan(&subgraph(), "put the orange in the hand", 5.5, &[])
-        .unwrap();
+        .unwrap()
+        .plan()
+        .cloned()
+        .expect("a plan, not an abstention");
     assert!(matches!(
         plan.actions[0],
         Action::Pick {
@@ -182,4 +188,22 @@ fn slow_servers_time_out_and_server_errors_are_retried() {
         matches!(e, LvlmError::Connection { attempts: 2, .. }),
         "{e}"
     );
+}
+
+#[test]
+fn an_abstention_reply_is_an_abstention_and_a_reply_with_both_is_asked_again() {
+    let (url, _) = server(vec![
+        ok(r#"{"abstain": {"reason": "not_found", "detail": "no orange"}, "actions": []}"#),
+        ok(r#"{"abstain": {"reason": "not_found", "detail": "no orange in the graph"}}"#),
+    ]);
+    let d = planner(url)
+        .plan(&subgraph(), "put the lemon in the hand", 5.5, &[])
+        .unwrap();
+    match d {
+        stovsg_planner::Decision::Abstain(a) => {
+            assert_eq!(a.reason, stovsg_planner::AbstainReason::NotFound);
+            assert_eq!(a.detail, "no orange in the graph");
+        }
+        other => panic!("{other:?}"),
+    }
 }

@@ -5,6 +5,7 @@ mod learned_encoders;
 mod lvlm_detector;
 mod lvlm_planner;
 mod official_urdf;
+mod outcomes;
 mod perception_occlusion;
 mod plan_execution;
 mod recording_roundtrip;

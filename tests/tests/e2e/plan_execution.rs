@@ -70,7 +70,10 @@ fn pick_up_the_green_block_and_put_it_on_the_tray() {
             t,
             t,
         )
-        .unwrap();
+        .unwrap()
+        .plan()
+        .cloned()
+        .expect("a plan, not an abstention");
     let tracks: Vec<_> = graph
         .frames
         .iter()

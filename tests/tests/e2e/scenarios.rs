@@ -5,7 +5,7 @@ use std::sync::Arc;
 use stovsg_perception::learned::{Encoders, TextChoice};
 
 use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
-use stovsg_scenarios::metrics::FailureCause;
+use stovsg_scenarios::metrics::Outcome;
 use stovsg_scenarios::scenario::Scenario;
 use stovsg_scenarios::suite::{self, Overrides};
 use stovsg_scenarios::sweep::{self, Shard};
@@ -108,15 +108,18 @@ fn the_built_in_occlusion_scenario_separates_the_planners_and_repeats_byte_for_b
     };
     let aware = run_episode(&spec(PlannerChoice::Grounded));
     let m = &aware.record.metrics;
+    // Latency-aware: the hidden block is grounded, held and put in the bowl (the bowl is dragged
+    // on the way out: see tests/outcomes.rs, which asserts the collateral).
     assert!(
-        m.success && m.target_correct && m.execution_success,
-        "latency-aware: {:?} {:?}",
-        m.failure,
-        m.failure_detail
+        m.grounding.correct == Some(true)
+            && m.grasp.instance.as_deref() == Some("target")
+            && m.placement.ok == Some(true),
+        "latency-aware: {m:#?}"
     );
-    // The board hides the red block before the command lands: grounding at arrival finds none.
+    // The board hides the red block before the command lands: grounding at arrival finds none,
+    // and the naive planner abstains where the scenario expects action.
     let naive = run_episode(&spec(PlannerChoice::Naive));
-    assert_eq!(naive.record.metrics.failure, Some(FailureCause::NoPlan));
+    assert_eq!(naive.record.metrics.outcome, Outcome::AbstainedWrongly);
     assert!(!naive.record.metrics.success);
     let again = run_episode(&spec(PlannerChoice::Grounded));
     assert_eq!(
@@ -152,8 +155,8 @@ fn a_failure_inside_one_episode_is_recorded_and_the_sweep_goes_on() {
         .iter()
         .find(|r| r.config.source.ends_with("b_bad.toml"))
         .unwrap();
-    assert_eq!(bad.metrics.failure, Some(FailureCause::Error));
-    let detail = bad.metrics.failure_detail.as_deref().unwrap_or("");
+    assert_eq!(bad.metrics.outcome, Outcome::Error);
+    let detail = bad.metrics.outcome_detail.as_deref().unwrap_or("");
     assert!(
         detail.contains("event[0].at") && detail.contains("before time 0"),
         "{detail}"
@@ -162,12 +165,7 @@ fn a_failure_inside_one_episode_is_recorded_and_the_sweep_goes_on() {
         .iter()
         .find(|r| r.config.source.ends_with("a_good.toml"))
         .unwrap();
-    assert_ne!(
-        good.metrics.failure,
-        Some(FailureCause::Error),
-        "{:?}",
-        good.metrics
-    );
+    assert_ne!(good.metrics.outcome, Outcome::Error, "{:?}", good.metrics);
     assert!(
         good.metrics.graph.frames > 50,
         "the good episode ran its loop"

@@ -1,0 +1,176 @@
+//! One episode per outcome, each built so that it ends in that outcome, with the stage fields that
+//! explain it: a removed target expecting abstention, a destination shoved during placement, an
+//! object swept off the table, a grasp that never lifts its object, a look-alike taken instead.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use stovsg_perception::learned::Encoders;
+use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
+use stovsg_scenarios::metrics::{EpisodeMetrics, Outcome};
+use stovsg_scenarios::scenario::Scenario;
+
+fn workcell() -> PathBuf {
+    stovsg_tests::repo_root().join("assets/scenes/workcell.toml")
+}
+
+/// Runs a scenario (the `[scenario]` header is added) with `planner`; the lexical encoder keeps
+/// the test independent of the fetched models.
+fn run(body: &str, planner: PlannerChoice) -> EpisodeMetrics {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("outcome.toml");
+    let text = format!(
+        "[scenario]\nname = \"outcome\"\nfamily = \"test\"\nscene = \"{}\"\nseed = 4\n{body}",
+        workcell().display()
+    );
+    std::fs::write(&p, text).unwrap();
+    run_file(&p, planner)
+}
+
+fn run_file(p: &std::path::Path, planner: PlannerChoice) -> EpisodeMetrics {
+    let s = Arc::new(Scenario::load(p).unwrap_or_else(|e| panic!("{e}")));
+    let out = run_episode(&EpisodeSpec {
+        scenario: s,
+        planner,
+        latency: None,
+        seed: None,
+        index: 0,
+        record: None,
+        encoders: Encoders::lexical(),
+    });
+    out.record.metrics
+}
+
+const BLOCK_AND_BOWL: &str = r#"
+[[object]]
+name = "target"
+kind = "apple"
+position = [0.46, -0.12]
+
+[[object]]
+name = "bowl"
+kind = "bowl_white"
+position = [0.30, 0.10]
+"#;
+
+#[test]
+fn a_target_taken_away_before_arrival_is_abstained_on_and_the_arm_stays_still() {
+    let body = format!(
+        "{BLOCK_AND_BOWL}
+[[event]]
+type = \"remove\"
+object = \"target\"
+from = \"seen\"
+at = 0.05
+
+[operator]
+instruction = \"Pick up the apple and put it in the bowl\"
+seen_for = 1.0
+target = \"target\"
+destination = \"bowl\"
+expect = \"abstain\"
+
+[link]
+downlink = {{ model = \"fixed\", latency = 1.0 }}
+uplink = {{ model = \"fixed\", latency = 1.0 }}
+"
+    );
+    let m = run(&body, PlannerChoice::Grounded);
+    assert_eq!(m.outcome, Outcome::AbstainedCorrectly, "{m:#?}");
+    assert!(m.success);
+    let a = m.abstained.as_ref().unwrap();
+    assert_eq!(a.reason, stovsg_planner::AbstainReason::NotFound);
+    assert!(a.detail.contains("empty"), "{}", a.detail);
+    assert_eq!(m.grounding.track, None);
+    assert!(!m.grasp.held && m.collateral.is_empty());
+    assert_eq!(m.timings.execution_start, None, "the arm must not move");
+    // The same scene expecting action: abstaining is then the failure.
+    let m = run(
+        &body.replace("expect = \"abstain\"", "expect = \"act\""),
+        PlannerChoice::Grounded,
+    );
+    assert_eq!(m.outcome, Outcome::AbstainedWrongly);
+    assert!(!m.success);
+}
+
+#[test]
+fn a_destination_shoved_by_the_placement_is_collateral_damage() {
+    // The built-in occlusion scenario: the block is grounded, held and placed in the bowl, but
+    // the release and retreat drag the bowl (its rim caught by a finger) by about 4 cm.
+    let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");
+    let m = run_file(&path, PlannerChoice::Grounded);
+    assert_eq!(m.grounding.correct, Some(true), "{m:#?}");
+    assert!(m.grasp.held && m.grasp.instance.as_deref() == Some("target"));
+    assert_eq!(m.outcome, Outcome::CollateralDamage, "{m:#?}");
+    let bowl = m.collateral.iter().find(|c| c.name == "bowl").unwrap();
+    assert!(bowl.displacement_m > 0.02 && !bowl.lost, "{bowl:?}");
+    assert_eq!(m.placement.ok, Some(true));
+    assert!(!m.success);
+}
+
+#[test]
+fn a_body_off_the_table_is_frozen_and_lost_not_falling_forever() {
+    // A ball beyond the table's edge (the table spans ±0.5 m) falls: half a metre below the top
+    // it is frozen and listed as lost. (That a lost body makes the outcome `object_lost` is the
+    // precedence test in scenarios/src/metrics.rs.)
+    let (_dir, path) = stovsg_tests::temp_scene(&stovsg_tests::small_scene(
+        "edge",
+        "[[object]]\nname = \"ball\"\nkind = \"tennis_ball\"\nposition = [0.0, 0.7, 0.3]\n",
+    ));
+    let scene = stovsg_sim::Scene::load(&path).unwrap();
+    let mut world = stovsg_sim::SimWorld::from_scene(&scene).unwrap();
+    let ball = world.find("ball").unwrap().id;
+    world.step_until(3.0);
+    assert_eq!(world.lost(), &[ball]);
+    let z = world.pose(ball).unwrap().translation.z;
+    assert!(
+        (z - (world.table_top() - stovsg_sim::world::LOST_DEPTH)).abs() < 0.05,
+        "frozen at z = {z}"
+    );
+    world.step_until(4.0);
+    assert_eq!(
+        world.pose(ball).unwrap().translation.z,
+        z,
+        "it stays frozen"
+    );
+}
+
+#[test]
+fn fingers_on_an_object_that_does_not_lift_are_not_a_grasp() {
+    // The target is fixed in place: the fingers close on it, but it never leaves the table.
+    let body = format!(
+        "{}
+[operator]
+instruction = \"Pick up the apple and put it in the bowl\"
+seen_for = 1.0
+target = \"target\"
+destination = \"bowl\"
+",
+        BLOCK_AND_BOWL.replace(
+            "position = [0.46, -0.12]",
+            "position = [0.46, -0.12]\nbody = \"kinematic\""
+        )
+    );
+    let m = run(&body, PlannerChoice::Grounded);
+    assert_eq!(m.grounding.correct, Some(true), "{m:#?}");
+    assert!(!m.grasp.held, "{:?}", m.grasp);
+    assert_eq!(m.outcome, Outcome::GraspMissed, "{m:#?}");
+}
+
+#[test]
+fn a_look_alike_taken_instead_is_a_wrong_target_at_the_grounding_stage() {
+    // The paper's demo: the naive planner grounds "the orange next to the hand" in the newest
+    // frame, where the hand is by orange B; the operator meant orange A.
+    let path = stovsg_tests::repo_root().join("assets/scenarios/demo_hand_oranges.toml");
+    let m = run_file(&path, PlannerChoice::Naive);
+    assert_eq!(m.outcome, Outcome::WrongTarget, "{m:#?}");
+    assert_eq!(m.grounding.correct, Some(false));
+    assert_eq!(m.grounding.instance.as_deref(), Some("orange_b"));
+    assert!(m.grounding.error_m.unwrap() > 0.2);
+    // The latency-aware planner takes orange A and puts it in the hand.
+    let m = run_file(&path, PlannerChoice::Grounded);
+    assert_eq!(m.outcome, Outcome::Success, "{m:#?}");
+    assert_eq!(m.grounding.instance.as_deref(), Some("orange_a"));
+    assert_eq!(m.grasp.instance.as_deref(), Some("orange_a"));
+    assert_eq!(m.placement.ok, Some(true));
+}
