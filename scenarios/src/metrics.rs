@@ -402,7 +402,8 @@ pub fn decide(
             format!("planned {planned_on}, meant `{}`", m.intended),
         );
     }
-    let off = |e: Option<f64>, tol: f64| e.is_none_or(|e| !(e <= tol));
+    // Off when unknown or beyond the tolerance (NaN counts as off).
+    let off = |e: Option<f64>, tol: f64| e.is_none_or(|e| e.is_nan() || e > tol);
     if off(g.error_m, grounding_tol) || off(g.size_error_m, size_tol) {
         return (
             Outcome::GroundingInaccurate,

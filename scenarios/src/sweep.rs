@@ -307,7 +307,8 @@ pub fn markdown(s: &Summary) -> String {
             format!("{:.0} % ({a}/{b})", 100.0 * a as f64 / b as f64)
         }
     };
-    let stages: [(&str, &dyn Fn(&Cell) -> String); 4] = [
+    type Stage<'a> = (&'a str, &'a dyn Fn(&Cell) -> String);
+    let stages: [Stage; 4] = [
         (
             "Grounding correct (the planned track is the intended instance; of the episodes with a judged plan)",
             &|c| ratio(c.grounding_correct, c.grounding_judged),
