@@ -20,6 +20,17 @@ pub enum PlaceRelation {
     NextTo,
 }
 
+impl PlaceRelation {
+    /// The preposition, as an operator says it ("in", "on", "next to").
+    pub fn phrase(self) -> &'static str {
+        match self {
+            PlaceRelation::In => "in",
+            PlaceRelation::On => "on",
+            PlaceRelation::NextTo => "next to",
+        }
+    }
+}
+
 /// Where a placed object goes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]

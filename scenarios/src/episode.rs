@@ -897,9 +897,17 @@ fn judge_placement(
         ok: Some(ok),
         detail: (!ok).then(|| {
             format!(
-                "the target's centre ({:.3}, {:.3}, {:.3}) is not {relation:?} the destination \
+                "the target's centre ({:.3}, {:.3}, {:.3}) is not {} the destination \
                  ({:.3}..{:.3}, {:.3}..{:.3}, top {:.3}); touching it: {touching}",
-                c.x, c.y, c.z, dlo.x, dhi.x, dlo.y, dhi.y, dhi.z
+                c.x,
+                c.y,
+                c.z,
+                relation.phrase(),
+                dlo.x,
+                dhi.x,
+                dlo.y,
+                dhi.y,
+                dhi.z
             )
         }),
     }

@@ -215,6 +215,7 @@ impl SimWorld {
     /// end of the step, then physics integrates.
     pub fn step(&mut self) {
         let t_next = (self.steps + 1) as f64 * self.dt;
+        let mut movers = Vec::new();
         for inst in &mut self.instances {
             let Some(track) = &inst.motion else { continue };
             let Some(b) = self.physics.bodies.get_mut(inst.body) else {
@@ -227,13 +228,51 @@ impl SimWorld {
                 b.set_angvel(Vec3::ZERO, true);
                 inst.motion = None;
             } else {
-                b.set_next_kinematic_position(to_rapier(&track.sample(t_next)));
+                let next = to_rapier(&track.sample(t_next));
+                let reach = (next.translation - b.translation()).length();
+                b.set_next_kinematic_position(next);
+                if reach > 0.0 {
+                    movers.push((inst.collider, reach));
+                }
             }
         }
+        self.wake_in_reach(&movers);
         self.physics.step();
         self.steps += 1;
         self.time = t_next;
         self.freeze_fallen();
+    }
+
+    /// Wakes every sleeping body within reach of a scripted body about to move (its collider's
+    /// box grown by the step's travel and a margin). Rapier does not wake a resting body for a
+    /// kinematic one until they overlap deeply, so a scripted board would otherwise pass into a
+    /// resting object and fling it.
+    fn wake_in_reach(&mut self, movers: &[(ColliderHandle, f32)]) {
+        const MARGIN: f32 = 0.01;
+        let reach: Vec<_> = movers
+            .iter()
+            .filter_map(|(c, d)| {
+                let c = self.physics.colliders.get(*c)?;
+                Some(c.compute_aabb().loosened(d + MARGIN))
+            })
+            .collect();
+        if reach.is_empty() {
+            return;
+        }
+        for inst in &self.instances {
+            let (Some(b), Some(c)) = (
+                self.physics.bodies.get(inst.body),
+                self.physics.colliders.get(inst.collider),
+            ) else {
+                continue;
+            };
+            if b.is_dynamic() && b.is_sleeping() {
+                let aabb = c.compute_aabb();
+                if reach.iter().any(|r| r.intersects(&aabb)) {
+                    self.physics.bodies[inst.body].wake_up(true);
+                }
+            }
+        }
     }
 
     /// Freezes every dynamic body that fell more than [`LOST_DEPTH`] below the table top and

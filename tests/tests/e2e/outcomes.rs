@@ -1,6 +1,7 @@
 //! One episode per outcome, each built so that it ends in that outcome, with the stage fields that
-//! explain it: a removed target expecting abstention, a destination shoved during placement, an
-//! object swept off the table, a grasp that never lifts its object, a look-alike taken instead.
+//! explain it: a removed target expecting abstention, a bystander shoved during execution, an
+//! object swept off the table, a grasp that never lifts its object, a grasp that slips while
+//! carried, a look-alike taken instead.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -17,11 +18,16 @@ fn workcell() -> PathBuf {
 /// Runs a scenario (the `[scenario]` header is added) with `planner`; the lexical encoder keeps
 /// the test independent of the fetched models.
 fn run(body: &str, planner: PlannerChoice) -> EpisodeMetrics {
+    run_in(&workcell(), body, planner)
+}
+
+/// As [`run`], in the scene file `scene`.
+fn run_in(scene: &std::path::Path, body: &str, planner: PlannerChoice) -> EpisodeMetrics {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("outcome.toml");
     let text = format!(
         "[scenario]\nname = \"outcome\"\nfamily = \"test\"\nscene = \"{}\"\nseed = 4\n{body}",
-        workcell().display()
+        scene.display().to_string().replace('\\', "/")
     );
     std::fs::write(&p, text).unwrap();
     run_file(&p, planner)
@@ -94,17 +100,32 @@ uplink = {{ model = \"fixed\", latency = 1.0 }}
 }
 
 #[test]
-fn a_destination_shoved_by_the_placement_is_collateral_damage() {
-    // The built-in occlusion scenario: the block is grounded, held and placed in the bowl, but
-    // the release and retreat drag the bowl (its rim caught by a finger) by about 4 cm.
-    let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");
-    let m = run_file(&path, PlannerChoice::Grounded);
+fn a_bystander_shoved_during_execution_is_collateral_damage() {
+    // While the arm works, a scripted board shoves a mug about 10 cm along the table: the pick and the
+    // placement are right, the scene is not left as it was.
+    let body = format!(
+        r#"{BLOCK_AND_BOWL}
+[[object]]
+name = "mug"
+kind = "mug_blue"
+position = [0.75, -0.40]
+
+{PUSHER}
+path = [[0.75, -0.45, 0.1]]
+duration = 1.0
+{APPLE_TO_BOWL}"#
+    );
+    let m = run(&body, PlannerChoice::Grounded);
     assert_eq!(m.grounding.correct, Some(true), "{m:#?}");
     assert!(m.grasp.held && m.grasp.instance.as_deref() == Some("target"));
-    assert_eq!(m.outcome, Outcome::CollateralDamage, "{m:#?}");
-    let bowl = m.collateral.iter().find(|c| c.name == "bowl").unwrap();
-    assert!(bowl.displacement_m > 0.02 && !bowl.lost, "{bowl:?}");
     assert_eq!(m.placement.ok, Some(true));
+    assert_eq!(m.outcome, Outcome::CollateralDamage, "{m:#?}");
+    let mug = m.collateral.iter().find(|c| c.name == "mug").unwrap();
+    assert!(
+        (0.04..0.15).contains(&mug.displacement_m) && !mug.lost,
+        "{mug:?}"
+    );
+    assert_eq!(m.collateral.len(), 1, "{:?}", m.collateral);
     assert!(!m.success);
 }
 
@@ -173,4 +194,119 @@ fn a_look_alike_taken_instead_is_a_wrong_target_at_the_grounding_stage() {
     assert_eq!(m.grounding.instance.as_deref(), Some("orange_a"));
     assert_eq!(m.grasp.instance.as_deref(), Some("orange_a"));
     assert_eq!(m.placement.ok, Some(true));
+}
+
+/// A board standing across the table's far side, moved along -y from 2 s after the command's
+/// arrival (while the arm works); the `path` and `duration` lines follow.
+const PUSHER: &str = r#"
+[[object]]
+name = "pusher"
+kind = "panel"
+position = [0.75, -0.32, 0.1]
+rpy = [0.0, 0.0, 1.5708]
+body = "kinematic"
+
+[[event]]
+type = "move"
+object = "pusher"
+from = "arrival"
+at = 2.0"#;
+
+const APPLE_TO_BOWL: &str = r#"
+[operator]
+instruction = "Pick up the apple and put it in the bowl"
+seen_for = 1.0
+target = "target"
+destination = "bowl"
+
+[link]
+downlink = { model = "fixed", latency = 0.5 }
+uplink = { model = "fixed", latency = 0.5 }
+"#;
+
+#[test]
+fn a_bystander_knocked_off_the_table_during_execution_is_an_object_lost() {
+    // While the arm carries the apple, a scripted board sweeps a ball over the table's edge
+    // (y = -0.6 m): the pick itself succeeds, the episode does not.
+    let body = format!(
+        r#"{BLOCK_AND_BOWL}
+[[object]]
+name = "ball"
+kind = "tennis_ball"
+position = [0.75, -0.45]
+
+{PUSHER}
+path = [[0.75, -0.85, 0.1]]
+duration = 1.0
+{APPLE_TO_BOWL}"#
+    );
+    let m = run(&body, PlannerChoice::Grounded);
+    assert_eq!(m.outcome, Outcome::ObjectLost, "{m:#?}");
+    assert_eq!(m.grounding.correct, Some(true));
+    assert!(m.grasp.held && m.grasp.instance.as_deref() == Some("target"));
+    assert_eq!(m.placement.ok, Some(true), "the apple itself was placed");
+    let ball = m.collateral.iter().find(|c| c.name == "ball").unwrap();
+    assert!(ball.lost && ball.displacement_m > 0.5, "{ball:?}");
+    let detail = m.outcome_detail.as_deref().unwrap_or_default();
+    assert!(detail.contains("ball"), "{detail}");
+    assert!(!m.success);
+}
+
+#[test]
+fn a_grasp_that_slips_while_carried_is_dropped_not_missed() {
+    // A 3.6 kg can: just under what two fingers at 15 N with friction 1.2 hold (3.67 kg), so it
+    // is lifted and held, and the transport's acceleration makes it slip out.
+    let dir = tempfile::tempdir().unwrap();
+    let root = stovsg_tests::repo_root().join("assets");
+    let lib = dir.path().join("heavy.toml");
+    std::fs::write(
+        &lib,
+        r#"
+[[object]]
+name = "heavy_can"
+label = "can"
+synonyms = []
+shape = { type = "cylinder", radius = 0.03, height = 0.10 }
+mass = 3.6
+friction = 0.8
+colour = [0.6, 0.2, 0.1]
+"#,
+    )
+    .unwrap();
+    let scene = std::fs::read_to_string(root.join("scenes/workcell.toml"))
+        .unwrap()
+        .replace(
+            "\"../objects/everyday.toml\"",
+            &format!(
+                "\"{}\", \"{}\"",
+                root.join("objects/everyday.toml").display(),
+                lib.display()
+            ),
+        )
+        .replace("\"../robots/", &format!("\"{}/robots/", root.display()))
+        .replace('\\', "/");
+    let scene_path = dir.path().join("scene.toml");
+    std::fs::write(&scene_path, scene).unwrap();
+    let body = format!(
+        "{}{}",
+        BLOCK_AND_BOWL.replace("kind = \"apple\"", "kind = \"heavy_can\""),
+        APPLE_TO_BOWL.replace("the apple", "the can")
+    );
+    let m = run_in(&scene_path, &body, PlannerChoice::Grounded);
+    assert_eq!(m.grounding.correct, Some(true), "{m:#?}");
+    assert!(m.grasp.held && m.grasp.instance.as_deref() == Some("target"));
+    assert_eq!(m.outcome, Outcome::Dropped, "{m:#?}");
+    let detail = m.outcome_detail.as_deref().unwrap_or_default();
+    assert!(detail.contains("transport"), "{detail}");
+    assert_eq!(m.placement.ok, Some(false));
+    // The same can at 1 kg is carried to the bowl.
+    std::fs::write(
+        &lib,
+        std::fs::read_to_string(&lib)
+            .unwrap()
+            .replace("mass = 3.6", "mass = 1.0"),
+    )
+    .unwrap();
+    let m = run_in(&scene_path, &body, PlannerChoice::Grounded);
+    assert_eq!(m.outcome, Outcome::Success, "{m:#?}");
 }

@@ -121,3 +121,29 @@ fn a_dropped_ball_falls_under_gravity_and_lands_on_the_table() {
     );
     assert_eq!(s.contacts, vec![InstanceId(1)]);
 }
+
+#[test]
+fn a_scripted_body_pushes_an_object_that_has_long_come_to_rest() {
+    // Resting bodies fall asleep in the physics engine; a kinematic body moving into one must
+    // still push it, not pass through it.
+    let objects = PUSH_OBJECTS
+        .replace("t = 1.0", "t = 5.0")
+        .replace("t = 2.0", "t = 6.0");
+    let (_dir, path) = temp_scene(&small_scene("push_late", &objects));
+    let scene = Scene::load(&path).unwrap();
+    let mut w = SimWorld::from_scene(&scene).unwrap();
+    let target = w.find("target").unwrap().id;
+    w.step_until(4.9);
+    assert!(
+        w.state(target).unwrap().sleeping,
+        "the target should be asleep by now"
+    );
+    let start = w.pose(target).unwrap().translation;
+    w.step_until(7.0);
+    let moved = w.pose(target).unwrap().translation - start;
+    assert!(moved.x > 0.03, "target moved only {moved}");
+    assert!(
+        moved.z.abs() < 0.01 && moved.x < 0.35,
+        "pushed along the table, not flung: moved {moved}"
+    );
+}
