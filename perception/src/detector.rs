@@ -8,6 +8,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use stovsg_core::InstanceId;
+
 use crate::RgbdFrame;
 use crate::lifting::Mask;
 
@@ -24,7 +26,7 @@ pub struct Detection {
     pub score: f32,
     /// Ground-truth instance the detection came from (ground-truth detector only; for evaluation,
     /// never used by the method). `None` for false positives and real detectors.
-    pub gt_id: Option<u32>,
+    pub gt_id: Option<stovsg_core::InstanceId>,
     /// Pairwise relations this detection proposes (what a detection–description LVLM gives).
     #[serde(default)]
     pub relations: Vec<RelationProposal>,
@@ -138,13 +140,13 @@ impl GtNoise {
 
 /// Detections read from the id image, with the noise model.
 pub struct GroundTruthDetector {
-    labels: HashMap<u32, InstanceLabel>,
+    labels: HashMap<InstanceId, InstanceLabel>,
     /// Instances never reported (the table, the robot).
-    pub ignore: Vec<u32>,
+    pub ignore: Vec<InstanceId>,
     /// Noise model.
     pub noise: GtNoise,
     seed: u64,
-    max_area: HashMap<u32, usize>,
+    max_area: HashMap<InstanceId, usize>,
 }
 
 /// Erodes or dilates a mask by one pixel (4-neighbourhood), working in its bounding box.
@@ -181,7 +183,7 @@ fn morph(mask: &Mask, dilate: bool) -> Mask {
 
 impl GroundTruthDetector {
     /// A detector for instances with the given labels, seeded for the episode.
-    pub fn new(labels: HashMap<u32, InstanceLabel>, noise: GtNoise, seed: u64) -> Self {
+    pub fn new(labels: HashMap<InstanceId, InstanceLabel>, noise: GtNoise, seed: u64) -> Self {
         Self {
             labels,
             ignore: Vec::new(),
@@ -191,7 +193,7 @@ impl GroundTruthDetector {
         }
     }
 
-    fn similar_label(&self, id: u32, rng: &mut ChaCha8Rng) -> Option<String> {
+    fn similar_label(&self, id: InstanceId, rng: &mut ChaCha8Rng) -> Option<String> {
         let me = self.labels.get(&id)?;
         let mut others: Vec<&str> = self
             .labels
@@ -226,11 +228,15 @@ impl Detector for GroundTruthDetector {
         }
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0xde7e_c7ed);
         rng.set_stream(frame.index);
-        let masks: HashMap<u32, Mask> = Mask::all_from_ids(ids, w, h).into_iter().collect();
-        let mut present: Vec<u32> = masks
+        // Id-image values are instance ids (0 is the background).
+        let masks: HashMap<InstanceId, Mask> = Mask::all_from_ids(ids, w, h)
+            .into_iter()
+            .map(|(id, m)| (InstanceId(id), m))
+            .collect();
+        let mut present: Vec<InstanceId> = masks
             .keys()
             .copied()
-            .filter(|id| *id != 0 && self.labels.contains_key(id) && !self.ignore.contains(id))
+            .filter(|id| id.0 != 0 && self.labels.contains_key(id) && !self.ignore.contains(id))
             .collect();
         present.sort();
         let n = self.noise;
@@ -297,12 +303,12 @@ impl Detector for GroundTruthDetector {
                 for u in u0..u0 + bw {
                     let k = v * w + u;
                     let id = ids[k as usize];
-                    if id == 0 || self.ignore.contains(&id) {
+                    if id == 0 || self.ignore.contains(&InstanceId(id)) {
                         mask.pixels.push(k);
                     }
                 }
             }
-            let mut keys: Vec<&u32> = self.labels.keys().collect();
+            let mut keys: Vec<&InstanceId> = self.labels.keys().collect();
             keys.sort();
             let label = self.labels[keys[rng.random_range(0..keys.len())]]
                 .label
@@ -347,17 +353,17 @@ mod tests {
         }
     }
 
-    fn labels() -> HashMap<u32, InstanceLabel> {
+    fn labels() -> HashMap<InstanceId, InstanceLabel> {
         let mut m = HashMap::new();
         m.insert(
-            2,
+            InstanceId(2),
             InstanceLabel {
                 label: "orange".into(),
                 synonyms: vec!["fruit".into(), "citrus".into()],
             },
         );
         m.insert(
-            3,
+            InstanceId(3),
             InstanceLabel {
                 label: "lemon".into(),
                 synonyms: vec!["fruit".into(), "citrus".into()],
@@ -380,7 +386,7 @@ mod tests {
         assert_eq!(dets.len(), 2);
         assert_eq!(
             (dets[0].label.as_str(), dets[0].gt_id, dets[0].bbox),
-            ("orange", Some(2), [2, 2, 9, 9])
+            ("orange", Some(InstanceId(2)), [2, 2, 9, 9])
         );
         assert_eq!(dets[1].mask.area(), 64);
     }
@@ -400,13 +406,13 @@ mod tests {
         assert_eq!(run(5), run(5));
         let seen = run(5)
             .iter()
-            .filter(|f| f.iter().any(|d| d.gt_id == Some(2)))
+            .filter(|f| f.iter().any(|d| d.gt_id == Some(InstanceId(2))))
             .count();
         // p_miss = 0.02 + 0.6·0.8² = 0.404 → about 179 of 300 seen.
         assert!((150..210).contains(&seen), "seen {seen}");
         // Confusions stay among similar classes; synonyms come from the list.
         for f in run(9) {
-            for d in f.iter().filter(|d| d.gt_id == Some(2)) {
+            for d in f.iter().filter(|d| d.gt_id == Some(InstanceId(2))) {
                 assert!(
                     ["orange", "lemon", "fruit", "citrus"].contains(&d.label.as_str()),
                     "{}",

@@ -30,44 +30,11 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use crate::Pose;
 use crate::graph::SceneGraph;
 use crate::spatial::Relation;
 use crate::tracking::{TemporalLabel, TrackId, TrackerConfig};
-
-/// One instance's truth in one frame.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrueInstance {
-    /// Instance id (as in the id images).
-    pub id: u32,
-    /// Label.
-    pub label: String,
-    /// Synonyms.
-    pub synonyms: Vec<String>,
-    /// Axis-aligned box centre (m).
-    pub centre: Vec3,
-    /// Axis-aligned box size (m).
-    pub size: Vec3,
-    /// Pixels of it the camera sees.
-    pub visible_pixels: usize,
-    /// Instances it rests on: in contact with their top face (simulator truth).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub on: Vec<u32>,
-    /// The container whose interior holds its centre (simulator truth).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub inside: Option<u32>,
-}
-
-/// The truth of one frame.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrueFrame {
-    /// Frame index.
-    pub frame: u64,
-    /// Camera pose.
-    pub world_from_camera: Pose,
-    /// Instances (visible or not).
-    pub instances: Vec<TrueInstance>,
-}
+pub use stovsg_core::truth::{TrueFrame, TrueInstance};
+use stovsg_core::{InstanceId, Pose};
 
 /// Tolerances of the evaluation, the evaluator's own (thresholds it shares with the graph come
 /// from the tracker's configuration, see [`evaluate`]).
@@ -155,7 +122,7 @@ impl EvalReport {
 }
 
 /// One observation of a track: frame, ground-truth instance, label, centroid.
-type Seen = (u64, Option<u32>, String, Vec3);
+type Seen = (u64, Option<InstanceId>, String, Vec3);
 
 /// Box of a true instance.
 fn true_box(i: &TrueInstance) -> (Vec3, Vec3) {
@@ -209,13 +176,13 @@ pub fn evaluate(
     let min_obs = tracker.min_hits.max(1) as usize;
     let moved_threshold = tracker.moved_threshold as f32;
     let truth_of: HashMap<u64, &TrueFrame> = truth.iter().map(|t| (t.frame, t)).collect();
-    let inst = |f: u64, id: u32| {
+    let inst = |f: u64, id: InstanceId| {
         truth_of
             .get(&f)
             .and_then(|t| t.instances.iter().find(|i| i.id == id))
     };
     let visible =
-        |f: u64, id: u32| inst(f, id).is_some_and(|i| i.visible_pixels >= cfg.min_visible);
+        |f: u64, id: InstanceId| inst(f, id).is_some_and(|i| i.visible_pixels >= cfg.min_visible);
     // Each track's observations: (frame, gt id, label, centroid).
     let mut obs: BTreeMap<TrackId, Vec<Seen>> = BTreeMap::new();
     for g in &graph.frames {
@@ -226,12 +193,12 @@ pub fn evaluate(
         }
     }
     // Track → its majority instance (when that instance is most of its observations).
-    let mut owner: HashMap<TrackId, u32> = HashMap::new();
-    let mut correct_owners: BTreeSet<u32> = BTreeSet::new();
+    let mut owner: HashMap<TrackId, InstanceId> = HashMap::new();
+    let mut correct_owners: BTreeSet<InstanceId> = BTreeSet::new();
     let mut correct_tracks = 0;
     let mut wrong = Vec::new();
     for (t, list) in obs.iter().filter(|(_, l)| l.len() >= min_obs) {
-        let mut count: HashMap<u32, usize> = HashMap::new();
+        let mut count: HashMap<InstanceId, usize> = HashMap::new();
         for (_, g, _, _) in list {
             if let Some(g) = g {
                 *count.entry(*g).or_default() += 1;
@@ -294,7 +261,7 @@ pub fn evaluate(
     }
     let scored = obs.values().filter(|l| l.len() >= min_obs).count();
     // Object recall: instances visible in at least `min_obs` frames of the graph.
-    let mut visible_frames: BTreeMap<u32, usize> = BTreeMap::new();
+    let mut visible_frames: BTreeMap<InstanceId, usize> = BTreeMap::new();
     for g in &graph.frames {
         if let Some(tf) = truth_of.get(&g.frame) {
             for i in tf
@@ -306,7 +273,7 @@ pub fn evaluate(
             }
         }
     }
-    let objects: Vec<u32> = visible_frames
+    let objects: Vec<InstanceId> = visible_frames
         .iter()
         .filter(|(_, n)| **n >= min_obs)
         .map(|(id, _)| *id)
@@ -335,7 +302,7 @@ pub fn evaluate(
         }
     }
     // Temporal edges.
-    let mut first_visible: HashMap<u32, u64> = HashMap::new();
+    let mut first_visible: HashMap<InstanceId, u64> = HashMap::new();
     let mut frames_sorted: Vec<u64> = truth.iter().map(|t| t.frame).collect();
     frames_sorted.sort();
     for &f in &frames_sorted {
@@ -345,7 +312,7 @@ pub fn evaluate(
             }
         }
     }
-    let gt_at = |track: TrackId, frame: u64| -> Option<u32> {
+    let gt_at = |track: TrackId, frame: u64| -> Option<InstanceId> {
         obs.get(&track)?
             .iter()
             .find(|o| o.0 == frame)
@@ -401,7 +368,7 @@ pub fn evaluate(
     }
     // Identity switches and fragmentations per instance.
     let (mut switches, mut frags) = (0, 0);
-    let ids: BTreeSet<u32> = truth
+    let ids: BTreeSet<InstanceId> = truth
         .iter()
         .flat_map(|t| t.instances.iter().map(|i| i.id))
         .collect();
@@ -452,7 +419,7 @@ mod tests {
 
     fn truth_instance(id: u32, label: &str, x: f32) -> TrueInstance {
         TrueInstance {
-            id,
+            id: InstanceId(id),
             label: label.into(),
             synonyms: vec![],
             centre: Vec3::new(x, 0.0, 1.0),
@@ -492,7 +459,7 @@ mod tests {
             f_img: vec![],
             f_txt: vec![],
             observed_at: 0.0,
-            gt_id: Some(gt),
+            gt_id: Some(InstanceId(gt)),
         }
     }
 
@@ -730,13 +697,13 @@ mod tests {
         let bowl = truth_instance(BOWL, "bowl", 0.15);
         // On: only with the simulator's resting contact on the top face.
         assert!(!true_relation(Relation::On, &mug, &tray, &cam, &cfg));
-        mug.on = vec![4];
+        mug.on = vec![InstanceId(4)];
         assert!(true_relation(Relation::On, &mug, &tray, &cam, &cfg));
         // Resting on the tray, it is not "next to" it even though the boxes touch.
         assert!(!true_relation(Relation::NextTo, &mug, &tray, &cam, &cfg));
         // Inside: only when the container's interior holds the centre.
         assert!(!true_relation(Relation::Inside, &mug, &bowl, &cam, &cfg));
-        mug.inside = Some(BOWL);
+        mug.inside = Some(InstanceId(BOWL));
         assert!(true_relation(Relation::Inside, &mug, &bowl, &cam, &cfg));
         let mut free = truth_instance(5, "apple", 0.0);
         // Left / right along camera x, in front / behind along camera z, within range only.

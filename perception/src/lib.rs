@@ -12,24 +12,23 @@
 //! with [`glam`] (the same version Rapier uses, so poses cross crate boundaries unchanged).
 
 pub mod assignment;
-pub mod camera;
 pub mod config;
 pub mod detector;
 pub mod eval;
 pub mod features;
-pub mod frame;
 pub mod graph;
+#[cfg(feature = "learned")]
 pub mod learned;
 pub mod lifting;
 pub mod pipeline;
-pub mod pose;
-pub mod recording;
 pub mod segment;
 pub mod spatial;
 pub mod subgraph;
 pub mod tracking;
 pub mod visibility;
 
-pub use camera::{CameraError, Intrinsics, Resolution};
-pub use frame::RgbdFrame;
-pub use pose::Pose;
+// The shared types, from the core crate (re-exported so perception reads as one API).
+pub use stovsg_core::{
+    BodyRole, CameraError, InstanceId, Intrinsics, Pose, Resolution, RgbdFrame, camera, frame,
+    pose, recording,
+};

@@ -126,7 +126,7 @@ pub struct Node {
     /// Observation time τ_n + Δt_n (s).
     pub observed_at: f64,
     /// Ground-truth instance (evaluation only).
-    pub gt_id: Option<u32>,
+    pub gt_id: Option<stovsg_core::InstanceId>,
 }
 
 /// The graph of one frame M_n.

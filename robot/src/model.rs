@@ -325,10 +325,10 @@ fn find_gripper(urdf: &urdf_rs::Robot, arm: &[JointInfo]) -> Option<GripperInfo>
 }
 
 /// Converts a k/nalgebra pose to perception's (f32) at the sim boundary.
-pub fn to_pose(iso: &na::Isometry3<f64>) -> stovsg_perception::Pose {
+pub fn to_pose(iso: &na::Isometry3<f64>) -> stovsg_core::Pose {
     let t = iso.translation.vector;
     let q = iso.rotation.quaternion();
-    stovsg_perception::Pose::new(
+    stovsg_core::Pose::new(
         glam::Vec3::new(t.x as f32, t.y as f32, t.z as f32),
         glam::Quat::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
     )

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 use stovsg_perception::{Intrinsics, Resolution};
-use stovsg_robot::SimScene;
+use stovsg_robot_sim::SimScene;
 use stovsg_sim::render::AdapterDescription;
 use stovsg_sim::{Renderer, Scene};
 
@@ -401,11 +401,12 @@ pub struct XArmBench {
 
 /// Times request round trips and runs `trials` pick-and-place trials both ways.
 pub fn xarm_bench(assets: &Path, trials: usize, time_scale: f64) -> anyhow::Result<XArmBench> {
-    use stovsg_robot::pick_bench;
     use stovsg_robot::xarm::command::Command;
     use stovsg_robot::xarm::driver::MotionMode;
-    use stovsg_robot::xarm::pick::trial_through_emulator;
-    use stovsg_robot::xarm::{Controller, DriverConfig, Emulator, EmulatorConfig, XArmDriver};
+    use stovsg_robot::xarm::{DriverConfig, XArmDriver};
+    use stovsg_robot_sim::pick_bench;
+    use stovsg_robot_sim::xarm::pick::trial_through_emulator;
+    use stovsg_robot_sim::xarm::{Controller, Emulator, EmulatorConfig};
     let model = stovsg_robot::RobotModel::xarm6(assets)?;
     let c = Controller::from_scene(&assets.join("scenes/tabletop.toml"))?;
     let em = Emulator::start(

@@ -28,7 +28,8 @@ use stovsg_planner::{
     PlanRequest, Planner,
 };
 use stovsg_robot::skills::joint_limits;
-use stovsg_robot::{SimBackend, SimScene, SkillConfig, SkillError, SkillExecutor};
+use stovsg_robot::{SkillConfig, SkillError, SkillExecutor};
+use stovsg_robot_sim::{SimBackend, SimScene};
 use stovsg_sim::recording::true_frame;
 use stovsg_sim::{InstanceId, RecordingWriter, Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
 
@@ -207,7 +208,7 @@ impl Remote {
             let mut truth = truth;
             truth
                 .instances
-                .retain(|i| !self.hold.not_objects.contains(&InstanceId(i.id)));
+                .retain(|i| !self.hold.not_objects.contains(&i.id));
             self.truth.push(truth);
         }
     }
@@ -350,20 +351,15 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
     }
 }
 
-/// The seeded ground-truth detector for the instances of `world` (ids in `ignore` — the table, the
-/// robot — left out), with the noise model on or off.
-pub fn ground_truth_detector(
-    world: &SimWorld,
-    ignore: Vec<u32>,
-    noise: bool,
-    seed: u64,
-) -> GroundTruthDetector {
+/// The seeded ground-truth detector for the objects of `world` (bodies of other roles — the
+/// table, the robot's links — are never reported), with the noise model on or off.
+pub fn ground_truth_detector(world: &SimWorld, noise: bool, seed: u64) -> GroundTruthDetector {
     let labels = world
         .instances()
         .iter()
         .map(|i| {
             (
-                i.id.0,
+                i.id,
                 InstanceLabel {
                     label: i.label.clone(),
                     synonyms: i.synonyms.clone(),
@@ -380,8 +376,18 @@ pub fn ground_truth_detector(
         },
         seed,
     );
-    d.ignore = ignore;
+    d.ignore = not_objects(world);
     d
+}
+
+/// The bodies that are not scene-graph objects (the table, the robot's links), by their role.
+pub fn not_objects(world: &SimWorld) -> Vec<InstanceId> {
+    world
+        .instances()
+        .iter()
+        .filter(|i| !i.role.is_object())
+        .map(|i| i.id)
+        .collect()
 }
 
 fn centre(world: &SimWorld, id: InstanceId) -> Option<(Vec3, Vec3, Vec3)> {
@@ -404,10 +410,8 @@ fn closed_loop(
     let anchors = s.anchors(down, up);
     let mut sim = SimScene::new(&scene).map_err(|e| e.to_string())?;
     let arm = sim.arm.as_ref().ok_or("the scene has no robot")?;
-    let mut ignore: Vec<u32> = arm.links().iter().map(|l| l.1.0).collect();
-    ignore.push(1);
-    let ignore_ids: Vec<InstanceId> = ignore.iter().map(|i| InstanceId(*i)).collect();
     let world = &sim.world;
+    let ignore_ids = not_objects(world);
     let id_of = |name: &str| {
         world
             .find(name)
@@ -431,7 +435,6 @@ fn closed_loop(
     let mut pipeline = Pipeline::new(
         Box::new(ground_truth_detector(
             world,
-            ignore,
             s.file.scenario.detector_noise,
             seed,
         )),
@@ -478,7 +481,7 @@ fn closed_loop(
         hold: HoldMonitor {
             fingers: arm.finger_ids().to_vec(),
             not_objects: ignore_ids.clone(),
-            table: InstanceId(1),
+            table: world.table(),
             current: None,
             held: None,
         },
@@ -685,9 +688,8 @@ fn judge_grounding(
         .find_map(|g| g.nodes.iter().find(|n| n.track == *track))
         .and_then(|n| n.gt_id);
     m.grounding.track = Some(track.0);
-    m.grounding.instance =
-        owner.and_then(|id| world.instance(InstanceId(id)).map(|i| i.name.clone()));
-    m.grounding.correct = owner.map(|id| id == target.0);
+    m.grounding.instance = owner.and_then(|id| world.instance(id).map(|i| i.name.clone()));
+    m.grounding.correct = owner.map(|id| id == target);
     if let Some((c, lo, hi)) = centre(world, target) {
         m.grounding.error_m = Some(centroid.distance(c) as f64);
         m.true_box = Some([c.to_array(), (hi - lo).to_array()]);

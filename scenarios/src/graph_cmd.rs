@@ -5,6 +5,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use serde::Serialize;
+use stovsg_perception::InstanceId;
 use stovsg_perception::detector::Detector;
 use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
 use stovsg_perception::eval::{EvalConfig, EvalReport, TrueFrame, evaluate};
@@ -15,9 +16,6 @@ use stovsg_perception::recording::RecordingReader;
 use stovsg_perception::subgraph::{Subgraph, SubgraphConfig, task_subgraph};
 use stovsg_perception::tracking::TrackerConfig;
 use stovsg_planner::{DescConfig, LvlmConfig, LvlmDetector};
-
-/// Labels of instances that are not objects for the graph (the table and the robot's links).
-pub const NOT_OBJECTS: [&str; 4] = ["table", "robot arm", "gripper", "robot base"];
 
 /// The result of building a graph from a recording.
 #[derive(Clone, Debug, Serialize)]
@@ -39,7 +37,7 @@ pub struct Built {
 /// (noise on, seeded with the recording's seed).
 pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Built> {
     let rec = RecordingReader::open(dir)?;
-    let labels: HashMap<u32, InstanceLabel> = rec
+    let labels: HashMap<InstanceId, InstanceLabel> = rec
         .instances
         .iter()
         .map(|i| {
@@ -56,7 +54,7 @@ pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Bu
     detector.ignore = rec
         .instances
         .iter()
-        .filter(|i| NOT_OBJECTS.contains(&i.label.as_str()))
+        .filter(|i| !i.role.is_object())
         .map(|i| i.id)
         .collect();
     let detector: Box<dyn Detector> = match lvlm {
@@ -121,14 +119,20 @@ pub struct Evaluated {
 /// Builds and evaluates.
 pub fn eval(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Evaluated> {
     let built = build(dir, enc, lvlm)?;
+    // The graph is scored on the objects only (the table and the robot are not detected).
+    let not_objects: Vec<InstanceId> = RecordingReader::open(dir)?
+        .instances
+        .iter()
+        .filter(|i| !i.role.is_object())
+        .map(|i| i.id)
+        .collect();
     let tp = dir.join("truth.json");
     let text = std::fs::read_to_string(&tp)
         .with_context(|| format!("{}: cannot read the ground truth", tp.display()))?;
     let mut truth: Vec<TrueFrame> = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a ground-truth file", tp.display()))?;
     for t in &mut truth {
-        t.instances
-            .retain(|i| !NOT_OBJECTS.contains(&i.label.as_str()));
+        t.instances.retain(|i| !not_objects.contains(&i.id));
     }
     // The tracker settings the graph was built with (its moved threshold and min_hits).
     let report = evaluate(

@@ -5,6 +5,7 @@
 //! suites and sweeps with their metrics and reports, and the benchmarks (renderer, physics, IK,
 //! pick-and-place, graph, episodes, encoders).
 
+pub mod assets;
 pub mod bench;
 pub mod encoder_bench;
 pub mod episode;

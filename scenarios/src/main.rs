@@ -599,7 +599,8 @@ fn run() -> Result<()> {
             max_clients,
             duration,
         } => {
-            use stovsg_robot::xarm::{Controller, Emulator, EmulatorConfig, ReportKind};
+            use stovsg_robot::xarm::ReportKind;
+            use stovsg_robot_sim::xarm::{Controller, Emulator, EmulatorConfig};
             let kind = match report_type.as_str() {
                 "rich" => ReportKind::Rich,
                 "normal" => ReportKind::Normal,
@@ -946,7 +947,7 @@ fn run() -> Result<()> {
                 ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}")
                     .context("progress bar template")?,
             );
-            let r = stovsg_robot::pick_bench::run(&assets(), trials, seed, |n| {
+            let r = stovsg_robot_sim::pick_bench::run(&assets(), trials, seed, |n| {
                 bar.set_position(n as u64)
             })?;
             bar.finish_and_clear();

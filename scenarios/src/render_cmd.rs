@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use stovsg_perception::Intrinsics;
 use stovsg_perception::recording::RecordingManifest;
-use stovsg_robot::SimScene;
+use stovsg_robot_sim::SimScene;
 use stovsg_sim::{RecordingWriter, Renderer, RgbdSensor, Scene, SensorNoise};
 
 /// What to render.

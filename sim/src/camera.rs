@@ -1,7 +1,7 @@
 //! The simulated Intel RealSense D435i colour camera: intrinsics, mount pose, depth range, rate.
 
 use serde::{Deserialize, Serialize};
-use stovsg_perception::{Intrinsics, Pose};
+use stovsg_core::{Intrinsics, Pose};
 
 /// A camera mounted in the world.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

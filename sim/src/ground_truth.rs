@@ -2,7 +2,7 @@
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
-use stovsg_perception::Pose;
+use stovsg_core::Pose;
 
 use crate::instance::InstanceId;
 

@@ -6,7 +6,7 @@
 //! linear depth and instance ids in one pass, plus a seeded RealSense-like sensor model.
 //!
 //! A frame flows: [`Scene::load`] → [`SimWorld::from_scene`] → [`SimWorld::step`] … →
-//! [`RgbdSensor::capture`] (render + noise) → [`stovsg_perception::RgbdFrame`].
+//! [`RgbdSensor::capture`] (render + noise) → [`stovsg_core::RgbdFrame`].
 //!
 //! Crates chosen: `rapier3d` for physics (deterministic, fixed step, multibodies for the arm),
 //! `wgpu` pinned at 30.0.2 for rendering (runs on GPUs, Vulkan lavapipe and GL/EGL llvmpipe),
@@ -30,7 +30,7 @@ pub mod world;
 pub use camera::SimCamera;
 pub use error::{SimError, SimResult};
 pub use ground_truth::ObjectState;
-pub use instance::{Instance, InstanceId, InstanceInfo};
+pub use instance::{BodyRole, Instance, InstanceId, RecordedInstance};
 pub use library::{ObjectKind, ObjectLibrary, ObjectSpec};
 pub use mesh::TriMesh;
 pub use motion::PoseTrack;

@@ -1,7 +1,7 @@
 //! Scripted poses over time for kinematic bodies.
 
 use glam::Vec3;
-use stovsg_perception::Pose;
+use stovsg_core::Pose;
 
 /// A piecewise path of poses: linear interpolation of position and spherical interpolation of
 /// orientation between keyframes; held at the first pose before it starts and at the last after.

@@ -1,15 +1,15 @@
-//! Writes a recording folder (layout: [`stovsg_perception::recording`]).
+//! Writes a recording folder (layout: [`stovsg_core::recording`]).
 
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use stovsg_perception::RgbdFrame;
-use stovsg_perception::eval::{TrueFrame, TrueInstance};
-use stovsg_perception::recording::{FORMAT, FrameEntry, RecordingManifest, encode_npy_u32};
+use stovsg_core::RgbdFrame;
+use stovsg_core::recording::{FORMAT, FrameEntry, RecordingManifest, encode_npy_u32};
+use stovsg_core::truth::{TrueFrame, TrueInstance};
 
 use crate::error::{SimError, SimResult};
-use crate::instance::InstanceInfo;
+use crate::instance::{InstanceId, RecordedInstance};
 use crate::noise::to_z16;
 use crate::sensor::RgbdSensor;
 use crate::world::SimWorld;
@@ -53,10 +53,10 @@ pub fn true_frame(world: &SimWorld, frame: &RgbdFrame) -> TrueFrame {
         .iter()
         .filter_map(|i| world.state(i.id).ok())
         .collect();
-    let containers: Vec<(u32, stovsg_perception::Pose, crate::shape::Interior)> = world
+    let containers: Vec<(InstanceId, stovsg_core::Pose, crate::shape::Interior)> = world
         .instances()
         .iter()
-        .filter_map(|i| Some((i.id.0, world.pose(i.id)?, i.interior?)))
+        .filter_map(|i| Some((i.id, world.pose(i.id)?, i.interior?)))
         .collect();
     TrueFrame {
         frame: frame.index,
@@ -74,16 +74,16 @@ pub fn true_frame(world: &SimWorld, frame: &RgbdFrame) -> TrueFrame {
                         (s.aabb_min.z - o.aabb_max.z).abs() <= ON_CONTACT_TOL
                             && centre.z > o.aabb_max.z
                     })
-                    .map(|o| o.id.0)
+                    .map(|o| o.id)
                     .collect();
                 let inside = containers
                     .iter()
                     .find(|(id, pose, interior)| {
-                        *id != s.id.0 && interior.contains(pose.inverse().transform_point(centre))
+                        *id != s.id && interior.contains(pose.inverse().transform_point(centre))
                     })
                     .map(|c| c.0);
                 Some(TrueInstance {
-                    id: s.id.0,
+                    id: s.id,
                     label: i.label.clone(),
                     synonyms: i.synonyms.clone(),
                     centre,
@@ -245,7 +245,11 @@ impl RecordingWriter {
         })?;
         std::fs::write(&cam, text).map_err(io(&cam))?;
         let inst = self.dir.join("instances.json");
-        let infos: Vec<InstanceInfo> = world.instances().iter().map(InstanceInfo::from).collect();
+        let infos: Vec<RecordedInstance> = world
+            .instances()
+            .iter()
+            .map(RecordedInstance::from)
+            .collect();
         let text = serde_json::to_string_pretty(&infos).map_err(|e| SimError::Io {
             file: inst.clone(),
             source: std::io::Error::other(e),

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
-use stovsg_perception::{Intrinsics, Pose};
+use stovsg_core::{Intrinsics, Pose};
 
 use crate::camera::SimCamera;
 use crate::error::{SimError, SimResult};

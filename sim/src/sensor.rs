@@ -1,6 +1,6 @@
 //! The simulated D435i: camera model + renderer + sensor model, producing perception's frames.
 
-use stovsg_perception::RgbdFrame;
+use stovsg_core::RgbdFrame;
 
 use crate::camera::SimCamera;
 use crate::error::SimResult;

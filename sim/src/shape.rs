@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, SimResult};
 use crate::mesh::TriMesh;
-use stovsg_perception::Pose;
+use stovsg_core::Pose;
 
 /// A shape as written in TOML: `shape = { type = "cylinder", radius = 0.04, height = 0.1 }`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

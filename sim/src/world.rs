@@ -3,11 +3,11 @@
 use glam::Vec3;
 use rapier3d::math::Pose as RPose;
 use rapier3d::prelude::*;
-use stovsg_perception::Pose;
+use stovsg_core::Pose;
 
 use crate::error::{SimError, SimResult};
 use crate::ground_truth::ObjectState;
-use crate::instance::{Instance, InstanceId};
+use crate::instance::{BodyRole, Instance, InstanceId};
 use crate::scene::{BodyKind, Scene};
 use crate::shape::Shape;
 
@@ -87,6 +87,7 @@ impl SimWorld {
                     mass: 1.0,
                     friction: t.friction,
                     body_kind: BodyKind::Fixed,
+                    role: BodyRole::Scenery,
                     interior: None,
                 },
                 Pose::new(
@@ -108,6 +109,7 @@ impl SimWorld {
                         mass: o.kind.mass,
                         friction: o.kind.friction,
                         body_kind: o.body,
+                        role: BodyRole::Object,
                         interior: o.kind.interior,
                     },
                     o.pose,
@@ -176,6 +178,7 @@ impl SimWorld {
             shape: spec.shape,
             colour: spec.colour,
             body_kind: spec.body_kind,
+            role: spec.role,
             motion,
             interior: spec.interior,
             body,
@@ -337,6 +340,11 @@ impl SimWorld {
         &self.instances
     }
 
+    /// The table: the scene's first instance (id 1), the support `table_top` is measured on.
+    pub fn table(&self) -> InstanceId {
+        InstanceId(1)
+    }
+
     /// The instance with this id.
     pub fn instance(&self, id: InstanceId) -> Option<&Instance> {
         id.0.checked_sub(1)
@@ -463,6 +471,8 @@ pub struct InstanceSpec {
     pub friction: f32,
     /// How it moves.
     pub body_kind: BodyKind,
+    /// What it is to the scene graph.
+    pub role: BodyRole,
     /// The open interior, for containers (body frame).
     pub interior: Option<crate::shape::Interior>,
 }

@@ -239,17 +239,16 @@ look_at = [0.0, 0.0, 0.0]
     )
 }
 
-/// The ST-OVSG pipeline over the ground-truth detector (noise model on) for the instances of
-/// `world`, ignoring the instance ids in `ignore` (the table, the robot), with the default
-/// colour-histogram and lexical encoders.
+/// The ST-OVSG pipeline over the ground-truth detector (noise model on) for the objects of
+/// `world` (the table and the robot are not objects), with the default colour-histogram and
+/// lexical encoders.
 pub fn gt_pipeline(
     world: &stovsg_sim::SimWorld,
-    ignore: Vec<u32>,
     seed: u64,
 ) -> stovsg_perception::pipeline::Pipeline {
     use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
     use stovsg_perception::tracking::TrackerConfig;
-    let detector = stovsg_scenarios::episode::ground_truth_detector(world, ignore, true, seed);
+    let detector = stovsg_scenarios::episode::ground_truth_detector(world, true, seed);
     stovsg_perception::pipeline::Pipeline::new(
         Box::new(detector),
         Box::new(ColourHistogram::default()),

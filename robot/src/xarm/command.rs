@@ -5,6 +5,11 @@
 
 use super::wire::{f32_bytes, f32s};
 
+/// Joint speed cap of the controller (rad/s).
+pub const MAX_JOINT_SPEED: f64 = std::f64::consts::PI;
+/// Joint acceleration cap of the controller (rad/s²).
+pub const MAX_JOINT_ACCEL: f64 = 20.0;
+
 /// Register codes.
 pub mod reg {
     /// GET_VERSION.

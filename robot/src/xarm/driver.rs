@@ -19,8 +19,7 @@ use crate::limits::JointLimit;
 use crate::model::RobotModel;
 use crate::trajectory::JointTrajectory;
 
-use super::command::{ALL_SERVOS, Command, VersionInfo, reg};
-use super::controller::{MAX_JOINT_ACCEL, MAX_JOINT_SPEED};
+use super::command::{ALL_SERVOS, Command, MAX_JOINT_ACCEL, MAX_JOINT_SPEED, VersionInfo, reg};
 use super::gripper::{self, ModbusRequest, addr};
 use super::report::Report;
 use super::wire::{

@@ -2,23 +2,19 @@
 //! both sides of it:
 //! - [`wire`]: command-port framing; [`command`]: registers and parameter encodings;
 //!   [`report`]: the report streams; [`gripper`]: the gripper's Modbus registers;
-//! - [`driver`]: [`XArmDriver`], the real-hardware driver behind [`crate::RobotBackend`];
-//! - [`controller`] and [`emulator`]: a controller emulator fronting the simulated arm, which
-//!   our driver and UFACTORY's own Python SDK can drive; [`pick`]: the pick-and-place benchmark
-//!   trials through it.
+//! - [`driver`]: [`XArmDriver`], the real-hardware driver behind [`crate::RobotBackend`].
+//!
+//! The other side, a controller emulator fronting the simulated arm (which this driver and
+//! UFACTORY's own Python SDK can drive), is in `stovsg-robot-sim` (`robot/sim`), so this crate
+//! builds without the simulator.
 //!
 //! SI units inside (rad, m, s); radians and millimetres only at the wire.
 
 pub mod command;
-pub mod controller;
 pub mod driver;
-pub mod emulator;
 pub mod gripper;
-pub mod pick;
 pub mod report;
 pub mod wire;
 
-pub use controller::Controller;
 pub use driver::{DriverConfig, XArmDriver, XArmError};
-pub use emulator::{Emulator, EmulatorConfig};
 pub use report::{Report, ReportKind};

@@ -1,6 +1,4 @@
 //! The robot crate's integration tests, in one test binary (one link instead of one per file).
 
 mod kinematics;
-mod sim_arm;
-mod xarm_emulator;
 mod xarm_protocol;

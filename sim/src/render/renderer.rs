@@ -1,7 +1,7 @@
 //! The headless RGB-D + instance-id renderer.
 
 use glam::{DMat4, DVec3, Mat4, Vec3};
-use stovsg_perception::{Intrinsics, Pose};
+use stovsg_core::{Intrinsics, Pose};
 
 use super::gpu::{AdapterDescription, Gpu};
 use crate::error::{SimError, SimResult};

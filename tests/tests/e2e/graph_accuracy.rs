@@ -5,7 +5,7 @@
 
 use stovsg_perception::eval::{EvalConfig, evaluate};
 use stovsg_perception::graph::SceneGraph;
-use stovsg_robot::SimScene;
+use stovsg_robot_sim::SimScene;
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise};
 use stovsg_tests::{gt_pipeline, repo_root};
 
@@ -20,17 +20,8 @@ const TEMPORAL_MIN: f64 = 0.94;
 fn graph_accuracy_on_the_dynamic_tabletop_meets_the_bar() {
     let scene = Scene::load(&repo_root().join("assets/scenes/tabletop_dynamic.toml")).unwrap();
     let mut sim = SimScene::new(&scene).unwrap();
-    let robot: Vec<u32> = sim
-        .arm
-        .as_ref()
-        .unwrap()
-        .links()
-        .iter()
-        .map(|l| l.1.0)
-        .collect();
-    let mut ignore = robot.clone();
-    ignore.push(1);
-    let mut pipeline = gt_pipeline(&sim.world, ignore.clone(), scene.seed);
+    let ignore = stovsg_scenarios::episode::not_objects(&sim.world);
+    let mut pipeline = gt_pipeline(&sim.world, scene.seed);
     let sensor = RgbdSensor::new(scene.camera, SensorNoise::default(), scene.seed);
     let mut renderer = Renderer::new(scene.camera.intrinsics).unwrap();
     let mut truth = Vec::new();

@@ -4,7 +4,8 @@
 
 use stovsg_robot::skills::joint_limits;
 use stovsg_robot::trajectory::joint_move;
-use stovsg_robot::{Kinematics, RobotBackend, RobotModel, SimBackend, SimScene, pose_error};
+use stovsg_robot::{Kinematics, RobotBackend, RobotModel, pose_error};
+use stovsg_robot_sim::{SimBackend, SimScene};
 use stovsg_sim::{Renderer, Scene};
 use stovsg_tests::repo_root;
 

@@ -43,11 +43,11 @@ fn an_object_hidden_and_seen_again_within_the_grace_period_keeps_its_track() {
     let scene = Scene::load(&path).unwrap();
     let mut world = SimWorld::from_scene(&scene).unwrap();
     // Ignore the table (id 1).
-    let mut pipeline = gt_pipeline(&world, vec![1], scene.seed);
+    let mut pipeline = gt_pipeline(&world, scene.seed);
     let sensor = RgbdSensor::new(scene.camera, SensorNoise::default(), scene.seed);
     let mut renderer = Renderer::new(scene.camera.intrinsics).unwrap();
-    let red = world.find("red_mug").unwrap().id.0;
-    let blue = world.find("blue_mug").unwrap().id.0;
+    let red = world.find("red_mug").unwrap().id;
+    let blue = world.find("blue_mug").unwrap().id;
     // Record the sequence to a folder, as `stovsg render` does, then process it from there.
     let rec_dir = tempfile::tempdir().unwrap();
     let mut writer = RecordingWriter::create(rec_dir.path(), &scene.name, &sensor).unwrap();
@@ -67,7 +67,7 @@ fn an_object_hidden_and_seen_again_within_the_grace_period_keeps_its_track() {
             .as_ref()
             .unwrap()
             .iter()
-            .filter(|i| **i == red)
+            .filter(|i| **i == red.0)
             .count();
         let g = pipeline.process(&frame).unwrap();
         red_seen.push((

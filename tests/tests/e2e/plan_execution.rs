@@ -4,7 +4,8 @@
 use stovsg_perception::graph::SceneGraph;
 use stovsg_planner::{GroundedPlanner, Mode, Workspace, validate};
 use stovsg_robot::skills::joint_limits;
-use stovsg_robot::{SimBackend, SimScene, SkillConfig, SkillExecutor};
+use stovsg_robot::{SkillConfig, SkillExecutor};
+use stovsg_robot_sim::{SimBackend, SimScene};
 use stovsg_scenarios::execute::execute;
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise};
 use stovsg_tests::{gt_pipeline, temp_scene};
@@ -44,16 +45,7 @@ fn pick_up_the_green_block_and_put_it_on_the_tray() {
     let (_dir, path) = temp_scene(&SCENE.replace("@ROBOT@", &robot.display().to_string()));
     let scene = Scene::load(&path).unwrap();
     let mut sim = SimScene::new(&scene).unwrap();
-    let mut ignore: Vec<u32> = sim
-        .arm
-        .as_ref()
-        .unwrap()
-        .links()
-        .iter()
-        .map(|l| l.1.0)
-        .collect();
-    ignore.push(1);
-    let mut pipeline = gt_pipeline(&sim.world, ignore, scene.seed);
+    let mut pipeline = gt_pipeline(&sim.world, scene.seed);
     let sensor = RgbdSensor::new(scene.camera, SensorNoise::default(), scene.seed);
     let mut renderer = Renderer::new(scene.camera.intrinsics).unwrap();
     for n in 0..12 {

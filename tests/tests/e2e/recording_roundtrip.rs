@@ -2,7 +2,7 @@
 //! damaged recording is reported file by file.
 
 use stovsg_perception::recording::RecordingReader;
-use stovsg_robot::SimScene;
+use stovsg_robot_sim::SimScene;
 use stovsg_scenarios::render_cmd::{RenderJob, run};
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise};
 use stovsg_tests::tabletop;

@@ -25,10 +25,12 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use super::command::Command;
 use super::controller::Controller;
-use super::report::ReportKind;
-use super::wire::{FrameReader, PROTOCOL_HEARTBEAT, RawFrame, Response, STATUS_INVALID};
+use stovsg_robot::xarm::command::Command;
+use stovsg_robot::xarm::report::ReportKind;
+use stovsg_robot::xarm::wire::{
+    FrameReader, PROTOCOL_HEARTBEAT, RawFrame, Response, STATUS_INVALID,
+};
 
 /// Emulator settings.
 #[derive(Clone, Debug)]

@@ -4,16 +4,16 @@
 
 use std::time::Duration;
 
-use crate::RobotBackend;
-use crate::error::ModelError;
-use crate::kinematics::Kinematics;
-use crate::model::RobotModel;
 use crate::pick_bench::{PreparedTrial, TrialResult, execute};
-use crate::skills::SkillExecutor;
+use stovsg_robot::RobotBackend;
+use stovsg_robot::error::ModelError;
+use stovsg_robot::kinematics::Kinematics;
+use stovsg_robot::model::RobotModel;
+use stovsg_robot::skills::SkillExecutor;
 
 use super::controller::Controller;
-use super::driver::{DriverConfig, MotionMode, XArmDriver};
 use super::emulator::{Emulator, EmulatorConfig};
+use stovsg_robot::xarm::driver::{DriverConfig, MotionMode, XArmDriver};
 
 /// Runs `trial` through an emulator on loopback at `time_scale` with the driver in `motion` mode.
 pub fn trial_through_emulator(
@@ -53,7 +53,7 @@ pub fn trial_through_emulator(
     let mut exec = SkillExecutor::new(driver, model, judge.config.clone());
     let mut object_in_tool = |exec: &mut SkillExecutor<XArmDriver>| {
         let q = exec.backend.current_joint_positions().ok()?;
-        let tcp = crate::model::to_pose(&kin.fk(&q).ok()?);
+        let tcp = stovsg_robot::model::to_pose(&kin.fk(&q).ok()?);
         let obj = em.with_controller(|c| c.backend.world.pose(target))?;
         Some(tcp.inverse().transform_point(obj.translation))
     };

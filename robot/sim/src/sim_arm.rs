@@ -10,15 +10,15 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use glam::{Mat3, Quat, Vec3};
-use stovsg_perception::Pose;
+use stovsg_core::Pose;
 use stovsg_sim::rapier3d::math::Pose as RPose;
 use stovsg_sim::rapier3d::prelude::*;
-use stovsg_sim::{BodyKind, InstanceId, InstanceSpec, Shape, SimWorld, TriMesh, groups};
+use stovsg_sim::{BodyKind, BodyRole, InstanceId, InstanceSpec, Shape, SimWorld, TriMesh, groups};
 
-use crate::error::ModelError;
-use crate::kinematics::Kinematics;
-use crate::model::{RobotModel, to_pose};
-use crate::trajectory::JointTrajectory;
+use stovsg_robot::error::ModelError;
+use stovsg_robot::kinematics::Kinematics;
+use stovsg_robot::model::{RobotModel, to_pose};
+use stovsg_robot::trajectory::JointTrajectory;
 
 /// Motor gains of the simulated arm.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -220,6 +220,7 @@ impl SimArm {
                     mass: 0.0,
                     friction: 0.0,
                     body_kind: BodyKind::Fixed,
+                    role: BodyRole::RobotLink,
                     interior: None,
                 };
                 let collider = ColliderBuilder::ball(0.001)
@@ -319,6 +320,7 @@ impl SimArm {
                 } else {
                     BodyKind::Dynamic
                 },
+                role: BodyRole::RobotLink,
                 interior: None,
             };
             let id = world.add_custom(spec, body, collider, None);

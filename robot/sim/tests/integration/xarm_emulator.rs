@@ -8,18 +8,18 @@ use std::net::{TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use stovsg_robot::pick_bench;
 use stovsg_robot::trajectory::joint_move;
-use stovsg_robot::xarm::Controller;
 use stovsg_robot::xarm::command::Command;
 use stovsg_robot::xarm::driver::{DriverConfig, MotionMode, XArmDriver, XArmError};
-use stovsg_robot::xarm::emulator::{Emulator, EmulatorConfig};
-use stovsg_robot::xarm::pick::trial_through_emulator;
 use stovsg_robot::xarm::wire::{FrameReader, RawFrame, Response, STATUS_INVALID};
 use stovsg_robot::{RobotBackend, RobotError, RobotModel};
+use stovsg_robot_sim::pick_bench;
+use stovsg_robot_sim::xarm::Controller;
+use stovsg_robot_sim::xarm::emulator::{Emulator, EmulatorConfig};
+use stovsg_robot_sim::xarm::pick::trial_through_emulator;
 
 fn assets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets")
 }
 
 fn config(scale: f64) -> EmulatorConfig {
@@ -291,7 +291,7 @@ fn a_controller_that_stops_answering_is_a_typed_error_and_the_arm_is_told_to_sto
                     log.lock().unwrap().push(f.register());
                     if n_answered < answer_first {
                         n_answered += 1;
-                        if let Some(r) = stovsg_robot::xarm::emulator::answer(&mut c, &f) {
+                        if let Some(r) = stovsg_robot_sim::xarm::emulator::answer(&mut c, &f) {
                             let _ = s.write_all(&r.to_raw().encode());
                         }
                     }

@@ -2,19 +2,15 @@
 
 use std::path::{Path, PathBuf};
 
-use stovsg_perception::Pose;
+use stovsg_core::Pose;
 use stovsg_robot::skills::joint_limits;
 use stovsg_robot::trajectory::joint_move;
-use stovsg_robot::{
-    Kinematics, RobotBackend, RobotModel, SimArm, SimBackend, SkillConfig, pick_bench,
-};
+use stovsg_robot::{Kinematics, RobotBackend, RobotModel, SkillConfig};
+use stovsg_robot_sim::{SimArm, SimBackend, pick_bench};
 use stovsg_sim::{Scene, SimWorld};
 
 fn assets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .join("assets")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets")
 }
 
 fn world() -> SimWorld {

@@ -1,12 +1,12 @@
 //! A scene with its robot: the world plus the arm the scene file asks for, stepped together.
 
-use stovsg_perception::Pose;
+use stovsg_core::Pose;
 use stovsg_sim::{Scene, SimWorld};
 
-use crate::error::ModelError;
-use crate::model::RobotModel;
 use crate::sim_arm::SimArm;
-use crate::skills::SkillConfig;
+use stovsg_robot::error::ModelError;
+use stovsg_robot::model::RobotModel;
+use stovsg_robot::skills::SkillConfig;
 
 /// The world of a scene and, when the scene has a `[robot]`, its arm (holding its pose).
 pub struct SimScene {

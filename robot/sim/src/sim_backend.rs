@@ -2,10 +2,10 @@
 
 use stovsg_sim::{InstanceId, SimWorld};
 
-use crate::backend::{GripperState, RobotBackend, RobotError};
-use crate::limits::JointLimit;
 use crate::sim_arm::SimArm;
-use crate::trajectory::JointTrajectory;
+use stovsg_robot::backend::{GripperState, RobotBackend, RobotError};
+use stovsg_robot::limits::JointLimit;
+use stovsg_robot::trajectory::JointTrajectory;
 
 /// Something that watches every physics step (a camera that renders at its rate, a metrics probe).
 pub type StepObserver = Box<dyn FnMut(&SimWorld) + Send>;

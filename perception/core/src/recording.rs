@@ -13,7 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Intrinsics, Pose};
+use crate::{BodyRole, InstanceId, Intrinsics, Pose};
 
 /// Format tag written into every manifest.
 pub const FORMAT: &str = "stovsg-recording/1";
@@ -169,7 +169,7 @@ pub fn decode_npy_u32(bytes: &[u8]) -> Result<(Vec<u32>, u32, u32), NpyError> {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RecordedInstance {
     /// Id in the id images.
-    pub id: u32,
+    pub id: InstanceId,
     /// Instance name.
     pub name: String,
     /// Open-vocabulary label.
@@ -177,6 +177,9 @@ pub struct RecordedInstance {
     /// Synonyms.
     #[serde(default)]
     pub synonyms: Vec<String>,
+    /// What it is: only objects are detected and scored (the table and the robot are not).
+    #[serde(default)]
+    pub role: BodyRole,
 }
 
 /// Why a recording (or one of its frames) could not be read; always names the file.

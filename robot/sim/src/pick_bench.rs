@@ -8,16 +8,16 @@ use glam::Vec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use stovsg_perception::Pose;
+use stovsg_core::Pose;
 use stovsg_sim::scene::{PhysicsSpec, TableSpec};
 use stovsg_sim::{BodyKind, InstanceId, ObjectLibrary, PlacedObject, Scene, SimCamera, SimWorld};
 
-use crate::error::ModelError;
-use crate::model::RobotModel;
 use crate::sim_arm::SimArm;
 use crate::sim_backend::SimBackend;
-use crate::skills::{SkillConfig, SkillExecutor, joint_limits};
-use crate::{Kinematics, RobotBackend};
+use stovsg_robot::error::ModelError;
+use stovsg_robot::model::RobotModel;
+use stovsg_robot::skills::{SkillConfig, SkillExecutor, joint_limits};
+use stovsg_robot::{Kinematics, RobotBackend};
 
 /// Objects of the everyday library the xArm gripper can take from the top.
 pub const GRASPABLE: [&str; 12] = [
@@ -353,7 +353,7 @@ pub fn execute<B: RobotBackend>(
     exec: &mut SkillExecutor<B>,
     t: &PreparedTrialPlan,
     object_in_tool: &mut dyn FnMut(&mut SkillExecutor<B>) -> Option<Vec3>,
-) -> (Result<(), crate::skills::SkillError>, f64) {
+) -> (Result<(), stovsg_robot::skills::SkillError>, f64) {
     let mut slip = 0.0;
     let outcome = (|| {
         exec.approach_oriented(t.centroid, t.size, t.yaw)?;
@@ -408,7 +408,7 @@ impl PreparedTrial {
         let mut exec = SkillExecutor::new(backend, model, judge.config.clone());
         let mut tool_rel = |exec: &mut SkillExecutor<SimBackend>| -> Option<Vec3> {
             let q = exec.backend.current_joint_positions().ok()?;
-            let tcp = crate::model::to_pose(&kin.fk(&q).ok()?);
+            let tcp = stovsg_robot::model::to_pose(&kin.fk(&q).ok()?);
             let obj = exec.backend.world.pose(target)?;
             Some(tcp.inverse().transform_point(obj.translation))
         };
@@ -451,7 +451,7 @@ impl TrialJudge {
     pub fn judge(
         self,
         mut backend: SimBackend,
-        outcome: Result<(), crate::skills::SkillError>,
+        outcome: Result<(), stovsg_robot::skills::SkillError>,
         slip: f64,
         t0: f64,
     ) -> TrialResult {

@@ -8,22 +8,19 @@
 
 use std::collections::VecDeque;
 
-use crate::backend::RobotBackend;
-use crate::kinematics::Kinematics;
-use crate::limits::JointLimit;
-use crate::model::RobotModel;
 use crate::sim_backend::SimBackend;
-use crate::trajectory::{JointTrajectory, TrajectoryPoint, joint_move};
+use stovsg_robot::backend::RobotBackend;
+use stovsg_robot::kinematics::Kinematics;
+use stovsg_robot::limits::JointLimit;
+use stovsg_robot::model::RobotModel;
+use stovsg_robot::trajectory::{JointTrajectory, TrajectoryPoint, joint_move};
 
-use super::command::{ALL_SERVOS, Command, VersionInfo, reg};
-use super::gripper::{self, ModbusRequest, addr};
-use super::report::{Report, ReportKind};
-use super::wire::{STATUS_ERROR, STATUS_INVALID, STATUS_NOT_READY, STATUS_WARNING};
+use stovsg_robot::xarm::command::{ALL_SERVOS, Command, VersionInfo, reg};
+use stovsg_robot::xarm::gripper::{self, ModbusRequest, addr};
+use stovsg_robot::xarm::report::{Report, ReportKind};
+use stovsg_robot::xarm::wire::{STATUS_ERROR, STATUS_INVALID, STATUS_NOT_READY, STATUS_WARNING};
 
-/// Joint speed cap of the controller (rad/s).
-pub const MAX_JOINT_SPEED: f64 = std::f64::consts::PI;
-/// Joint acceleration cap of the controller (rad/s²).
-pub const MAX_JOINT_ACCEL: f64 = 20.0;
+pub use stovsg_robot::xarm::command::{MAX_JOINT_ACCEL, MAX_JOINT_SPEED};
 /// Slowest joint speed a move is executed at (rad/s); slower requests are raised to it.
 pub const MIN_JOINT_SPEED: f64 = 0.01;
 /// Lowest joint acceleration a move is executed at (rad/s²).
@@ -81,13 +78,13 @@ pub struct Controller {
 }
 
 fn limit_of(model: &RobotModel) -> Vec<JointLimit> {
-    crate::skills::joint_limits(model, MAX_JOINT_SPEED, MAX_JOINT_ACCEL)
+    stovsg_robot::skills::joint_limits(model, MAX_JOINT_SPEED, MAX_JOINT_ACCEL)
 }
 
 impl Controller {
     /// A controller for the robot of the scene file `scene` (which must have a `[robot]`).
-    pub fn from_scene(scene: &std::path::Path) -> Result<Self, crate::error::ModelError> {
-        let invalid = |message: String| crate::error::ModelError::Invalid {
+    pub fn from_scene(scene: &std::path::Path) -> Result<Self, stovsg_robot::error::ModelError> {
+        let invalid = |message: String| stovsg_robot::error::ModelError::Invalid {
             file: scene.to_path_buf(),
             message,
         };
@@ -96,10 +93,10 @@ impl Controller {
     }
 
     /// A controller for the robot of a loaded scene (which must have a `[robot]`).
-    pub fn for_scene(spec: &stovsg_sim::Scene) -> Result<Self, crate::error::ModelError> {
+    pub fn for_scene(spec: &stovsg_sim::Scene) -> Result<Self, stovsg_robot::error::ModelError> {
         let sim = crate::scene_robot::SimScene::new(spec)?;
         let (Some(arm), Some(model)) = (sim.arm, sim.model) else {
-            return Err(crate::error::ModelError::Invalid {
+            return Err(stovsg_robot::error::ModelError::Invalid {
                 file: spec.source.clone(),
                 message: "the scene has no [robot]".into(),
             });
@@ -297,7 +294,7 @@ impl Controller {
                     }
                     Err(_) => [0.0; 6],
                 };
-                super::wire::f32_bytes(&pose)
+                stovsg_robot::xarm::wire::f32_bytes(&pose)
             }
             Command::GetJointPos(num) => {
                 let mut q: Vec<f32> = self.joints().iter().map(|v| *v as f32).collect();
@@ -305,7 +302,7 @@ impl Controller {
                 if *num == Some(3) {
                     q.resize(21, 0.0);
                 }
-                super::wire::f32_bytes(&q)
+                stovsg_robot::xarm::wire::f32_bytes(&q)
             }
             Command::ToolRead { id, address } => {
                 // The tool bus baud rate index: 11 = 2 Mbaud (what the SDK expects).
