@@ -20,6 +20,8 @@ pub mod xarm;
 
 pub use backend::{GripperState, RobotBackend, RobotError};
 pub use error::{KinematicsError, ModelError};
+/// The linear algebra `k` is built on (poses, quaternions), for callers that build targets.
+pub use k::nalgebra;
 pub use kinematics::{IkConfig, Isometry, Kinematics, pose_error};
 pub use limits::JointLimit;
 pub use model::{GripperInfo, JointInfo, RobotModel};

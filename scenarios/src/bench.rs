@@ -222,6 +222,9 @@ pub struct GraphBench {
 
 /// The median of `v` (NaN when empty).
 pub(crate) fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }
@@ -253,7 +256,7 @@ pub(crate) fn object_masks(
 }
 
 /// Times the graph update for 50 objects, lifting a frame, and a 100×100 assignment.
-pub fn graph_bench(scene: &Path, assets_root: &Path) -> anyhow::Result<GraphBench> {
+pub fn graph_bench(scene: &Path) -> anyhow::Result<GraphBench> {
     use rand::{RngExt, SeedableRng};
     use stovsg_perception::assignment::{CostMatrix, solve};
     use stovsg_perception::lifting::{LiftConfig, lift};
@@ -332,18 +335,10 @@ pub fn graph_bench(scene: &Path, assets_root: &Path) -> anyhow::Result<GraphBenc
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let lift_frame_ms = median(times);
-    // Assignment on the stored 100×100 reference matrices.
-    let refp = assets_root.join("perception/tests/data/lsap_reference.json");
-    let text = std::fs::read_to_string(&refp).with_context_path(&refp)?;
-    let v: serde_json::Value = serde_json::from_str(&text)?;
+    // Assignment: three seeded random 100×100 cost matrices, 50 solves each.
     let mut times = Vec::new();
-    for c in v["cases"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .filter(|c| c["rows"] == 100 && c["cols"] == 100)
-    {
-        let cost: Vec<f64> = serde_json::from_value(c["cost"].clone())?;
+    for _ in 0..3 {
+        let cost: Vec<f64> = (0..100 * 100).map(|_| rng.random_range(0.0..1.0)).collect();
         let m = CostMatrix::new(100, 100, cost)?;
         for _ in 0..50 {
             let t = Instant::now();
@@ -358,16 +353,6 @@ pub fn graph_bench(scene: &Path, assets_root: &Path) -> anyhow::Result<GraphBenc
         lifted_masks: masks.len(),
         assignment_100_us: median(times),
     })
-}
-
-trait WithPath<T> {
-    fn with_context_path(self, p: &Path) -> anyhow::Result<T>;
-}
-
-impl<T> WithPath<T> for std::io::Result<T> {
-    fn with_context_path(self, p: &Path) -> anyhow::Result<T> {
-        self.map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
-    }
 }
 
 /// `stovsg bench xarm`: the xArm driver against the emulator on loopback.
@@ -474,5 +459,88 @@ pub fn xarm_bench(assets: &Path, trials: usize, time_scale: f64) -> anyhow::Resu
         tcp_s_per_trial: tcp_s / trials.max(1) as f64,
         direct_sim_s_per_trial: mean_sim(&direct),
         tcp_sim_s_per_trial: mean_sim(&tcp),
+    })
+}
+
+/// Closed-loop episodes on one thread: real-time factor and where the time goes.
+#[derive(Clone, Debug, Serialize)]
+pub struct EpisodeBench {
+    /// Scenario name.
+    pub scenario: String,
+    /// Episodes run.
+    pub runs: usize,
+    /// Episodes per minute on one core.
+    pub episodes_per_minute_one_core: f64,
+    /// Median real-time factor (simulated over wall time).
+    pub real_time_factor_median: f64,
+    /// Simulated seconds per episode.
+    pub simulated_s_per_episode: f64,
+    /// Wall seconds per episode.
+    pub wall_s_per_episode: f64,
+    /// Share of the wall time in physics, rendering, perception and planning.
+    pub share: EpisodeShare,
+}
+
+/// Where an episode's wall time goes (shares of the total).
+#[derive(Clone, Debug, Serialize)]
+pub struct EpisodeShare {
+    /// Physics steps.
+    pub physics: f64,
+    /// Rendering frames.
+    pub rendering: f64,
+    /// Perception (the ST-OVSG update).
+    pub perception: f64,
+    /// Planning.
+    pub planning: f64,
+}
+
+/// Runs `runs` episodes of `scenario` (seeds from the scenario's, one after another) with the
+/// latency-aware planner.
+pub fn episode_bench(
+    scenario: &Path,
+    runs: usize,
+    encoders: &stovsg_perception::learned::Encoders,
+) -> anyhow::Result<EpisodeBench> {
+    use crate::episode::{EpisodeSpec, PlannerChoice, run_episode};
+    let s = std::sync::Arc::new(crate::scenario::Scenario::load(scenario)?);
+    let runs = runs.max(1);
+    let mut total = crate::metrics::Profile::default();
+    let mut rtf = Vec::new();
+    let t0 = Instant::now();
+    for k in 0..runs {
+        let o = run_episode(&EpisodeSpec {
+            scenario: s.clone(),
+            planner: PlannerChoice::Grounded,
+            latency: None,
+            seed: Some(s.file.scenario.seed + k as u64),
+            index: k,
+            record: None,
+            encoders: encoders.clone(),
+        });
+        if !o.record.metrics.success {
+            tracing::warn!(
+                "run {k}: {} ({:?})",
+                o.record.metrics.outcome.name(),
+                o.record.metrics.outcome_detail
+            );
+        }
+        rtf.push(o.profile.sim_time / o.profile.total.max(1e-9));
+        total.add(&o.profile);
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let share = |x: f64| x / total.total.max(1e-9);
+    Ok(EpisodeBench {
+        scenario: s.file.scenario.name.clone(),
+        runs,
+        episodes_per_minute_one_core: runs as f64 / wall * 60.0,
+        real_time_factor_median: median(rtf),
+        simulated_s_per_episode: total.sim_time / runs as f64,
+        wall_s_per_episode: total.total / runs as f64,
+        share: EpisodeShare {
+            physics: share(total.physics),
+            rendering: share(total.rendering),
+            perception: share(total.perception),
+            planning: share(total.planning),
+        },
     })
 }

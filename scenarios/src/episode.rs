@@ -74,8 +74,9 @@ impl PlannerChoice {
         }
     }
 
-    /// The planner, using `enc` for its text comparisons.
-    fn build(&self, enc: &Encoders) -> Result<Box<dyn Planner>, String> {
+    /// The planner, using `enc` for its text comparisons (the one construction `run`, `sweep`
+    /// and `plan` share).
+    pub fn build(&self, enc: &Encoders) -> Result<Box<dyn Planner>, String> {
         Ok(match self {
             PlannerChoice::Grounded => Box::new(GroundedPlanner::with_encoder(
                 Mode::LatencyAware,

@@ -183,12 +183,12 @@ pub struct Suite {
     pub episodes: Vec<EpisodeSpec>,
 }
 
-/// Where the built-in suites live: `$STOVSG_ASSETS/scenarios`, else the repository's.
-pub fn builtin_dir() -> PathBuf {
-    std::env::var_os("STOVSG_ASSETS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets"))
-        .join("scenarios")
+/// Where the built-in suites live: `scenarios/` of the assets root (see [`crate::assets`]).
+pub fn builtin_dir() -> Result<PathBuf, SuiteError> {
+    crate::assets::path("scenarios").map_err(|e| SuiteError::File {
+        file: PathBuf::from("scenarios"),
+        message: e.to_string(),
+    })
 }
 
 fn err(file: &Path, message: impl Into<String>) -> SuiteError {
@@ -202,10 +202,14 @@ fn err(file: &Path, message: impl Into<String>) -> SuiteError {
 /// Episodes use `encoders` for their features and planners.
 pub fn load(suite: &str, o: &Overrides, encoders: &Encoders) -> Result<Suite, SuiteError> {
     let p = PathBuf::from(suite);
-    let builtin = builtin_dir().join(format!("{suite}.toml"));
     if p.is_dir() {
         return from_folder(&p, o, encoders);
     }
+    let builtin = if p.is_file() {
+        PathBuf::new()
+    } else {
+        builtin_dir()?.join(format!("{suite}.toml"))
+    };
     let path = if p.is_file() {
         p
     } else if builtin.is_file() {

@@ -3,7 +3,7 @@
 
 use stovsg_perception::recording::RecordingReader;
 use stovsg_robot_sim::SimScene;
-use stovsg_scenarios::render_cmd::{RenderJob, run};
+use stovsg_scenarios::render::{RenderJob, run};
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise};
 use stovsg_tests::tabletop;
 

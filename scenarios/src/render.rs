@@ -1,4 +1,5 @@
-//! `stovsg render`: step a scene and write its RGB-D frames to a recording folder.
+//! Rendering a scene: step it and write its RGB-D frames, with their ground truth, to a recording
+//! folder (what `stovsg render` does).
 
 use std::path::{Path, PathBuf};
 

@@ -1,4 +1,5 @@
-//! `stovsg graph build|eval|query`: the ST-OVSG over a recording folder.
+//! The ST-OVSG over a recording folder: build the graph, score it against the recording's truth,
+//! query the task subgraph of a command (what `stovsg graph build|eval|query` do).
 
 use std::collections::HashMap;
 use std::path::Path;

@@ -1,0 +1,343 @@
+//! `stovsg bench …`: the benchmarks behind BENCHMARKS.md.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Subcommand;
+use indicatif::{ProgressBar, ProgressStyle};
+use stovsg_scenarios::bench;
+
+use super::Globals;
+use super::common::{assets_root, or_builtin};
+
+/// The benchmarks.
+#[derive(Subcommand)]
+pub enum Command {
+    /// The xArm driver against the emulator on loopback: request round trip, report rate, and
+    /// pick-and-place trials through TCP next to the same trials on the simulated arm.
+    Xarm {
+        /// Pick-and-place trials each way.
+        #[arg(long, default_value_t = 12)]
+        trials: usize,
+        /// Emulator time scale for the TCP trials.
+        #[arg(long, default_value_t = 4.0)]
+        time_scale: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Text encoders: open-vocabulary query ranks over the object library and time per label;
+    /// image encoders: time per mask.
+    Encoders {
+        /// Scene rendered for the image-encoder timing (default: the built-in tabletop).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Closed-loop episodes: real-time factor and where the time goes, on one thread.
+    Episode {
+        /// Scenario file (default: the built-in occlusion-after-command scenario).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Episodes to run (one after another, on one core).
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Randomised pick-and-place trials of everyday objects in physics.
+    Pick {
+        /// Number of trials.
+        #[arg(long, default_value_t = 100)]
+        trials: usize,
+        /// Seed of the trial generator.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print one JSON object instead of a summary.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Physics steps per second of the standard scene with the arm moving.
+    Physics {
+        /// Scene file (TOML) with a [robot] (default: the built-in tabletop).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Steps timed.
+        #[arg(long, default_value_t = 5000)]
+        steps: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Perception speed: graph update for 50 objects, lifting a frame, a 100×100 assignment.
+    Graph {
+        /// Scene file for the lifting benchmark (default: the built-in tabletop).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// IK success rate and solve time over random reachable poses.
+    Ik {
+        /// Poses.
+        #[arg(long, default_value_t = 1000)]
+        poses: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 42)]
+        seed: u64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Renderer throughput at 640×480, 848×480 and 1280×720, all three images read back.
+    Render {
+        /// Scene file (TOML; default: the built-in tabletop).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Timed frames per size.
+        #[arg(long, default_value_t = 300)]
+        frames: u32,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+const TABLETOP: &str = "scenes/tabletop.toml";
+
+/// Runs a benchmark and prints its figures.
+pub fn run(c: Command, g: &Globals) -> Result<()> {
+    match c {
+        Command::Render {
+            scene,
+            frames,
+            json,
+        } => render(or_builtin(scene, TABLETOP)?, frames, json),
+        Command::Episode {
+            scenario,
+            runs,
+            json,
+        } => {
+            let path = or_builtin(scenario, "scenarios/occlusion_after_command.toml")?;
+            let b = bench::episode_bench(&path, runs, &g.encoders()?)?;
+            if json {
+                outln!("{}", serde_json::to_string(&b)?);
+                return Ok(());
+            }
+            outln!(
+                "{}: {} episodes of {:.1} s simulated, {:.2} s wall each (one core)",
+                b.scenario,
+                b.runs,
+                b.simulated_s_per_episode,
+                b.wall_s_per_episode
+            );
+            outln!(
+                "  real-time factor (median) {:.1}, {:.1} episodes per minute",
+                b.real_time_factor_median,
+                b.episodes_per_minute_one_core
+            );
+            outln!(
+                "  time: physics {:.0} %, rendering {:.0} %, perception {:.0} %, planning {:.1} %",
+                100.0 * b.share.physics,
+                100.0 * b.share.rendering,
+                100.0 * b.share.perception,
+                100.0 * b.share.planning
+            );
+            Ok(())
+        }
+        Command::Pick { trials, seed, json } => pick(trials, seed, json),
+        Command::Physics { scene, steps, json } => {
+            let b = bench::physics_bench(&or_builtin(scene, TABLETOP)?, steps.max(1))?;
+            if json {
+                outln!("{}", serde_json::to_string(&b)?);
+            } else {
+                outln!(
+                    "physics: scene `{}`, {} bodies, dt {:.5} s, arm moving: {:.0} steps/s (sleeping on), {:.0} steps/s (sleeping off)",
+                    b.scene,
+                    b.bodies,
+                    b.timestep,
+                    b.steps_per_s,
+                    b.steps_per_s_no_sleep
+                );
+            }
+            Ok(())
+        }
+        Command::Xarm {
+            trials,
+            time_scale,
+            json,
+        } => xarm(trials, time_scale, json),
+        Command::Encoders { scene, json } => encoders(or_builtin(scene, TABLETOP)?, json, g),
+        Command::Graph { scene, json } => {
+            let b = bench::graph_bench(&or_builtin(scene, TABLETOP)?)?;
+            if json {
+                outln!("{}", serde_json::to_string(&b)?);
+            } else {
+                outln!(
+                    "graph update ({} objects): {:.3} ms; lifting a 640x480 frame ({} masks): {:.3} ms; 100x100 assignment: {:.0} µs",
+                    b.objects,
+                    b.update_ms,
+                    b.lifted_masks,
+                    b.lift_frame_ms,
+                    b.assignment_100_us
+                );
+            }
+            Ok(())
+        }
+        Command::Ik { poses, seed, json } => {
+            let b = bench::ik_bench(&assets_root()?, poses.max(1), seed)?;
+            if json {
+                outln!("{}", serde_json::to_string(&b)?);
+            } else {
+                outln!(
+                    "IK: {}/{} solved to 0.1 mm / 1 mrad; median {:.0} µs, p95 {:.0} µs",
+                    b.solved,
+                    b.poses,
+                    b.median_us,
+                    b.p95_us
+                );
+            }
+            Ok(())
+        }
+    }
+}
+
+fn render(scene: PathBuf, frames: u32, json: bool) -> Result<()> {
+    if frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    let b = bench::render_bench(&scene, frames)?;
+    if json {
+        outln!("{}", serde_json::to_string(&b)?);
+        return Ok(());
+    }
+    outln!(
+        "renderer on {} ({}, {}), scene `{}` with {} instances",
+        b.adapter.name,
+        b.adapter.backend,
+        b.adapter.device_type,
+        b.scene,
+        b.instances
+    );
+    outln!("{:>10} {:>10} {:>12}", "size", "frames/s", "median ms");
+    for r in &b.results {
+        outln!(
+            "{:>10} {:>10.1} {:>12.2}",
+            format!("{}x{}", r.width, r.height),
+            r.fps,
+            r.median_ms
+        );
+    }
+    Ok(())
+}
+
+fn pick(trials: usize, seed: u64, json: bool) -> Result<()> {
+    if trials == 0 {
+        bail!("--trials must be at least 1");
+    }
+    let bar = ProgressBar::new(trials as u64).with_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}")
+            .context("progress bar template")?,
+    );
+    let r = stovsg_robot_sim::pick_bench::run(&assets_root()?, trials, seed, |n| {
+        bar.set_position(n as u64)
+    })?;
+    bar.finish_and_clear();
+    if json {
+        outln!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    outln!(
+        "pick-and-place: {}/{} succeeded ({:.1} %), largest slip in transport {:.1} mm",
+        r.successes,
+        r.trials,
+        100.0 * r.success_rate,
+        1e3 * r.max_slip
+    );
+    for (cause, n) in &r.failures {
+        outln!("  {n:>4} × {cause}");
+    }
+    Ok(())
+}
+
+fn xarm(trials: usize, time_scale: f64, json: bool) -> Result<()> {
+    let b = bench::xarm_bench(&assets_root()?, trials.max(1), time_scale)?;
+    if json {
+        outln!("{}", serde_json::to_string(&b)?);
+        return Ok(());
+    }
+    outln!(
+        "xArm driver <-> emulator on loopback: GET_STATE round trip median {:.0} µs (p95 {:.0} µs); {:.0} report frames/s",
+        b.round_trip_us,
+        b.round_trip_p95_us,
+        b.report_hz
+    );
+    outln!(
+        "pick and place, {} trials: direct {} ok ({:.1} s simulated, {:.2} s wall each), through TCP {} ok ({:.1} s simulated, {:.2} s wall each at time scale {}); {} outcomes differ",
+        b.trials,
+        b.direct_successes,
+        b.direct_sim_s_per_trial,
+        b.direct_s_per_trial,
+        b.tcp_successes,
+        b.tcp_sim_s_per_trial,
+        b.tcp_s_per_trial,
+        b.time_scale,
+        b.differing_outcomes
+    );
+    Ok(())
+}
+
+fn encoders(scene: PathBuf, json: bool, g: &Globals) -> Result<()> {
+    use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
+    use stovsg_perception::learned::{SentenceEncoder, models_dir};
+    use stovsg_scenarios::encoder_bench as eb;
+    let labels = eb::library_labels(&assets_root()?.join("objects/everyday.toml"))?;
+    let mut text = vec![eb::text_report(&LexicalEncoder::default(), &labels)?];
+    match SentenceEncoder::load(&models_dir().join("all-MiniLM-L6-v2")) {
+        Ok(m) => text.push(eb::text_report(&m, &labels)?),
+        Err(e) => tracing::warn!("MiniLM not benchmarked: {e}"),
+    }
+    let mut visual = vec![eb::visual_report(&ColourHistogram::default(), &scene)?];
+    if g.clip.is_some() {
+        visual.push(eb::visual_report(g.encoders()?.visual.as_ref(), &scene)?);
+    }
+    if json {
+        outln!("{}", serde_json::json!({"text": text, "visual": visual}));
+        return Ok(());
+    }
+    for r in &text {
+        outln!(
+            "{} ({} d): {:.3} ms per new label, {:.2} µs cached; {} of {} queries rank the intended label first (mean rank {:.2})",
+            r.encoder,
+            r.dim,
+            r.label_ms,
+            r.cached_label_us,
+            r.top1,
+            r.queries.len(),
+            r.mean_rank
+        );
+        for q in &r.queries {
+            let top: Vec<String> = q.top.iter().map(|(l, s)| format!("{l} {s:.2}")).collect();
+            outln!(
+                "  {:34} -> {:7} rank {:2}   top: {}",
+                format!("{:?}", q.query),
+                q.intended,
+                q.rank,
+                top.join(", ")
+            );
+        }
+    }
+    for r in &visual {
+        outln!(
+            "{}: {:.3} ms per mask ({} masks)",
+            r.encoder,
+            r.mask_ms,
+            r.masks
+        );
+    }
+    Ok(())
+}

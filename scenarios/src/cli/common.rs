@@ -1,0 +1,100 @@
+//! What several commands share: the global options (encoders, assets), the planner options, and
+//! built-in asset paths as defaults.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::ValueEnum;
+use stovsg_perception::learned::{Encoders, TextChoice};
+use stovsg_planner::LvlmConfig;
+use stovsg_scenarios::assets;
+use stovsg_scenarios::episode::PlannerChoice;
+
+/// Options every command takes.
+#[derive(clap::Args)]
+pub struct Globals {
+    /// Text encoder: auto (MiniLM when `models/all-MiniLM-L6-v2` is there, else lexical),
+    /// lexical, minilm, or a sentence-transformers ONNX folder.
+    #[arg(long, global = true, default_value = "auto")]
+    pub text_encoder: String,
+    /// A CLIP-like image encoder's TOML configuration (default: the colour histogram).
+    #[arg(long, global = true)]
+    pub clip: Option<PathBuf>,
+    /// The assets folder (suites, scenes, objects, URDF); default `STOVSG_ASSETS`, a folder
+    /// beside the executable, or the copy built into it.
+    #[arg(long, global = true)]
+    pub assets: Option<PathBuf>,
+}
+
+impl Globals {
+    /// The encoders the command line asks for.
+    pub fn encoders(&self) -> Result<Encoders> {
+        let choice: TextChoice = self.text_encoder.parse().map_err(anyhow::Error::msg)?;
+        Ok(Encoders::load(&choice, self.clip.as_deref())?)
+    }
+}
+
+/// `path` if given, else the built-in asset `relative` (e.g. `scenes/tabletop.toml`).
+pub fn or_builtin(path: Option<PathBuf>, relative: &str) -> Result<PathBuf> {
+    match path {
+        Some(p) => Ok(p),
+        None => Ok(assets::path(relative)?),
+    }
+}
+
+/// The assets root.
+pub fn assets_root() -> Result<PathBuf> {
+    Ok(assets::root()?)
+}
+
+/// Which planner.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PlannerKind {
+    /// Latency-aware grounding in the frame the operator saw.
+    #[value(alias = "latency-aware", alias = "aware")]
+    Grounded,
+    /// Grounding in the newest frame at receive time.
+    Naive,
+    /// A vision-language model on an OpenAI-compatible server, given the task subgraph.
+    Lvlm,
+}
+
+/// The planner options of `run` and `plan`.
+#[derive(clap::Args, Clone)]
+pub struct PlannerOpts {
+    /// Which planner.
+    #[arg(long, value_enum, default_value = "grounded")]
+    pub planner: PlannerKind,
+    /// OpenAI-compatible base URL for `--planner lvlm` (default `STOVSG_LVLM_URL` or
+    /// http://127.0.0.1:8000/v1).
+    #[arg(long)]
+    pub lvlm_url: Option<String>,
+    /// Model name for `--planner lvlm` (default `STOVSG_LVLM_MODEL`).
+    #[arg(long)]
+    pub lvlm_model: Option<String>,
+}
+
+impl PlannerOpts {
+    /// The planner these options name.
+    pub fn choice(&self) -> Result<PlannerChoice> {
+        Ok(match self.planner {
+            PlannerKind::Grounded => PlannerChoice::Grounded,
+            PlannerKind::Naive => PlannerChoice::Naive,
+            PlannerKind::Lvlm => {
+                let mut cfg = LvlmConfig::from_env()?;
+                if let Some(u) = &self.lvlm_url {
+                    cfg.base_url = u.clone();
+                }
+                if let Some(m) = &self.lvlm_model {
+                    cfg.model = m.clone();
+                }
+                PlannerChoice::Lvlm(cfg)
+            }
+        })
+    }
+}
+
+/// Formats an optional length in metres.
+pub fn fmt_m(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.3} m")).unwrap_or("-".into())
+}

@@ -1,0 +1,122 @@
+//! `stovsg sweep`: a suite of episodes in parallel, written as per-episode JSON lines, summaries
+//! and plots, with the suite's gate.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use stovsg_scenarios::{suite, sweep};
+
+use super::Globals;
+
+/// Options of `sweep`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A built-in suite name (`ci`, `smoke`), a suite file, or a folder of scenario files.
+    #[arg(long)]
+    suite: String,
+    /// Planners, comma-separated (default: the suite's).
+    #[arg(long, value_delimiter = ',')]
+    planners: Option<Vec<String>>,
+    /// One-way latencies (s), comma-separated, replacing the suite's (controls keep theirs).
+    #[arg(long, value_delimiter = ',')]
+    latencies: Option<Vec<f64>>,
+    /// Episode seeds per scenario × latency × planner (default: the suite's).
+    #[arg(long)]
+    seeds: Option<u32>,
+    /// Parallel episodes (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Run only shard i of n (`i/n`, 0-based): every n-th episode from the i-th.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Exit non-zero when the suite's gate fails.
+    #[arg(long)]
+    assert: bool,
+}
+
+/// Runs the sweep and writes its outputs.
+pub fn run(a: Args, g: &Globals) -> Result<()> {
+    let overrides = suite::Overrides {
+        planners: a.planners,
+        latencies: a.latencies,
+        seeds: a.seeds,
+    };
+    let suite = suite::load(&a.suite, &overrides, &g.encoders()?)?;
+    let shard = match &a.shard {
+        Some(s) => sweep::Shard::parse(s).map_err(anyhow::Error::msg)?,
+        None => sweep::Shard::all(),
+    };
+    let jobs = a.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let mine = suite
+        .episodes
+        .iter()
+        .filter(|e| e.index % shard.count == shard.index)
+        .count();
+    let bar = ProgressBar::new(mine as u64).with_style(
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} episodes, {elapsed} elapsed, eta {eta} {msg}",
+        )
+        .context("progress bar template")?,
+    );
+    let failures = std::sync::atomic::AtomicUsize::new(0);
+    let t0 = std::time::Instant::now();
+    let (mut records, profile) = sweep::run(&suite, shard, jobs, &|o| {
+        if !o.record.metrics.success {
+            let n = failures.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            bar.set_message(format!("({n} failed)"));
+        }
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    let wall = t0.elapsed().as_secs_f64();
+    let info = sweep::SweepInfo {
+        suite: suite.name.clone(),
+        total_episodes: suite.episodes.len(),
+        shard,
+        gate: suite.gate.clone(),
+    };
+    let out = &a.out;
+    let summary = sweep::write_outputs(out, &info, &mut records)
+        .with_context(|| format!("writing {}", out.display()))?;
+    let timing = serde_json::json!({
+        "wall_s": wall, "jobs": jobs, "episodes": records.len(),
+        "episodes_per_minute": records.len() as f64 / wall * 60.0,
+        "simulated_s": profile.sim_time, "profile_s": profile,
+    });
+    std::fs::write(
+        out.join("timing.json"),
+        serde_json::to_string_pretty(&timing)?,
+    )?;
+    if a.json {
+        outln!("{}", serde_json::to_string(&summary)?);
+    } else {
+        outln!("{}", sweep::markdown(&summary));
+        outln!(
+            "{} episodes in {:.0} s on {} jobs ({:.0} per minute); results in {}",
+            records.len(),
+            wall,
+            jobs,
+            records.len() as f64 / wall * 60.0,
+            out.display()
+        );
+    }
+    if a.assert && !summary.gate_pass {
+        bail!(
+            "the gate of suite `{}` failed (see {})",
+            info.suite,
+            out.join("summary.md").display()
+        );
+    }
+    Ok(())
+}
