@@ -9,13 +9,18 @@ use crate::lifting::LiftConfig;
 use crate::spatial::{ResolveWeights, SpatialConfig};
 use crate::subgraph::SubgraphConfig;
 use crate::tracking::TrackerConfig;
+use crate::visibility::VisibilityConfig;
 
-/// All settings of the ST-OVSG.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// All settings of the ST-OVSG; the pipeline is built from one (see
+/// [`crate::pipeline::Pipeline::new`]), and every threshold in it is defined once, in the part it
+/// belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct GraphConfig {
     /// 3D lifting: point budget, outlier rejection, size trimming.
     pub lift: LiftConfig,
+    /// Points kept per node in the frame graph (the lifting itself uses `lift.max_points`).
+    pub node_points: usize,
     /// Temporal association: w_pos, w_vis, δ_cls, d_max, η, grace period, moved threshold, min hits.
     pub tracker: TrackerConfig,
     /// Geometric spatial relations.
@@ -26,8 +31,29 @@ pub struct GraphConfig {
     pub subgraph: SubgraphConfig,
     /// Ground-truth detector noise.
     pub detector_noise: GtNoise,
-    /// Evaluation tolerances.
+    /// Evaluation tolerances (the thresholds shared with the graph come from `tracker`).
     pub eval: EvalConfig,
+    /// The occluded / vacated test of undetected tracks.
+    pub visibility: VisibilityConfig,
+}
+
+/// Points kept per node by default.
+pub const NODE_POINTS: usize = 64;
+
+impl Default for GraphConfig {
+    fn default() -> Self {
+        Self {
+            lift: LiftConfig::default(),
+            node_points: NODE_POINTS,
+            tracker: TrackerConfig::default(),
+            spatial: SpatialConfig::default(),
+            resolve: ResolveWeights::default(),
+            subgraph: SubgraphConfig::default(),
+            detector_noise: GtNoise::default(),
+            eval: EvalConfig::default(),
+            visibility: VisibilityConfig::default(),
+        }
+    }
 }
 
 #[cfg(test)]

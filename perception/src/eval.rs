@@ -21,8 +21,8 @@
 //! - **Identity switches** and **fragmentations** per ground-truth instance, over the frames it is
 //!   detected in (as in the CLEAR MOT metrics).
 //!
-//! Thresholds shared with the graph (the moved threshold, `min_hits`) are read from the tracker's
-//! [`TrackerConfig`], so they are defined once. A figure over zero items has no value: it is
+//! Thresholds shared with the graph (the moved threshold, `min_hits`) are read from the tracker
+//! settings the graph carries ([`SceneGraph::tracker`]), so they are defined once. A figure over zero items has no value: it is
 //! `None` (JSON `null`) with the reason, never 1.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -32,7 +32,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::graph::SceneGraph;
 use crate::spatial::Relation;
-use crate::tracking::{TemporalLabel, TrackId, TrackerConfig};
+use crate::tracking::{TemporalLabel, TrackId};
 pub use stovsg_core::truth::{TrueFrame, TrueInstance};
 use stovsg_core::{InstanceId, Pose};
 
@@ -165,14 +165,10 @@ pub fn true_relation(
     }
 }
 
-/// Evaluates a scene graph against per-frame truth (frames matched by index); `tracker` is the
-/// configuration the graph was built with (its moved threshold and `min_hits`).
-pub fn evaluate(
-    graph: &SceneGraph,
-    truth: &[TrueFrame],
-    cfg: &EvalConfig,
-    tracker: &TrackerConfig,
-) -> EvalReport {
+/// Evaluates a scene graph against per-frame truth (frames matched by index); the thresholds it
+/// shares with the graph (the moved threshold, `min_hits`) are the graph's own tracker settings.
+pub fn evaluate(graph: &SceneGraph, truth: &[TrueFrame], cfg: &EvalConfig) -> EvalReport {
+    let tracker = &graph.tracker;
     let min_obs = tracker.min_hits.max(1) as usize;
     let moved_threshold = tracker.moved_threshold as f32;
     let truth_of: HashMap<u64, &TrueFrame> = truth.iter().map(|t| (t.frame, t)).collect();
@@ -411,7 +407,7 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pipeline::{FrameGraph, Node, SpatialEdge};
+    use crate::frame_graph::{FrameGraph, Node, SpatialEdge};
     use crate::tracking::TemporalEdge;
 
     const MUG: u32 = 2;
@@ -515,12 +511,7 @@ mod tests {
     }
 
     fn eval(g: &SceneGraph) -> EvalReport {
-        evaluate(
-            g,
-            &truth(),
-            &EvalConfig::default(),
-            &TrackerConfig::default(),
-        )
+        evaluate(g, &truth(), &EvalConfig::default())
     }
 
     fn figures(r: &EvalReport) -> [Option<f64>; 4] {
@@ -650,14 +641,14 @@ mod tests {
         // Hidden in frame 1: both are right.
         let mut t = truth();
         t[1].instances[0].visible_pixels = 0;
-        let r = evaluate(&g, &t, &EvalConfig::default(), &TrackerConfig::default());
+        let r = evaluate(&g, &t, &EvalConfig::default());
         assert_eq!(r.temporal_by_label["reappeared"], (1, 1));
         assert_eq!(r.temporal_by_label["disappeared"], (1, 1));
     }
 
     #[test]
     fn moved_and_same_bands_do_not_overlap() {
-        let thr = TrackerConfig::default().moved_threshold as f32;
+        let thr = crate::tracking::TrackerConfig::default().moved_threshold as f32;
         for (d, moved_ok, same_ok) in [
             (0.0, false, true),
             (0.49 * thr, false, true),
@@ -673,7 +664,7 @@ mod tests {
             ] {
                 let mut g = perfect();
                 g.frames[1].temporal[0].label = label;
-                let r = evaluate(&g, &t, &EvalConfig::default(), &TrackerConfig::default());
+                let r = evaluate(&g, &t, &EvalConfig::default());
                 let name = format!("{label:?}").to_lowercase();
                 let (c, n) = r.temporal_by_label[&name];
                 // The edge under test is the only one of its label in frame 1.

@@ -4,14 +4,18 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use crate::pipeline::{FrameGraph, Node};
-use crate::tracking::{TemporalEdge, TrackId};
+use crate::frame_graph::{FrameGraph, Node};
+use crate::tracking::{TemporalEdge, TrackId, TrackerConfig};
 
-/// Frame graphs in capture order.
+/// Frame graphs in capture order, with the tracker settings they were built with (the
+/// thresholds behind their temporal edges, which the evaluator and the planners read from here).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SceneGraph {
     /// The frame graphs M_n.
     pub frames: Vec<FrameGraph>,
+    /// The tracker settings (the defaults for graphs saved without them).
+    #[serde(default)]
+    pub tracker: TrackerConfig,
 }
 
 /// One observation of a track.
@@ -28,9 +32,20 @@ pub struct HistoryEntry {
 }
 
 impl SceneGraph {
-    /// A graph from frame graphs (in capture order).
+    /// A graph from frame graphs (in capture order) built with the default tracker settings.
     pub fn new(frames: Vec<FrameGraph>) -> Self {
-        Self { frames }
+        Self::with_tracker(frames, TrackerConfig::default())
+    }
+
+    /// A graph from frame graphs built with the tracker settings `tracker`.
+    pub fn with_tracker(frames: Vec<FrameGraph>, tracker: TrackerConfig) -> Self {
+        Self { frames, tracker }
+    }
+
+    /// Displacement (m) below which a track counts as having stayed put: the tracker's moved
+    /// threshold.
+    pub fn still(&self) -> f32 {
+        self.tracker.moved_threshold as f32
     }
 
     /// The frame graph the operator was seeing at local time `t`: the latest n with

@@ -16,6 +16,7 @@ pub mod config;
 pub mod detector;
 pub mod eval;
 pub mod features;
+pub mod frame_graph;
 pub mod graph;
 #[cfg(feature = "learned")]
 pub mod learned;

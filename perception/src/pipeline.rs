@@ -1,36 +1,24 @@
 //! The per-frame pipeline: detect → lift → featurise → associate, producing one frame graph per
 //! frame with its latency tag (τ_n, Δt_n) and every node's observation time τ_n + Δt_n.
 //!
-//! Spatial edges, latency-aligned queries and the task-oriented subgraph build on these frame
-//! graphs (issue 4, still open).
+//! The frame graphs' types are in [`crate::frame_graph`]; the spatio-temporal graph over them,
+//! with its queries, in [`crate::graph`].
 
 use glam::Vec3;
-use serde::{Deserialize, Serialize};
 
 use crate::RgbdFrame;
 use crate::assignment::AssignmentError;
+use crate::config::GraphConfig;
 use crate::detector::RelationProposal;
 use crate::detector::{DetectError, Detector};
 use crate::features::{EncodeError, TextEncoder, VisualEncoder};
-use crate::lifting::{LiftConfig, lift};
-use crate::spatial::{Box2, Box3, Relation, ResolveWeights, SpatialConfig, relations, resolve};
-use crate::tracking::{Observation, TemporalEdge, TrackId, TrackState, Tracker, TrackerConfig};
-use crate::visibility::{Unseen, VisibilityConfig, classify};
+use crate::graph::SceneGraph;
+use crate::lifting::lift;
+use crate::spatial::{Box2, Box3, ResolveWeights, SpatialConfig, relations, resolve};
+use crate::tracking::{Observation, TrackId, TrackState, Tracker};
+use crate::visibility::{Unseen, classify};
 
-/// A spatial edge `subject relation object` between two nodes of a frame graph.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SpatialEdge {
-    /// Subject track.
-    pub subject: TrackId,
-    /// The relation.
-    pub relation: Relation,
-    /// Object track.
-    pub object: TrackId,
-    /// Whether it came from a detector's relation proposal (resolved by the interaction-box cost)
-    /// rather than from geometry.
-    #[serde(default)]
-    pub proposed: bool,
-}
+use crate::frame_graph::{FrameGraph, Node, SpatialEdge};
 
 /// Resolves relation proposals: for each proposal of node `i`, the partner among the nodes with
 /// the proposed label whose pair box best explains the interaction zone (unique minimum cost).
@@ -98,60 +86,6 @@ pub fn spatial_edges(
     out
 }
 
-/// One object node of a frame graph.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Node {
-    /// Track id (stable across frames).
-    pub track: TrackId,
-    /// Open-vocabulary label as detected.
-    pub label: String,
-    /// Detection score.
-    pub score: f32,
-    /// Bounding box (u_min, v_min, u_max, v_max).
-    pub bbox: [u32; 4],
-    /// Centre (m, world): the midpoint of the lifted points' robust extents.
-    pub centroid: Vec3,
-    /// Size (m).
-    pub size: Vec3,
-    /// Oriented footprint on the table.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub footprint: Option<crate::lifting::Footprint>,
-    /// Downsampled points (m, world).
-    pub points: Vec<Vec3>,
-    /// Visual feature f_img.
-    pub f_img: Vec<f32>,
-    /// Text feature f_txt of the label (not serialised: it is recomputed from the label).
-    #[serde(skip)]
-    pub f_txt: Vec<f32>,
-    /// Observation time τ_n + Δt_n (s).
-    pub observed_at: f64,
-    /// Ground-truth instance (evaluation only).
-    pub gt_id: Option<stovsg_core::InstanceId>,
-}
-
-/// The graph of one frame M_n.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FrameGraph {
-    /// Frame index n.
-    pub frame: u64,
-    /// Capture time τ_n (s).
-    pub capture_time: f64,
-    /// Transmission latency Δt_n (s).
-    pub latency: f64,
-    /// Object nodes.
-    pub nodes: Vec<Node>,
-    /// Temporal edges created by this frame.
-    pub temporal: Vec<TemporalEdge>,
-    /// Spatial edges among this frame's nodes (by track id).
-    pub spatial: Vec<SpatialEdge>,
-    /// Detections dropped, with the reason (empty mask, no valid depth, …).
-    pub skipped: Vec<String>,
-    /// Confirmed tracks not detected in this frame (and not yet gone past the grace period), with
-    /// what the depth image says about the place they were last seen (see [`crate::visibility`]).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub unseen: Vec<Unseen>,
-}
-
 /// Why a frame could not be processed at all.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum PipelineError {
@@ -183,16 +117,7 @@ pub struct Pipeline {
     detector: Box<dyn Detector>,
     visual: Box<dyn VisualEncoder>,
     text: Box<dyn TextEncoder>,
-    /// Lifting settings.
-    pub lift: LiftConfig,
-    /// Points kept per node in the frame graph (the lifting itself uses `lift.max_points`).
-    pub node_points: usize,
-    /// Spatial-relation thresholds.
-    pub spatial: SpatialConfig,
-    /// Weights of the relation-proposal resolution.
-    pub resolve: ResolveWeights,
-    /// Thresholds of the occluded / vacated test of undetected tracks.
-    pub visibility: VisibilityConfig,
+    config: GraphConfig,
     tracker: Tracker,
     graphs: Vec<FrameGraph>,
     /// Each track's surface points from its last observation (world frame).
@@ -200,40 +125,32 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    /// A pipeline over the given detector and encoders.
+    /// A pipeline over the given detector and encoders, with every setting from `config`.
     pub fn new(
         detector: Box<dyn Detector>,
         visual: Box<dyn VisualEncoder>,
         text: Box<dyn TextEncoder>,
-        tracker: TrackerConfig,
+        config: GraphConfig,
     ) -> Self {
         Self {
             detector,
             visual,
             text,
-            lift: LiftConfig::default(),
-            node_points: 64,
-            spatial: SpatialConfig::default(),
-            resolve: ResolveWeights::default(),
-            visibility: VisibilityConfig::default(),
-            tracker: Tracker::new(tracker),
+            tracker: Tracker::new(config.tracker),
+            config,
             graphs: Vec::new(),
             last_points: std::collections::HashMap::new(),
         }
     }
 
-    /// A pipeline with every setting from one [`crate::config::GraphConfig`].
-    pub fn with_config(
-        detector: Box<dyn Detector>,
-        visual: Box<dyn VisualEncoder>,
-        text: Box<dyn TextEncoder>,
-        config: &crate::config::GraphConfig,
-    ) -> Self {
-        let mut p = Self::new(detector, visual, text, config.tracker);
-        p.lift = config.lift;
-        p.spatial = config.spatial;
-        p.resolve = config.resolve;
-        p
+    /// The settings it runs with.
+    pub fn config(&self) -> &GraphConfig {
+        &self.config
+    }
+
+    /// The spatio-temporal graph so far, with the tracker settings it was built with.
+    pub fn scene_graph(&self) -> SceneGraph {
+        SceneGraph::with_tracker(self.graphs.clone(), self.config.tracker)
     }
 
     /// The frame graphs so far.
@@ -274,7 +191,7 @@ impl Pipeline {
         let mut proposals = Vec::new();
         let mut skipped = Vec::new();
         for d in detections {
-            match lift(frame, &d.mask, &self.lift) {
+            match lift(frame, &d.mask, &self.config.lift) {
                 Ok(l) => {
                     let f_img = self.visual.encode(frame, &d.mask)?;
                     proposals.push(d.relations.clone());
@@ -294,7 +211,11 @@ impl Pipeline {
                         size: l.size,
                         footprint: l.footprint,
                         points: {
-                            let stride = l.points.len().div_ceil(self.node_points.max(1)).max(1);
+                            let stride = l
+                                .points
+                                .len()
+                                .div_ceil(self.config.node_points.max(1))
+                                .max(1);
                             l.points.iter().step_by(stride).copied().collect()
                         },
                         f_img,
@@ -313,8 +234,8 @@ impl Pipeline {
             self.last_points.insert(*track, node.points.clone());
         }
         let unseen = self.unseen(frame, &assoc.tracks);
-        let mut spatial = spatial_edges(&nodes, &frame.world_from_camera, &self.spatial);
-        spatial.extend(proposed_edges(&nodes, &proposals, &self.resolve));
+        let mut spatial = spatial_edges(&nodes, &frame.world_from_camera, &self.config.spatial);
+        spatial.extend(proposed_edges(&nodes, &proposals, &self.config.resolve));
         self.graphs.push(FrameGraph {
             frame: frame.index,
             capture_time: frame.capture_time,
@@ -343,7 +264,7 @@ impl Pipeline {
                 let points = self.last_points.get(&t.id)?;
                 Some(Unseen {
                     track: t.id,
-                    visibility: classify(points, frame, &self.visibility),
+                    visibility: classify(points, frame, &self.config.visibility),
                 })
             })
             .collect()
@@ -356,6 +277,7 @@ mod tests {
     use crate::detector::Detection;
     use crate::features::{ColourHistogram, LexicalEncoder};
     use crate::lifting::Mask;
+    use crate::spatial::Relation;
     use crate::{Intrinsics, Pose};
 
     /// Reports fixed detections: a hand between two oranges, proposing "next to an orange" with
@@ -426,7 +348,7 @@ mod tests {
             Box::new(Scripted),
             Box::new(ColourHistogram::default()),
             Box::new(LexicalEncoder::default()),
-            TrackerConfig::default(),
+            GraphConfig::default(),
         );
         let g = p.process(&frame).unwrap();
         let hand = g.nodes[1].track;

@@ -267,7 +267,7 @@ pub fn task_subgraph(
 mod tests {
     use super::*;
     use crate::features::LexicalEncoder;
-    use crate::pipeline::{FrameGraph, Node, SpatialEdge};
+    use crate::frame_graph::{FrameGraph, Node, SpatialEdge};
     use crate::tracking::TemporalEdge;
 
     fn node(track: u64, label: &str, x: f32, at: f64) -> Node {

@@ -15,8 +15,8 @@ use std::collections::HashMap;
 
 use serde::{Deserialize, Serialize};
 use stovsg_perception::features::{EncodeError, LexicalEncoder, TextEncoder};
+use stovsg_perception::frame_graph::{FrameGraph, Node};
 use stovsg_perception::graph::SceneGraph;
-use stovsg_perception::pipeline::{FrameGraph, Node};
 use stovsg_perception::spatial::Relation;
 use stovsg_perception::tracking::{TrackId, cosine};
 
@@ -50,10 +50,6 @@ pub enum GroundError {
     #[error(transparent)]
     Encode(#[from] EncodeError),
 }
-
-/// Movement (m) below which two observations of a track count as the same place (the tracker's
-/// `moved` threshold).
-const STILL: f32 = 0.03;
 
 /// How far back (s) grounding looks when the referent was not detected in its frame.
 const MISS_WINDOW: f64 = 0.25;
@@ -334,7 +330,7 @@ impl GroundedPlanner {
                 }) || graph
                     .history(n.track)
                     .windows(2)
-                    .any(|w| w[0].centroid.distance(w[1].centroid) > STILL)
+                    .any(|w| w[0].centroid.distance(w[1].centroid) > graph.still())
             });
         }
         let mut why = String::new();
@@ -482,7 +478,7 @@ impl GroundedPlanner {
     /// clearest view of it there (see [`SceneGraph::clearest_recent`]).
     fn act_on<'a>(&self, graph: &'a SceneGraph, n: &'a Node) -> &'a Node {
         match self.mode {
-            Mode::LatencyAware => graph.clearest_recent(n.track, STILL).unwrap_or(n),
+            Mode::LatencyAware => graph.clearest_recent(n.track, graph.still()).unwrap_or(n),
             Mode::Naive => n,
         }
     }

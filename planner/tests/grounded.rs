@@ -3,8 +3,8 @@
 //! the operator meant; naive grounds in the newest frame and must fail where it should.
 
 use glam::Vec3;
+use stovsg_perception::frame_graph::{FrameGraph, Node, SpatialEdge};
 use stovsg_perception::graph::SceneGraph;
-use stovsg_perception::pipeline::{FrameGraph, Node, SpatialEdge};
 use stovsg_perception::spatial::Relation;
 use stovsg_perception::tracking::TrackId;
 use stovsg_perception::visibility::{Unseen, Visibility};

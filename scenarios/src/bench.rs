@@ -259,8 +259,9 @@ pub(crate) fn object_masks(
 pub fn graph_bench(scene: &Path) -> anyhow::Result<GraphBench> {
     use rand::{RngExt, SeedableRng};
     use stovsg_perception::assignment::{CostMatrix, solve};
+    use stovsg_perception::frame_graph::Node;
     use stovsg_perception::lifting::{LiftConfig, lift};
-    use stovsg_perception::pipeline::{Node, spatial_edges};
+    use stovsg_perception::pipeline::spatial_edges;
     use stovsg_perception::spatial::SpatialConfig;
     use stovsg_perception::tracking::{Observation, TrackId, Tracker, TrackerConfig};
     // Graph update: 50 objects jittering a little each frame, 300 frames.

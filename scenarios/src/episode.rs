@@ -17,12 +17,12 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use glam::Vec3;
+use stovsg_perception::config::GraphConfig;
 use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
-use stovsg_perception::eval::{EvalConfig, TrueFrame, evaluate};
+use stovsg_perception::eval::{TrueFrame, evaluate};
 use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::learned::Encoders;
 use stovsg_perception::pipeline::Pipeline;
-use stovsg_perception::tracking::TrackerConfig;
 use stovsg_planner::{
     Action, Decision, GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, PlaceRelation, Plan,
     PlanRequest, Planner,
@@ -41,6 +41,9 @@ use crate::metrics::{
 };
 use crate::scenario::Scenario;
 
+/// Points kept per graph node in an episode (fewer than the default: an episode's graph holds
+/// hundreds of frames).
+pub const NODE_POINTS: usize = 32;
 /// Which planner runs at the command's arrival.
 #[derive(Clone, Debug)]
 pub enum PlannerChoice {
@@ -433,7 +436,7 @@ fn closed_loop(
         .iter()
         .filter_map(|(_, id)| centre(world, *id).map(|c| (*id, c.0)))
         .collect();
-    let mut pipeline = Pipeline::new(
+    let pipeline = Pipeline::new(
         Box::new(ground_truth_detector(
             world,
             s.file.scenario.detector_noise,
@@ -441,9 +444,11 @@ fn closed_loop(
         )),
         Box::new(spec.encoders.visual.clone()),
         Box::new(spec.encoders.text.clone()),
-        TrackerConfig::default(),
+        GraphConfig {
+            node_points: NODE_POINTS,
+            ..GraphConfig::default()
+        },
     );
-    pipeline.node_points = 32;
     let noise = if s.file.scenario.sensor_noise {
         SensorNoise::default()
     } else {
@@ -519,7 +524,7 @@ fn closed_loop(
                 ),
             )
         });
-        (SceneGraph::new(r.pipeline.graphs().to_vec()), img)
+        (r.pipeline.scene_graph(), img)
     };
     m.timings.seen_capture = graph.seen_at(issued).map(|g| g.capture_time);
     let frames_png: Vec<Vec<u8>> = image.into_iter().filter_map(|(_, p)| p).collect();
@@ -544,10 +549,9 @@ fn closed_loop(
         profile.sim_time = world.time();
         let t = Instant::now();
         let report = evaluate(
-            &graph_of(&r.pipeline),
+            &r.pipeline.scene_graph(),
             &r.truth,
-            &EvalConfig::default(),
-            &r.pipeline.tracker().config,
+            &r.pipeline.config().eval,
         );
         r.perception += t.elapsed().as_secs_f64();
         m.graph = GraphScores {
@@ -744,10 +748,6 @@ impl SceneBefore {
             })
             .collect()
     }
-}
-
-fn graph_of(p: &Pipeline) -> SceneGraph {
-    SceneGraph::new(p.graphs().to_vec())
 }
 
 /// Puts the renderer back for the next episode on this thread (the executor, whose observer

@@ -7,15 +7,15 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use serde::Serialize;
 use stovsg_perception::InstanceId;
+use stovsg_perception::config::GraphConfig;
 use stovsg_perception::detector::Detector;
-use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
-use stovsg_perception::eval::{EvalConfig, EvalReport, TrueFrame, evaluate};
+use stovsg_perception::detector::{GroundTruthDetector, InstanceLabel};
+use stovsg_perception::eval::{EvalReport, TrueFrame, evaluate};
 use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::learned::Encoders;
 use stovsg_perception::pipeline::Pipeline;
 use stovsg_perception::recording::RecordingReader;
 use stovsg_perception::subgraph::{Subgraph, SubgraphConfig, task_subgraph};
-use stovsg_perception::tracking::TrackerConfig;
 use stovsg_planner::{DescConfig, LvlmConfig, LvlmDetector};
 
 /// The result of building a graph from a recording.
@@ -38,6 +38,7 @@ pub struct Built {
 /// (noise on, seeded with the recording's seed).
 pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Built> {
     let rec = RecordingReader::open(dir)?;
+    let config = GraphConfig::default();
     let labels: HashMap<InstanceId, InstanceLabel> = rec
         .instances
         .iter()
@@ -51,7 +52,7 @@ pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Bu
             )
         })
         .collect();
-    let mut detector = GroundTruthDetector::new(labels, GtNoise::default(), rec.manifest.seed);
+    let mut detector = GroundTruthDetector::new(labels, config.detector_noise, rec.manifest.seed);
     detector.ignore = rec
         .instances
         .iter()
@@ -70,7 +71,7 @@ pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Bu
         detector,
         Box::new(enc.visual.clone()),
         Box::new(enc.text.clone()),
-        TrackerConfig::default(),
+        config,
     );
     let mut bad = Vec::new();
     for k in 0..rec.len() {
@@ -87,7 +88,7 @@ pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Bu
             }
         }
     }
-    let graph = SceneGraph::new(pipeline.graphs().to_vec());
+    let graph = pipeline.scene_graph();
     let skipped = graph.frames.iter().map(|g| g.skipped.len()).sum();
     let components = HashMap::from([
         ("detector".to_string(), detector_name),
@@ -135,13 +136,8 @@ pub fn eval(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Eva
     for t in &mut truth {
         t.instances.retain(|i| !not_objects.contains(&i.id));
     }
-    // The tracker settings the graph was built with (its moved threshold and min_hits).
-    let report = evaluate(
-        &built.graph,
-        &truth,
-        &EvalConfig::default(),
-        &TrackerConfig::default(),
-    );
+    // Shared thresholds (moved, min_hits) come from the tracker settings the graph carries.
+    let report = evaluate(&built.graph, &truth, &GraphConfig::default().eval);
     Ok(Evaluated {
         report,
         frames: built.frames,

@@ -518,6 +518,14 @@ fn run_with_the_xarm_backend_executes_the_plan_through_the_emulator() {
     // Without a host, or with an unknown backend: a clear error before anything runs.
     let o = stovsg(&["run", &scenario, "--backend", "xarm"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("--backend xarm needs --xarm-host"));
+    // (The backend is a typed option: the parser names the bad value and the ones there are.)
     let o = stovsg(&["run", &scenario, "--backend", "ur5"]);
-    assert!(String::from_utf8_lossy(&o.stderr).contains("`ur5` is not sim or xarm"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("'ur5'")
+            && err.contains("--backend")
+            && err.contains("[possible values: sim, xarm]"),
+        "{err}"
+    );
 }

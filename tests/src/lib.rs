@@ -247,12 +247,11 @@ pub fn gt_pipeline(
     seed: u64,
 ) -> stovsg_perception::pipeline::Pipeline {
     use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
-    use stovsg_perception::tracking::TrackerConfig;
     let detector = stovsg_scenarios::episode::ground_truth_detector(world, true, seed);
     stovsg_perception::pipeline::Pipeline::new(
         Box::new(detector),
         Box::new(ColourHistogram::default()),
         Box::new(LexicalEncoder::default()),
-        TrackerConfig::default(),
+        stovsg_perception::config::GraphConfig::default(),
     )
 }

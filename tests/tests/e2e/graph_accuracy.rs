@@ -3,8 +3,7 @@
 //! the detector's noise model on. The paper reports 0.66 / 0.64 / 0.61 node / spatial / temporal
 //! accuracy on dynamic scenes (human-judged); the issue asks for 0.9 / 0.85 / 0.85 here.
 
-use stovsg_perception::eval::{EvalConfig, evaluate};
-use stovsg_perception::graph::SceneGraph;
+use stovsg_perception::eval::evaluate;
 use stovsg_robot_sim::SimScene;
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise};
 use stovsg_tests::{gt_pipeline, repo_root};
@@ -33,13 +32,7 @@ fn graph_accuracy_on_the_dynamic_tabletop_meets_the_bar() {
         truth.push(t);
         pipeline.process(&frame).unwrap();
     }
-    let graph = SceneGraph::new(pipeline.graphs().to_vec());
-    let r = evaluate(
-        &graph,
-        &truth,
-        &EvalConfig::default(),
-        &pipeline.tracker().config,
-    );
+    let r = evaluate(&pipeline.scene_graph(), &truth, &pipeline.config().eval);
     eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
     // There must be something to score: the scene's objects as tracks, edges of both kinds.
     assert!(r.node_accuracy.total >= 5, "{:?}", r.node_accuracy);

@@ -4,12 +4,12 @@
 //! rejected with errors naming the JSON path, and the model is asked again after one.
 
 use stovsg_perception::RgbdFrame;
+use stovsg_perception::config::GraphConfig;
 use stovsg_perception::detector::{DetectError, Detector};
 use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
 use stovsg_perception::lifting::Mask;
 use stovsg_perception::pipeline::Pipeline;
 use stovsg_perception::spatial::Relation;
-use stovsg_perception::tracking::TrackerConfig;
 use stovsg_planner::LvlmConfig;
 use stovsg_planner::lvlm_detector::{BoxUnits, DescConfig, LvlmDetector, parse_reply};
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
@@ -153,7 +153,7 @@ fn good_replies_become_detections_and_relations_resolve_by_the_spatial_cost() {
         Box::new(LvlmDetector::new(config(url)).unwrap()),
         Box::new(ColourHistogram::default()),
         Box::new(LexicalEncoder::default()),
-        TrackerConfig::default(),
+        GraphConfig::default(),
     );
     let g = p.process(&s.frame).unwrap();
     assert_eq!(g.nodes.len(), 3, "skipped: {:?}", g.skipped);

@@ -1,7 +1,6 @@
 //! The whole loop without latency: render → ST-OVSG → grounded plan → validation → skills on the
 //! simulated xArm. "Pick up the green block and put it on the tray" must end with the block on the tray.
 
-use stovsg_perception::graph::SceneGraph;
 use stovsg_planner::{GroundedPlanner, Mode, Workspace, validate};
 use stovsg_robot::skills::joint_limits;
 use stovsg_robot::{SkillConfig, SkillExecutor};
@@ -53,7 +52,7 @@ fn pick_up_the_green_block_and_put_it_on_the_tray() {
         let frame = sensor.capture(&mut renderer, &sim.world, n).unwrap();
         pipeline.process(&frame).unwrap();
     }
-    let graph = SceneGraph::new(pipeline.graphs().to_vec());
+    let graph = pipeline.scene_graph();
     let t = sim.world.time();
     let plan = GroundedPlanner::new(Mode::LatencyAware)
         .plan(
