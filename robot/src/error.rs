@@ -98,3 +98,43 @@ pub enum KinematicsError {
         best_angle: f64,
     },
 }
+
+/// Errors an arm or a gripper reports.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    /// The trajectory was refused before anything moved.
+    #[error("trajectory refused: {0}")]
+    Trajectory(#[from] crate::trajectory::TrajectoryError),
+    /// The joint names of a trajectory do not match the arm's.
+    #[error("trajectory joints {got:?} do not match the arm's {expected:?}")]
+    JointNames {
+        /// The arm's joints.
+        expected: Vec<String>,
+        /// The trajectory's.
+        got: Vec<String>,
+    },
+    /// A wait ran out of time.
+    #[error("{what} did not finish within {timeout:.2} s (error {error:.4})")]
+    Timeout {
+        /// What was waited for.
+        what: String,
+        /// The timeout (s).
+        timeout: f64,
+        /// The remaining error (rad or m).
+        error: f64,
+    },
+    /// A gripper command out of range.
+    #[error("gripper width {width:.4} m outside [0, {max:.4}]")]
+    GripperRange {
+        /// Requested width.
+        width: f64,
+        /// Widest opening.
+        max: f64,
+    },
+    /// The robot has no gripper.
+    #[error("this robot has no gripper")]
+    NoGripper,
+    /// The controller reported an error or the connection failed.
+    #[error("controller: {0}")]
+    Controller(String),
+}

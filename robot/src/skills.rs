@@ -1,4 +1,4 @@
-//! The IK skill executor: grounded pick-and-place skills on any [`RobotBackend`].
+//! The IK skill executor: grounded pick-and-place skills on any [`Arm`] with a [`Gripper`].
 //!
 //! Skills take world-frame arguments in metres (a centroid and an axis-aligned size, as the
 //! planner grounds them) and turn them into tool poses, IK solutions and limit-respecting joint
@@ -7,9 +7,12 @@
 
 use k::nalgebra as na;
 
-use crate::backend::{RobotBackend, RobotError};
+use crate::arm::Arm;
 use crate::error::KinematicsError;
+use crate::error::RobotError;
+use crate::gripper::Gripper;
 use crate::kinematics::{Isometry, Kinematics};
+use crate::limited::Limited;
 use crate::limits::JointLimit;
 use crate::model::RobotModel;
 use crate::trajectory::{joint_move, timed_path};
@@ -143,10 +146,10 @@ fn tcp_for_tips(c: &SkillConfig, h: f64) -> f64 {
     c.table_z + h + c.fingertip_below_tcp
 }
 
-/// Pick-and-place skills over a backend.
-pub struct SkillExecutor<B: RobotBackend> {
-    /// The robot.
-    pub backend: B,
+/// Pick-and-place skills over an arm with a gripper.
+pub struct SkillExecutor<B: Arm + Gripper> {
+    /// The robot, behind the executor's joint limits.
+    pub backend: Limited<B>,
     kin: Kinematics,
     limits: Vec<JointLimit>,
     names: Vec<String>,
@@ -176,8 +179,9 @@ pub fn joint_limits(model: &RobotModel, speed: f64, accel: f64) -> Vec<JointLimi
         .collect()
 }
 
-impl<B: RobotBackend> SkillExecutor<B> {
-    /// An executor for `backend` driving the arm of `model`.
+impl<B: Arm + Gripper> SkillExecutor<B> {
+    /// An executor for `backend` driving the arm of `model`; every trajectory is checked against
+    /// the model's joint limits (speed and acceleration capped by `config`) before it is sent.
     pub fn new(backend: B, model: &RobotModel, config: SkillConfig) -> Self {
         let limits = joint_limits(
             model,
@@ -185,7 +189,7 @@ impl<B: RobotBackend> SkillExecutor<B> {
             config.joint_accel.min(20.0),
         );
         Self {
-            backend,
+            backend: Limited::new(backend, limits.clone()),
             kin: Kinematics::new(model),
             limits,
             names: model.joint_names(),
@@ -246,9 +250,9 @@ impl<B: RobotBackend> SkillExecutor<B> {
         };
         let traj = joint_move(&self.names, &limits, &q0, &q1, 0.01);
         let d = traj.duration();
-        self.backend.send_joint_trajectory(traj)?;
+        let motion = self.backend.send_joint_trajectory(traj)?;
         self.backend
-            .wait_until_reached(self.config.tolerance, self.timeout(d))?;
+            .wait_until_reached(motion, self.config.tolerance, self.timeout(d))?;
         Ok(())
     }
 
@@ -282,9 +286,9 @@ impl<B: RobotBackend> SkillExecutor<B> {
             self.config.cartesian_accel,
         );
         let d = traj.duration();
-        self.backend.send_joint_trajectory(traj)?;
+        let motion = self.backend.send_joint_trajectory(traj)?;
         self.backend
-            .wait_until_reached(self.config.tolerance, self.timeout(d))?;
+            .wait_until_reached(motion, self.config.tolerance, self.timeout(d))?;
         Ok(())
     }
 
@@ -359,14 +363,14 @@ impl<B: RobotBackend> SkillExecutor<B> {
         }
         self.yaw = best.map(|b| b.0).unwrap_or(base);
         let open = (width + self.config.open_margin).min(self.max_width);
-        self.backend.gripper_move(open, self.config.grasp_force)?;
+        let fingers = self.backend.gripper_move(open, self.config.grasp_force)?;
         // Travel high, then come straight down to the pre-grasp pose.
         let travel = tcp_for_tips(&self.config, self.config.travel_height).max(pre[2]);
         self.rise_to(travel)?;
         let travel = self.reachable_height(pre[0], pre[1], travel, pre[2]);
         self.move_to("approach", [pre[0], pre[1], travel], false)?;
         self.line_to("approach", pre)?;
-        self.backend.gripper_wait(2.0)?;
+        self.backend.gripper_wait(fingers, 2.0)?;
         self.held = Some(Held {
             tcp_above_bottom: self.grasp_z(centroid, size) - (centroid[2] - size[2] / 2.0),
             open_width: open,
@@ -466,8 +470,8 @@ impl<B: RobotBackend> SkillExecutor<B> {
     /// Opens the fingers.
     pub fn release(&mut self) -> Result<(), SkillError> {
         let open = self.held.map(|h| h.open_width).unwrap_or(self.max_width);
-        self.backend.gripper_move(open, self.config.grasp_force)?;
-        self.backend.gripper_wait(2.0)?;
+        let fingers = self.backend.gripper_move(open, self.config.grasp_force)?;
+        self.backend.gripper_wait(fingers, 2.0)?;
         self.held = None;
         Ok(())
     }
@@ -488,9 +492,9 @@ impl<B: RobotBackend> SkillExecutor<B> {
         let q0 = self.backend.current_joint_positions()?;
         let traj = joint_move(&self.names, &self.limits, &q0, &self.config.home, 0.01);
         let d = traj.duration();
-        self.backend.send_joint_trajectory(traj)?;
+        let motion = self.backend.send_joint_trajectory(traj)?;
         self.backend
-            .wait_until_reached(self.config.tolerance, self.timeout(d))?;
+            .wait_until_reached(motion, self.config.tolerance, self.timeout(d))?;
         Ok(())
     }
 

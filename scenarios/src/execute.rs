@@ -2,7 +2,7 @@
 //! crate's skill calls (approach, descend, grasp, lift, transport, place, release, retreat).
 
 use stovsg_planner::{Action, Destination, PlaceRelation, Plan};
-use stovsg_robot::{RobotBackend, SkillError, SkillExecutor};
+use stovsg_robot::{Arm, Gripper, SkillError, SkillExecutor};
 
 /// Clearance between an object placed next to another and that other (m).
 pub const NEXT_TO_GAP: f64 = 0.03;
@@ -39,7 +39,7 @@ pub fn destination_point(d: &Destination, held_size: [f64; 3], table_z: f64) -> 
 
 /// Executes `plan`: a pick is approach + descend + grasp + lift; a place is transport + place +
 /// release + retreat. The plan must have been validated.
-pub fn execute<B: RobotBackend>(
+pub fn execute<B: Arm + Gripper>(
     plan: &Plan,
     exec: &mut SkillExecutor<B>,
 ) -> Result<(), SkillError> {
@@ -55,7 +55,7 @@ pub fn execute_with<B, E>(
     mut after: impl FnMut(&'static str, &mut SkillExecutor<B>, &Result<(), SkillError>) -> Result<(), E>,
 ) -> Result<(), E>
 where
-    B: RobotBackend,
+    B: Arm + Gripper,
     E: From<SkillError>,
 {
     let mut run = |name: &'static str,

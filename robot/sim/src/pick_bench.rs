@@ -16,8 +16,8 @@ use crate::sim_arm::SimArm;
 use crate::sim_backend::SimBackend;
 use stovsg_robot::error::ModelError;
 use stovsg_robot::model::RobotModel;
-use stovsg_robot::skills::{SkillConfig, SkillExecutor, joint_limits};
-use stovsg_robot::{Kinematics, RobotBackend};
+use stovsg_robot::skills::{SkillConfig, SkillExecutor};
+use stovsg_robot::{Arm, Gripper, Kinematics};
 
 /// Objects of the everyday library the xArm gripper can take from the top.
 pub const GRASPABLE: [&str; 12] = [
@@ -299,8 +299,7 @@ fn prepare(
     })?;
     let config = SkillConfig::default();
     let arm = SimArm::spawn(&mut world, model, Pose::IDENTITY, &config.home)?;
-    let limits = joint_limits(model, config.joint_speed, config.joint_accel);
-    let mut backend = SimBackend::new(world, arm, limits);
+    let mut backend = SimBackend::new(world, arm);
     backend.run_for(0.3);
     let ids: Vec<InstanceId> = (0..=n_distractors)
         .map(|k| {
@@ -349,7 +348,7 @@ fn prepare(
 
 /// The skill sequence of a trial on any backend; `object_in_tool` gives the target's position
 /// in the tool frame (for the slip during transport). Returns the outcome and the slip (m).
-pub fn execute<B: RobotBackend>(
+pub fn execute<B: Arm + Gripper>(
     exec: &mut SkillExecutor<B>,
     t: &PreparedTrialPlan,
     object_in_tool: &mut dyn FnMut(&mut SkillExecutor<B>) -> Option<Vec3>,
@@ -413,7 +412,7 @@ impl PreparedTrial {
             Some(tcp.inverse().transform_point(obj.translation))
         };
         let (outcome, slip) = execute(&mut exec, &plan, &mut tool_rel);
-        judge.judge(exec.backend, outcome, slip, t0)
+        judge.judge(exec.backend.into_inner(), outcome, slip, t0)
     }
 
     /// The world, and what judging the trial afterwards needs.

@@ -46,10 +46,10 @@ impl SimScene {
 
     /// One physics step (with the arm's controller when there is an arm).
     pub fn step(&mut self) {
-        if let Some(arm) = &mut self.arm {
-            arm.pre_step(&mut self.world);
+        match &mut self.arm {
+            Some(arm) => arm.step(&mut self.world),
+            None => self.world.step(),
         }
-        self.world.step();
     }
 
     /// Steps until the clock reaches `t` (s).

@@ -629,8 +629,15 @@ impl SimArm {
         ta.into_iter().find(|x| tb.contains(x))
     }
 
-    /// Sets the motor targets for the step about to be taken; call before every `world.step()`.
-    pub fn pre_step(&mut self, world: &mut SimWorld) {
+    /// One physics step of `world` with this arm's controller: the one way to step a world
+    /// that has an arm (every loop, the episode's included, steps through here).
+    pub fn step(&mut self, world: &mut SimWorld) {
+        self.pre_step(world);
+        world.step();
+    }
+
+    /// Sets the motor targets for the step about to be taken (see [`Self::step`]).
+    fn pre_step(&mut self, world: &mut SimWorld) {
         let dt = world.timestep();
         let t = world.time() + dt;
         let (pos, vel) = match &self.trajectory {

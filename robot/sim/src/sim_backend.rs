@@ -1,50 +1,169 @@
-//! The simulated arm behind the [`RobotBackend`] trait: waiting steps the world.
+//! The simulated arm as an [`Arm`] with a [`Gripper`]: commands take effect at once, and waiting
+//! steps the world ([`SimBackend::step`], the one entry point that steps the world with the arm).
+//!
+//! The waits are conditions checked after each step ([`JointWait`], [`FingerWait`]), so a caller
+//! that owns the loop (the episode, which also renders and perceives every step) steps the world
+//! itself and asks the condition, instead of blocking in here.
+
+use std::collections::VecDeque;
 
 use stovsg_sim::{InstanceId, SimWorld};
 
 use crate::sim_arm::SimArm;
-use stovsg_robot::backend::{GripperState, RobotBackend, RobotError};
-use stovsg_robot::limits::JointLimit;
+use stovsg_robot::arm::{Arm, Motion};
+use stovsg_robot::error::RobotError;
+use stovsg_robot::gripper::{FingerMotion, Gripper, GripperState};
 use stovsg_robot::trajectory::JointTrajectory;
 
-/// Something that watches every physics step (a camera that renders at its rate, a metrics probe).
-pub type StepObserver = Box<dyn FnMut(&SimWorld) + Send>;
-
-/// A [`SimArm`] in its [`SimWorld`], commanded through [`RobotBackend`].
+/// A [`SimArm`] in its [`SimWorld`].
 pub struct SimBackend {
     /// The world; the scene keeps evolving while the arm moves.
     pub world: SimWorld,
     /// The arm.
     pub arm: SimArm,
-    limits: Vec<JointLimit>,
-    observer: Option<StepObserver>,
     tracking_error: f64,
 }
 
-impl SimBackend {
-    /// Wraps a world and the arm spawned in it; `limits` are checked on every trajectory.
-    pub fn new(world: SimWorld, arm: SimArm, limits: Vec<JointLimit>) -> Self {
+/// Waiting for the trajectory in progress to end within a tolerance of its goal.
+#[derive(Clone, Debug)]
+pub struct JointWait {
+    tolerance: f64,
+    timeout: f64,
+    start: f64,
+    /// Largest joint error (rad) from the commanded trajectory so far.
+    pub tracking_error: f64,
+}
+
+impl JointWait {
+    /// Starts waiting now (`timeout` seconds of simulated time).
+    pub fn new(world: &SimWorld, tolerance: f64, timeout: f64) -> Self {
         Self {
-            world,
-            arm,
-            limits,
-            observer: None,
+            tolerance,
+            timeout,
+            start: world.time(),
             tracking_error: 0.0,
         }
     }
 
-    /// Calls `observer` after every physics step.
-    pub fn set_observer(&mut self, observer: StepObserver) {
-        self.observer = Some(observer);
+    /// Checks the condition before the next step: `Some` when the wait is over (reached, or timed
+    /// out), `None` to step on.
+    pub fn check(&mut self, arm: &SimArm, world: &SimWorld) -> Option<Result<(), RobotError>> {
+        if let Some((traj, t0)) = arm.trajectory() {
+            let (want, _) = traj.sample(world.time() - t0);
+            self.tracking_error = self.tracking_error.max(joint_error(arm, world, &want));
+        }
+        let done = match arm.trajectory() {
+            Some((traj, t0)) => {
+                let goal = traj.goal().unwrap_or(&[]).to_vec();
+                (world.time() - t0 > traj.duration()).then_some(goal)
+            }
+            None => Some(arm.joint_positions(world)),
+        };
+        let goal = done.unwrap_or_default();
+        let err = if goal.is_empty() {
+            f64::INFINITY
+        } else {
+            joint_error(arm, world, &goal)
+        };
+        if err <= self.tolerance {
+            return Some(Ok(()));
+        }
+        if world.time() - self.start > self.timeout {
+            return Some(Err(RobotError::Timeout {
+                what: "joint trajectory".into(),
+                timeout: self.timeout,
+                error: err,
+            }));
+        }
+        None
+    }
+}
+
+/// Waiting for the fingers to reach their target or stall on an object: done when the opening
+/// reaches the target, or has changed by less than 0.3 mm over the last 0.1 s.
+#[derive(Clone, Debug)]
+pub struct FingerWait {
+    timeout: f64,
+    start: f64,
+    window: usize,
+    history: VecDeque<f64>,
+}
+
+impl FingerWait {
+    /// Starts waiting now (`timeout` seconds of simulated time).
+    pub fn new(world: &SimWorld, timeout: f64) -> Self {
+        let window = (0.1 / world.timestep()).ceil() as usize;
+        Self {
+            timeout,
+            start: world.time(),
+            window,
+            history: VecDeque::with_capacity(window + 1),
+        }
+    }
+
+    /// Checks the condition after a step: `Some` when the wait is over, `None` to step on.
+    pub fn check(
+        &mut self,
+        arm: &SimArm,
+        world: &SimWorld,
+    ) -> Option<Result<GripperState, RobotError>> {
+        let s = gripper_state(arm, world);
+        self.history.push_back(s.width);
+        if self.history.len() > self.window {
+            self.history.pop_front();
+        }
+        let stalled = self.history.len() == self.window
+            && self
+                .history
+                .iter()
+                .fold(f64::NEG_INFINITY, |a, b| a.max(*b))
+                - self.history.iter().fold(f64::INFINITY, |a, b| a.min(*b))
+                < 3e-4;
+        if (s.width - s.target).abs() < 1e-3 || stalled {
+            return Some(Ok(s));
+        }
+        if world.time() - self.start > self.timeout {
+            return Some(Err(RobotError::Timeout {
+                what: "gripper".into(),
+                timeout: self.timeout,
+                error: (s.width - s.target).abs(),
+            }));
+        }
+        None
+    }
+}
+
+fn joint_error(arm: &SimArm, world: &SimWorld, goal: &[f64]) -> f64 {
+    arm.joint_positions(world)
+        .iter()
+        .zip(goal)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+}
+
+fn gripper_state(arm: &SimArm, world: &SimWorld) -> GripperState {
+    let width = arm.gripper_width(world);
+    let target = arm.gripper_target();
+    GripperState {
+        width,
+        target,
+        holding: target < width - 2e-3,
+    }
+}
+
+impl SimBackend {
+    /// Wraps a world and the arm spawned in it.
+    pub fn new(world: SimWorld, arm: SimArm) -> Self {
+        Self {
+            world,
+            arm,
+            tracking_error: 0.0,
+        }
     }
 
     /// One physics step with the arm's controller.
     pub fn step(&mut self) {
-        self.arm.pre_step(&mut self.world);
-        self.world.step();
-        if let Some(o) = &mut self.observer {
-            o(&self.world);
-        }
+        self.arm.step(&mut self.world);
     }
 
     /// Steps for `seconds`.
@@ -64,18 +183,9 @@ impl SimBackend {
     pub fn grasped(&self) -> Option<InstanceId> {
         self.arm.grasped(&self.world)
     }
-
-    fn joint_error(&self, goal: &[f64]) -> f64 {
-        self.arm
-            .joint_positions(&self.world)
-            .iter()
-            .zip(goal)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max)
-    }
 }
 
-impl RobotBackend for SimBackend {
+impl Arm for SimBackend {
     fn joint_names(&self) -> Vec<String> {
         self.arm.joint_names().to_vec()
     }
@@ -84,59 +194,47 @@ impl RobotBackend for SimBackend {
         Ok(self.arm.joint_positions(&self.world))
     }
 
-    fn send_joint_trajectory(&mut self, trajectory: JointTrajectory) -> Result<(), RobotError> {
+    fn send_joint_trajectory(&mut self, trajectory: JointTrajectory) -> Result<Motion, RobotError> {
         if trajectory.joint_names != self.arm.joint_names() {
             return Err(RobotError::JointNames {
                 expected: self.arm.joint_names().to_vec(),
                 got: trajectory.joint_names.clone(),
             });
         }
-        trajectory.validate(&self.limits)?;
+        let motion = Motion::of(&trajectory);
         self.arm.follow(&self.world, trajectory);
-        Ok(())
+        Ok(motion)
     }
 
-    fn wait_until_reached(&mut self, tolerance: f64, timeout: f64) -> Result<(), RobotError> {
-        let start = self.world.time();
-        self.tracking_error = 0.0;
-        loop {
-            if let Some((traj, t0)) = self.arm.trajectory() {
-                let (want, _) = traj.sample(self.world.time() - t0);
-                self.tracking_error = self.tracking_error.max(self.joint_error(&want));
-            }
-            let done = match self.arm.trajectory() {
-                Some((traj, t0)) => {
-                    let goal = traj.goal().unwrap_or(&[]).to_vec();
-                    (self.world.time() - t0 > traj.duration()).then_some(goal)
-                }
-                None => Some(self.arm.joint_positions(&self.world)),
-            };
-            let goal = done.unwrap_or_default();
-            let err = if goal.is_empty() {
-                f64::INFINITY
-            } else {
-                self.joint_error(&goal)
-            };
-            if err <= tolerance {
-                return Ok(());
-            }
-            if self.world.time() - start > timeout {
-                return Err(RobotError::Timeout {
-                    what: "joint trajectory".into(),
-                    timeout,
-                    error: err,
-                });
+    fn wait_until_reached(
+        &mut self,
+        _motion: Motion,
+        tolerance: f64,
+        timeout: f64,
+    ) -> Result<(), RobotError> {
+        let mut w = JointWait::new(&self.world, tolerance, timeout);
+        let result = loop {
+            if let Some(r) = w.check(&self.arm, &self.world) {
+                break r;
             }
             self.step();
-        }
+        };
+        self.tracking_error = w.tracking_error;
+        result
     }
 
     fn stop(&mut self) -> Result<(), RobotError> {
         self.arm.stop(&self.world);
         Ok(())
     }
+}
 
-    fn gripper_move(&mut self, width: f64, max_effort: f64) -> Result<(), RobotError> {
+impl Gripper for SimBackend {
+    fn gripper_max_width(&self) -> f64 {
+        self.arm.gripper_max_width()
+    }
+
+    fn gripper_move(&mut self, width: f64, max_effort: f64) -> Result<FingerMotion, RobotError> {
         let max = self.arm.gripper_max_width();
         if max <= 0.0 {
             return Err(RobotError::NoGripper);
@@ -145,50 +243,24 @@ impl RobotBackend for SimBackend {
             return Err(RobotError::GripperRange { width, max });
         }
         self.arm.command_gripper(width, max_effort);
-        Ok(())
+        Ok(FingerMotion { width })
     }
 
-    fn gripper_wait(&mut self, timeout: f64) -> Result<GripperState, RobotError> {
-        // Done when the opening reaches the target, or has changed by less than 0.3 mm over the
-        // last 0.1 s (stalled on an object).
-        let start = self.world.time();
-        let window = (0.1 / self.world.timestep()).ceil() as usize;
-        let mut history = std::collections::VecDeque::with_capacity(window + 1);
+    fn gripper_wait(
+        &mut self,
+        _motion: FingerMotion,
+        timeout: f64,
+    ) -> Result<GripperState, RobotError> {
+        let mut w = FingerWait::new(&self.world, timeout);
         loop {
             self.step();
-            let s = self.gripper_state()?;
-            history.push_back(s.width);
-            if history.len() > window {
-                history.pop_front();
-            }
-            let stalled = history.len() == window
-                && history.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b))
-                    - history.iter().fold(f64::INFINITY, |a, b| a.min(*b))
-                    < 3e-4;
-            if (s.width - s.target).abs() < 1e-3 || stalled {
-                return Ok(s);
-            }
-            if self.world.time() - start > timeout {
-                return Err(RobotError::Timeout {
-                    what: "gripper".into(),
-                    timeout,
-                    error: (s.width - s.target).abs(),
-                });
+            if let Some(r) = w.check(&self.arm, &self.world) {
+                return r;
             }
         }
     }
 
-    fn gripper_max_width(&self) -> f64 {
-        self.arm.gripper_max_width()
-    }
-
     fn gripper_state(&mut self) -> Result<GripperState, RobotError> {
-        let width = self.arm.gripper_width(&self.world);
-        let target = self.arm.gripper_target();
-        Ok(GripperState {
-            width,
-            target,
-            holding: target < width - 2e-3,
-        })
+        Ok(gripper_state(&self.arm, &self.world))
     }
 }

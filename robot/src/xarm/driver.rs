@@ -1,11 +1,13 @@
-//! The real-hardware xArm 6 driver behind [`RobotBackend`], over the controller's native TCP
+//! The real-hardware xArm 6 driver, an [`Arm`] with a [`Gripper`], over the controller's native TCP
 //! protocol: connect and version check, clearing errors and warnings, enabling motion, mode and
 //! state, joint trajectories as point-to-point MOVE_JOINT moves (the default) or as a MOVE_SERVOJ
 //! stream in servo mode, joint and TCP read-back, the xArm Gripper through the RS485 passthrough,
 //! and errors and warnings followed from the report stream.
 //!
 //! Safety: joint limits and the controller's speed and acceleration caps are checked before
-//! anything is sent; every request has a timeout; on a timeout, a controller error or a lost
+//! anything is sent by [`crate::Limited`], which the skill executor puts around every arm it
+//! drives (wrap the driver in it when sending trajectories yourself: `Limited::new(driver,
+//! joint_limits(&model, MAX_JOINT_SPEED, MAX_JOINT_ACCEL))`); every request has a timeout; on a timeout, a controller error or a lost
 //! connection the driver commands a stop (when it still can) and returns a typed error.
 
 use std::io::{Read, Write};
@@ -14,8 +16,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::backend::{GripperState, RobotBackend, RobotError};
-use crate::limits::JointLimit;
+use crate::arm::{Arm, Motion};
+use crate::error::RobotError;
+use crate::gripper::{FingerMotion, Gripper, GripperState};
 use crate::model::RobotModel;
 use crate::trajectory::JointTrajectory;
 
@@ -144,7 +147,6 @@ pub struct XArmDriver {
     /// What the controller said it is.
     pub version: VersionInfo,
     names: Vec<String>,
-    limits: Vec<JointLimit>,
     max_width: f64,
     report: Arc<Mutex<ReportSlot>>,
     stop_reports: Arc<AtomicBool>,
@@ -273,7 +275,6 @@ impl XArmDriver {
         stream
             .set_read_timeout(Some(Duration::from_millis(20)))
             .map_err(|e| conn("configure the socket", e))?;
-        let limits = crate::skills::joint_limits(model, MAX_JOINT_SPEED, MAX_JOINT_ACCEL);
         let mut d = Self {
             stream,
             reader: FrameReader::new(),
@@ -287,7 +288,6 @@ impl XArmDriver {
                 firmware: (0, 0, 0),
             },
             names: model.joint_names(),
-            limits,
             max_width: model.gripper.as_ref().map_or(0.0, |g| g.max_width()),
             report: Arc::new(Mutex::new(ReportSlot::default())),
             stop_reports: Arc::new(AtomicBool::new(false)),
@@ -699,7 +699,7 @@ impl Drop for XArmDriver {
     }
 }
 
-impl RobotBackend for XArmDriver {
+impl Arm for XArmDriver {
     fn joint_names(&self) -> Vec<String> {
         self.names.clone()
     }
@@ -708,35 +708,42 @@ impl RobotBackend for XArmDriver {
         self.joints().map_err(|e| self.stop_on(e))
     }
 
-    fn send_joint_trajectory(&mut self, trajectory: JointTrajectory) -> Result<(), RobotError> {
+    fn send_joint_trajectory(&mut self, trajectory: JointTrajectory) -> Result<Motion, RobotError> {
         if trajectory.joint_names != self.names {
             return Err(RobotError::JointNames {
                 expected: self.names.clone(),
                 got: trajectory.joint_names.clone(),
             });
         }
-        // Position limits, the controller's speed and acceleration caps: before anything is sent.
-        trajectory.validate(&self.limits)?;
         self.report_error().map_err(|e| self.stop_on(e))?;
         self.goal = trajectory.goal().map(|g| g.to_vec());
+        let motion = Motion::of(&trajectory);
         match self.cfg.motion {
-            MotionMode::PointToPoint => self.send_points(&trajectory).map_err(|e| self.stop_on(e)),
-            MotionMode::Servo => {
-                self.servo = Some((trajectory, false));
-                Ok(())
+            MotionMode::PointToPoint => {
+                self.send_points(&trajectory).map_err(|e| self.stop_on(e))?
             }
+            MotionMode::Servo => self.servo = Some((trajectory, false)),
         }
+        Ok(motion)
     }
 
-    fn wait_until_reached(&mut self, tolerance: f64, timeout: f64) -> Result<(), RobotError> {
+    fn wait_until_reached(
+        &mut self,
+        _motion: Motion,
+        tolerance: f64,
+        timeout: f64,
+    ) -> Result<(), RobotError> {
+        // The driver follows the latest trajectory sent (a new one replaces the old).
         self.wait(tolerance, timeout)
     }
 
     fn stop(&mut self) -> Result<(), RobotError> {
         self.halt().map_err(RobotError::from)
     }
+}
 
-    fn gripper_move(&mut self, width: f64, _max_effort: f64) -> Result<(), RobotError> {
+impl Gripper for XArmDriver {
+    fn gripper_move(&mut self, width: f64, _max_effort: f64) -> Result<FingerMotion, RobotError> {
         if self.max_width <= 0.0 {
             return Err(RobotError::NoGripper);
         }
@@ -753,10 +760,14 @@ impl RobotBackend for XArmDriver {
         self.gripper_write(addr::TARGET, gripper::split_i32(pulses).to_vec())
             .map_err(|e| self.stop_on(e))?;
         self.gripper_target = width;
-        Ok(())
+        Ok(FingerMotion { width })
     }
 
-    fn gripper_wait(&mut self, timeout: f64) -> Result<GripperState, RobotError> {
+    fn gripper_wait(
+        &mut self,
+        _motion: FingerMotion,
+        timeout: f64,
+    ) -> Result<GripperState, RobotError> {
         let start = Instant::now();
         let mut seen_moving = false;
         loop {

@@ -2,7 +2,7 @@
 //! both sides of it:
 //! - [`wire`]: command-port framing; [`command`]: registers and parameter encodings;
 //!   [`report`]: the report streams; [`gripper`]: the gripper's Modbus registers;
-//! - [`driver`]: [`XArmDriver`], the real-hardware driver behind [`crate::RobotBackend`].
+//! - [`driver`]: [`XArmDriver`], the real-hardware driver, an [`crate::Arm`] with a [`crate::Gripper`].
 //!
 //! The other side, a controller emulator fronting the simulated arm (which this driver and
 //! UFACTORY's own Python SDK can drive), is in `stovsg-robot-sim` (`robot/sim`), so this crate

@@ -4,7 +4,7 @@
 
 use stovsg_robot::skills::joint_limits;
 use stovsg_robot::trajectory::joint_move;
-use stovsg_robot::{Kinematics, RobotBackend, RobotModel, pose_error};
+use stovsg_robot::{Arm, Kinematics, Limited, RobotModel, pose_error};
 use stovsg_robot_sim::{SimBackend, SimScene};
 use stovsg_sim::{Renderer, Scene};
 use stovsg_tests::repo_root;
@@ -45,12 +45,12 @@ fn the_official_xarm6_urdf_renders_simulates_and_matches_our_kinematics() {
     assert!(dp < 1e-6 && da < 1e-6, "flange differs by {dp} m, {da} rad");
     // And it moves in physics to where FK says.
     let limits = joint_limits(&model, std::f64::consts::PI, 20.0);
-    let mut b = SimBackend::new(world, arm, limits.clone());
+    let mut b = Limited::new(SimBackend::new(world, arm), limits.clone());
     let start = b.current_joint_positions().unwrap();
     let traj = joint_move(&model.joint_names(), &limits, &start, &q, 0.01);
     let d = traj.duration();
-    b.send_joint_trajectory(traj).unwrap();
-    b.wait_until_reached(1e-3, d + 2.0).unwrap();
+    let motion = b.send_joint_trajectory(traj).unwrap();
+    b.wait_until_reached(motion, 1e-3, d + 2.0).unwrap();
     let flange = b.arm.link_pose(&b.world, "link6").unwrap().translation;
     let want = k1.fk(&q).unwrap().translation.vector;
     let err = (flange.as_dvec3() - glam::DVec3::new(want.x, want.y, want.z)).length();

@@ -2,7 +2,6 @@
 //! simulated xArm. "Pick up the green block and put it on the tray" must end with the block on the tray.
 
 use stovsg_planner::{GroundedPlanner, Mode, Workspace, validate};
-use stovsg_robot::skills::joint_limits;
 use stovsg_robot::{SkillConfig, SkillExecutor};
 use stovsg_robot_sim::{SimBackend, SimScene};
 use stovsg_scenarios::execute::execute;
@@ -74,8 +73,7 @@ fn pick_up_the_green_block_and_put_it_on_the_tray() {
     let SimScene { world, arm, model } = sim;
     let model = model.unwrap();
     let config = SkillConfig::default();
-    let limits = joint_limits(&model, config.joint_speed, config.joint_accel);
-    let mut exec = SkillExecutor::new(SimBackend::new(world, arm.unwrap(), limits), &model, config);
+    let mut exec = SkillExecutor::new(SimBackend::new(world, arm.unwrap()), &model, config);
     execute(&plan, &mut exec).unwrap();
     exec.home().unwrap();
     let mut b = exec.backend;

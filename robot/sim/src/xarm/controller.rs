@@ -9,11 +9,11 @@
 use std::collections::VecDeque;
 
 use crate::sim_backend::SimBackend;
-use stovsg_robot::backend::RobotBackend;
 use stovsg_robot::kinematics::Kinematics;
 use stovsg_robot::limits::JointLimit;
 use stovsg_robot::model::RobotModel;
 use stovsg_robot::trajectory::{JointTrajectory, TrajectoryPoint, joint_move};
+use stovsg_robot::{Arm, Gripper};
 
 use stovsg_robot::xarm::command::{ALL_SERVOS, Command, VersionInfo, reg};
 use stovsg_robot::xarm::gripper::{self, ModbusRequest, addr};
@@ -101,7 +101,7 @@ impl Controller {
                 message: "the scene has no [robot]".into(),
             });
         };
-        let backend = SimBackend::new(sim.world, arm, limit_of(&model));
+        let backend = SimBackend::new(sim.world, arm);
         Ok(Self::new(backend, &model))
     }
 

@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use crate::pick_bench::{PreparedTrial, TrialResult, execute};
-use stovsg_robot::RobotBackend;
+use stovsg_robot::Arm;
 use stovsg_robot::error::ModelError;
 use stovsg_robot::kinematics::Kinematics;
 use stovsg_robot::model::RobotModel;

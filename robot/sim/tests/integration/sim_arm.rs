@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use stovsg_core::Pose;
 use stovsg_robot::skills::joint_limits;
 use stovsg_robot::trajectory::joint_move;
-use stovsg_robot::{Kinematics, RobotBackend, RobotModel, SkillConfig};
+use stovsg_robot::{Arm, Gripper, Kinematics, Limited, RobotModel, SkillConfig};
 use stovsg_robot_sim::{SimArm, SimBackend, pick_bench};
 use stovsg_sim::{Scene, SimWorld};
 
@@ -41,12 +41,12 @@ fn the_simulated_arm_follows_trajectories_to_where_fk_says() {
         }
     }
     let limits = joint_limits(&model, std::f64::consts::PI, 20.0);
-    let mut b = SimBackend::new(w, arm, limits.clone());
+    let mut b = Limited::new(SimBackend::new(w, arm), limits.clone());
     let goal = vec![0.5, 0.1, -1.2, 0.3, 1.1, -0.7];
     let traj = joint_move(&model.joint_names(), &limits, &home, &goal, 0.01);
     let d = traj.duration();
-    b.send_joint_trajectory(traj).unwrap();
-    b.wait_until_reached(1e-3, d + 1.0).unwrap();
+    let motion = b.send_joint_trajectory(traj).unwrap();
+    b.wait_until_reached(motion, 1e-3, d + 1.0).unwrap();
     let q = b.current_joint_positions().unwrap();
     for (a, g) in q.iter().zip(&goal) {
         assert!((a - g).abs() < 1e-3, "joint at {a}, goal {g}");
@@ -72,8 +72,8 @@ fn the_simulated_arm_follows_trajectories_to_where_fk_says() {
     bad.points[0].positions[1] = 3.0;
     assert!(b.send_joint_trajectory(bad).is_err());
     // The gripper opens and closes on nothing.
-    b.gripper_move(0.0, 20.0).unwrap();
-    let s = b.gripper_wait(2.0).unwrap();
+    let fingers = b.gripper_move(0.0, 20.0).unwrap();
+    let s = b.gripper_wait(fingers, 2.0).unwrap();
     assert!(s.width < 1e-3 && !s.holding, "{s:?}");
     assert!(b.gripper_move(0.2, 20.0).is_err());
 }

@@ -12,7 +12,7 @@ use stovsg_robot::trajectory::joint_move;
 use stovsg_robot::xarm::command::Command;
 use stovsg_robot::xarm::driver::{DriverConfig, MotionMode, XArmDriver, XArmError};
 use stovsg_robot::xarm::wire::{FrameReader, RawFrame, Response, STATUS_INVALID};
-use stovsg_robot::{RobotBackend, RobotError, RobotModel};
+use stovsg_robot::{Arm, Gripper, Limited, RobotError, RobotModel};
 use stovsg_robot_sim::pick_bench;
 use stovsg_robot_sim::xarm::Controller;
 use stovsg_robot_sim::xarm::emulator::{Emulator, EmulatorConfig};
@@ -218,7 +218,13 @@ fn a_client_that_disconnects_mid_move_leaves_the_move_to_finish() {
 fn the_driver_moves_streams_reads_back_and_refuses_limits_before_sending() {
     let (em, model) = tabletop_emulator(4.0);
     for motion in [MotionMode::PointToPoint, MotionMode::Servo] {
-        let mut d = XArmDriver::connect(
+        // The controller's caps, checked by the limits wrapper every executor puts around an arm.
+        let caps = stovsg_robot::skills::joint_limits(
+            &model,
+            stovsg_robot::xarm::command::MAX_JOINT_SPEED,
+            stovsg_robot::xarm::command::MAX_JOINT_ACCEL,
+        );
+        let driver = XArmDriver::connect(
             DriverConfig {
                 motion,
                 ..driver_config(&em)
@@ -226,6 +232,7 @@ fn the_driver_moves_streams_reads_back_and_refuses_limits_before_sending() {
             &model,
         )
         .unwrap();
+        let mut d = Limited::new(driver, caps);
         assert_eq!(d.version.firmware, (2, 3, 0));
         let q0 = d.current_joint_positions().unwrap();
         let mut goal = q0.clone();
@@ -233,16 +240,16 @@ fn the_driver_moves_streams_reads_back_and_refuses_limits_before_sending() {
         goal[4] -= 0.2;
         let limits = stovsg_robot::skills::joint_limits(&model, 1.0, 4.0);
         let traj = joint_move(&d.joint_names(), &limits, &q0, &goal, 0.01);
-        d.send_joint_trajectory(traj).unwrap();
-        d.wait_until_reached(0.01, 10.0).unwrap();
+        let m = d.send_joint_trajectory(traj).unwrap();
+        d.wait_until_reached(m, 0.01, 10.0).unwrap();
         let q = d.current_joint_positions().unwrap();
         assert!((q[0] - goal[0]).abs() < 0.01, "{motion:?}: {q:?}");
         let (p, _) = d.tcp_pose().unwrap();
         assert!(p[0].abs() < 1.0 && p[2] > 0.0, "{p:?}");
         // Back, then a goal past J2's limit: refused before anything is sent.
         let back = joint_move(&d.joint_names(), &limits, &q, &q0, 0.01);
-        d.send_joint_trajectory(back).unwrap();
-        d.wait_until_reached(0.01, 10.0).unwrap();
+        let m = d.send_joint_trajectory(back).unwrap();
+        d.wait_until_reached(m, 0.01, 10.0).unwrap();
         let mut beyond = q0.clone();
         beyond[1] = 3.0;
         let traj = joint_move(&d.joint_names(), &limits, &q0, &beyond, 0.01);

@@ -1,0 +1,268 @@
+//! The closed loop of one episode.
+//!
+//! The sim clock runs physics at its fixed step. The camera renders at its rate; the remote side
+//! (the robot's computer) builds the ST-OVSG online from every frame, stamped with its capture
+//! time τ_n; the downlink delays each frame by Δt_n before the operator sees it (the latency tag of
+//! its frame graph). The operator issues the command at τ_u; the uplink delays it; on arrival the
+//! planner plans on the graph so far, and the skill executor runs the plan on the simulated arm
+//! while the scene keeps evolving and the camera keeps running. The episode ends when the plan
+//! is done (then the scene settles and is judged), on a failure, or at the timeout.
+//!
+//! Everything random is drawn from generators seeded from the episode seed, so the same seed gives
+//! the same record, byte for byte.
+//!
+//! Where things are: [`run`] is the loop, phase by phase, and owns the world; [`remote`] the
+//! robot's side it feeds every step (camera, perception, downlink, grasp watch); [`executor`] the
+//! skill executor as a client of the loop; [`judge`] the stage-by-stage verdict.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
+use stovsg_perception::learned::Encoders;
+use stovsg_planner::{GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, Plan, Planner};
+use stovsg_sim::{InstanceId, SimWorld};
+
+use crate::link::LatencyModel;
+use crate::metrics::{EpisodeConfig, EpisodeMetrics, EpisodeRecord, Outcome, Profile};
+use crate::scenario::Scenario;
+
+mod executor;
+mod judge;
+mod remote;
+mod run;
+
+/// Points kept per graph node in an episode (fewer than the default: an episode's graph holds
+/// hundreds of frames).
+pub const NODE_POINTS: usize = 32;
+
+/// Which planner runs at the command's arrival.
+#[derive(Clone, Debug)]
+pub enum PlannerChoice {
+    /// The latency-aware grounded planner.
+    Grounded,
+    /// The naive grounded planner (newest frame at arrival).
+    Naive,
+    /// An LVLM over an OpenAI-compatible server.
+    Lvlm(LvlmConfig),
+}
+
+impl PlannerChoice {
+    /// Parses `grounded`, `naive` or `lvlm` (the LVLM is configured from `STOVSG_LVLM_*`).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "grounded" | "latency-aware" | "aware" => Ok(PlannerChoice::Grounded),
+            "naive" => Ok(PlannerChoice::Naive),
+            "lvlm" => LvlmConfig::from_env()
+                .map(PlannerChoice::Lvlm)
+                .map_err(|e| e.to_string()),
+            _ => Err(format!("unknown planner `{s}` (grounded, naive or lvlm)")),
+        }
+    }
+
+    /// The name used in records.
+    pub fn name(&self) -> &'static str {
+        match self {
+            PlannerChoice::Grounded => "grounded",
+            PlannerChoice::Naive => "naive",
+            PlannerChoice::Lvlm(_) => "lvlm",
+        }
+    }
+
+    /// The planner, using `enc` for its text comparisons (the one construction `run`, `sweep`
+    /// and `plan` share).
+    pub fn build(&self, enc: &Encoders) -> Result<Box<dyn Planner>, String> {
+        Ok(match self {
+            PlannerChoice::Grounded => Box::new(GroundedPlanner::with_encoder(
+                Mode::LatencyAware,
+                Box::new(enc.text.clone()),
+            )),
+            PlannerChoice::Naive => Box::new(GroundedPlanner::with_encoder(
+                Mode::Naive,
+                Box::new(enc.text.clone()),
+            )),
+            PlannerChoice::Lvlm(c) => {
+                let p = LvlmPlanner::new(c.clone()).map_err(|e| e.to_string())?;
+                Box::new(p.with_encoders(enc.text.clone(), enc.image_text.clone()))
+            }
+        })
+    }
+}
+
+/// One episode to run.
+#[derive(Clone, Debug)]
+pub struct EpisodeSpec {
+    /// The scenario.
+    pub scenario: Arc<Scenario>,
+    /// The planner.
+    pub planner: PlannerChoice,
+    /// Replace both directions of the link by this fixed one-way latency (s).
+    pub latency: Option<f64>,
+    /// Replace the scenario's seed.
+    pub seed: Option<u64>,
+    /// Index in a sweep.
+    pub index: usize,
+    /// Write frames, truth and a per-step log here.
+    pub record: Option<PathBuf>,
+    /// The feature encoders (shared by the episodes of a sweep).
+    pub encoders: Encoders,
+}
+
+/// What an episode gives: its record (deterministic) and where the time went (not).
+#[derive(Clone, Debug)]
+pub struct EpisodeOutcome {
+    /// The JSON-line record.
+    pub record: EpisodeRecord,
+    /// Wall-clock profile.
+    pub profile: Profile,
+    /// The validated plan, when the planner gave one (for running it on another backend).
+    pub plan: Option<Plan>,
+}
+
+/// The link of an episode: the scenario's, or a fixed one-way latency both ways.
+pub fn episode_link(s: &Scenario, latency: Option<f64>) -> (LatencyModel, LatencyModel) {
+    match latency {
+        Some(l) => (
+            LatencyModel::Fixed { latency: l },
+            LatencyModel::Fixed { latency: l },
+        ),
+        None => (
+            s.file.link.downlink.get_ref().clone(),
+            s.file.link.uplink.get_ref().clone(),
+        ),
+    }
+}
+
+/// Runs one episode; any failure inside it (set-up included) is recorded as its failure.
+pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
+    let start = Instant::now();
+    let s = &spec.scenario;
+    let (down, up) = episode_link(s, spec.latency);
+    let seed = spec.seed.unwrap_or(s.file.scenario.seed);
+    let anchors = s.anchors(&down, &up);
+    let config = EpisodeConfig {
+        scenario: s.file.scenario.name.clone(),
+        source: s.source.display().to_string(),
+        family: s.file.scenario.family.clone(),
+        planner: spec.planner.name().to_string(),
+        latency: down.mean_delay(),
+        downlink: down.clone(),
+        uplink: up.clone(),
+        seed,
+        instruction: s.file.operator.instruction.clone(),
+        anchors,
+        camera_rate: s.scene.camera.rate_hz,
+        sensor_noise: s.file.scenario.sensor_noise,
+        detector_noise: s.file.scenario.detector_noise,
+        text_encoder: spec.encoders.text.name().to_string(),
+        visual_encoder: spec.encoders.visual.name().to_string(),
+    };
+    let mut metrics = EpisodeMetrics {
+        intended: s.file.operator.target.get_ref().clone(),
+        expect: s.file.operator.expect,
+        ..Default::default()
+    };
+    let mut profile = Profile::default();
+    let mut plan = None;
+    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run::closed_loop(
+            spec,
+            &down,
+            &up,
+            seed,
+            &mut metrics,
+            &mut profile,
+            &mut plan,
+        )
+    }));
+    let failed = match run {
+        Ok(Ok(())) => None,
+        Ok(Err(detail)) => Some(detail),
+        Err(panic) => Some(format!(
+            "panicked: {}",
+            panic
+                .downcast_ref::<String>()
+                .map(|s| s.as_str())
+                .or_else(|| panic.downcast_ref::<&str>().copied())
+                .unwrap_or("(no message)")
+        )),
+    };
+    if let Some(detail) = failed {
+        metrics.success = false;
+        metrics.outcome = Outcome::Error;
+        metrics.outcome_detail = Some(detail);
+    }
+    profile.total = start.elapsed().as_secs_f64();
+    profile.physics =
+        (profile.total - profile.rendering - profile.perception - profile.planning).max(0.0);
+    EpisodeOutcome {
+        record: EpisodeRecord {
+            index: spec.index,
+            config,
+            metrics,
+        },
+        profile,
+        plan,
+    }
+}
+
+/// The seeded ground-truth detector for the objects of `world` (bodies of other roles — the
+/// table, the robot's links — are never reported), with the noise model on or off.
+pub fn ground_truth_detector(world: &SimWorld, noise: bool, seed: u64) -> GroundTruthDetector {
+    let labels = world
+        .instances()
+        .iter()
+        .map(|i| {
+            (
+                i.id,
+                InstanceLabel {
+                    label: i.label.clone(),
+                    synonyms: i.synonyms.clone(),
+                },
+            )
+        })
+        .collect();
+    let mut d = GroundTruthDetector::new(
+        labels,
+        if noise {
+            GtNoise::default()
+        } else {
+            GtNoise::off()
+        },
+        seed,
+    );
+    d.ignore = not_objects(world);
+    d
+}
+
+/// The bodies that are not scene-graph objects (the table, the robot's links), by their role.
+pub fn not_objects(world: &SimWorld) -> Vec<InstanceId> {
+    world
+        .instances()
+        .iter()
+        .filter(|i| !i.role.is_object())
+        .map(|i| i.id)
+        .collect()
+}
+
+/// Runs the scenario at `path` once (for `stovsg run`).
+pub fn run_file(
+    path: &Path,
+    planner: PlannerChoice,
+    latency: Option<f64>,
+    seed: Option<u64>,
+    record: Option<PathBuf>,
+    encoders: Encoders,
+) -> Result<EpisodeOutcome, crate::scenario::ScenarioError> {
+    let scenario = Scenario::load(path)?;
+    Ok(run_episode(&EpisodeSpec {
+        scenario: Arc::new(scenario),
+        planner,
+        latency,
+        seed,
+        index: 0,
+        record,
+        encoders,
+    }))
+}

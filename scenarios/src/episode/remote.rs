@@ -1,0 +1,179 @@
+//! The robot's side of an episode: the camera rendering at its rate, the ST-OVSG built from every
+//! frame, the downlink delaying each frame, the ground truth kept for scoring, and the grasp
+//! watched every step. The episode's loop calls [`Remote::on_step`] after each physics step.
+
+use std::cell::RefCell;
+use std::time::Instant;
+
+use stovsg_perception::eval::TrueFrame;
+use stovsg_perception::pipeline::Pipeline;
+use stovsg_sim::recording::true_frame;
+use stovsg_sim::{InstanceId, RecordingWriter, Renderer, RgbdSensor, SimWorld};
+
+use crate::link::Channel;
+use crate::metrics::{HOLD_TIME, LIFT_CLEARANCE};
+
+thread_local! {
+    /// One renderer per worker thread, reused across episodes (creating a device is slow).
+    static RENDERER: RefCell<Option<Renderer>> = const { RefCell::new(None) };
+}
+
+/// This thread's renderer (made for `intrinsics` the first time), cleared of the last episode's
+/// geometry.
+pub(super) fn take_renderer(intrinsics: stovsg_perception::Intrinsics) -> Result<Renderer, String> {
+    let mut r = match RENDERER.with(|r| r.borrow_mut().take()) {
+        Some(r) => r,
+        None => Renderer::new(intrinsics).map_err(|e| e.to_string())?,
+    };
+    r.clear_geometry();
+    Ok(r)
+}
+
+/// The robot side: camera, perception and the downlink, fed every physics step by the episode's
+/// loop.
+pub(super) struct Remote {
+    pub(super) sensor: RgbdSensor,
+    /// Given back to the thread when the episode is over (see [`Drop`]).
+    pub(super) renderer: Option<Renderer>,
+    pub(super) pipeline: Pipeline,
+    pub(super) down: Channel,
+    pub(super) next: u64,
+    pub(super) truth: Vec<TrueFrame>,
+    /// Seen-frame PNG for image-reading planners: (capture time, colour) of the newest frame that
+    /// reached the operator by τ_u.
+    pub(super) keep_image_until: Option<f64>,
+    pub(super) seen_image: Option<(f64, Vec<u8>)>,
+    pub(super) recorder: Option<RecordingWriter>,
+    pub(super) step_log: Option<std::io::BufWriter<std::fs::File>>,
+    pub(super) logged: Vec<(String, InstanceId)>,
+    pub(super) phase: &'static str,
+    pub(super) hold: HoldMonitor,
+    pub(super) rendering: f64,
+    pub(super) perception: f64,
+    pub(super) error: Option<String>,
+}
+
+impl Remote {
+    /// Captures every frame due by the world's time (and watches the grasp while executing).
+    pub(super) fn on_step(&mut self, world: &SimWorld) {
+        if self.phase == "execute" {
+            self.hold.on_step(world);
+        }
+        if let Some(log) = &mut self.step_log {
+            use std::io::Write;
+            let poses: Vec<serde_json::Value> = self
+                .logged
+                .iter()
+                .filter_map(|(n, id)| {
+                    let p = world.pose(*id)?;
+                    Some(serde_json::json!({"name": n, "position": p.translation.to_array()}))
+                })
+                .collect();
+            let line =
+                serde_json::json!({"t": world.time(), "phase": self.phase, "objects": poses});
+            let _ = writeln!(log, "{line}");
+        }
+        let half = 0.5 * world.timestep();
+        while self.sensor.camera.frame_time(self.next) <= world.time() + half {
+            if self.error.is_some() {
+                return;
+            }
+            let n = self.next;
+            self.next += 1;
+            let t0 = Instant::now();
+            let Some(renderer) = self.renderer.as_mut() else {
+                self.error = Some("no renderer".into());
+                return;
+            };
+            let frame = self.sensor.capture(renderer, world, n);
+            self.rendering += t0.elapsed().as_secs_f64();
+            let mut frame = match frame {
+                Ok(f) => f,
+                Err(e) => {
+                    self.error = Some(format!("frame {n}: {e}"));
+                    return;
+                }
+            };
+            frame.latency = self.down.next_delay();
+            if let Some(until) = self.keep_image_until
+                && frame.capture_time + frame.latency <= until
+            {
+                self.seen_image = Some((frame.capture_time, frame.color.clone()));
+            }
+            let t1 = Instant::now();
+            let truth = true_frame(world, &frame);
+            if let Err(e) = self.pipeline.process(&frame) {
+                self.error = Some(format!("frame {n}: {e}"));
+            }
+            self.perception += t1.elapsed().as_secs_f64();
+            if let Some(r) = &mut self.recorder
+                && let Err(e) = r.write_frame_and_truth(&frame, truth.clone())
+            {
+                self.error = Some(format!("recording frame {n}: {e}"));
+            }
+            // The graph is scored on the objects only (the table and the arm are not detected).
+            let mut truth = truth;
+            truth
+                .instances
+                .retain(|i| !self.hold.not_objects.contains(&i.id));
+            self.truth.push(truth);
+        }
+    }
+}
+
+/// Watches the gripper every physics step: a body is *held* once it has stayed lifted clear of the
+/// table (bottom [`LIFT_CLEARANCE`] above the top, no contact with the table) between both fingers
+/// for [`HOLD_TIME`]. Touching is not holding.
+pub(super) struct HoldMonitor {
+    pub(super) fingers: Vec<InstanceId>,
+    /// Robot links and the table: never what is held.
+    pub(super) not_objects: Vec<InstanceId>,
+    pub(super) table: InstanceId,
+    /// The body lifted between the fingers now, and since when (s).
+    pub(super) current: Option<(InstanceId, f64)>,
+    /// The first body held.
+    pub(super) held: Option<InstanceId>,
+}
+
+impl HoldMonitor {
+    pub(super) fn on_step(&mut self, world: &SimWorld) {
+        let [a, b] = self.fingers[..] else {
+            return;
+        };
+        let cb = world.contacts(b);
+        let between = world
+            .contacts(a)
+            .into_iter()
+            .find(|x| cb.contains(x) && !self.not_objects.contains(x));
+        let lifted = between.filter(|id| {
+            world.state(*id).is_ok_and(|s| {
+                s.aabb_min.z > world.table_top() + LIFT_CLEARANCE
+                    && !s.contacts.contains(&self.table)
+            })
+        });
+        let t = world.time();
+        self.current = match (lifted, self.current) {
+            (Some(id), Some((c, since))) if c == id => Some((c, since)),
+            (Some(id), _) => Some((id, t)),
+            (None, _) => None,
+        };
+        if let Some((id, since)) = self.current
+            && self.held.is_none()
+            && t - since + 0.5 * world.timestep() >= HOLD_TIME
+        {
+            self.held = Some(id);
+        }
+    }
+}
+
+impl Drop for Remote {
+    /// Gives the renderer back to the thread for the next episode (not after a panic, which may
+    /// have left it mid-frame).
+    fn drop(&mut self) {
+        if let Some(r) = self.renderer.take()
+            && !std::thread::panicking()
+        {
+            RENDERER.with(|slot| *slot.borrow_mut() = Some(r));
+        }
+    }
+}

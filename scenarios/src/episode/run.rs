@@ -1,0 +1,403 @@
+//! One episode's loop, phase by phase: set up, observe until the command arrives, plan, execute
+//! (the executor a client of this loop, see [`super::executor`]), settle, judge. The loop owns
+//! the world and steps it in one place ([`Episode::advance`]): the arm's controller, physics, then
+//! the robot's side (camera, perception, downlink, the grasp watch).
+
+use std::time::Instant;
+
+use glam::Vec3;
+use stovsg_perception::config::GraphConfig;
+use stovsg_perception::eval::evaluate;
+use stovsg_perception::graph::SceneGraph;
+use stovsg_perception::pipeline::Pipeline;
+use stovsg_planner::{Decision, Plan, PlanRequest};
+use stovsg_robot::{Arm, Gripper, RobotModel};
+use stovsg_robot_sim::sim_backend::{FingerWait, JointWait};
+use stovsg_robot_sim::{SimBackend, SimScene};
+use stovsg_sim::{InstanceId, RecordingWriter, RgbdSensor, SensorNoise};
+
+use super::executor::{ArmRequest, Reply, Request, Worker};
+use super::judge::{
+    SceneBefore, centre, intended_plan_similarity, judge_grounding, judge_placement, plan_summary,
+    verdict,
+};
+use super::remote::{HoldMonitor, Remote, take_renderer};
+use super::{EpisodeSpec, NODE_POINTS, PlannerChoice, ground_truth_detector, not_objects};
+use crate::link::{Channel, LatencyModel};
+use crate::metrics::{EpisodeMetrics, ExecStop, GraphScores, GraspStage, Planned, Profile};
+
+/// An episode in progress.
+struct Episode<'a> {
+    spec: &'a EpisodeSpec,
+    /// The world with the arm: stepped only by [`Self::advance`].
+    backend: SimBackend,
+    model: RobotModel,
+    remote: Remote,
+    target: InstanceId,
+    destination: Option<InstanceId>,
+    /// Centres at t = 0 of the scenario's objects.
+    start_centres: Vec<(InstanceId, Vec3)>,
+}
+
+/// Runs the episode's loop; errors are set-up or internal failures (the caller records them).
+pub(super) fn closed_loop(
+    spec: &EpisodeSpec,
+    down: &LatencyModel,
+    up: &LatencyModel,
+    seed: u64,
+    m: &mut EpisodeMetrics,
+    profile: &mut Profile,
+    plan_out: &mut Option<Plan>,
+) -> Result<(), String> {
+    let mut ep = Episode::new(spec, down, seed)?;
+    let s = &spec.scenario;
+    let mut uplink = Channel::new(up.clone(), seed ^ 0x0b_1111).map_err(|e| e.to_string())?;
+    let issued = s.anchors(down, up).issue;
+    let arrival = issued + uplink.next_delay();
+    m.timings.issued_at = issued;
+    m.timings.arrived_at = arrival;
+    // Until the command arrives: the scene evolves, the camera runs, the arm holds home.
+    ep.remote.on_step(&ep.backend.world);
+    ep.run_until(arrival);
+    ep.check()?;
+    let t_plan = Instant::now();
+    let (graph, decision) = ep.plan(issued, arrival, m)?;
+    profile.planning += t_plan.elapsed().as_secs_f64();
+    let tol = s.file.success;
+    let plan = match decision {
+        Ok(Decision::Act(p)) => p,
+        Ok(Decision::Abstain(a)) => {
+            // The arm does not move; the scene keeps going until it would have been judged.
+            m.abstained = Some(a);
+            (m.outcome, m.outcome_detail) = verdict(m, Planned::Abstained, &tol);
+            m.success = m.outcome.is_success();
+            return ep.finish(m, profile);
+        }
+        Err(why) => {
+            (m.outcome, m.outcome_detail) = verdict(m, Planned::Failed(&why), &tol);
+            return ep.finish(m, profile);
+        }
+    };
+    m.plan = serde_json::to_value(plan_summary(&plan)).ok();
+    m.plan_similarity = Some(intended_plan_similarity(
+        s,
+        &ep.backend.world,
+        &graph,
+        &plan,
+        spec,
+    )?);
+    *plan_out = Some(plan.clone());
+    // Execute while the scene keeps evolving, then let it settle.
+    ep.remote.phase = "execute";
+    m.timings.execution_start = Some(ep.backend.world.time());
+    let before = SceneBefore::take(&ep.backend.world, &ep.start_centres, ep.target);
+    judge_grounding(m, &plan, &graph, &ep.backend.world, ep.target);
+    let deadline = arrival + s.file.scenario.timeout.get_ref();
+    let outcome = ep.execute(&plan, deadline, m);
+    ep.run_for(tol.settle);
+    ep.check()?;
+    ep.judge(m, outcome, &before);
+    ep.finish(m, profile)
+}
+
+impl<'a> Episode<'a> {
+    /// Builds the scene, the arm, the perception pipeline, the camera and the downlink.
+    fn new(spec: &'a EpisodeSpec, down: &LatencyModel, seed: u64) -> Result<Self, String> {
+        let s = &spec.scenario;
+        let up = s.file.link.uplink.get_ref();
+        let scene = s.build(down, up).map_err(|e| e.to_string())?;
+        let sim = SimScene::new(&scene).map_err(|e| e.to_string())?;
+        let (Some(arm), Some(model)) = (sim.arm, sim.model) else {
+            return Err("the scene has no robot".into());
+        };
+        let world = sim.world;
+        let id_of = |name: &str| {
+            world
+                .find(name)
+                .map(|i| i.id)
+                .ok_or_else(|| format!("no instance `{name}`"))
+        };
+        let target = id_of(s.file.operator.target.get_ref())?;
+        let destination = match &s.file.operator.destination {
+            Some(d) => Some(id_of(d.get_ref())?),
+            None => None,
+        };
+        let logged: Vec<(String, InstanceId)> = scene
+            .objects
+            .iter()
+            .filter_map(|o| world.find(&o.name).map(|i| (o.name.clone(), i.id)))
+            .collect();
+        let start_centres = logged
+            .iter()
+            .filter_map(|(_, id)| centre(&world, *id).map(|c| (*id, c.0)))
+            .collect();
+        let pipeline = Pipeline::new(
+            Box::new(ground_truth_detector(
+                &world,
+                s.file.scenario.detector_noise,
+                seed,
+            )),
+            Box::new(spec.encoders.visual.clone()),
+            Box::new(spec.encoders.text.clone()),
+            GraphConfig {
+                node_points: NODE_POINTS,
+                ..GraphConfig::default()
+            },
+        );
+        let noise = if s.file.scenario.sensor_noise {
+            SensorNoise::default()
+        } else {
+            SensorNoise::off()
+        };
+        let sensor = RgbdSensor::new(scene.camera, noise, seed);
+        let renderer = take_renderer(scene.camera.intrinsics)?;
+        let (recorder, step_log) = match &spec.record {
+            Some(dir) => {
+                let rec = RecordingWriter::create(dir, &s.source.display().to_string(), &sensor)
+                    .map_err(|e| e.to_string())?;
+                let log = std::fs::File::create(dir.join("steps.jsonl"))
+                    .map_err(|e| format!("{}: {e}", dir.join("steps.jsonl").display()))?;
+                (Some(rec), Some(std::io::BufWriter::new(log)))
+            }
+            None => (None, None),
+        };
+        let wants_image = matches!(spec.planner, PlannerChoice::Lvlm(_));
+        let hold = HoldMonitor {
+            fingers: arm.finger_ids().to_vec(),
+            not_objects: not_objects(&world),
+            table: world.table(),
+            current: None,
+            held: None,
+        };
+        let remote = Remote {
+            sensor,
+            renderer: Some(renderer),
+            pipeline,
+            down: Channel::new(down.clone(), seed ^ 0xd0_3a11).map_err(|e| e.to_string())?,
+            next: 0,
+            truth: Vec::new(),
+            keep_image_until: wants_image.then_some(s.anchors(down, up).issue),
+            seen_image: None,
+            recorder,
+            step_log,
+            logged,
+            phase: "observe",
+            hold,
+            rendering: 0.0,
+            perception: 0.0,
+            error: None,
+        };
+        Ok(Self {
+            spec,
+            backend: SimBackend::new(world, arm),
+            model,
+            remote,
+            target,
+            destination,
+            start_centres,
+        })
+    }
+
+    /// One physics step of the world with the arm, then the robot's side sees it.
+    fn advance(&mut self) {
+        advance(&mut self.backend, &mut self.remote);
+    }
+
+    /// Steps until the clock reaches `t` (s).
+    fn run_until(&mut self, t: f64) {
+        while self.backend.world.time() + 0.5 * self.backend.world.timestep() < t {
+            self.advance();
+        }
+    }
+
+    /// Steps for `seconds`.
+    fn run_for(&mut self, seconds: f64) {
+        let end = self.backend.world.time() + seconds;
+        self.run_until(end);
+    }
+
+    /// The robot side's error, if it had one (a frame that failed to render or be perceived).
+    fn check(&mut self) -> Result<(), String> {
+        match self.remote.error.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// Plans on the graph as the robot has it at the command's arrival.
+    #[allow(clippy::type_complexity)]
+    fn plan(
+        &mut self,
+        issued: f64,
+        arrival: f64,
+        m: &mut EpisodeMetrics,
+    ) -> Result<(SceneGraph, Result<Decision, String>), String> {
+        let r = &self.remote;
+        let image = r.seen_image.as_ref().and_then(|(_, c)| {
+            stovsg_perception::frame::rgb_png(
+                c,
+                r.sensor.camera.intrinsics.width,
+                r.sensor.camera.intrinsics.height,
+            )
+        });
+        let graph = r.pipeline.scene_graph();
+        m.timings.seen_capture = graph.seen_at(issued).map(|g| g.capture_time);
+        let frames_png: Vec<Vec<u8>> = image.into_iter().collect();
+        let mut planner = self.spec.planner.build(&self.spec.encoders)?;
+        let decision = planner
+            .plan(&PlanRequest {
+                instruction: &self.spec.scenario.file.operator.instruction,
+                issued_at: issued,
+                received_at: arrival,
+                graph: &graph,
+                frames_png: &frames_png,
+            })
+            .map_err(|e| e.to_string());
+        Ok((graph, decision))
+    }
+
+    /// Runs `plan` on the arm, skill by skill, stopping at `deadline` (s); then the arm goes home
+    /// if the plan ran to its end. The executor's every request is answered here.
+    fn execute(
+        &mut self,
+        plan: &Plan,
+        deadline: f64,
+        m: &mut EpisodeMetrics,
+    ) -> Result<(), ExecStop> {
+        let names = self.backend.joint_names();
+        let max_width = self.backend.gripper_max_width();
+        let Episode {
+            backend,
+            remote,
+            model,
+            ..
+        } = self;
+        let mut result = Err(ExecStop::Skill("the skill executor stopped".into()));
+        std::thread::scope(|scope| {
+            let worker = Worker::start(scope, plan, model, names, max_width);
+            while let Some(request) = worker.next() {
+                let reply = match request {
+                    Request::PlanDone(r) => {
+                        m.timings.execution_end = Some(backend.world.time());
+                        remote.phase = "settle";
+                        let home = r.is_ok();
+                        result = r;
+                        Reply::Home(home)
+                    }
+                    Request::SkillDone { skill, ok } => {
+                        let t = backend.world.time();
+                        Reply::Proceed((ok && t > deadline).then(|| {
+                            format!(
+                                "still running ({skill}) at {t:.2} s, past the timeout at {deadline:.2} s"
+                            )
+                        }))
+                    }
+                    Request::Arm(a) => answer(backend, remote, a),
+                };
+                worker.answer(reply);
+            }
+        });
+        result
+    }
+
+    /// The grasp, collateral, placement and outcome once the scene has settled.
+    fn judge(&self, m: &mut EpisodeMetrics, outcome: Result<(), ExecStop>, before: &SceneBefore) {
+        let world = &self.backend.world;
+        let s = &self.spec.scenario;
+        let tol = s.file.success;
+        let held = self.remote.hold.held;
+        m.grasp = GraspStage {
+            held: held.is_some(),
+            instance: held.and_then(|id| world.instance(id).map(|i| i.name.clone())),
+        };
+        m.collateral = before.collateral(world, tol.collateral);
+        m.placement = judge_placement(
+            world,
+            self.target,
+            self.destination,
+            s.file.operator.relation,
+            tol.placement,
+        );
+        let stop = outcome.err();
+        let target_lost =
+            world.lost().contains(&self.target) && !before.lost.contains(&self.target);
+        (m.outcome, m.outcome_detail) = verdict(
+            m,
+            Planned::Acted {
+                stop: stop.as_ref(),
+                target_lost,
+            },
+            &tol,
+        );
+        m.success = m.outcome.is_success();
+    }
+
+    /// Scores the graph, closes the recording and adds the robot side's time to the profile.
+    fn finish(mut self, m: &mut EpisodeMetrics, profile: &mut Profile) -> Result<(), String> {
+        let world = &self.backend.world;
+        let r = &mut self.remote;
+        m.timings.end = world.time();
+        profile.sim_time = world.time();
+        let t = Instant::now();
+        let report = evaluate(
+            &r.pipeline.scene_graph(),
+            &r.truth,
+            &r.pipeline.config().eval,
+        );
+        r.perception += t.elapsed().as_secs_f64();
+        m.graph = GraphScores {
+            frames: r.truth.len(),
+            node_accuracy: report.node_accuracy.value,
+            object_recall: report.object_recall.value,
+            spatial_accuracy: report.spatial_accuracy.value,
+            temporal_accuracy: report.temporal_accuracy.value,
+            id_switches: report.id_switches,
+        };
+        profile.rendering += r.rendering;
+        profile.perception += r.perception;
+        if let Some(rec) = r.recorder.take() {
+            rec.finish(world).map_err(|e| e.to_string())?;
+        }
+        if let Some(mut log) = r.step_log.take() {
+            use std::io::Write;
+            log.flush().map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
+}
+
+/// One physics step of the world with the arm, then the robot's side sees it: the one place an
+/// episode steps its world.
+fn advance(backend: &mut SimBackend, remote: &mut Remote) {
+    backend.step();
+    remote.on_step(&backend.world);
+}
+
+/// Answers one of the arm's or gripper's requests; a wait steps the world until it is over.
+fn answer(b: &mut SimBackend, remote: &mut Remote, request: ArmRequest) -> Reply {
+    match request {
+        ArmRequest::Positions => Reply::Positions(b.arm.joint_positions(&b.world)),
+        ArmRequest::Send(t) => Reply::Sent(b.send_joint_trajectory(t)),
+        ArmRequest::Stop => Reply::Done(b.stop()),
+        ArmRequest::GripperMove { width, effort } => Reply::Fingers(b.gripper_move(width, effort)),
+        ArmRequest::GripperState => Reply::Gripper(b.gripper_state()),
+        ArmRequest::WaitJoints { tolerance, timeout } => {
+            let mut w = JointWait::new(&b.world, tolerance, timeout);
+            loop {
+                if let Some(r) = w.check(&b.arm, &b.world) {
+                    break Reply::Done(r);
+                }
+                advance(b, remote);
+            }
+        }
+        ArmRequest::WaitFingers { timeout } => {
+            let mut w = FingerWait::new(&b.world, timeout);
+            loop {
+                advance(b, remote);
+                if let Some(r) = w.check(&b.arm, &b.world) {
+                    break Reply::Gripper(r);
+                }
+            }
+        }
+    }
+}
