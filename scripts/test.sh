@@ -17,6 +17,8 @@ scripts/fetch_pybullet_xarm.sh
 scripts/fetch_models.sh
 cargo fmt --all -- --check
 cargo clippy --release --workspace --all-targets -- -D warnings
+# The crate graph's promises: no physics, GPU or learned-model stack where the README says none.
+scripts/check_deps.sh
 cargo test --release --workspace
 # UFACTORY's official Python SDK (PyPI xarm-python-sdk, in .venv) drives `stovsg emulator`.
 scripts/xarm_sdk_check.sh

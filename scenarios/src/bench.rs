@@ -255,6 +255,9 @@ pub(crate) fn object_masks(
     Ok((frame, masks))
 }
 
+/// The assignment reference cases (scipy's answers to seeded cost matrices).
+const LSAP_REFERENCE: &str = include_str!("../../perception/tests/data/lsap_reference.json");
+
 /// Times the graph update for 50 objects, lifting a frame, and a 100×100 assignment.
 pub fn graph_bench(scene: &Path) -> anyhow::Result<GraphBench> {
     use rand::{RngExt, SeedableRng};
@@ -336,10 +339,17 @@ pub fn graph_bench(scene: &Path) -> anyhow::Result<GraphBench> {
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     let lift_frame_ms = median(times);
-    // Assignment: three seeded random 100×100 cost matrices, 50 solves each.
+    // Assignment on the stored 100×100 reference matrices (the ones `scripts/bench_scipy_lsap.py`
+    // times scipy on), built into the binary so the benchmark runs from anywhere.
+    let v: serde_json::Value = serde_json::from_str(LSAP_REFERENCE)?;
     let mut times = Vec::new();
-    for _ in 0..3 {
-        let cost: Vec<f64> = (0..100 * 100).map(|_| rng.random_range(0.0..1.0)).collect();
+    for c in v["cases"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(|c| c["rows"] == 100 && c["cols"] == 100)
+    {
+        let cost: Vec<f64> = serde_json::from_value(c["cost"].clone())?;
         let m = CostMatrix::new(100, 100, cost)?;
         for _ in 0..50 {
             let t = Instant::now();

@@ -529,3 +529,92 @@ fn run_with_the_xarm_backend_executes_the_plan_through_the_emulator() {
         "{err}"
     );
 }
+
+#[test]
+fn an_installed_binary_finds_its_built_in_assets_from_any_directory() {
+    // The binary copied out of the build tree (as `cargo install` does) and run from an empty
+    // folder with no STOVSG_ASSETS: the built-in suite, scenes, library and URDF come from the
+    // copy embedded in it.
+    let dir = tempfile::tempdir().unwrap();
+    let bin = dir.path().join("bin");
+    std::fs::create_dir(&bin).unwrap();
+    let exe = bin.join("stovsg");
+    std::fs::copy(env!("CARGO_BIN_EXE_stovsg"), &exe).unwrap();
+    let work = dir.path().join("work");
+    std::fs::create_dir(&work).unwrap();
+    let run = |args: &[&str]| {
+        Command::new(&exe)
+            .args(args)
+            .current_dir(&work)
+            .env_remove("STOVSG_ASSETS")
+            .env("XDG_CACHE_HOME", dir.path().join("cache"))
+            .output()
+            .expect("run the copied stovsg")
+    };
+    let o = run(&[
+        "sweep",
+        "--suite",
+        "smoke",
+        "--planners",
+        "grounded",
+        "--latencies",
+        "0.5",
+        "--seeds",
+        "1",
+        "--text-encoder",
+        "lexical",
+        "--out",
+        "s",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(summary["episodes"].as_u64().unwrap() >= 10, "{summary}");
+    assert_eq!(
+        summary["planners"]["grounded"]["episodes"],
+        summary["episodes"]
+    );
+    assert!(work.join("s/episodes.jsonl").is_file());
+    // The unpacked assets are the repository's, byte for byte.
+    let cache = std::fs::read_dir(dir.path().join("cache/stovsg"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .find(|e| e.file_name().to_string_lossy().starts_with("assets-"))
+        .expect("an unpacked assets folder")
+        .path();
+    for f in [
+        "scenarios/ci.toml",
+        "scenes/workcell.toml",
+        "robots/xarm6/xarm6.urdf",
+    ] {
+        assert_eq!(
+            std::fs::read(cache.join(f)).unwrap(),
+            std::fs::read(root().join("assets").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // Other commands' defaults come from there too; --assets and STOVSG_ASSETS override it.
+    let o = run(&["robot", "fk", "0", "0", "0", "0", "0", "0", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(&[
+        "--assets", "nowhere", "sweep", "--suite", "ci", "--out", "x",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--assets: nowhere is not a folder"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // Every suite the help names exists.
+    let o = run(&["sweep", "--help"]);
+    let help = String::from_utf8_lossy(&o.stdout).to_string();
+    for name in ["ci", "smoke"] {
+        assert!(help.contains(&format!("`{name}`")), "{help}");
+        assert!(
+            root()
+                .join(format!("assets/scenarios/{name}.toml"))
+                .is_file()
+        );
+    }
+    assert!(!help.contains("paper"), "{help}");
+}

@@ -49,7 +49,7 @@ pub(super) fn closed_loop(
     profile: &mut Profile,
     plan_out: &mut Option<Plan>,
 ) -> Result<(), String> {
-    let mut ep = Episode::new(spec, down, seed)?;
+    let mut ep = Episode::new(spec, down, up, seed)?;
     let s = &spec.scenario;
     let mut uplink = Channel::new(up.clone(), seed ^ 0x0b_1111).map_err(|e| e.to_string())?;
     let issued = s.anchors(down, up).issue;
@@ -102,9 +102,13 @@ pub(super) fn closed_loop(
 
 impl<'a> Episode<'a> {
     /// Builds the scene, the arm, the perception pipeline, the camera and the downlink.
-    fn new(spec: &'a EpisodeSpec, down: &LatencyModel, seed: u64) -> Result<Self, String> {
+    fn new(
+        spec: &'a EpisodeSpec,
+        down: &LatencyModel,
+        up: &LatencyModel,
+        seed: u64,
+    ) -> Result<Self, String> {
         let s = &spec.scenario;
-        let up = s.file.link.uplink.get_ref();
         let scene = s.build(down, up).map_err(|e| e.to_string())?;
         let sim = SimScene::new(&scene).map_err(|e| e.to_string())?;
         let (Some(arm), Some(model)) = (sim.arm, sim.model) else {
