@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use stovsg_core::InstanceId;
+use stovsg_core::recording::RecordedInstance;
 
 use crate::RgbdFrame;
 use crate::lifting::Mask;
@@ -182,6 +183,31 @@ fn morph(mask: &Mask, dilate: bool) -> Mask {
 }
 
 impl GroundTruthDetector {
+    /// The detector for the instances of a simulated scene or a recording (`instances.json`):
+    /// every object is reported under its label, bodies of other roles (the table, the robot's
+    /// links) never are.
+    pub fn for_instances(instances: &[RecordedInstance], noise: GtNoise, seed: u64) -> Self {
+        let labels = instances
+            .iter()
+            .map(|i| {
+                (
+                    i.id,
+                    InstanceLabel {
+                        label: i.label.clone(),
+                        synonyms: i.synonyms.clone(),
+                    },
+                )
+            })
+            .collect();
+        let mut d = Self::new(labels, noise, seed);
+        d.ignore = instances
+            .iter()
+            .filter(|i| !i.role.is_object())
+            .map(|i| i.id)
+            .collect();
+        d
+    }
+
     /// A detector for instances with the given labels, seeded for the episode.
     pub fn new(labels: HashMap<InstanceId, InstanceLabel>, noise: GtNoise, seed: u64) -> Self {
         Self {

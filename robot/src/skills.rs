@@ -185,8 +185,12 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     pub fn new(backend: B, model: &RobotModel, config: SkillConfig) -> Self {
         let limits = joint_limits(
             model,
-            config.joint_speed.min(std::f64::consts::PI),
-            config.joint_accel.min(20.0),
+            config
+                .joint_speed
+                .min(crate::xarm::command::MAX_JOINT_SPEED),
+            config
+                .joint_accel
+                .min(crate::xarm::command::MAX_JOINT_ACCEL),
         );
         Self {
             backend: Limited::new(backend, limits.clone()),

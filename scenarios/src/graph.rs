@@ -9,7 +9,7 @@ use serde::Serialize;
 use stovsg_perception::InstanceId;
 use stovsg_perception::config::GraphConfig;
 use stovsg_perception::detector::Detector;
-use stovsg_perception::detector::{GroundTruthDetector, InstanceLabel};
+use stovsg_perception::detector::GroundTruthDetector;
 use stovsg_perception::eval::{EvalReport, TrueFrame, evaluate};
 use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::learned::Encoders;
@@ -39,26 +39,11 @@ pub struct Built {
 pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Built> {
     let rec = RecordingReader::open(dir)?;
     let config = GraphConfig::default();
-    let labels: HashMap<InstanceId, InstanceLabel> = rec
-        .instances
-        .iter()
-        .map(|i| {
-            (
-                i.id,
-                InstanceLabel {
-                    label: i.label.clone(),
-                    synonyms: i.synonyms.clone(),
-                },
-            )
-        })
-        .collect();
-    let mut detector = GroundTruthDetector::new(labels, config.detector_noise, rec.manifest.seed);
-    detector.ignore = rec
-        .instances
-        .iter()
-        .filter(|i| !i.role.is_object())
-        .map(|i| i.id)
-        .collect();
+    let detector = GroundTruthDetector::for_instances(
+        &rec.instances,
+        config.detector_noise,
+        rec.manifest.seed,
+    );
     let detector: Box<dyn Detector> = match lvlm {
         Some(c) => Box::new(LvlmDetector::new(DescConfig::new(c.clone()))?),
         None => Box::new(detector),

@@ -19,10 +19,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use stovsg_perception::detector::{GroundTruthDetector, GtNoise, InstanceLabel};
+use stovsg_perception::detector::{GroundTruthDetector, GtNoise};
 use stovsg_perception::learned::Encoders;
 use stovsg_planner::{GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, Plan, Planner};
-use stovsg_sim::{InstanceId, SimWorld};
+use stovsg_sim::{InstanceId, RecordedInstance, SimWorld};
 
 use crate::link::LatencyModel;
 use crate::metrics::{EpisodeConfig, EpisodeMetrics, EpisodeRecord, Outcome, Profile};
@@ -210,30 +210,17 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
 /// The seeded ground-truth detector for the objects of `world` (bodies of other roles — the
 /// table, the robot's links — are never reported), with the noise model on or off.
 pub fn ground_truth_detector(world: &SimWorld, noise: bool, seed: u64) -> GroundTruthDetector {
-    let labels = world
+    let instances: Vec<RecordedInstance> = world
         .instances()
         .iter()
-        .map(|i| {
-            (
-                i.id,
-                InstanceLabel {
-                    label: i.label.clone(),
-                    synonyms: i.synonyms.clone(),
-                },
-            )
-        })
+        .map(RecordedInstance::from)
         .collect();
-    let mut d = GroundTruthDetector::new(
-        labels,
-        if noise {
-            GtNoise::default()
-        } else {
-            GtNoise::off()
-        },
-        seed,
-    );
-    d.ignore = not_objects(world);
-    d
+    let noise = if noise {
+        GtNoise::default()
+    } else {
+        GtNoise::off()
+    };
+    GroundTruthDetector::for_instances(&instances, noise, seed)
 }
 
 /// The bodies that are not scene-graph objects (the table, the robot's links), by their role.
