@@ -563,6 +563,8 @@ pub fn run(
             })
             .collect()
     });
+    // Each worker's renderer goes now, not in a thread-local destructor racing the process's exit.
+    pool.broadcast(|_| crate::episode::release_renderer());
     let mut total = Profile::default();
     for o in &outcomes {
         total.add(&o.profile);

@@ -33,6 +33,8 @@ mod judge;
 mod remote;
 mod run;
 
+pub use remote::release_renderer;
+
 /// Points kept per graph node in an episode (fewer than the default: an episode's graph holds
 /// hundreds of frames).
 pub const NODE_POINTS: usize = 32;

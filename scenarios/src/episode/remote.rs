@@ -18,6 +18,13 @@ thread_local! {
     static RENDERER: RefCell<Option<Renderer>> = const { RefCell::new(None) };
 }
 
+/// Drops this thread's renderer, if it has one. Call on every worker thread before the threads
+/// go away: a renderer dropped by a thread-local destructor while the process exits races the
+/// graphics driver's own teardown.
+pub fn release_renderer() {
+    drop(RENDERER.with(|r| r.borrow_mut().take()));
+}
+
 /// This thread's renderer (made for `intrinsics` the first time), cleared of the last episode's
 /// geometry.
 pub(super) fn take_renderer(intrinsics: stovsg_perception::Intrinsics) -> Result<Renderer, String> {
