@@ -78,6 +78,40 @@ pub trait Detector: Send {
     fn name(&self) -> &str;
     /// The detections of one frame.
     fn detect(&mut self, frame: &RgbdFrame) -> Result<Vec<Detection>, DetectError>;
+    /// The labels it reports with the other words that mean each (its class vocabulary), for
+    /// the planners to match a referent against; empty when it has none (an open-vocabulary
+    /// model names what it sees).
+    fn vocabulary(&self) -> Aliases {
+        Aliases::new()
+    }
+}
+
+/// Label → the other words that mean it (synonyms), sorted and without duplicates.
+pub type Aliases = std::collections::BTreeMap<String, Vec<String>>;
+
+/// The aliases of labels from their synonyms: a synonym is an alias only when it names one label
+/// (a word several labels list, like "fruit" or "tool", says what kind of thing, not which) and
+/// is not itself a label.
+pub fn aliases<'a>(labels: impl IntoIterator<Item = (&'a str, &'a [String])>) -> Aliases {
+    let mut a = Aliases::new();
+    for (label, synonyms) in labels {
+        a.entry(label.to_string())
+            .or_default()
+            .extend(synonyms.iter().cloned());
+    }
+    let mut count: std::collections::BTreeMap<String, usize> = Default::default();
+    for words in a.values_mut() {
+        words.sort();
+        words.dedup();
+        for w in words.iter() {
+            *count.entry(w.clone()).or_default() += 1;
+        }
+    }
+    let labels: Vec<String> = a.keys().cloned().collect();
+    for words in a.values_mut() {
+        words.retain(|w| count[w] == 1 && !labels.contains(w));
+    }
+    a
 }
 
 /// What the ground-truth detector knows about an instance.
@@ -240,6 +274,14 @@ impl GroundTruthDetector {
 impl Detector for GroundTruthDetector {
     fn name(&self) -> &str {
         "ground-truth"
+    }
+
+    fn vocabulary(&self) -> Aliases {
+        aliases(
+            self.labels
+                .values()
+                .map(|l| (l.label.as_str(), l.synonyms.as_slice())),
+        )
     }
 
     fn detect(&mut self, frame: &RgbdFrame) -> Result<Vec<Detection>, DetectError> {

@@ -4,6 +4,7 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use crate::detector::Aliases;
 use crate::frame_graph::{FrameGraph, Node};
 use crate::tracking::{TemporalEdge, TrackId, TrackerConfig};
 
@@ -16,6 +17,9 @@ pub struct SceneGraph {
     /// The tracker settings (the defaults for graphs saved without them).
     #[serde(default)]
     pub tracker: TrackerConfig,
+    /// The detector's class vocabulary: each label with the other words that mean it.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub aliases: Aliases,
 }
 
 /// One observation of a track.
@@ -31,6 +35,64 @@ pub struct HistoryEntry {
     pub label: String,
 }
 
+/// How much two boxes may stick out of each other and still be views of the same place (m):
+/// above the extent noise of a lifted box, below any move worth reporting.
+pub const VIEW_CONTAIN_TOL: f32 = 0.02;
+/// Share of a track's largest box volume at which a view counts as full (not clipped).
+pub const FULL_VIEW_SHARE: f32 = 0.8;
+
+/// A track's current state as [`SceneGraph::current_view`] finds it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurrentView {
+    /// The node to act on (a copy; completed when the source says so).
+    pub node: Node,
+    /// Where it came from.
+    pub source: ViewSource,
+}
+
+/// Which view a [`CurrentView`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ViewSource {
+    /// The latest view, full.
+    Latest,
+    /// An earlier full view of the same place (the latest ones are clipped).
+    Earlier {
+        /// Its frame.
+        frame: u64,
+    },
+    /// The latest, clipped view with the full size from an earlier frame.
+    Completed {
+        /// The frame of the full size.
+        size_from: u64,
+    },
+}
+
+impl std::fmt::Display for ViewSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ViewSource::Latest => write!(f, "its latest view"),
+            ViewSource::Earlier { frame } => {
+                write!(f, "its full view in frame {frame} (later views clipped)")
+            }
+            ViewSource::Completed { size_from } => write!(
+                f,
+                "its latest view, completed with its full size from frame {size_from}"
+            ),
+        }
+    }
+}
+
+/// Whether one box holds the other within [`VIEW_CONTAIN_TOL`] (views of the same place).
+fn consistent(a: &Node, b: &Node) -> bool {
+    let inside = |x: &Node, y: &Node| {
+        let (xl, xh) = (x.centroid - x.size / 2.0, x.centroid + x.size / 2.0);
+        let (yl, yh) = (y.centroid - y.size / 2.0, y.centroid + y.size / 2.0);
+        (xl - (yl - Vec3::splat(VIEW_CONTAIN_TOL))).min_element() >= 0.0
+            && ((yh + Vec3::splat(VIEW_CONTAIN_TOL)) - xh).min_element() >= 0.0
+    };
+    inside(a, b) || inside(b, a)
+}
+
 impl SceneGraph {
     /// A graph from frame graphs (in capture order) built with the default tracker settings.
     pub fn new(frames: Vec<FrameGraph>) -> Self {
@@ -39,7 +101,20 @@ impl SceneGraph {
 
     /// A graph from frame graphs built with the tracker settings `tracker`.
     pub fn with_tracker(frames: Vec<FrameGraph>, tracker: TrackerConfig) -> Self {
-        Self { frames, tracker }
+        Self {
+            frames,
+            tracker,
+            aliases: Aliases::new(),
+        }
+    }
+
+    /// The words that mean `label` (itself first, then its aliases).
+    pub fn words_for<'a>(&'a self, label: &'a str) -> Vec<&'a str> {
+        let mut w = vec![label];
+        if let Some(a) = self.aliases.get(label) {
+            w.extend(a.iter().map(String::as_str));
+        }
+        w
     }
 
     /// Displacement (m) below which a track counts as having stayed put: the tracker's moved
@@ -100,28 +175,74 @@ impl SceneGraph {
         counts.into_iter().find(|(_, c)| *c == best).map(|(l, _)| l)
     }
 
-    /// The clearest recent view of a track: among its observations since it last moved (centroid
-    /// within `still` m of the latest), the one with the largest image box. When an occluder
-    /// slides in front of an object, its last views are partial (a clipped box, a shifted
-    /// centroid); this returns the full view from before, at the same place.
-    pub fn clearest_recent(&self, track: TrackId, still: f32) -> Option<&Node> {
-        let mut nodes = self
+    /// Where a track is now and how big it is, from its views rather than from a radius: the
+    /// newest full view among those consistent with its latest one, or the latest view completed
+    /// with the track's full size.
+    ///
+    /// - Two views are *consistent* (the object did not move between them) when one's box holds
+    ///   the other's, within [`VIEW_CONTAIN_TOL`]: a view clipped by an occluder (from the
+    ///   bottom, as by a box standing in front, or from a side, as by a board) lies inside the full
+    ///   view of the same place, while a moved object's box does not.
+    /// - A view is *full* when its box volume is at least [`FULL_VIEW_SHARE`] of the largest the
+    ///   track ever showed.
+    /// - Walking back from the latest view over consistent ones, the newest full view is taken: for
+    ///   an object occluded in place, its last full view; for a visible object, drifting or not,
+    ///   its latest view (never an older one behind it).
+    /// - When no consistent view is full (the object moved, then was clipped), the latest view is
+    ///   completed: the track's full size, the latest footprint centre, and the latest top (a view
+    ///   clipped from the bottom keeps its top).
+    pub fn current_view(&self, track: TrackId) -> Option<CurrentView> {
+        let views: Vec<(u64, &Node)> = self
             .frames
             .iter()
             .rev()
-            .filter_map(|g| g.nodes.iter().find(|n| n.track == track));
-        let latest = nodes.next()?;
-        let area = |n: &Node| {
-            let [u0, v0, u1, v1] = n.bbox;
-            (u1.saturating_sub(u0) as u64 + 1) * (v1.saturating_sub(v0) as u64 + 1)
-        };
-        let mut best = latest;
-        for n in nodes.take_while(|n| n.centroid.distance(latest.centroid) <= still) {
-            if area(n) > area(best) {
-                best = n;
+            .filter_map(|g| {
+                g.nodes
+                    .iter()
+                    .find(|n| n.track == track)
+                    .map(|n| (g.frame, n))
+            })
+            .collect();
+        let (latest_frame, latest) = *views.first()?;
+        let volume = |n: &Node| n.size.x * n.size.y * n.size.z;
+        let largest = views
+            .iter()
+            .max_by(|a, b| volume(a.1).total_cmp(&volume(b.1)))
+            .map(|v| v.1)?;
+        let full = |n: &Node| volume(n) >= FULL_VIEW_SHARE * volume(largest);
+        for &(frame, n) in views.iter().take_while(|(_, n)| consistent(n, latest)) {
+            if full(n) {
+                let source = if frame == latest_frame {
+                    ViewSource::Latest
+                } else {
+                    ViewSource::Earlier { frame }
+                };
+                return Some(CurrentView {
+                    node: n.clone(),
+                    source,
+                });
             }
         }
-        Some(best)
+        // Moved and clipped: the latest place with the full size.
+        let mut node = latest.clone();
+        let top = latest.centroid.z + latest.size.z / 2.0;
+        node.size = largest.size;
+        node.centroid.z = top - largest.size.z / 2.0;
+        node.footprint = latest.footprint.map(|mut f| {
+            if let Some(full) = largest.footprint {
+                f.extents = full.extents;
+            }
+            f
+        });
+        Some(CurrentView {
+            node,
+            source: ViewSource::Completed {
+                size_from: views
+                    .iter()
+                    .find(|v| std::ptr::eq(v.1, largest))
+                    .map_or(latest_frame, |v| v.0),
+            },
+        })
     }
 
     /// The latest node of a track (its current state; possibly from before an occlusion) and

@@ -150,7 +150,9 @@ impl Pipeline {
 
     /// The spatio-temporal graph so far, with the tracker settings it was built with.
     pub fn scene_graph(&self) -> SceneGraph {
-        SceneGraph::with_tracker(self.graphs.clone(), self.config.tracker)
+        let mut g = SceneGraph::with_tracker(self.graphs.clone(), self.config.tracker);
+        g.aliases = self.detector.vocabulary();
+        g
     }
 
     /// The frame graphs so far.

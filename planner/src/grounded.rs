@@ -210,31 +210,127 @@ fn find_marker(text: &str, marker: &str) -> Option<usize> {
 /// Embeddings of the words a plan compares.
 type Vocab = HashMap<String, Vec<f32>>;
 
+/// When a referent's class matches a label: the text encoder's cosine between the referent's
+/// class word and the label or one of its aliases must reach `floor`, and beat every other label
+/// in the frame by `margin` (unless it is an [`EXACT`] match). Below either, the planner abstains
+/// instead of grounding on another class.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClassThresholds {
+    /// Smallest similarity of a match.
+    pub floor: f64,
+    /// Smallest lead of the best label over the runner-up.
+    pub margin: f64,
+}
+
+/// A similarity this high is the word itself (or one of its aliases): no margin is asked.
+pub const EXACT: f64 = 0.98;
+
+impl ClassThresholds {
+    /// The thresholds measured for a text encoder by `stovsg bench encoders` (BENCHMARKS.md,
+    /// "Class matching"): the lexical hashing encoder and all-MiniLM-L6-v2; another encoder
+    /// gets MiniLM's, the stricter.
+    pub fn calibrated(encoder: &str) -> Self {
+        if encoder.starts_with("lexical") {
+            LEXICAL_THRESHOLDS
+        } else {
+            MINILM_THRESHOLDS
+        }
+    }
+}
+
+/// Measured for the lexical encoder (see [`ClassThresholds::calibrated`]).
+pub const LEXICAL_THRESHOLDS: ClassThresholds = ClassThresholds {
+    floor: 0.62,
+    margin: 0.05,
+};
+/// Measured for all-MiniLM-L6-v2 (see [`ClassThresholds::calibrated`]).
+pub const MINILM_THRESHOLDS: ClassThresholds = ClassThresholds {
+    floor: 0.60,
+    margin: 0.05,
+};
+
+/// What a referent's class word picks among labels.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ClassDecision {
+    /// This label.
+    Match(String),
+    /// No label reaches the floor; the closest and its similarity.
+    NotFound(Option<(String, f64)>),
+    /// Two labels match about as well.
+    Ambiguous((String, f64), (String, f64)),
+}
+
+impl ClassThresholds {
+    /// The decision on labels ranked best first by similarity (one entry per label).
+    pub fn decide(&self, ranked: &[(String, f64)]) -> ClassDecision {
+        match ranked {
+            [] => ClassDecision::NotFound(None),
+            [(label, best), ..] if *best < self.floor => {
+                ClassDecision::NotFound(Some((label.clone(), *best)))
+            }
+            [(label, best), (other, next), ..] if *best < EXACT && best - next < self.margin => {
+                ClassDecision::Ambiguous((label.clone(), *best), (other.clone(), *next))
+            }
+            [(label, _), ..] => ClassDecision::Match(label.clone()),
+        }
+    }
+}
+
+/// The labels of `aliases` ranked by how well `class` names each (the best cosine over the
+/// label and its aliases with `text`), best first: how the planner scores classes, for
+/// calibrating [`ClassThresholds`].
+pub fn rank_classes(
+    text: &dyn TextEncoder,
+    class: &str,
+    aliases: &stovsg_perception::detector::Aliases,
+) -> Result<Vec<(String, f64)>, EncodeError> {
+    let c = text.encode(class)?;
+    let mut ranked = Vec::new();
+    for (label, words) in aliases {
+        let mut best = cosine(&c, &text.encode(label)?);
+        for w in words {
+            best = best.max(cosine(&c, &text.encode(w)?));
+        }
+        ranked.push((label.clone(), best));
+    }
+    ranked.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    Ok(ranked)
+}
+
+/// How well `class` names `label`: the best cosine over the label and its aliases.
+fn label_score(class: &str, label: &str, graph: &SceneGraph, vocab: &Vocab) -> f64 {
+    let Some(c) = vocab.get(class) else {
+        return 0.0;
+    };
+    graph
+        .words_for(label)
+        .into_iter()
+        .filter_map(|w| vocab.get(w))
+        .map(|v| cosine(c, v))
+        .fold(0.0, f64::max)
+}
+
 /// The deterministic grounded planner.
 pub struct GroundedPlanner {
     /// Grounding mode.
     pub mode: Mode,
     text: Box<dyn TextEncoder>,
-    /// Smallest class similarity for a candidate.
-    pub min_similarity: f64,
+    /// When a class matches (the text encoder's calibrated thresholds by default).
+    pub classes: ClassThresholds,
 }
 
 impl GroundedPlanner {
     /// A planner in `mode` with the default lexical text encoder.
     pub fn new(mode: Mode) -> Self {
-        Self {
-            mode,
-            text: Box::new(LexicalEncoder::default()),
-            min_similarity: 0.35,
-        }
+        Self::with_encoder(mode, Box::new(LexicalEncoder::default()))
     }
 
     /// A planner with another text encoder (e.g. a learned one).
     pub fn with_encoder(mode: Mode, text: Box<dyn TextEncoder>) -> Self {
         Self {
             mode,
+            classes: ClassThresholds::calibrated(text.name()),
             text,
-            min_similarity: 0.35,
         }
     }
 
@@ -268,6 +364,10 @@ impl GroundedPlanner {
         tracks.sort();
         tracks.dedup();
         words.extend(tracks.into_iter().filter_map(|t| graph.track_label(t)));
+        let labels = words.clone();
+        for l in &labels {
+            words.extend(graph.words_for(l).into_iter().map(str::to_string));
+        }
         words.sort();
         words.dedup();
         words
@@ -291,11 +391,52 @@ impl GroundedPlanner {
         if r.class.is_empty() {
             return (1.0, label);
         }
-        let score = match (vocab.get(&r.class), vocab.get(&label)) {
-            (Some(a), Some(b)) => cosine(a, b),
-            _ => 0.0,
-        };
-        (score, label)
+        (label_score(&r.class, &label, graph, vocab), label)
+    }
+
+    /// Whether the class of `r` picks one label among those of `frame`: `Ok` when the best label
+    /// clears the floor and leads by the margin, else the abstention saying why.
+    fn class_verdict(
+        &self,
+        r: &Referent,
+        phrase: &str,
+        frame: &FrameGraph,
+        graph: &SceneGraph,
+        vocab: &Vocab,
+    ) -> Result<(), Abstention> {
+        if r.class.is_empty() {
+            return Ok(());
+        }
+        let mut scores: Vec<(f64, String)> = frame
+            .nodes
+            .iter()
+            .map(|n| self.class_score(r, n, graph, vocab))
+            .collect();
+        scores.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        scores.dedup_by(|a, b| a.1 == b.1);
+        let ranked: Vec<(String, f64)> = scores.into_iter().map(|(s, l)| (l, s)).collect();
+        let t = self.classes;
+        match t.decide(&ranked) {
+            ClassDecision::Match(_) => Ok(()),
+            ClassDecision::NotFound(None) => Err(Abstention {
+                reason: AbstainReason::NotFound,
+                detail: format!("nothing in frame {} to match `{phrase}`", frame.frame),
+            }),
+            ClassDecision::NotFound(Some((label, best))) => Err(Abstention {
+                reason: AbstainReason::NotFound,
+                detail: format!(
+                    "nothing in frame {} matches `{phrase}`: the closest is `{label}` (similarity {best:.2}, floor {:.2})",
+                    frame.frame, t.floor
+                ),
+            }),
+            ClassDecision::Ambiguous((label, best), (other, next)) => Err(Abstention {
+                reason: AbstainReason::Ambiguous,
+                detail: format!(
+                    "`{phrase}` matches `{label}` ({best:.2}) and `{other}` ({next:.2}) about as well (margin {:.2})",
+                    t.margin
+                ),
+            }),
+        }
     }
 
     /// The node of `frame` that `r` refers to among those whose class scores at least `floor`
@@ -319,6 +460,10 @@ impl GroundedPlanner {
             })
             .filter(|(_, s, _)| *s >= floor)
             .collect();
+        // Only the best-matching class (or exact matches): a colour, size or landmark that rules
+        // it out does not make another class the referent.
+        let best = cands.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
+        cands.retain(|c| c.1 >= best - 1e-9 || c.1 >= EXACT);
         if let Some(c) = r.colour {
             cands.retain(|(n, _, _)| node_colour(n).is_some_and(|nc| colour_name(nc) == c));
         }
@@ -335,7 +480,7 @@ impl GroundedPlanner {
         }
         let mut why = String::new();
         if let Some((rel, lm)) = &r.landmark {
-            let landmark = self.ground(lm, frame, graph, vocab, self.min_similarity, &[])?;
+            let landmark = self.ground(lm, frame, graph, vocab, self.classes.floor, &[])?;
             let l = landmark.node;
             cands.retain(|(n, _, _)| {
                 n.track != l.track
@@ -390,7 +535,7 @@ impl GroundedPlanner {
         graph: &'a SceneGraph,
         vocab: &Vocab,
     ) -> Option<Match<'a>> {
-        let floor = self.min_similarity;
+        let floor = self.classes.floor;
         if let Some(m) = self.ground(r, frame, graph, vocab, floor, &[]) {
             return Some(m);
         }
@@ -422,15 +567,20 @@ impl GroundedPlanner {
         vocab: &Vocab,
         received_at: f64,
     ) -> Result<Match<'a>, Abstention> {
-        let m = self
-            .ground_around(r, frame, graph, vocab)
-            .ok_or_else(|| Abstention {
+        let Some(m) = self.ground_around(r, frame, graph, vocab) else {
+            self.class_verdict(r, phrase, frame, graph, vocab)?;
+            return Err(Abstention {
                 reason: AbstainReason::NotFound,
                 detail: format!(
-                    "nothing in frame {} matches `{phrase}` (class similarity floor {:.2})",
-                    frame.frame, self.min_similarity
+                    "nothing in frame {} matches `{phrase}` as described",
+                    frame.frame
                 ),
-            })?;
+            });
+        };
+        // The class must stand out where it was found, not merely clear the floor.
+        if let Some(found) = graph.frames.iter().find(|g| g.frame == m.frame) {
+            self.class_verdict(r, phrase, found, graph, vocab)?;
+        }
         if self.mode != Mode::LatencyAware || !graph.gone_by(m.node.track, received_at, GONE_FRAMES)
         {
             return Ok(m);
@@ -442,7 +592,7 @@ impl GroundedPlanner {
         let newest = graph
             .captured_by(received_at)
             .filter(|g| g.frame != m.frame);
-        let floor = (m.score - SUBSTITUTE_MARGIN).max(self.min_similarity);
+        let floor = (m.score - SUBSTITUTE_MARGIN).max(self.classes.floor);
         match newest.and_then(|g| self.ground(r, g, graph, vocab, floor, &[m.node.track])) {
             Some(mut sub) => {
                 sub.why = format!("{gone}; in its stead {}", sub.why);
@@ -474,17 +624,21 @@ impl GroundedPlanner {
         }
     }
 
-    /// The state to act on: latency-aware follows the track to its latest place, taken from the
-    /// clearest view of it there (see [`SceneGraph::clearest_recent`]).
-    fn act_on<'a>(&self, graph: &'a SceneGraph, n: &'a Node) -> &'a Node {
+    /// The state to act on, and how it was found: latency-aware follows the track to where it
+    /// is now, from its views there (see [`SceneGraph::current_view`]); naive acts on the node it
+    /// grounded.
+    fn act_on(&self, graph: &SceneGraph, n: &Node) -> (Node, String) {
         match self.mode {
-            Mode::LatencyAware => graph.clearest_recent(n.track, graph.still()).unwrap_or(n),
-            Mode::Naive => n,
+            Mode::LatencyAware => match graph.current_view(n.track) {
+                Some(v) => (v.node, format!("; acting on {}", v.source)),
+                None => (n.clone(), String::new()),
+            },
+            Mode::Naive => (n.clone(), String::new()),
         }
     }
 
     /// Plans `instruction` issued at `issued_at` and received at `received_at`: a plan, or an
-    /// abstention when no class in the graph matches above [`Self::min_similarity`] or
+    /// abstention when no class in the graph matches by [`Self::classes`] or
     /// (latency-aware) the referent is gone by the command's arrival with nothing of its class in
     /// its stead.
     pub fn plan(
@@ -576,7 +730,7 @@ impl GroundedPlanner {
             Ok(m) => m,
             Err(a) => return Ok(Decision::Abstain(a)),
         };
-        let target = self.act_on(graph, pick.node);
+        let (target, view) = self.act_on(graph, pick.node);
         let mut actions = vec![Action::Pick {
             target: pick.node.track,
             centroid: target.centroid,
@@ -587,14 +741,17 @@ impl GroundedPlanner {
             phrase: pick_phrase,
             track: pick.node.track,
             frame: pick.frame,
-            why: format!("{} in frame {} ({:?})", pick.why, pick.frame, self.mode),
+            why: format!(
+                "{} in frame {} ({:?}){view}",
+                pick.why, pick.frame, self.mode
+            ),
         }];
         if let Some((phrase, r, relation)) = dest {
             let m = match self.ground_for_action(&r, &phrase, frame, graph, &vocab, received_at) {
                 Ok(m) => m,
                 Err(a) => return Ok(Decision::Abstain(a)),
             };
-            let d = self.act_on(graph, m.node);
+            let (d, view) = self.act_on(graph, m.node);
             actions.push(Action::Place {
                 destination: Destination::Object {
                     track: m.node.track,
@@ -607,7 +764,7 @@ impl GroundedPlanner {
                 phrase,
                 track: m.node.track,
                 frame: m.frame,
-                why: format!("{} in frame {} ({:?})", m.why, m.frame, self.mode),
+                why: format!("{} in frame {} ({:?}){view}", m.why, m.frame, self.mode),
             });
         }
         Ok(Decision::Act(Plan {

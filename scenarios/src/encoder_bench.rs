@@ -153,3 +153,114 @@ pub fn visual_report(enc: &dyn VisualEncoder, scene: &Path) -> anyhow::Result<Vi
         masks: masks.len(),
     })
 }
+
+/// Paraphrases written for the class-matching calibration, held out from the library (neither a
+/// label nor a listed synonym), each with the label it means.
+pub const PARAPHRASES: &[(&str, &str)] = &[
+    ("something to drink coffee from", "mug"),
+    ("a sour yellow fruit", "lemon"),
+    ("a long yellow fruit", "banana"),
+    ("a tool for driving nails", "hammer"),
+    ("a serving platter", "tray"),
+    ("a teacup", "mug"),
+    ("a red fruit", "apple"),
+    ("a kitchen sponge", "sponge"),
+    ("a beer can", "can"),
+    ("a plastic bottle", "bottle"),
+    ("a soup bowl", "bowl"),
+    ("a wooden block", "block"),
+    ("a telephone", "phone"),
+    ("a felt-tip marker", "marker"),
+    ("a mandarin", "orange"),
+];
+
+/// How one text encoder's class matching does at the planner's thresholds: every label of the
+/// library asked for while absent (it must not match another label) and every paraphrase asked
+/// for with the whole library present (it must match its label).
+#[derive(Clone, Debug, Serialize)]
+pub struct ClassCalibration {
+    /// Encoder name.
+    pub encoder: String,
+    /// The thresholds in force for it.
+    pub floor: f64,
+    /// The margin in force.
+    pub margin: f64,
+    /// Absent referents: (query, the best other label, its similarity, the decision).
+    pub absent: Vec<(String, String, f64, String)>,
+    /// Paraphrases: (query, intended, the best label, its similarity, the decision).
+    pub paraphrases: Vec<(String, String, String, f64, String)>,
+    /// Absent referents that matched a label anyway.
+    pub false_matches: usize,
+    /// Paraphrases that did not match their label.
+    pub misses: usize,
+    /// The highest similarity of an absent referent to another label.
+    pub absent_max: f64,
+    /// The lowest similarity of a paraphrase to its label.
+    pub paraphrase_min: f64,
+}
+
+fn decision_name(d: &stovsg_planner::ClassDecision) -> String {
+    match d {
+        stovsg_planner::ClassDecision::Match(l) => format!("match {l}"),
+        stovsg_planner::ClassDecision::NotFound(_) => "not found".into(),
+        stovsg_planner::ClassDecision::Ambiguous(..) => "ambiguous".into(),
+    }
+}
+
+/// The class-matching calibration of `enc` on the library at `path` (labels with their
+/// synonyms as aliases, as the ground-truth detector reports them).
+pub fn class_calibration(enc: &dyn TextEncoder, path: &Path) -> anyhow::Result<ClassCalibration> {
+    use stovsg_planner::grounded::rank_classes;
+    let mut lib = stovsg_sim::library::ObjectLibrary::new();
+    lib.load(path)?;
+    let all = stovsg_perception::detector::aliases(
+        lib.iter()
+            .map(|k| (k.label.as_str(), k.synonyms.as_slice())),
+    );
+    let t = stovsg_planner::ClassThresholds::calibrated(enc.name());
+    let cached = stovsg_perception::learned::CachedText::new(enc);
+    let mut absent = Vec::new();
+    for (label, words) in &all {
+        // The library without this label.
+        let others: stovsg_perception::detector::Aliases = all
+            .iter()
+            .filter(|(l, _)| *l != label)
+            .map(|(l, a)| (l.clone(), a.clone()))
+            .collect();
+        for q in std::iter::once(label).chain(words) {
+            let ranked = rank_classes(&cached, q, &others)?;
+            let (best, score) = ranked.first().cloned().unwrap_or_default();
+            absent.push((q.clone(), best, score, decision_name(&t.decide(&ranked))));
+        }
+    }
+    let mut paraphrases = Vec::new();
+    for (q, intended) in PARAPHRASES {
+        let ranked = rank_classes(&cached, q, &all)?;
+        let score = ranked
+            .iter()
+            .find(|(l, _)| l == intended)
+            .map_or(0.0, |x| x.1);
+        let best = ranked.first().map(|x| x.0.clone()).unwrap_or_default();
+        paraphrases.push((
+            q.to_string(),
+            intended.to_string(),
+            best,
+            score,
+            decision_name(&t.decide(&ranked)),
+        ));
+    }
+    Ok(ClassCalibration {
+        encoder: enc.name().to_string(),
+        floor: t.floor,
+        margin: t.margin,
+        false_matches: absent.iter().filter(|a| a.3.starts_with("match")).count(),
+        misses: paraphrases
+            .iter()
+            .filter(|p| p.4 != format!("match {}", p.1))
+            .count(),
+        absent_max: absent.iter().map(|a| a.2).fold(0.0, f64::max),
+        paraphrase_min: paraphrases.iter().map(|p| p.3).fold(1.0, f64::min),
+        absent,
+        paraphrases,
+    })
+}

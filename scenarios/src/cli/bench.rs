@@ -295,10 +295,16 @@ fn encoders(scene: PathBuf, json: bool, g: &Globals) -> Result<()> {
     use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
     use stovsg_perception::learned::{SentenceEncoder, models_dir};
     use stovsg_scenarios::encoder_bench as eb;
-    let labels = eb::library_labels(&assets_root()?.join("objects/everyday.toml"))?;
-    let mut text = vec![eb::text_report(&LexicalEncoder::default(), &labels)?];
+    let library = assets_root()?.join("objects/everyday.toml");
+    let labels = eb::library_labels(&library)?;
+    let lexical = LexicalEncoder::default();
+    let mut text = vec![eb::text_report(&lexical, &labels)?];
+    let mut classes = vec![eb::class_calibration(&lexical, &library)?];
     match SentenceEncoder::load(&models_dir().join("all-MiniLM-L6-v2")) {
-        Ok(m) => text.push(eb::text_report(&m, &labels)?),
+        Ok(m) => {
+            text.push(eb::text_report(&m, &labels)?);
+            classes.push(eb::class_calibration(&m, &library)?);
+        }
         Err(e) => tracing::warn!("MiniLM not benchmarked: {e}"),
     }
     let mut visual = vec![eb::visual_report(&ColourHistogram::default(), &scene)?];
@@ -306,8 +312,31 @@ fn encoders(scene: PathBuf, json: bool, g: &Globals) -> Result<()> {
         visual.push(eb::visual_report(g.encoders()?.visual.as_ref(), &scene)?);
     }
     if json {
-        outln!("{}", serde_json::json!({"text": text, "visual": visual}));
+        outln!(
+            "{}",
+            serde_json::json!({"text": text, "classes": classes, "visual": visual})
+        );
         return Ok(());
+    }
+    for c in &classes {
+        outln!(
+            "{}: class matching at floor {:.2}, margin {:.2}: {} of {} absent referents matched another label (highest similarity {:.2}); {} of {} paraphrases missed (lowest similarity to their label {:.2})",
+            c.encoder,
+            c.floor,
+            c.margin,
+            c.false_matches,
+            c.absent.len(),
+            c.absent_max,
+            c.misses,
+            c.paraphrases.len(),
+            c.paraphrase_min
+        );
+        for (q, best, s, d) in c.absent.iter().filter(|a| a.2 >= c.floor - 0.1) {
+            outln!("  absent {q:?}: closest `{best}` {s:.2} -> {d}");
+        }
+        for (q, want, best, s, d) in &c.paraphrases {
+            outln!("  {q:?} ({want}): {s:.2}, best `{best}` -> {d}");
+        }
     }
     for r in &text {
         outln!(
