@@ -38,8 +38,9 @@ pub struct HistoryEntry {
 /// How much two boxes may stick out of each other and still be views of the same place (m):
 /// above the extent noise of a lifted box, below any move worth reporting.
 pub const VIEW_CONTAIN_TOL: f32 = 0.02;
-/// Share of a track's largest box volume at which a view counts as full (not clipped).
-pub const FULL_VIEW_SHARE: f32 = 0.8;
+/// Share of a track's full box volume (the 80th percentile of its views') at which a view counts
+/// as full, not clipped: above the volume noise of a lifted box (about ±10 %).
+pub const FULL_VIEW_SHARE: f32 = 0.9;
 
 /// A track's current state as [`SceneGraph::current_view`] finds it.
 #[derive(Clone, Debug, PartialEq)]
@@ -183,14 +184,15 @@ impl SceneGraph {
     ///   the other's, within [`VIEW_CONTAIN_TOL`]: a view clipped by an occluder (from the
     ///   bottom, as by a box standing in front, or from a side, as by a board) lies inside the full
     ///   view of the same place, while a moved object's box does not.
-    /// - A view is *full* when its box volume is at least [`FULL_VIEW_SHARE`] of the largest the
-    ///   track ever showed.
-    /// - Walking back from the latest view over consistent ones, the newest full view is taken: for
-    ///   an object occluded in place, its last full view; for a visible object, drifting or not,
-    ///   its latest view (never an older one behind it).
-    /// - When no consistent view is full (the object moved, then was clipped), the latest view is
-    ///   completed: the track's full size, the latest footprint centre, and the latest top (a view
-    ///   clipped from the bottom keeps its top).
+    /// - A view is *full* when its box volume is at least [`FULL_VIEW_SHARE`] of the track's full
+    ///   volume (the 80th percentile of its views').
+    /// - The newest full view is taken if it is consistent with the latest view: for an object
+    ///   occluded in place, its last full view (clipped views in between, whatever side they are
+    ///   clipped from, are passed over); for a visible object, drifting or not, its latest view
+    ///   (never an older one behind it).
+    /// - When the newest full view is not consistent with the latest (the object moved, then was
+    ///   clipped), the latest view is completed: the track's full size, the latest footprint
+    ///   centre, and the latest top (a view clipped from the bottom keeps its top).
     pub fn current_view(&self, track: TrackId) -> Option<CurrentView> {
         let views: Vec<(u64, &Node)> = self
             .frames
@@ -209,19 +211,25 @@ impl SceneGraph {
             .iter()
             .max_by(|a, b| volume(a.1).total_cmp(&volume(b.1)))
             .map(|v| v.1)?;
-        let full = |n: &Node| volume(n) >= FULL_VIEW_SHARE * volume(largest);
-        for &(frame, n) in views.iter().take_while(|(_, n)| consistent(n, latest)) {
-            if full(n) {
-                let source = if frame == latest_frame {
-                    ViewSource::Latest
-                } else {
-                    ViewSource::Earlier { frame }
-                };
-                return Some(CurrentView {
-                    node: n.clone(),
-                    source,
-                });
+        // The track's full volume, robust to one oversized view: the 80th percentile.
+        let mut volumes: Vec<f32> = views.iter().map(|v| volume(v.1)).collect();
+        volumes.sort_by(f32::total_cmp);
+        let reference = volumes[(volumes.len() - 1) * 4 / 5];
+        let full = |n: &Node| volume(n) >= FULL_VIEW_SHARE * reference;
+        for &(frame, n) in views.iter().filter(|(_, n)| full(n)) {
+            if !consistent(n, latest) {
+                // Its newest full view is elsewhere: it moved since.
+                break;
             }
+            let source = if frame == latest_frame {
+                ViewSource::Latest
+            } else {
+                ViewSource::Earlier { frame }
+            };
+            return Some(CurrentView {
+                node: n.clone(),
+                source,
+            });
         }
         // Moved and clipped: the latest place with the full size.
         let mut node = latest.clone();
@@ -397,5 +405,58 @@ mod tests {
         assert!(!SceneGraph::new(frames).gone_by(TrackId(1), 1.0, 1));
         // A track never classified is not gone either.
         assert!(!g.gone_by(TrackId(7), 1.0, 1));
+    }
+
+    /// A can (6.6 cm across, 12.2 cm tall) at `x`, seen down to `bottom` (clipped from below).
+    fn can(frame_no: u64, x: f32, bottom: f32) -> FrameGraph {
+        let (top, half) = (0.122f32, 0.033f32);
+        let mut n = node(1, x, frame_no as f64 * 0.1);
+        n.centroid = Vec3::new(x, 0.0, (top + bottom) / 2.0);
+        n.size = Vec3::new(2.0 * half, 2.0 * half, top - bottom);
+        frame(frame_no, frame_no as f64 * 0.1, 0.0, vec![n], vec![])
+    }
+
+    #[test]
+    fn the_current_view_follows_the_object_not_a_radius() {
+        // A box slid in front hides the can from the bottom up: the clipped views' centres rise
+        // by up to 5 cm, but they lie inside the full view, which is what to act on.
+        let mut frames: Vec<FrameGraph> = (0..5).map(|k| can(k, 0.5, 0.0)).collect();
+        frames.extend((5..9).map(|k| can(k, 0.5, 0.02 * (k - 4) as f32)));
+        let v = SceneGraph::new(frames.clone())
+            .current_view(TrackId(1))
+            .unwrap();
+        assert_eq!(v.source, ViewSource::Earlier { frame: 4 });
+        assert!((v.node.centroid.z - 0.061).abs() < 1e-6 && (v.node.size.z - 0.122).abs() < 1e-6);
+        // Fully visible and drifting 1 cm a frame: its latest view, never one behind it.
+        let drift: Vec<FrameGraph> = (0..6).map(|k| can(k, 0.5 + 0.01 * k as f32, 0.0)).collect();
+        let v = SceneGraph::new(drift).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Latest);
+        assert!((v.node.centroid.x - 0.55).abs() < 1e-6);
+        // Moved 10 cm, then clipped from below: the latest place, completed with the full size
+        // and its visible top.
+        frames.truncate(5);
+        frames.push(can(5, 0.6, 0.06));
+        let v = SceneGraph::new(frames.clone())
+            .current_view(TrackId(1))
+            .unwrap();
+        assert_eq!(v.source, ViewSource::Completed { size_from: 0 });
+        assert!((v.node.centroid.x - 0.6).abs() < 1e-6);
+        assert!((v.node.size.z - 0.122).abs() < 1e-6);
+        assert!(
+            (v.node.centroid.z - 0.061).abs() < 1e-5,
+            "{}",
+            v.node.centroid.z
+        );
+        // Views clipped from different sides between the full view and now are passed over.
+        let mut sides = frames[..5].to_vec();
+        for (k, dy) in [(5u64, 0.01f32), (6, -0.012)] {
+            let mut g = can(k, 0.5, 0.0);
+            g.nodes[0].centroid.y = dy;
+            g.nodes[0].size.y = 0.066 - 2.0 * dy.abs();
+            sides.push(g);
+        }
+        let v = SceneGraph::new(sides).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Earlier { frame: 4 });
+        assert!(SceneGraph::new(vec![]).current_view(TrackId(1)).is_none());
     }
 }

@@ -13,10 +13,13 @@
 
 use std::collections::HashMap;
 
+use glam::Vec3;
+
 use serde::{Deserialize, Serialize};
 use stovsg_perception::features::{EncodeError, LexicalEncoder, TextEncoder};
 use stovsg_perception::frame_graph::{FrameGraph, Node};
 use stovsg_perception::graph::SceneGraph;
+use stovsg_perception::lifting::Footprint;
 use stovsg_perception::spatial::Relation;
 use stovsg_perception::tracking::{TrackId, cosine};
 
@@ -317,6 +320,29 @@ pub struct GroundedPlanner {
     text: Box<dyn TextEncoder>,
     /// When a class matches (the text encoder's calibrated thresholds by default).
     pub classes: ClassThresholds,
+    /// The gripper, when known: a target too wide for it is abstained on before anything moves.
+    pub gripper: Option<GraspFit>,
+}
+
+/// What fits between the gripper's fingers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GraspFit {
+    /// Widest opening (m).
+    pub max_width: f64,
+    /// Room the open fingers need beyond the object (m).
+    pub margin: f64,
+}
+
+impl GraspFit {
+    /// The width across the narrower horizontal side of a grounded target (its oriented
+    /// footprint when it has one, else its box), and whether it fits.
+    pub fn check(&self, size: Vec3, footprint: Option<Footprint>) -> (f64, bool) {
+        let w = match footprint {
+            Some(f) => f.extents[0].min(f.extents[1]),
+            None => size.x.min(size.y),
+        } as f64;
+        (w, w + self.margin <= self.max_width)
+    }
 }
 
 impl GroundedPlanner {
@@ -331,6 +357,7 @@ impl GroundedPlanner {
             mode,
             classes: ClassThresholds::calibrated(text.name()),
             text,
+            gripper: None,
         }
     }
 
@@ -460,10 +487,6 @@ impl GroundedPlanner {
             })
             .filter(|(_, s, _)| *s >= floor)
             .collect();
-        // Only the best-matching class (or exact matches): a colour, size or landmark that rules
-        // it out does not make another class the referent.
-        let best = cands.iter().map(|c| c.1).fold(f64::NEG_INFINITY, f64::max);
-        cands.retain(|c| c.1 >= best - 1e-9 || c.1 >= EXACT);
         if let Some(c) = r.colour {
             cands.retain(|(n, _, _)| node_colour(n).is_some_and(|nc| colour_name(nc) == c));
         }
@@ -731,6 +754,18 @@ impl GroundedPlanner {
             Err(a) => return Ok(Decision::Abstain(a)),
         };
         let (target, view) = self.act_on(graph, pick.node);
+        if let Some(fit) = self.gripper {
+            let (width, fits) = fit.check(target.size, target.footprint);
+            if !fits {
+                return Ok(Decision::Abstain(Abstention {
+                    reason: AbstainReason::CannotGrasp,
+                    detail: format!(
+                        "cannot grasp `{pick_phrase}` (track {}): wider than the gripper, {:.3} m across its narrower side where the gripper opens {:.3} m with {:.3} m to spare",
+                        pick.node.track.0, width, fit.max_width, fit.margin
+                    ),
+                }));
+            }
+        }
         let mut actions = vec![Action::Pick {
             target: pick.node.track,
             centroid: target.centroid,

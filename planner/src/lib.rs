@@ -16,7 +16,7 @@ pub mod planner;
 pub mod similarity;
 
 pub use chat::{ChatClient, LvlmConfig, LvlmError};
-pub use grounded::{ClassDecision, ClassThresholds, GroundError, GroundedPlanner, Mode};
+pub use grounded::{ClassDecision, ClassThresholds, GraspFit, GroundError, GroundedPlanner, Mode};
 pub use lvlm::LvlmPlanner;
 pub use lvlm_detector::{DescConfig, LvlmDetector};
 pub use plan::{

@@ -431,3 +431,57 @@ fn notes_state_the_matched_label_and_its_score() {
         p.grounding[1].why
     );
 }
+
+#[test]
+fn a_missing_referent_abstains_and_an_alias_grounds_on_its_label() {
+    // A banana and an orange; the detector's vocabulary says "tangerine" is the orange.
+    let mut g = SceneGraph::new(vec![frame(
+        0,
+        0.0,
+        vec![
+            node(1, "banana", [0.4, 0.1], ORANGE),
+            node(2, "orange", [0.5, -0.2], ORANGE),
+        ],
+        vec![],
+    )]);
+    g.aliases
+        .insert("orange".into(), vec!["tangerine".into(), "mandarin".into()]);
+    g.aliases.insert("banana".into(), vec![]);
+    for mode in [Mode::LatencyAware, Mode::Naive] {
+        let p = GroundedPlanner::new(mode);
+        // No apple: the planner does not ground "apple" on another class.
+        match p.plan(&g, "pick up the apple", 1.0, 1.0).unwrap() {
+            Decision::Abstain(a) => {
+                assert_eq!(a.reason, AbstainReason::NotFound, "{a:?}");
+                assert!(a.detail.contains("floor"), "{}", a.detail);
+            }
+            Decision::Act(p) => panic!("grounded a missing apple: {p:?}"),
+        }
+        // The alias: the orange, whatever the encoder thinks of the word.
+        let plan = act(p.plan(&g, "pick up the tangerine", 1.0, 1.0).unwrap());
+        assert_eq!(picked(&plan).0, TrackId(2));
+        assert!(
+            plan.grounding[0]
+                .why
+                .contains("matched track label `orange` (similarity 1.00)"),
+            "{}",
+            plan.grounding[0].why
+        );
+    }
+    // Two labels the referent matches about as well: ambiguous, not a guess.
+    let t = stovsg_planner::ClassThresholds {
+        floor: 0.5,
+        margin: 0.1,
+    };
+    let ranked = vec![("cup".to_string(), 0.7), ("mug".to_string(), 0.65)];
+    assert!(matches!(
+        t.decide(&ranked),
+        stovsg_planner::ClassDecision::Ambiguous(..)
+    ));
+    let ranked = vec![("mug".to_string(), 0.99), ("cup".to_string(), 0.97)];
+    assert_eq!(
+        t.decide(&ranked),
+        stovsg_planner::ClassDecision::Match("mug".into()),
+        "an exact match needs no margin"
+    );
+}

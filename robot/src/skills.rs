@@ -141,6 +141,10 @@ struct Held {
     open_width: f64,
 }
 
+/// Room the open fingers need beyond an object's width (m): an object wider than the stroke less
+/// this is too wide to grasp.
+pub const GRASP_MARGIN: f64 = 0.005;
+
 /// The tool height (m) at which the fingertips are `h` above the table.
 fn tcp_for_tips(c: &SkillConfig, h: f64) -> f64 {
     c.table_z + h + c.fingertip_below_tcp
@@ -334,7 +338,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         yaw: f64,
     ) -> Result<(), SkillError> {
         let width = size[0].min(size[1]);
-        if width + 0.005 > self.max_width {
+        if width + GRASP_MARGIN > self.max_width {
             return Err(SkillError::TooWide {
                 width,
                 max: self.max_width,

@@ -135,7 +135,7 @@ pub struct ObjectSpec {
     /// Library kind.
     pub kind: Spanned<String>,
     /// `[x, y]` resting on the table or `[x, y, z]` centre (m).
-    pub position: Vec<f32>,
+    pub position: Spanned<Vec<f32>>,
     /// Roll, pitch, yaw (rad).
     #[serde(default)]
     pub rpy: [f32; 3],
@@ -404,6 +404,24 @@ fn error_at(
     }
 }
 
+/// For an "unknown field `k`" error spanning a table, the offset of the key `k` itself in that
+/// table (the error then points at the misspelled key's own line).
+fn unknown_key_at(text: &str, span: Range<usize>, message: &str) -> Option<usize> {
+    let key = message.strip_prefix("unknown field `")?.split('`').next()?;
+    let region = text.get(span.clone())?;
+    let mut offset = 0;
+    for line in region.split_inclusive('\n') {
+        let t = line.trim_start();
+        if let Some(rest) = t.strip_prefix(key)
+            && rest.trim_start().starts_with('=')
+        {
+            return Some(span.start + offset + (line.len() - t.len()));
+        }
+        offset += line.len();
+    }
+    None
+}
+
 /// 1-based line and column of byte `offset` in `text`.
 pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
@@ -428,7 +446,10 @@ impl Scenario {
     /// Parses and validates scenario text; `path` names it and anchors relative paths.
     pub fn from_toml(path: &Path, text: &str) -> Result<Scenario, ScenarioError> {
         let file: ScenarioFile = toml::from_str(text).map_err(|e| {
-            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((0, 0));
+            let at = e
+                .span()
+                .map(|s| unknown_key_at(text, s.clone(), e.message()).unwrap_or(s.start));
+            let (line, column) = at.map(|s| line_col(text, s)).unwrap_or((0, 0));
             ScenarioError {
                 file: path.to_path_buf(),
                 line,
@@ -475,6 +496,74 @@ impl Scenario {
         message: impl Into<String>,
     ) -> ScenarioError {
         error_at(&self.source, &self.text, span, field, message.into())
+    }
+
+    /// A resting object must stand on the table (its centre over the top) and not overlap a
+    /// resting object placed before it.
+    fn check_resting(
+        &self,
+        scene: &Scene,
+        placed: &stovsg_sim::PlacedObject,
+        span: Range<usize>,
+        field: &str,
+    ) -> Result<(), ScenarioError> {
+        let field = format!("{field}.position");
+        let t = &scene.table;
+        let c = placed.pose.translation;
+        let (hx, hy) = (t.size[0] / 2.0, t.size[1] / 2.0);
+        if (c.x - t.centre[0]).abs() > hx || (c.y - t.centre[1]).abs() > hy {
+            return Err(self.error(
+                span,
+                &field,
+                format!(
+                    "({:.3}, {:.3}) is off the table (x {:.3}..{:.3}, y {:.3}..{:.3}); give [x, y, z] to place it elsewhere",
+                    c.x,
+                    c.y,
+                    t.centre[0] - hx,
+                    t.centre[0] + hx,
+                    t.centre[1] - hy,
+                    t.centre[1] + hy
+                ),
+            ));
+        }
+        let footprint = |o: &stovsg_sim::PlacedObject| {
+            let m = glam::Mat3::from_quat(o.pose.rotation);
+            let h = o.kind.shape.half_extents();
+            let half = Vec3::new(m.row(0).abs().dot(h), m.row(1).abs().dot(h), 0.0);
+            (o.pose.translation - half, o.pose.translation + half)
+        };
+        let (lo, hi) = footprint(placed);
+        // Resting objects only (their bottom on the table): stacked or raised ones may overlap.
+        let resting = |o: &stovsg_sim::PlacedObject| {
+            (o.pose.translation.z
+                - stovsg_sim::scene::resting_height(&o.kind.shape, o.pose.rotation))
+            .abs()
+                < 1e-4
+        };
+        const SLACK: f32 = 0.002;
+        for other in scene.objects.iter().filter(|o| resting(o)) {
+            let (ol, oh) = footprint(other);
+            if lo.x + SLACK < oh.x
+                && ol.x + SLACK < hi.x
+                && lo.y + SLACK < oh.y
+                && ol.y + SLACK < hi.y
+            {
+                return Err(self.error(
+                    span,
+                    &field,
+                    format!(
+                        "`{}` at ({:.3}, {:.3}) overlaps `{}` at ({:.3}, {:.3}) on the table",
+                        placed.name,
+                        c.x,
+                        c.y,
+                        other.name,
+                        other.pose.translation.x,
+                        other.pose.translation.y
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn validate(&mut self) -> Result<(), ScenarioError> {
@@ -529,14 +618,17 @@ impl Scenario {
                     &NewObject {
                         name,
                         kind: o.kind.get_ref(),
-                        position: &o.position,
+                        position: o.position.get_ref(),
                         rpy: o.rpy,
                         body: o.body,
                     },
                 )
                 .map_err(|e| {
-                    self.error(o.name.span(), &format!("{field}.position"), e.to_string())
+                    self.error(o.position.span(), &format!("{field}.position"), e.detail())
                 })?;
+            if o.position.get_ref().len() == 2 {
+                self.check_resting(&scene, &placed, o.position.span(), &field)?;
+            }
             scene.objects.push(placed);
         }
         let known = |n: &str| scene.objects.iter().any(|p| p.name == n);
@@ -846,8 +938,15 @@ impl Scenario {
                                     body: placed.body,
                                 },
                             )
-                            .map_err(|err| self.error(path.span(), &f, err.to_string()))?;
-                        poses.push(Pose::new(o.pose.translation, now.rotation));
+                            .map_err(|err| self.error(path.span(), &f, err.detail()))?;
+                        // The object keeps its orientation; a resting waypoint keeps it resting
+                        // at the height of the object as it is turned now.
+                        let mut at = o.pose.translation;
+                        if p.len() == 2 {
+                            at.z =
+                                stovsg_sim::scene::resting_height(&placed.kind.shape, now.rotation);
+                        }
+                        poses.push(Pose::new(at, now.rotation));
                     }
                     let mut lengths = Vec::new();
                     let mut last = now.translation;

@@ -55,6 +55,14 @@ pub enum SimError {
 pub type SimResult<T> = Result<T, SimError>;
 
 impl SimError {
+    /// What is wrong, without the file and field (for a caller that names them itself).
+    pub fn detail(&self) -> String {
+        match self {
+            SimError::Invalid { message, .. } | SimError::Parse { message, .. } => message.clone(),
+            other => other.to_string(),
+        }
+    }
+
     /// An [`SimError::Invalid`] for `field` of `file`.
     pub fn invalid(
         file: &std::path::Path,

@@ -440,6 +440,13 @@ impl Scene {
     }
 }
 
+/// The height of the centre of `shape` turned by `rotation` when it rests on the table top
+/// (z = 0): the lowest point of its rotated bounding box on the table.
+pub fn resting_height(shape: &Shape, rotation: glam::Quat) -> f32 {
+    let m = glam::Mat3::from_quat(rotation);
+    m.row(2).abs().dot(shape.half_extents())
+}
+
 /// A pose from a `position` of `[x, y]` (resting on the table top) or `[x, y, z]` (body centre).
 fn place(
     path: &Path,
@@ -453,13 +460,10 @@ fn place(
     }
     let rot = Pose::from_xyz_rpy([0.0; 3], rpy);
     match *position {
-        [x, y] => {
-            // Lowest point of the rotated bounding box rests on z = 0.
-            let h = shape.half_extents();
-            let m = glam::Mat3::from_quat(rot.rotation);
-            let half_z = (m.row(2).abs()).dot(h);
-            Ok(Pose::new(Vec3::new(x, y, half_z), rot.rotation))
-        }
+        [x, y] => Ok(Pose::new(
+            Vec3::new(x, y, resting_height(shape, rot.rotation)),
+            rot.rotation,
+        )),
         [x, y, z] => Ok(Pose::new(Vec3::new(x, y, z), rot.rotation)),
         _ => Err(SimError::invalid(
             path,

@@ -40,7 +40,7 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
     let mut planner = a
         .planner
         .choice()?
-        .build(&g.encoders()?)
+        .build(&g.encoders()?, None)
         .map_err(anyhow::Error::msg)?;
     let decision = planner.plan(&PlanRequest {
         instruction: &a.cmd.command,

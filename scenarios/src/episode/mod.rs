@@ -21,7 +21,7 @@ use std::time::Instant;
 
 use stovsg_perception::detector::{GroundTruthDetector, GtNoise};
 use stovsg_perception::learned::Encoders;
-use stovsg_planner::{GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, Plan, Planner};
+use stovsg_planner::{GraspFit, GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, Plan, Planner};
 use stovsg_sim::{InstanceId, RecordedInstance, SimWorld};
 
 use crate::link::LatencyModel;
@@ -74,16 +74,20 @@ impl PlannerChoice {
 
     /// The planner, using `enc` for its text comparisons (the one construction `run`, `sweep`
     /// and `plan` share).
-    pub fn build(&self, enc: &Encoders) -> Result<Box<dyn Planner>, String> {
+    /// `gripper`, when given, lets a grounded planner refuse a target too wide to grasp.
+    pub fn build(
+        &self,
+        enc: &Encoders,
+        gripper: Option<GraspFit>,
+    ) -> Result<Box<dyn Planner>, String> {
+        let grounded = |mode| {
+            let mut p = GroundedPlanner::with_encoder(mode, Box::new(enc.text.clone()));
+            p.gripper = gripper;
+            p
+        };
         Ok(match self {
-            PlannerChoice::Grounded => Box::new(GroundedPlanner::with_encoder(
-                Mode::LatencyAware,
-                Box::new(enc.text.clone()),
-            )),
-            PlannerChoice::Naive => Box::new(GroundedPlanner::with_encoder(
-                Mode::Naive,
-                Box::new(enc.text.clone()),
-            )),
+            PlannerChoice::Grounded => Box::new(grounded(Mode::LatencyAware)),
+            PlannerChoice::Naive => Box::new(grounded(Mode::Naive)),
             PlannerChoice::Lvlm(c) => {
                 let p = LvlmPlanner::new(c.clone()).map_err(|e| e.to_string())?;
                 Box::new(p.with_encoders(enc.text.clone(), enc.image_text.clone()))

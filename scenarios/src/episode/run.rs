@@ -10,7 +10,7 @@ use stovsg_perception::config::GraphConfig;
 use stovsg_perception::eval::evaluate;
 use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::pipeline::Pipeline;
-use stovsg_planner::{Decision, Plan, PlanRequest};
+use stovsg_planner::{Decision, GraspFit, Plan, PlanRequest};
 use stovsg_robot::{Arm, Gripper, RobotModel};
 use stovsg_robot_sim::sim_backend::{FingerWait, JointWait};
 use stovsg_robot_sim::{SimBackend, SimScene};
@@ -247,7 +247,11 @@ impl<'a> Episode<'a> {
         let graph = r.pipeline.scene_graph();
         m.timings.seen_capture = graph.seen_at(issued).map(|g| g.capture_time);
         let frames_png: Vec<Vec<u8>> = image.into_iter().collect();
-        let mut planner = self.spec.planner.build(&self.spec.encoders)?;
+        let gripper = self.model.gripper.as_ref().map(|g| GraspFit {
+            max_width: g.max_width(),
+            margin: stovsg_robot::skills::GRASP_MARGIN,
+        });
+        let mut planner = self.spec.planner.build(&self.spec.encoders, gripper)?;
         let decision = planner
             .plan(&PlanRequest {
                 instruction: &self.spec.scenario.file.operator.instruction,

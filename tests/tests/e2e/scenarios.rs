@@ -171,3 +171,84 @@ fn a_failure_inside_one_episode_is_recorded_and_the_sweep_goes_on() {
         "the good episode ran its loop"
     );
 }
+
+#[test]
+fn positions_are_checked_against_the_table_and_each_other_and_keys_point_at_their_line() {
+    let dir = tempfile::tempdir().unwrap();
+    // Lines 1–5 are the header and GOOD starts with a blank line: the target's `position` is
+    // line 10, the bowl's line 15.
+    let cases = [
+        (
+            GOOD.replace("position = [0.46, -0.12]", "position = [2.5, -0.12]"),
+            vec![
+                "scenario.toml:10:",
+                "object[0].position",
+                "(2.500, -0.120) is off the table",
+                "give [x, y, z]",
+            ],
+        ),
+        (
+            GOOD.replace("position = [0.30, 0.05]", "position = [0.48, -0.10]"),
+            vec![
+                "scenario.toml:15:",
+                "object[1].position",
+                "`bowl` at (0.480, -0.100) overlaps `target`",
+            ],
+        ),
+        (
+            // A misspelled key: the error points at its own line (line 11), not its table's.
+            GOOD.replace(
+                "position = [0.46, -0.12]",
+                "position = [0.46, -0.12]\nrpyy = [0, 0, 1]",
+            ),
+            vec!["scenario.toml:11:1", "unknown field `rpyy`"],
+        ),
+        (
+            format!(
+                "{GOOD}\n[[event]]\ntype = \"move\"\nobject = \"target\"\nat = 1.0\npath = [[0.4]]\nspeed = 0.2\n"
+            ),
+            vec!["event[0].path[0]", "expected [x, y]"],
+        ),
+    ];
+    for (body, needles) in cases {
+        let err = load(dir.path(), &body).expect_err("must be rejected");
+        for n in needles {
+            assert!(err.contains(n), "expected `{n}` in: {err}");
+        }
+        // The file and the field are named once.
+        assert_eq!(err.matches("scenario.toml").count(), 1, "{err}");
+    }
+    // Objects raised off the table ([x, y, z]) are not checked: boards, hidden objects.
+    load(
+        dir.path(),
+        &format!("{GOOD}\n[[object]]\nname = \"board\"\nkind = \"panel\"\nposition = [1.4, 0.0, 0.5]\nbody = \"kinematic\"\n"),
+    )
+    .expect("an object placed by its centre loads anywhere");
+}
+
+#[test]
+fn a_move_keeps_the_object_turned_as_it_is_and_resting_on_the_table() {
+    // A banana lying on its side slides along the table: its height stays that of the banana
+    // on its side, not of the banana standing on end.
+    let dir = tempfile::tempdir().unwrap();
+    let body = GOOD.replace(
+        "kind = \"block_red\"\nposition = [0.46, -0.12]",
+        "kind = \"banana\"\nposition = [0.46, -0.12]\nrpy = [1.5708, 0.0, 0.4]",
+    ) + "\n[[event]]\ntype = \"move\"\nobject = \"target\"\nat = 0.1\npath = [[0.50, -0.20]]\nspeed = 0.1\n";
+    let s = load(dir.path(), &body).unwrap();
+    let (down, up) = stovsg_scenarios::episode::episode_link(&s, None);
+    let scene = s.build(&down, &up).unwrap();
+    let banana = scene.objects.iter().find(|o| o.name == "target").unwrap();
+    let track = banana.motion.as_ref().expect("the move is scripted");
+    let z0 = banana.pose.translation.z;
+    for (t, pose) in track.keys() {
+        assert!(
+            (pose.translation.z - z0).abs() < 1e-4,
+            "at {t:.2} s the banana is at z = {} (rests at {z0})",
+            pose.translation.z
+        );
+        assert!(pose.rotation.angle_between(banana.pose.rotation) < 1e-4);
+    }
+    let end = track.keys().last().unwrap().1.translation;
+    assert!((end.x - 0.50).abs() < 1e-5 && (end.y + 0.20).abs() < 1e-5);
+}
