@@ -36,8 +36,9 @@ pub struct HistoryEntry {
 }
 
 /// How much two boxes may stick out of each other and still be views of the same place (m):
-/// above the extent noise of a lifted box, below any move worth reporting.
-pub const VIEW_CONTAIN_TOL: f32 = 0.02;
+/// above the extent noise and the visible-surface bias of a lifted box (a clipped view of a
+/// lemon sticks out of its full view by up to 2 cm), at most the grounding tolerance.
+pub const VIEW_CONTAIN_TOL: f32 = 0.03;
 /// Share of a track's full box volume (the 80th percentile of its views') at which a view counts
 /// as full, not clipped: above the volume noise of a lifted box (about ±10 %).
 pub const FULL_VIEW_SHARE: f32 = 0.9;
@@ -216,11 +217,10 @@ impl SceneGraph {
         volumes.sort_by(f32::total_cmp);
         let reference = volumes[(volumes.len() - 1) * 4 / 5];
         let full = |n: &Node| volume(n) >= FULL_VIEW_SHARE * reference;
-        for &(frame, n) in views.iter().filter(|(_, n)| full(n)) {
-            if !consistent(n, latest) {
-                // Its newest full view is elsewhere: it moved since.
-                break;
-            }
+        // The newest full view, if the object has not moved since (else it is completed below).
+        if let Some(&(frame, n)) = views.iter().find(|(_, n)| full(n))
+            && consistent(n, latest)
+        {
             let source = if frame == latest_frame {
                 ViewSource::Latest
             } else {

@@ -5,11 +5,20 @@
 //! variant can be saved, read and rerun as it is). Events are anchored to what the operator saw
 //! (`from = "seen"`), so a variant stays adversarial at whatever latency the sweep runs it.
 //!
-//! - `occlusion`: a board slides between the camera and the target after the operator saw it.
+//! - `occlusion`: after the operator saw it, the target is hidden: by a board sliding in through
+//!   the air between the camera and the target, or (70 % of the time, where the layout leaves
+//!   room) by a box standing on the table
+//!   slid in front of it, hiding it from the bottom up, wholly or in part.
+//!
+//! In the families with one target (occlusion, distractor, removed target) the instruction names
+//! it by a synonym that names it alone (from the library: "cube", "tangerine", "scrubber", …) 30 %
+//! of the time.
 //! - `moved_target`: "the X next to the L"; the target is moved away from the landmark.
 //! - `moved_reference`: "the X next to the L", two X's; the landmark moves next to the other one
 //!   (the landmark is a bowl, a tray, or a hand that is also the destination, as in the paper's demo).
-//! - `distractor`: a look-alike of the target comes into view while the target gets hidden.
+//! - `distractor`: a look-alike of the target comes into view while the target gets hidden; half
+//!   the time within the tracker's association range of the target's spot (12–28 cm), half the
+//!   time beyond it.
 //! - `removed_target`: the target is taken away (lifted out of view) after the operator saw it and
 //!   before the command arrives, with nothing of its description left; the scenario expects the
 //!   planner to abstain and tell the operator.
@@ -34,11 +43,13 @@ pub const FAMILIES: [&str; 6] = [
     "removed_target",
 ];
 
-/// A graspable object the generator uses: kind, how the operator names it, class word.
+/// A graspable object the generator uses: kind, how the operator names it, class word, and
+/// another name for it from the library's synonyms (one that names it alone).
 struct Kind {
     kind: &'static str,
     phrase: &'static str,
     class: &'static str,
+    alias: Option<&'static str>,
 }
 
 const fn k(kind: &'static str, phrase: &'static str, class: &'static str) -> Kind {
@@ -46,20 +57,44 @@ const fn k(kind: &'static str, phrase: &'static str, class: &'static str) -> Kin
         kind,
         phrase,
         class,
+        alias: None,
     }
 }
 
+const fn ka(
+    kind: &'static str,
+    phrase: &'static str,
+    class: &'static str,
+    alias: &'static str,
+) -> Kind {
+    Kind {
+        kind,
+        phrase,
+        class,
+        alias: Some(alias),
+    }
+}
+
+/// Share of instructions that name the target by its alias instead of its label.
+const ALIAS_SHARE: f64 = 0.3;
+/// Share of distractor variants whose look-alike appears within the tracker's association range
+/// of the target's spot.
+const NEAR_LOOKALIKE_SHARE: f64 = 0.5;
+/// Share of occlusions by a box standing on the table (slid in front of the target along the
+/// table, hiding it from the bottom up) instead of a board sliding in through the air.
+const STANDING_OCCLUDER_SHARE: f64 = 0.7;
+
 /// Targets: low enough not to hide each other from the camera, graspable from the top.
 const TARGETS: [Kind; 10] = [
-    k("block_red", "red block", "block"),
-    k("block_blue", "blue block", "block"),
-    k("block_green", "green block", "block"),
-    k("block_yellow", "yellow block", "block"),
-    k("apple", "apple", "apple"),
-    k("orange", "orange", "orange"),
+    ka("block_red", "red block", "block", "red cube"),
+    ka("block_blue", "blue block", "block", "blue cube"),
+    ka("block_green", "green block", "block", "green cube"),
+    ka("block_yellow", "yellow block", "block", "yellow cube"),
+    ka("apple", "apple", "apple", "red apple"),
+    ka("orange", "orange", "orange", "tangerine"),
     k("tennis_ball", "tennis ball", "ball"),
-    k("sponge", "sponge", "sponge"),
-    k("soda_can", "can", "can"),
+    ka("sponge", "sponge", "sponge", "scrubber"),
+    ka("soda_can", "can", "can", "soda can"),
     k("lemon", "lemon", "lemon"),
 ];
 
@@ -294,6 +329,50 @@ pub fn generate(
     Err(fail(format!("could not lay out a variant: {last}")))
 }
 
+/// A box standing on the table, slid along it in front of the target (between it and the
+/// camera, 13–18 cm from it, broadside on), from 20 cm to one side, on a path clear of
+/// everything (16 tries): the target is hidden from the bottom up, wholly or in part. `false`
+/// when the layout leaves no room for it (the caller then uses a board).
+fn standing_occluder(
+    b: &mut Builder,
+    camera: glam::Vec3,
+    objects: &mut String,
+) -> Result<bool, String> {
+    let kind = b.pick(&["cracker_box", "sugar_box"]);
+    let t = b.find("target").at;
+    let to_camera = glam::Vec2::new(camera.x - t[0], camera.y - t[1]).normalize_or_zero();
+    let yaw = to_camera.y.atan2(to_camera.x);
+    let half = b.half(kind, yaw);
+    let on_table = |p: glam::Vec2| (-0.1..1.0).contains(&p.x) && (-0.55..0.55).contains(&p.y);
+    let mut found = None;
+    for _ in 0..16 {
+        let d = b.rng.random_range(0.13..0.18f32);
+        let side = if b.rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        let end = glam::Vec2::new(t[0], t[1]) + to_camera * d;
+        let start = end + glam::Vec2::new(-to_camera.y, to_camera.x) * (0.2 * side);
+        let path_clear = (0..=10).all(|s| {
+            let p = start + (end - start) * (s as f32 / 10.0);
+            on_table(p) && b.clear([p.x, p.y], half, 0.02, &[])
+        });
+        if path_clear {
+            found = Some((start, end));
+            break;
+        }
+    }
+    let Some((start, end)) = found else {
+        return Ok(false);
+    };
+    objects.push_str(&format!(
+        "\n[[object]]\nname = \"occluder\"\nkind = \"{kind}\"\nposition = [{:.3}, {:.3}]\nrpy = [0.0, 0.0, {yaw:.3}]\nbody = \"kinematic\"\n",
+        start.x, start.y
+    ));
+    b.events.push(format!(
+        "\n[[event]]\ntype = \"move\"\nobject = \"occluder\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = 0.3\n",
+        end.x, end.y
+    ));
+    Ok(true)
+}
+
 fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<String, String> {
     let camera = b.scene.camera.world_from_camera.translation;
     // The family whose layout a control variant borrows.
@@ -312,7 +391,10 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
     match layout_of {
         "occlusion" | "distractor" | "removed_target" => {
             let t = &TARGETS[b.rng.random_range(0..TARGETS.len())];
-            target_phrase = t.phrase.to_string();
+            target_phrase = match t.alias {
+                Some(a) if b.rng.random_bool(ALIAS_SHARE) => a.to_string(),
+                _ => t.phrase.to_string(),
+            };
             b.place_or("dest", dest_kind, 0.08)?;
             b.place_or("target", t.kind, 0.12)?;
             // Others: never matching the target's description.
@@ -330,22 +412,30 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                         .to_string(),
                 );
             } else if !control {
-                let side = if b.rng.random_bool(0.5) { 0.6 } else { -0.6 };
-                extra_objects.push_str(
-                    "\n[[object]]\nname = \"board\"\nkind = \"panel\"\nposition = [1.2, 0.0, 0.5]\nbody = \"kinematic\"\n",
-                );
-                b.events.push(format!(
-                    "\n[[event]]\ntype = \"occlude\"\nobject = \"board\"\ntarget = \"target\"\nfrom = \"seen\"\nat = 0.05\nside = {side}\n"
-                ));
+                let standing = layout_of == "occlusion"
+                    && b.rng.random_bool(STANDING_OCCLUDER_SHARE)
+                    && standing_occluder(&mut b, camera, &mut extra_objects)?;
+                if !standing {
+                    let side = if b.rng.random_bool(0.5) { 0.6 } else { -0.6 };
+                    extra_objects.push_str(
+                        "\n[[object]]\nname = \"board\"\nkind = \"panel\"\nposition = [1.2, 0.0, 0.5]\nbody = \"kinematic\"\n",
+                    );
+                    b.events.push(format!(
+                        "\n[[event]]\ntype = \"occlude\"\nobject = \"board\"\ntarget = \"target\"\nfrom = \"seen\"\nat = 0.05\nside = {side}\n"
+                    ));
+                }
             }
             if layout_of == "distractor" && !control {
-                // The look-alike: far from the target (beyond the tracker's d_max) and well off
-                // the board's line of sight.
+                // The look-alike, well off the board's line of sight: half the time far from the
+                // target (beyond the tracker's d_max, 0.3 m), half the time within association
+                // range of its spot (0.12–0.28 m), where a tracker may take it for the target.
                 let target_at = b.find("target").at;
                 let yaw = b.yaw_for(t.kind);
+                let near = b.rng.random_bool(NEAR_LOOKALIKE_SHARE);
+                let range = if near { 0.12..0.28 } else { 0.33..10.0 };
                 let at = b
                     .spot_where(t.kind, yaw, 0.06, &[], &|_, at, _| {
-                        (at[0] - target_at[0]).hypot(at[1] - target_at[1]) > 0.33
+                        range.contains(&(at[0] - target_at[0]).hypot(at[1] - target_at[1]))
                             && ray_angle(camera, at, target_at) > 0.3
                     })
                     .ok_or("no spot for the look-alike")?;

@@ -89,9 +89,18 @@ pub struct Cell {
     pub placement_judged: usize,
     /// Bodies moved or lost as collateral, summed over the episodes.
     pub collateral: usize,
+    /// Grounding centroid errors (m) of the episodes grounded on the intended instance, sorted.
+    #[serde(default)]
+    pub grounding_errors: Vec<f64>,
 }
 
 impl Cell {
+    /// The `q`-quantile (0..=1, nearest rank) of the grounding errors, if any.
+    pub fn grounding_error(&self, q: f64) -> Option<f64> {
+        let e = &self.grounding_errors;
+        (!e.is_empty()).then(|| e[((e.len() - 1) as f64 * q).round() as usize])
+    }
+
     fn add(&mut self, r: &EpisodeRecord) {
         let m = &r.metrics;
         self.episodes += 1;
@@ -103,6 +112,10 @@ impl Cell {
         if let Some(c) = m.grounding.correct {
             self.grounding_judged += 1;
             self.grounding_correct += c as usize;
+            if let (true, Some(e)) = (c, m.grounding.error_m) {
+                let at = self.grounding_errors.partition_point(|x| *x <= e);
+                self.grounding_errors.insert(at, e);
+            }
         }
         if m.timings.execution_start.is_some() {
             self.acted += 1;
@@ -308,10 +321,18 @@ pub fn markdown(s: &Summary) -> String {
         }
     };
     type Stage<'a> = (&'a str, &'a dyn Fn(&Cell) -> String);
-    let stages: [Stage; 4] = [
+    let error = |c: &Cell| match (c.grounding_error(0.5), c.grounding_error(0.95)) {
+        (Some(m), Some(p)) => format!("{:.1} / {:.1}", 100.0 * m, 100.0 * p),
+        _ => "–".into(),
+    };
+    let stages: [Stage; 5] = [
         (
             "Grounding correct (the planned track is the intended instance; of the episodes with a judged plan)",
             &|c| ratio(c.grounding_correct, c.grounding_judged),
+        ),
+        (
+            "Grounding error, median / 95th percentile (cm; planned against true centroid at execution start, correctly grounded episodes)",
+            &error,
         ),
         (
             "Held (the intended object lifted clear of the table between both fingers; of the episodes that acted)",
