@@ -485,3 +485,32 @@ fn a_missing_referent_abstains_and_an_alias_grounds_on_its_label() {
         "an exact match needs no margin"
     );
 }
+
+#[test]
+fn a_target_wider_than_the_gripper_is_abstained_on_before_moving() {
+    // A 9 cm box (8.5 cm stroke, 5 mm to spare): cannot grasp; a 6 cm one: a plan.
+    let wide = Node {
+        size: Vec3::new(0.09, 0.12, 0.05),
+        ..node(1, "box", [0.4, 0.1], BLUE)
+    };
+    let narrow = Node {
+        size: Vec3::new(0.06, 0.12, 0.05),
+        ..node(2, "block", [0.5, -0.1], RED)
+    };
+    let g = SceneGraph::new(vec![frame(0, 0.0, vec![wide, narrow], vec![])]);
+    let mut p = GroundedPlanner::new(Mode::LatencyAware);
+    p.gripper = Some(stovsg_planner::GraspFit {
+        max_width: 0.085,
+        margin: 0.005,
+    });
+    match p.plan(&g, "pick up the box", 1.0, 1.0).unwrap() {
+        Decision::Abstain(a) => {
+            assert_eq!(a.reason, AbstainReason::CannotGrasp, "{a:?}");
+            assert!(a.detail.contains("wider than the gripper"), "{}", a.detail);
+            assert!(a.detail.contains("0.090 m"), "{}", a.detail);
+        }
+        Decision::Act(p) => panic!("planned to grasp a box wider than the stroke: {p:?}"),
+    }
+    let plan = act(p.plan(&g, "pick up the block", 1.0, 1.0).unwrap());
+    assert_eq!(picked(&plan).0, TrackId(2));
+}

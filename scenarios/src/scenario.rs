@@ -16,13 +16,14 @@
 //! kind = "block_red"
 //! position = [0.45, 0.10]           # [x, y] rests it on the table; [x, y, z] places its centre
 //!
-//! [[event]]                         # move | occlude | appear | remove
+//! [[event]]                         # move | occlude | appear | remove | push
 //! type = "move"
 //! object = "target"
 //! at = 0.05                         # s after the anchor
 //! from = "seen"                     # start | seen | issue | arrival
 //! path = [[0.45, -0.12]]            # waypoints, as positions
 //! speed = 0.3                       # m/s (or `duration` in s)
+//!                                   # push: velocity = [vx, vy, vz], a bump (m/s)
 //!
 //! [operator]
 //! instruction = "Pick up the red block and put it in the bowl"
@@ -172,6 +173,9 @@ pub enum EventKind {
     Appear,
     /// Take the object away: lifted out of view (it stays kinematic).
     Remove,
+    /// Bump the object: its velocity gains `velocity` at once (it stays dynamic), as a person's
+    /// hand knocking it, in the gripper or on the table.
+    Push,
 }
 
 /// A scripted event (one flat table, so every field keeps its place in the file for errors).
@@ -207,6 +211,9 @@ pub struct EventSpec {
     /// own position.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub side: Option<f32>,
+    /// `push`: the velocity change (m/s, world frame; at most 10 m/s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<Spanned<[f64; 3]>>,
 }
 
 /// Slide, rise and lift time when not given (s).
@@ -661,6 +668,27 @@ impl Scenario {
                 not_for("path", e.path.is_some())?;
                 not_for("speed", e.speed.is_some())?;
             }
+            if e.kind != EventKind::Push {
+                not_for("velocity", e.velocity.is_some())?;
+            } else {
+                not_for("duration", e.duration.is_some())?;
+                let Some(v) = &e.velocity else {
+                    return Err(self.error(
+                        obj.span(),
+                        &field("velocity"),
+                        "a push event needs the `velocity` change [vx, vy, vz] (m/s)",
+                    ));
+                };
+                let [x, y, z] = *v.get_ref();
+                let n = (x * x + y * y + z * z).sqrt();
+                if !(n.is_finite() && n <= 10.0) {
+                    return Err(self.error(
+                        v.span(),
+                        &field("velocity"),
+                        format!("must be finite and at most 10 m/s, got {n} m/s"),
+                    ));
+                }
+            }
             if e.kind != EventKind::Occlude {
                 not_for("target", e.target.is_some())?;
                 not_for("fraction", e.fraction.is_some())?;
@@ -745,7 +773,7 @@ impl Scenario {
                         }
                     }
                 }
-                EventKind::Appear | EventKind::Remove => {}
+                EventKind::Appear | EventKind::Remove | EventKind::Push => {}
             }
         }
         let op = &f.operator;
@@ -904,6 +932,27 @@ impl Scenario {
                 ));
             }
             let name = e.object.get_ref().clone();
+            if e.kind == EventKind::Push {
+                // No script: the body stays dynamic and physics takes the push.
+                let v = *e.velocity.as_ref().expect("validated").get_ref();
+                let o = scene
+                    .objects
+                    .iter_mut()
+                    .find(|o| o.name == name)
+                    .expect("validated");
+                if o.body != BodyKind::Dynamic || keys.contains_key(&name) {
+                    return Err(self.error(
+                        e.object.span(),
+                        &format!("event[{k}].object"),
+                        format!("`{name}` can be pushed only when dynamic and not scripted"),
+                    ));
+                }
+                o.pushes.push(stovsg_sim::Push {
+                    at: start,
+                    velocity: Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32),
+                });
+                continue;
+            }
             let placed = scene
                 .objects
                 .iter()
@@ -921,6 +970,8 @@ impl Scenario {
             let fit = |d: f64| cap.map_or(d, |c| d.min(c)).max(1e-3);
             let mut new_keys: Vec<(f64, Pose)> = Vec::new();
             match e.kind {
+                // Handled above: no keyframes.
+                EventKind::Push => continue,
                 EventKind::Move => {
                     let path = e.path.as_ref().expect("validated");
                     let mut poses = Vec::new();
@@ -1034,6 +1085,20 @@ impl Scenario {
                     list.push(kf);
                 }
             }
+        }
+        if let Some(o) = scene
+            .objects
+            .iter()
+            .find(|o| !o.pushes.is_empty() && keys.contains_key(&o.name))
+        {
+            return Err(self.error(
+                0..0,
+                "event",
+                format!(
+                    "`{}` is pushed and also scripted: a scripted body is not moved by physics",
+                    o.name
+                ),
+            ));
         }
         for o in &mut scene.objects {
             if let Some(mut k) = keys.remove(&o.name) {

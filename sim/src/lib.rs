@@ -37,7 +37,7 @@ pub use motion::PoseTrack;
 pub use noise::SensorNoise;
 pub use recording::RecordingWriter;
 pub use render::{RenderOutput, Renderer};
-pub use scene::{BodyKind, PlacedObject, RobotSpec, Scene};
+pub use scene::{BodyKind, PlacedObject, Push, RobotSpec, Scene};
 pub use sensor::RgbdSensor;
 pub use shape::{Shape, ShapeSpec};
 pub use world::{InstanceSpec, SimWorld, groups};

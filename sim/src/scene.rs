@@ -221,6 +221,17 @@ pub struct PlacedObject {
     /// Scripted motion. A kinematic body follows it for ever; a dynamic body is carried along it
     /// and handed to physics (at rest) after its last keyframe, so a moved object can be grasped.
     pub motion: Option<PoseTrack>,
+    /// Sudden pushes (a bump from a person) a dynamic body gets, in time order.
+    pub pushes: Vec<Push>,
+}
+
+/// A sudden push: at `at` (s) a dynamic body's velocity gains `velocity` (m/s, world frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Push {
+    /// When (s).
+    pub at: f64,
+    /// The velocity change (m/s).
+    pub velocity: Vec3,
 }
 
 /// A validated scene, ready to build a [`crate::SimWorld`].
@@ -358,6 +369,7 @@ impl Scene {
                 pose,
                 body: o.body,
                 motion,
+                pushes: Vec::new(),
             });
         }
         let base = path.parent().unwrap_or(Path::new("."));
@@ -436,6 +448,7 @@ impl Scene {
             pose,
             body,
             motion: None,
+            pushes: Vec::new(),
         })
     }
 }

@@ -40,6 +40,8 @@ pub struct SimWorld {
     table_top: f32,
     /// Bodies that fell more than [`LOST_DEPTH`] below the table top, frozen where they were.
     lost: Vec<InstanceId>,
+    /// Pushes still to come, in time order.
+    pushes: Vec<(InstanceId, crate::scene::Push)>,
 }
 
 impl SimWorld {
@@ -71,6 +73,7 @@ impl SimWorld {
             seed: scene.seed,
             table_top: 0.0,
             lost: Vec::new(),
+            pushes: Vec::new(),
         };
         let t = &scene.table;
         let half = Vec3::from(t.size) / 2.0;
@@ -98,7 +101,7 @@ impl SimWorld {
             )
             .map_err(|m| SimError::invalid(&scene.source, "table", m))?;
         for (k, o) in scene.objects.iter().enumerate() {
-            world
+            let id = world
                 .add_body(
                     InstanceSpec {
                         name: o.name.clone(),
@@ -116,7 +119,11 @@ impl SimWorld {
                     o.motion.clone(),
                 )
                 .map_err(|m| SimError::invalid(&scene.source, format!("object[{k}].kind"), m))?;
+            world.pushes.extend(o.pushes.iter().map(|p| (id, *p)));
         }
+        world
+            .pushes
+            .sort_by(|a, b| a.1.at.total_cmp(&b.1.at).then(a.0.cmp(&b.0)));
         world.refresh_queries();
         Ok(world)
     }
@@ -240,10 +247,33 @@ impl SimWorld {
             }
         }
         self.wake_in_reach(&movers);
+        self.apply_pushes(t_next);
         self.physics.step();
         self.steps += 1;
         self.time = t_next;
         self.freeze_fallen();
+    }
+
+    /// Gives every push due by the end of the step about to be taken its velocity change (a
+    /// dynamic body only; woken).
+    fn apply_pushes(&mut self, t_next: f64) {
+        let half = 0.5 * self.dt;
+        while let Some(&(id, p)) = self.pushes.first() {
+            if p.at > t_next - half {
+                break;
+            }
+            self.pushes.remove(0);
+            let Some(inst) = self.instance(id) else {
+                continue;
+            };
+            let handle = inst.body;
+            if let Some(b) = self.physics.bodies.get_mut(handle)
+                && b.is_dynamic()
+            {
+                let v = b.linvel() + p.velocity;
+                b.set_linvel(v, true);
+            }
+        }
     }
 
     /// Wakes every sleeping body within reach of a scripted body about to move (its collider's

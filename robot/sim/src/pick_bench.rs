@@ -240,6 +240,7 @@ fn prepare(
         pose: rest_pose(&target_kind, start, rpy),
         body: BodyKind::Dynamic,
         motion: None,
+        pushes: Vec::new(),
     }];
     // Distractors keep 0.2 m from the target and the destination (the gripper body is 0.13 m
     // long and no collision-aware planning is done), 0.15 m from each other.
@@ -272,6 +273,7 @@ fn prepare(
             kind,
             body: BodyKind::Dynamic,
             motion: None,
+            pushes: Vec::new(),
         });
     }
     let scene = Scene {

@@ -1,7 +1,7 @@
 //! One episode per outcome, each built so that it ends in that outcome, with the stage fields that
 //! explain it: a removed target expecting abstention, a bystander shoved during execution, an
-//! object swept off the table, a grasp that never lifts its object, a grasp that slips while
-//! carried, a look-alike taken instead.
+//! object swept off the table, a grasp that never lifts its object, a grasp knocked loose
+//! while carried, a look-alike taken instead.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -253,60 +253,30 @@ duration = 1.0
 }
 
 #[test]
-fn a_grasp_that_slips_while_carried_is_dropped_not_missed() {
-    // A 3.6 kg can: just under what two fingers at 15 N with friction 1.2 hold (3.67 kg), so it
-    // is lifted and held, and the transport's acceleration makes it slip out.
-    let dir = tempfile::tempdir().unwrap();
-    let root = stovsg_tests::repo_root().join("assets");
-    let lib = dir.path().join("heavy.toml");
-    std::fs::write(
-        &lib,
-        r#"
-[[object]]
-name = "heavy_can"
-label = "can"
-synonyms = []
-shape = { type = "cylinder", radius = 0.03, height = 0.10 }
-mass = 3.6
-friction = 0.8
-colour = [0.6, 0.2, 0.1]
-"#,
-    )
-    .unwrap();
-    let scene = std::fs::read_to_string(root.join("scenes/workcell.toml"))
-        .unwrap()
-        .replace(
-            "\"../objects/everyday.toml\"",
-            &format!(
-                "\"{}\", \"{}\"",
-                root.join("objects/everyday.toml").display(),
-                lib.display()
-            ),
-        )
-        .replace("\"../robots/", &format!("\"{}/robots/", root.display()))
-        .replace('\\', "/");
-    let scene_path = dir.path().join("scene.toml");
-    std::fs::write(&scene_path, scene).unwrap();
-    let body = format!(
-        "{}{}",
-        BLOCK_AND_BOWL.replace("kind = \"apple\"", "kind = \"heavy_can\""),
-        APPLE_TO_BOWL.replace("the apple", "the can")
-    );
-    let m = run_in(&scene_path, &body, PlannerChoice::Grounded);
+fn a_grasp_knocked_loose_while_carried_is_dropped_not_missed() {
+    // The apple is grasped and lifted clear (held), then a person's hand bumps it out of the
+    // fingers (a push of 8 m/s sideways, 2 m/s up, 4 s after the command's arrival: anywhere from
+    // 3.4 s to 4.6 s it lands during the lift or the transport).
+    let push = r#"
+[[event]]
+type = "push"
+object = "target"
+from = "arrival"
+at = 4.0
+velocity = [0.0, -8.0, 2.0]
+"#;
+    let body = format!("{BLOCK_AND_BOWL}{push}{APPLE_TO_BOWL}");
+    let m = run(&body, PlannerChoice::Grounded);
     assert_eq!(m.grounding.correct, Some(true), "{m:#?}");
     assert!(m.grasp.held && m.grasp.instance.as_deref() == Some("target"));
     assert_eq!(m.outcome, Outcome::Dropped, "{m:#?}");
     let detail = m.outcome_detail.as_deref().unwrap_or_default();
-    assert!(detail.contains("transport"), "{detail}");
+    assert!(detail.contains("dropped during"), "{detail}");
     assert_eq!(m.placement.ok, Some(false));
-    // The same can at 1 kg is carried to the bowl.
-    std::fs::write(
-        &lib,
-        std::fs::read_to_string(&lib)
-            .unwrap()
-            .replace("mass = 3.6", "mass = 1.0"),
-    )
-    .unwrap();
-    let m = run_in(&scene_path, &body, PlannerChoice::Grounded);
+    // Without the bump the same episode succeeds.
+    let m = run(
+        &format!("{BLOCK_AND_BOWL}{APPLE_TO_BOWL}"),
+        PlannerChoice::Grounded,
+    );
     assert_eq!(m.outcome, Outcome::Success, "{m:#?}");
 }
