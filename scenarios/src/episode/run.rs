@@ -26,6 +26,9 @@ use super::{EpisodeSpec, NODE_POINTS, PlannerChoice, ground_truth_detector, not_
 use crate::link::{Channel, LatencyModel};
 use crate::metrics::{EpisodeMetrics, ExecStop, GraphScores, GraspStage, Planned, Profile};
 
+/// What the planner answered: a decision, or why it could not plan.
+type PlannerAnswer = Result<Decision, String>;
+
 /// An episode in progress.
 struct Episode<'a> {
     spec: &'a EpisodeSpec,
@@ -228,14 +231,14 @@ impl<'a> Episode<'a> {
         }
     }
 
-    /// Plans on the graph as the robot has it at the command's arrival.
-    #[allow(clippy::type_complexity)]
+    /// Plans on the graph as the robot has it at the command's arrival: the graph planned on and
+    /// the planner's answer (set-up errors are the outer `Err`).
     fn plan(
         &mut self,
         issued: f64,
         arrival: f64,
         m: &mut EpisodeMetrics,
-    ) -> Result<(SceneGraph, Result<Decision, String>), String> {
+    ) -> Result<(SceneGraph, PlannerAnswer), String> {
         let r = &self.remote;
         let image = r.seen_image.as_ref().and_then(|(_, c)| {
             stovsg_perception::frame::rgb_png(
