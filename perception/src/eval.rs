@@ -453,6 +453,7 @@ mod tests {
             footprint: None,
             points: vec![],
             f_img: vec![],
+            colour: None,
             f_txt: vec![],
             observed_at: 0.0,
             gt_id: Some(InstanceId(gt)),

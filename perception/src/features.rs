@@ -108,6 +108,23 @@ impl VisualEncoder for ColourHistogram {
     }
 }
 
+/// The mean colour (sRGB, 0–255) of a mask's pixels: what colour words ("the red block") are
+/// judged by. A histogram's bins are too coarse for it: a red block's shaded pixels fall in bins
+/// whose centres average to orange.
+pub fn mean_colour(frame: &RgbdFrame, mask: &Mask) -> Option<[u8; 3]> {
+    let (mut sum, mut n) = ([0u64; 3], 0u64);
+    for &k in &mask.pixels {
+        let k = k as usize;
+        if let Some(px) = frame.color.get(3 * k..3 * k + 3) {
+            for c in 0..3 {
+                sum[c] += px[c] as u64;
+            }
+            n += 1;
+        }
+    }
+    (n > 0).then(|| sum.map(|s| (s / n) as u8))
+}
+
 /// Hashed bag of words and character trigrams.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LexicalEncoder {

@@ -47,6 +47,9 @@ pub struct Node {
     pub points: Vec<Vec3>,
     /// Visual feature f_img.
     pub f_img: Vec<f32>,
+    /// Mean colour of the mask's pixels (sRGB, 0–255), for colour words.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub colour: Option<[u8; 3]>,
     /// Text feature f_txt of the label (not serialised: it is recomputed from the label).
     #[serde(skip)]
     pub f_txt: Vec<f32>,

@@ -311,6 +311,7 @@ mod tests {
             footprint: None,
             points: vec![],
             f_img: vec![],
+            colour: None,
             f_txt: vec![],
             observed_at: at,
             gt_id: None,

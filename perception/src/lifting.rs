@@ -216,6 +216,8 @@ struct Completion {
     shift: Vec3,
     /// The completed footprint, aligned with the viewing direction.
     footprint: Footprint,
+    /// Area (m²) of the seen points' rectangle aligned with the viewing direction.
+    seen_area: f32,
 }
 
 /// Symmetry completion of a one-sided view (as in Bohg et al., "Mind the gap", ICRA 2011, which
@@ -269,7 +271,55 @@ fn complete_hidden_side(
             yaw: yaw.rem_euclid(FRAC_PI_2),
             extents,
         },
+        seen_area: depth * width,
     })
+}
+
+/// The seen points are taken for a rectangle turned away from the line of sight (and not
+/// completed by symmetry) when their rectangle aligned with the line of sight is this many times
+/// the area of their smallest one: a round shape's rectangles are about alike at every yaw, a
+/// turned one's are not (a 12 × 7 cm top turned 49° from it: 2.2 times).
+const TURNED_AREA_RATIO: f32 = 1.25;
+
+/// The angle between two footprint yaws modulo a quarter turn (rad, 0..=π/4).
+#[cfg(test)]
+fn quarter_turn_gap(a: f32, b: f32) -> f32 {
+    let q = std::f32::consts::FRAC_PI_2;
+    let d = (a - b).rem_euclid(q);
+    d.min(q - d)
+}
+
+/// The footprint of a view's points seen from `camera`, and the shift of its centre (`centre`
+/// being that of the seen points' box): the oriented-rectangle search on the points, or, when
+/// `complete` and the seen part lies square to the line of sight, the symmetry completion of
+/// its hidden side ([`complete_hidden_side`]). The symmetry prior holds for what is seen square
+/// to the line of sight (a ball's near half, a cube face-on); when the seen part is a rectangle
+/// turned away from it (a can lying obliquely, a turned box: their tops are seen whole), its own
+/// orientation is the evidence, and completing it along the line of sight would square it.
+fn view_footprint(
+    points: &[Vec3],
+    camera: Vec3,
+    centre: Vec3,
+    trim: f32,
+    complete: bool,
+) -> (Option<Footprint>, Vec3) {
+    // The search on at most 96 of the points (17 yaws).
+    let few: Vec<Vec3> = points
+        .iter()
+        .step_by(points.len().div_ceil(96).max(1))
+        .copied()
+        .collect();
+    let searched = footprint(&few, trim);
+    let completed = complete
+        .then(|| complete_hidden_side(points, camera, centre, trim))
+        .flatten()
+        .filter(|c| {
+            searched.is_none_or(|f| c.seen_area <= TURNED_AREA_RATIO * f.extents[0] * f.extents[1])
+        });
+    match completed {
+        Some(c) => (Some(c.footprint), c.shift),
+        None => (searched, Vec3::ZERO),
+    }
 }
 
 /// The footprint search: yaws every 10° over a quarter turn, then every 2.5° around the best.
@@ -473,34 +523,16 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
     }
     let stride = inliers.len().div_ceil(cfg.max_points.max(1));
     let points: Vec<Vec3> = inliers.iter().step_by(stride.max(1)).copied().collect();
-    // The completion gives the footprint of what it completes; the others get the search (17
-    // yaws, on at most 96 of the points).
-    let completed = if cfg.complete_hidden_side {
-        complete_hidden_side(
-            &points,
-            frame.world_from_camera.translation,
-            box_centre,
-            cfg.size_trim,
-        )
-    } else {
-        None
-    };
-    let footprint = match completed {
-        Some(c) => {
-            box_centre += c.shift;
-            size.x += c.shift.x.abs() * 2.0;
-            size.y += c.shift.y.abs() * 2.0;
-            Some(c.footprint)
-        }
-        None => {
-            let few: Vec<Vec3> = points
-                .iter()
-                .step_by(points.len().div_ceil(96).max(1))
-                .copied()
-                .collect();
-            footprint(&few, cfg.size_trim)
-        }
-    };
+    let (footprint, shift) = view_footprint(
+        &points,
+        frame.world_from_camera.translation,
+        box_centre,
+        cfg.size_trim,
+        cfg.complete_hidden_side,
+    );
+    box_centre += shift;
+    size.x += shift.x.abs() * 2.0;
+    size.y += shift.y.abs() * 2.0;
     Ok(Lifted {
         centroid,
         box_centre,
@@ -549,6 +581,41 @@ mod tests {
         // A view that already shows the full depth is left alone.
         let full: Vec<Vec3> = pts.iter().flat_map(|p| [*p, 2.0 * c - *p]).collect();
         assert!(complete_hidden_side(&full, Vec3::new(2.0, 0.1, 1.0), c, 0.0).is_none());
+        // Through the view's footprint: the half disc is completed.
+        let (f, shift) = view_footprint(&pts, Vec3::new(2.0, 0.1, 1.0), visible_centre, 0.0, true);
+        assert!((visible_centre + shift - c).length() < 1e-3, "{shift:?}");
+        assert!((f.unwrap().extents[1] - 2.0 * r).abs() < 1e-3, "{f:?}");
+    }
+
+    #[test]
+    fn a_rectangle_turned_from_the_line_of_sight_keeps_its_own_footprint() {
+        // The whole top of a can lying on its side (0.122 × 0.066 m) turned 49° from the line of
+        // sight of a camera on +x: seen shallower along the line of sight than across it, which
+        // would make the symmetry completion square it along the line of sight.
+        let yaw = 49f32.to_radians();
+        let (s, c) = yaw.sin_cos();
+        let mut pts = Vec::new();
+        for i in 0..=61 {
+            for j in 0..=33 {
+                let (x, y) = (i as f32 * 0.002 - 0.061, j as f32 * 0.002 - 0.033);
+                pts.push(Vec3::new(c * x - s * y + 0.4, s * x + c * y, 0.03));
+            }
+        }
+        let camera = Vec3::new(2.0, 0.0, 1.0);
+        let centre = Vec3::new(0.4, 0.0, 0.03);
+        assert!(complete_hidden_side(&pts, camera, centre, 0.0).is_some());
+        let (f, shift) = view_footprint(&pts, camera, centre, 0.0, true);
+        let f = f.unwrap();
+        assert_eq!(shift, Vec3::ZERO);
+        assert!(quarter_turn_gap(f.yaw, yaw) < 0.03, "{f:?}");
+        let (long, short) = (
+            f.extents[0].max(f.extents[1]),
+            f.extents[0].min(f.extents[1]),
+        );
+        assert!(
+            (long - 0.122).abs() < 0.004 && (short - 0.066).abs() < 0.004,
+            "{f:?}"
+        );
     }
 
     #[test]

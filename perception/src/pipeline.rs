@@ -15,10 +15,14 @@ use crate::features::{EncodeError, TextEncoder, VisualEncoder};
 use crate::graph::SceneGraph;
 use crate::lifting::lift;
 use crate::spatial::{Box2, Box3, ResolveWeights, SpatialConfig, relations, resolve};
-use crate::tracking::{Observation, TrackId, TrackState, Tracker};
-use crate::visibility::{Unseen, classify};
+use crate::tracking::{Hold, Observation, TrackId, TrackState, Tracker};
+use crate::visibility::{Unseen, Visibility, classify};
 
 use crate::frame_graph::{FrameGraph, Node, SpatialEdge};
+
+/// How far beyond its own horizontal size (m) a track held in place may still be matched: the
+/// shift of a partly hidden view's centre, and the noise of the centroid.
+pub const HOLD_MARGIN: f32 = 0.03;
 
 /// Resolves relation proposals: for each proposal of node `i`, the partner among the nodes with
 /// the proposed label whose pair box best explains the interaction zone (unique minimum cost).
@@ -221,6 +225,7 @@ impl Pipeline {
                             l.points.iter().step_by(stride).copied().collect()
                         },
                         f_img,
+                        colour: crate::features::mean_colour(frame, &d.mask),
                         observed_at,
                         gt_id: d.gt_id,
                     });
@@ -228,14 +233,33 @@ impl Pipeline {
                 Err(e) => skipped.push(format!("`{}` at {:?}: {e}", d.label, d.bbox)),
             }
         }
+        // What the depth says at every confirmed track's last seen surface, before matching:
+        // a track still in place (hidden behind something, or there) is held to it.
+        let places = self.places(frame);
+        let holds: Vec<Hold> = places
+            .iter()
+            .filter(|(_, v)| matches!(v, Visibility::Occluded | Visibility::Undetected))
+            .filter_map(|(id, _)| {
+                let t = self.tracker.track(*id)?;
+                Some(Hold {
+                    track: *id,
+                    radius: t.last.size.x.max(t.last.size.y) + HOLD_MARGIN,
+                })
+            })
+            .collect();
         let assoc = self
             .tracker
-            .update(frame.index, observed_at, &observations)?;
+            .update_held(frame.index, observed_at, &observations, &holds)?;
         for (node, track) in nodes.iter_mut().zip(&assoc.tracks) {
             node.track = *track;
             self.last_points.insert(*track, node.points.clone());
         }
-        let unseen = self.unseen(frame, &assoc.tracks);
+        // The confirmed tracks this frame did not match, by what the depth says of their place.
+        let unseen = places
+            .into_iter()
+            .filter(|(id, _)| !assoc.tracks.contains(id))
+            .map(|(track, visibility)| Unseen { track, visibility })
+            .collect();
         let mut spatial = spatial_edges(&nodes, &frame.world_from_camera, &self.config.spatial);
         spatial.extend(proposed_edges(&nodes, &proposals, &self.config.resolve));
         self.graphs.push(FrameGraph {
@@ -251,23 +275,16 @@ impl Pipeline {
         Ok(self.graphs.last().expect("just pushed"))
     }
 
-    /// The confirmed, not yet gone tracks that `frame` did not match, each classified by the depth
-    /// at its last seen surface.
-    fn unseen(&self, frame: &RgbdFrame, matched: &[TrackId]) -> Vec<Unseen> {
+    /// The confirmed, not yet gone tracks, each classified by the depth of `frame` at its last
+    /// seen surface.
+    fn places(&self, frame: &RgbdFrame) -> Vec<(TrackId, Visibility)> {
         self.tracker
             .tracks()
             .iter()
-            .filter(|t| {
-                t.confirmed(&self.tracker.config)
-                    && t.state != TrackState::Gone
-                    && !matched.contains(&t.id)
-            })
+            .filter(|t| t.confirmed(&self.tracker.config) && t.state != TrackState::Gone)
             .filter_map(|t| {
                 let points = self.last_points.get(&t.id)?;
-                Some(Unseen {
-                    track: t.id,
-                    visibility: classify(points, frame, &self.config.visibility),
-                })
+                Some((t.id, classify(points, frame, &self.config.visibility)))
             })
             .collect()
     }

@@ -282,6 +282,7 @@ mod tests {
             footprint: None,
             points: vec![],
             f_img: vec![1.0],
+            colour: None,
             f_txt: enc.encode(label).unwrap(),
             observed_at: at,
             gt_id: None,

@@ -170,6 +170,17 @@ pub fn association_cost(cfg: &TrackerConfig, track: &Observation, det: &Observat
     cfg.w_pos * pos + cfg.w_vis * vis + cfg.delta_cls * cls
 }
 
+/// A track that the frame's depth shows still in place (behind something, or there and not
+/// detected): it can only be matched within `radius` (m) of where it was last seen. An object
+/// that is still where it was has not jumped to a look-alike that came into view elsewhere.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hold {
+    /// The track.
+    pub track: TrackId,
+    /// How far from its last centroid a detection may still be it (m).
+    pub radius: f32,
+}
+
 /// The tracker: all tracks so far.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Tracker {
@@ -206,6 +217,18 @@ impl Tracker {
         t: f64,
         observations: &[Observation],
     ) -> Result<FrameAssociation, AssignmentError> {
+        self.update_held(frame, t, observations, &[])
+    }
+
+    /// As [`Tracker::update`], with tracks known to be still in place: each [`Hold`] keeps its
+    /// track from matching a detection farther than its radius from where it was last seen.
+    pub fn update_held(
+        &mut self,
+        frame: u64,
+        t: f64,
+        observations: &[Observation],
+        holds: &[Hold],
+    ) -> Result<FrameAssociation, AssignmentError> {
         let cfg = self.config;
         // Tracks that can be matched: active, or lost within the grace period.
         for tr in &mut self.tracks {
@@ -221,7 +244,15 @@ impl Tracker {
         let costs: Vec<f64> = candidates
             .iter()
             .flat_map(|&i| observations.iter().map(move |o| (i, o)))
-            .map(|(i, o)| association_cost(&cfg, &self.tracks[i].last, o))
+            .map(|(i, o)| {
+                let tr = &self.tracks[i];
+                let held = holds.iter().find(|h| h.track == tr.id);
+                match held {
+                    // Far above η (rejected), finite for the assignment.
+                    Some(h) if tr.last.centroid.distance(o.centroid) > h.radius => 1e6,
+                    _ => association_cost(&cfg, &tr.last, o),
+                }
+            })
             .collect();
         let m = CostMatrix::new(candidates.len(), observations.len(), costs)?;
         let pairs = solve_gated(&m, cfg.eta)?;
@@ -414,6 +445,46 @@ mod tests {
             )
             .unwrap();
         assert_eq!(f4.tracks[2], TrackId(3));
+    }
+
+    #[test]
+    fn a_held_track_is_not_matched_to_a_look_alike_elsewhere() {
+        // A red mug is tracked, then hidden; a red mug appears 0.15 m away (within d_max).
+        let red = [1.0, 0.0];
+        let mut free = Tracker::new(TrackerConfig::default());
+        for k in 0..3 {
+            free.update(k, 0.1 * k as f64, &[obs("mug", 0.0, red)])
+                .unwrap();
+        }
+        let mut held = free.clone();
+        // Unheld, the association takes it for the mug that moved.
+        let a = free.update(3, 0.3, &[obs("mug", 0.15, red)]).unwrap();
+        assert_eq!(a.tracks, [TrackId(1)]);
+        // Held where it was (its place is occluded), the look-alike is a new track, and the
+        // mug, hidden, is lost (not moved).
+        let hold = Hold {
+            track: TrackId(1),
+            radius: 0.1,
+        };
+        let a = held
+            .update_held(3, 0.3, &[obs("mug", 0.15, red)], &[hold])
+            .unwrap();
+        assert_eq!(a.tracks, [TrackId(2)]);
+        assert!(
+            a.edges
+                .iter()
+                .any(|e| e.track == TrackId(1) && e.label == TemporalLabel::Disappeared)
+        );
+        // Within the radius it is matched as before.
+        let a = held
+            .update_held(
+                4,
+                0.4,
+                &[obs("mug", 0.05, red), obs("mug", 0.15, red)],
+                &[hold],
+            )
+            .unwrap();
+        assert_eq!(a.tracks[0], TrackId(1));
     }
 
     #[test]

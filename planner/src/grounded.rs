@@ -140,8 +140,12 @@ fn parse_referent(phrase: &str) -> Referent {
     }
 }
 
-/// The mean colour of a node from its colour histogram (4 bins per channel).
+/// The mean colour of a node: its pixels' mean, or else from its colour histogram (4 bins per
+/// channel, coarse).
 fn node_colour(n: &Node) -> Option<[f32; 3]> {
+    if let Some(c) = n.colour {
+        return Some(c.map(|x| x as f32));
+    }
     let b = (n.f_img.len() as f32).cbrt().round() as usize;
     if b == 0 || b * b * b != n.f_img.len() {
         return None;
@@ -208,6 +212,48 @@ fn find_marker(text: &str, marker: &str) -> Option<usize> {
         from = i + 1;
     }
     None
+}
+
+/// The scene someone looking at `frame` has in mind: its nodes, and the tracks of the frames
+/// captured up to [`MISS_WINDOW`] before it that the detector missed in it (their newest node
+/// there, with its spatial edges to the rest) unless its depth shows them gone. A referent
+/// described relative to others ("the small block") is then compared with all of them, not
+/// only with those one frame's detector happened to report.
+pub fn scene_around(graph: &SceneGraph, frame: &FrameGraph) -> FrameGraph {
+    let mut scene = frame.clone();
+    let gone = |t: TrackId| {
+        frame
+            .unseen
+            .iter()
+            .any(|u| u.track == t && u.visibility.is_gone())
+    };
+    let mut origin: Vec<(TrackId, &FrameGraph)> = Vec::new();
+    for g in graph.frames.iter().rev().filter(|g| {
+        g.capture_time < frame.capture_time && g.capture_time >= frame.capture_time - MISS_WINDOW
+    }) {
+        for n in &g.nodes {
+            if !gone(n.track) && !scene.nodes.iter().any(|m| m.track == n.track) {
+                scene.nodes.push(n.clone());
+                origin.push((n.track, g));
+            }
+        }
+    }
+    for (t, g) in origin {
+        for e in &g.spatial {
+            let ends = [e.subject, e.object];
+            if ends.contains(&t)
+                && ends
+                    .iter()
+                    .all(|x| scene.nodes.iter().any(|n| n.track == *x))
+                && !scene.spatial.iter().any(|f| {
+                    f.subject == e.subject && f.object == e.object && f.relation == e.relation
+                })
+            {
+                scene.spatial.push(e.clone());
+            }
+        }
+    }
+    scene
 }
 
 /// Embeddings of the words a plan compares.
@@ -601,7 +647,13 @@ impl GroundedPlanner {
             });
         };
         // The class must stand out where it was found, not merely clear the floor.
-        if let Some(found) = graph.frames.iter().find(|g| g.frame == m.frame) {
+        // (In `frame` itself, with the tracks it was taken together with; see [`scene_around`].)
+        let found = if m.frame == frame.frame {
+            Some(frame)
+        } else {
+            graph.frames.iter().find(|g| g.frame == m.frame)
+        };
+        if let Some(found) = found {
             self.class_verdict(r, phrase, found, graph, vocab)?;
         }
         if self.mode != Mode::LatencyAware || !graph.gone_by(m.node.track, received_at, GONE_FRAMES)
@@ -616,7 +668,20 @@ impl GroundedPlanner {
             .captured_by(received_at)
             .filter(|g| g.frame != m.frame);
         let floor = (m.score - SUBSTITUTE_MARGIN).max(self.classes.floor);
-        match newest.and_then(|g| self.ground(r, g, graph, vocab, floor, &[m.node.track])) {
+        // A substitute is a track the operator did not see (the same object tracked anew): an
+        // object that was in view when the command was issued, and was not the one described,
+        // is not what the operator meant.
+        let seen: Vec<TrackId> = graph
+            .frames
+            .iter()
+            .filter(|g| {
+                g.capture_time <= frame.capture_time
+                    && g.capture_time >= frame.capture_time - MISS_WINDOW
+            })
+            .flat_map(|g| g.nodes.iter().map(|n| n.track))
+            .chain([m.node.track])
+            .collect();
+        match newest.and_then(|g| self.ground(r, g, graph, vocab, floor, &seen)) {
             Some(mut sub) => {
                 sub.why = format!("{gone}; in its stead {}", sub.why);
                 Ok(sub)
@@ -686,9 +751,10 @@ impl GroundedPlanner {
             " {} ",
             text.split_whitespace().collect::<Vec<_>>().join(" ")
         );
-        let frame = self.frame(graph, issued_at, received_at)?;
+        let scene = scene_around(graph, self.frame(graph, issued_at, received_at)?);
+        let frame = &scene;
         // The pick phrase: after the first pick verb, up to a place clause or destination.
-        let (_, start) = PICK_VERBS
+        let (verb, start) = PICK_VERBS
             .iter()
             .filter_map(|v| text.find(&format!(" {v} ")).map(|i| (*v, i + v.len() + 2)))
             // The earliest verb; at the same place the longer one ("pick up" over "pick").
@@ -710,14 +776,20 @@ impl GroundedPlanner {
             " into ",
             " onto ",
             " to the ",
-            " in the hand",
-            " in the bowl",
-            " on the tray",
         ];
+        // With a verb that places ("put the X in the Y", "move the X next to the L onto the
+        // Y"), the last destination word starts the destination; after a verb that only picks,
+        // "in"/"on" describe the object ("pick up the block in the bowl").
+        let places = PLACE_VERBS.contains(&verb);
         let cut = markers
             .iter()
             .filter_map(|m| find_marker(rest, m))
             .min()
+            .or_else(|| {
+                places
+                    .then(|| [" in ", " on "].iter().filter_map(|m| rest.rfind(m)).max())
+                    .flatten()
+            })
             .unwrap_or(rest.len());
         let pick_phrase = rest[..cut].trim().to_string();
         let after = &rest[cut..];

@@ -37,6 +37,7 @@ fn node(track: u64, label: &str, at: [f32; 2], rgb: [u8; 3]) -> Node {
         footprint: None,
         points: vec![],
         f_img: hist(rgb),
+        colour: None,
         f_txt: vec![],
         observed_at: 0.0,
         gt_id: None,
@@ -227,7 +228,7 @@ fn landmark_moved_after_issue() {
 
 #[test]
 fn instruction_families_ground_alike() {
-    let g = SceneGraph::new(vec![frame(
+    let mut g = SceneGraph::new(vec![frame(
         0,
         0.0,
         vec![
@@ -246,6 +247,7 @@ fn instruction_families_ground_alike() {
         ],
         vec![(1, Relation::LeftOf, 2)],
     )]);
+    g.aliases = [("bowl".to_string(), vec!["basin".to_string()])].into();
     for mode in [Mode::LatencyAware, Mode::Naive] {
         let p = GroundedPlanner::new(mode);
         for (instruction, track) in [
@@ -257,11 +259,36 @@ fn instruction_families_ground_alike() {
             ("take the coffee mug and put it on the tray", 2),
             ("move the red mug into the bowl", 1),
             ("drop the blue mug in the bowl", 2),
+            ("Put the blue mug on the tray", 2),
+            ("move the small ball in the bowl", 6),
+            ("Put the mug left of the blue mug in the basin", 1),
         ] {
             let plan = act(p
                 .plan(&g, instruction, 1.0, 1.0)
                 .unwrap_or_else(|e| panic!("{instruction}: {e}")));
             assert_eq!(picked(&plan).0, TrackId(track), "{instruction}");
+        }
+        // A place verb's last "in"/"on" starts the destination, named by its label or an alias.
+        for (instruction, dest, relation) in [
+            ("Put the red mug in the basin", 3, PlaceRelation::In),
+            ("put the blue mug on the tray", 4, PlaceRelation::On),
+            (
+                "Move the mug left of the blue mug in the bowl",
+                3,
+                PlaceRelation::In,
+            ),
+        ] {
+            let plan = act(p.plan(&g, instruction, 1.0, 1.0).unwrap());
+            assert!(
+                matches!(
+                    &plan.actions[1],
+                    Action::Place {
+                        destination: Destination::Object { track, relation: r, .. }
+                    } if *track == TrackId(dest) && *r == relation
+                ),
+                "{instruction}: {:?}",
+                plan.actions
+            );
         }
         let plan = act(p
             .plan(&g, "take the coffee mug and put it on the tray", 1.0, 1.0)
@@ -399,6 +426,23 @@ fn a_removed_referent_is_abstained_on_unless_its_class_is_still_there() {
         "{}",
         p.grounding[0].why
     );
+    // A larger red mug the operator saw beside it is not what "the small red mug" meant: when
+    // the small one is taken away, abstain rather than take the other.
+    let big = || Node {
+        size: Vec3::splat(0.12),
+        ..node(8, "mug", [0.3, -0.2], RED)
+    };
+    let mut g = removed_mug(vec![big()], Visibility::Vacated);
+    g.frames[0].nodes.push(big());
+    let small = "pick up the small red mug and put it in the bowl";
+    assert_eq!(
+        picked(&act(aware.plan(&g, small, 0.6, 0.3).unwrap())).0,
+        TrackId(1)
+    );
+    match aware.plan(&g, small, 0.6, 0.5).unwrap() {
+        Decision::Abstain(a) => assert_eq!(a.reason, AbstainReason::NotFound),
+        d => panic!("took the mug the operator did not mean: {d:?}"),
+    }
 }
 
 #[test]
@@ -513,4 +557,39 @@ fn a_target_wider_than_the_gripper_is_abstained_on_before_moving() {
     }
     let plan = act(p.plan(&g, "pick up the block", 1.0, 1.0).unwrap());
     assert_eq!(picked(&plan).0, TrackId(2));
+}
+
+#[test]
+fn colour_words_are_judged_by_the_mean_colour_of_the_pixels() {
+    // A shaded red block's pixels fall in histogram bins whose centres average to orange; its
+    // pixels' mean colour is red. A blue block next to it is blue by both.
+    let mut shaded = vec![0.0f32; 64];
+    for (k, v) in [(32, 0.19f32), (36, 0.7), (53, 0.64)] {
+        shaded[k] = v;
+    }
+    let block = Node {
+        f_img: shaded.clone(),
+        colour: Some([186, 76, 68]),
+        ..node(1, "block", [0.4, 0.1], RED)
+    };
+    let blue = Node {
+        colour: Some(BLUE),
+        ..node(2, "block", [0.5, -0.1], BLUE)
+    };
+    let g = SceneGraph::new(vec![frame(0, 0.0, vec![block.clone(), blue], vec![])]);
+    let p = GroundedPlanner::new(Mode::Naive);
+    for (instruction, track) in [("pick up the red block", 1), ("pick up the blue block", 2)] {
+        assert_eq!(
+            picked(&act(p.plan(&g, instruction, 1.0, 1.0).unwrap())).0,
+            TrackId(track),
+            "{instruction}"
+        );
+    }
+    // By the histogram alone the red block reads orange, so "red" finds none.
+    let mut g = g;
+    g.frames[0].nodes[0].colour = None;
+    assert!(matches!(
+        p.plan(&g, "pick up the red block", 1.0, 1.0),
+        Ok(Decision::Abstain(_))
+    ));
 }

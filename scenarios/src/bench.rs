@@ -318,6 +318,7 @@ pub fn graph_bench(scene: &Path) -> anyhow::Result<GraphBench> {
                 footprint: None,
                 points: vec![],
                 f_img: o.f_img.clone(),
+                colour: None,
                 f_txt: vec![],
                 observed_at: 0.0,
                 gt_id: None,

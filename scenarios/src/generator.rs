@@ -43,13 +43,17 @@ pub const FAMILIES: [&str; 6] = [
     "removed_target",
 ];
 
-/// A graspable object the generator uses: kind, how the operator names it, class word, and
-/// another name for it from the library's synonyms (one that names it alone).
+/// A graspable object the generator uses: kind, how the operator names it, class word, another
+/// name for it from the library's synonyms (one that names it alone), its colour word (blocks),
+/// and the share of placements lying on its side.
+#[derive(Clone, Copy)]
 struct Kind {
     kind: &'static str,
     phrase: &'static str,
     class: &'static str,
     alias: Option<&'static str>,
+    colour: Option<&'static str>,
+    lies: f64,
 }
 
 const fn k(kind: &'static str, phrase: &'static str, class: &'static str) -> Kind {
@@ -58,65 +62,139 @@ const fn k(kind: &'static str, phrase: &'static str, class: &'static str) -> Kin
         phrase,
         class,
         alias: None,
+        colour: None,
+        lies: 0.0,
     }
 }
 
-const fn ka(
-    kind: &'static str,
-    phrase: &'static str,
-    class: &'static str,
-    alias: &'static str,
-) -> Kind {
-    Kind {
-        kind,
-        phrase,
-        class,
-        alias: Some(alias),
+impl Kind {
+    const fn alias(mut self, alias: &'static str) -> Kind {
+        self.alias = Some(alias);
+        self
+    }
+    const fn colour(mut self, colour: &'static str) -> Kind {
+        self.colour = Some(colour);
+        self
+    }
+    const fn lies(mut self, share: f64) -> Kind {
+        self.lies = share;
+        self
     }
 }
 
-/// Share of instructions that name the target by its alias instead of its label.
+/// Share of instructions that name the target (and, in the relational families, the class,
+/// the landmark and the destination) by an alias instead of the label.
 const ALIAS_SHARE: f64 = 0.3;
 /// Share of distractor variants whose look-alike appears within the tracker's association range
 /// of the target's spot.
 const NEAR_LOOKALIKE_SHARE: f64 = 0.5;
-/// Share of occlusions by a box standing on the table (slid in front of the target along the
-/// table, hiding it from the bottom up) instead of a board sliding in through the air.
-const STANDING_OCCLUDER_SHARE: f64 = 0.7;
+/// Share of moved-target variants where a look-alike rises next to the spot the target left.
+const OLD_SPOT_LOOKALIKE_SHARE: f64 = 0.3;
+/// Share of single-target variants whose target has a same-class twin told apart only by colour
+/// or by size (half each).
+const PAIR_SHARE: f64 = 0.35;
+/// Share of variants with a cluttered table (8–15 objects in all).
+const CLUTTER_SHARE: f64 = 0.25;
+/// Share of scripted moves that are slow (4–8 cm/s) rather than fast (0.25–0.6 m/s).
+const SLOW_SHARE: f64 = 0.5;
+/// Share of moved-target and moved-reference moves that also turn the object (0.4–1.2 rad).
+const TURN_SHARE: f64 = 0.5;
 
 /// Targets: low enough not to hide each other from the camera, graspable from the top.
 const TARGETS: [Kind; 10] = [
-    ka("block_red", "red block", "block", "red cube"),
-    ka("block_blue", "blue block", "block", "blue cube"),
-    ka("block_green", "green block", "block", "green cube"),
-    ka("block_yellow", "yellow block", "block", "yellow cube"),
-    ka("apple", "apple", "apple", "red apple"),
-    ka("orange", "orange", "orange", "tangerine"),
+    k("block_red", "red block", "block")
+        .alias("red cube")
+        .colour("red"),
+    k("block_blue", "blue block", "block")
+        .alias("blue cube")
+        .colour("blue"),
+    k("block_green", "green block", "block")
+        .alias("green cube")
+        .colour("green"),
+    k("block_yellow", "yellow block", "block")
+        .alias("yellow cube")
+        .colour("yellow"),
+    k("apple", "apple", "apple").alias("red apple"),
+    k("orange", "orange", "orange").alias("tangerine"),
     k("tennis_ball", "tennis ball", "ball"),
-    ka("sponge", "sponge", "sponge", "scrubber"),
-    ka("soda_can", "can", "can", "soda can"),
-    k("lemon", "lemon", "lemon"),
+    k("sponge", "sponge", "sponge").alias("scrubber"),
+    k("soda_can", "can", "can").alias("soda can").lies(0.35),
+    k("lemon", "lemon", "lemon").lies(1.0),
+];
+
+/// Kinds that are not targets on their own: the small twins of the size pairs and flat or thin
+/// clutter.
+const EXTRAS: [Kind; 6] = [
+    k("block_red_small", "small red block", "block").colour("red"),
+    k("block_blue_small", "small blue block", "block").colour("blue"),
+    k("golf_ball", "golf ball", "ball"),
+    k("phone", "phone", "phone"),
+    k("marker", "marker", "marker").lies(1.0),
+    k("screwdriver", "screwdriver", "screwdriver").lies(1.0),
+];
+
+/// Same-class pairs told apart by size: (larger, smaller).
+const SIZE_PAIRS: [(&str, &str); 3] = [
+    ("block_red", "block_red_small"),
+    ("block_blue", "block_blue_small"),
+    ("tennis_ball", "golf_ball"),
 ];
 
 /// Objects of which the scene may hold two alike (for "the X next to the L").
 const PAIRS: [&str; 5] = ["block", "apple", "orange", "ball", "can"];
 
-const WORDINGS: [&str; 4] = [
+/// Class-level synonyms of the library (words that name the class alone).
+const CLASS_ALIASES: [(&str, &[&str]); 6] = [
+    ("block", &["cube", "toy block"]),
+    ("can", &["tin"]),
+    ("bowl", &["dish", "basin"]),
+    ("tray", &["platter"]),
+    ("hand", &["palm"]),
+    ("ball", &[]),
+];
+
+const WORDINGS: [&str; 7] = [
     "Pick up the {t} and put it {r} the {d}",
     "Grab the {t}, then place it {r} the {d}",
     "Take the {t} and drop it {r} the {d}",
     "Put the {t} {r} the {d}",
+    "Move the {t} {r} the {d}",
+    "Could you grab the {t} and put it {r} the {d}, please?",
+    "Please fetch the {t} and place it {r} the {d}",
 ];
 
 /// Where objects may be placed (m): reachable from the top, seen by the camera.
 const X_RANGE: (f32, f32) = (0.28, 0.62);
 const Y_RANGE: (f32, f32) = (-0.30, 0.30);
 
+fn kind_of(name: &str) -> Kind {
+    TARGETS
+        .iter()
+        .chain(&EXTRAS)
+        .copied()
+        .find(|k| k.kind == name)
+        .expect("a generator kind")
+}
+
+/// What the instruction says of the target: its class, and the colour or size word when it has
+/// one. Another object matches it when it is of the class and (if a colour is said) that colour.
+struct Description {
+    class: &'static str,
+    colour: Option<&'static str>,
+}
+
+impl Description {
+    fn matches(&self, o: &Kind) -> bool {
+        o.class == self.class && self.colour.is_none_or(|c| o.colour == Some(c))
+    }
+}
+
 struct Placed {
     name: String,
     kind: String,
     at: [f32; 2],
     yaw: f32,
+    lying: bool,
     /// Half extents of the footprint's world-axis box (m).
     half: [f32; 2],
 }
@@ -126,6 +204,30 @@ struct Builder<'a> {
     rng: ChaCha8Rng,
     placed: Vec<Placed>,
     events: Vec<String>,
+    /// What the variant exercises (`[scenario] tags`): static ones (the layout), and those of
+    /// the events (dropped with the events in a control variant).
+    tags: Vec<String>,
+    event_tags: Vec<String>,
+}
+
+/// Where an occluder ends up: a box about `centre`, turned by `yaw` about the vertical, of half
+/// extents `half` along its turned axes (m).
+struct Shadow {
+    centre: glam::Vec3,
+    yaw: f32,
+    half: glam::Vec3,
+}
+
+impl Shadow {
+    /// Whether the sight line from `camera` to `p` passes through the box grown by `grow` (m).
+    fn hides(&self, camera: glam::Vec3, p: glam::Vec3, grow: f32) -> bool {
+        let to_local = glam::Quat::from_rotation_z(-self.yaw);
+        (0..=60).any(|s| {
+            let q = camera + (p - camera) * (s as f32 / 60.0);
+            let l = to_local * (q - self.centre);
+            l.abs().cmple(self.half + glam::Vec3::splat(grow)).all()
+        })
+    }
 }
 
 /// Footprint gap between two world-axis boxes (centre, half extents), as the spatial relations
@@ -138,8 +240,8 @@ fn box_gap(a: [f32; 2], ha: [f32; 2], b: [f32; 2], hb: [f32; 2]) -> f32 {
 
 impl Builder<'_> {
     /// A yaw for `kind` (blocks and sponges lie turned; round things and containers do not).
-    fn yaw_for(&mut self, kind: &str) -> f32 {
-        if kind.starts_with("block") {
+    fn yaw_for(&mut self, kind: &str, lying: bool) -> f32 {
+        if kind.starts_with("block") || lying {
             self.rng.random_range(-0.6..0.6f32)
         } else if kind == "sponge" {
             // The skills grasp across an axis-aligned footprint: a sponge turned further is wider
@@ -150,21 +252,45 @@ impl Builder<'_> {
         }
     }
 
-    fn half(&self, kind: &str, yaw: f32) -> [f32; 2] {
-        let h = self
-            .scene
+    /// Half extents of the body's shape (m).
+    fn shape_half(&self, kind: &str) -> glam::Vec3 {
+        self.scene
             .library
             .get(kind)
             .map(|k| k.shape.half_extents())
-            .unwrap_or(glam::Vec3::splat(0.05));
-        // A lemon lies on its side (pitch 90°): its length is along x before the yaw.
-        let (x, y) = if kind == "lemon" {
-            (h.z, h.y)
-        } else {
-            (h.x, h.y)
-        };
+            .unwrap_or(glam::Vec3::splat(0.05))
+    }
+
+    fn half(&self, kind: &str, yaw: f32, lying: bool) -> [f32; 2] {
+        let h = self.shape_half(kind);
+        // Lying on its side (pitch 90°): the body's z axis is along x before the yaw.
+        let (x, y) = if lying { (h.z, h.y) } else { (h.x, h.y) };
         let (c, s) = (yaw.cos().abs(), yaw.sin().abs());
         [c * x + s * y, s * x + c * y]
+    }
+
+    /// Whether `kind` (lying or not) fits the destination `dest` with 2 cm to spare: its longest
+    /// horizontal side within the container's narrowest inner span (a tray's shorter side).
+    fn fits_in(&self, kind: &str, lying: bool, dest: &str) -> bool {
+        let h = self.shape_half(kind);
+        let long = 2.0 * if lying { h.z.max(h.y) } else { h.x.max(h.y) };
+        let span = match self.scene.library.get(dest).and_then(|d| d.interior) {
+            Some(i) => match i.section {
+                stovsg_sim::shape::Section::Round { radius } => 2.0 * radius,
+                stovsg_sim::shape::Section::Rect { half } => 2.0 * half[0].min(half[1]),
+            },
+            None => {
+                let d = self.shape_half(dest);
+                2.0 * d.x.min(d.y)
+            }
+        };
+        long + 0.02 <= span
+    }
+
+    /// Whether `k` lies on its side this time (drawn from its share, when it then fits `dest`).
+    fn draw_lying(&mut self, k: &Kind, dest: Option<&str>) -> bool {
+        let lies = k.lies > 0.0 && self.rng.random_bool(k.lies);
+        lies && dest.is_none_or(|d| self.fits_in(k.kind, true, d))
     }
 
     fn gap_to(&self, at: [f32; 2], half: [f32; 2], b: &Placed) -> f32 {
@@ -182,19 +308,18 @@ impl Builder<'_> {
         (X_RANGE.0..=X_RANGE.1).contains(&at[0]) && (Y_RANGE.0..=Y_RANGE.1).contains(&at[1])
     }
 
-    /// A spot for `kind` (at `yaw`) where `ok` holds and that is clear of the rest by `min_gap`.
+    /// A spot for a footprint of half extents `half` where `ok` holds and that is clear of the
+    /// rest by `min_gap`.
     // `ok` sees the builder, the candidate centre and its footprint half extents; an alias for
     // it would need a lifetime that only this signature can name.
     #[allow(clippy::type_complexity)]
-    fn spot_where(
+    fn spot_for(
         &mut self,
-        kind: &str,
-        yaw: f32,
+        half: [f32; 2],
         min_gap: f32,
         except: &[&str],
         ok: &dyn Fn(&Self, [f32; 2], [f32; 2]) -> bool,
     ) -> Option<[f32; 2]> {
-        let half = self.half(kind, yaw);
         for _ in 0..2000 {
             let at = [
                 self.rng.random_range(X_RANGE.0..X_RANGE.1),
@@ -207,6 +332,21 @@ impl Builder<'_> {
         None
     }
 
+    /// As [`Builder::spot_for`] for `kind` at `yaw`.
+    #[allow(clippy::type_complexity)]
+    fn spot_where(
+        &mut self,
+        kind: &str,
+        yaw: f32,
+        lying: bool,
+        min_gap: f32,
+        except: &[&str],
+        ok: &dyn Fn(&Self, [f32; 2], [f32; 2]) -> bool,
+    ) -> Option<[f32; 2]> {
+        let half = self.half(kind, yaw, lying);
+        self.spot_for(half, min_gap, except, ok)
+    }
+
     fn find(&self, name: &str) -> &Placed {
         self.placed
             .iter()
@@ -214,24 +354,31 @@ impl Builder<'_> {
             .expect("placed before")
     }
 
-    fn put(&mut self, name: &str, kind: &str, at: [f32; 2], yaw: f32) {
-        let half = self.half(kind, yaw);
+    fn put(&mut self, name: &str, kind: &str, at: [f32; 2], yaw: f32, lying: bool) {
+        let half = self.half(kind, yaw, lying);
         self.placed.push(Placed {
             name: name.into(),
             kind: kind.into(),
             at,
             yaw,
+            lying,
             half,
         });
     }
 
     /// Places `kind` anywhere clear of the rest by `min_gap`.
-    fn place_or(&mut self, name: &str, kind: &str, min_gap: f32) -> Result<(), String> {
-        let yaw = self.yaw_for(kind);
+    fn place_or(
+        &mut self,
+        name: &str,
+        kind: &str,
+        lying: bool,
+        min_gap: f32,
+    ) -> Result<(), String> {
+        let yaw = self.yaw_for(kind, lying);
         let at = self
-            .spot_where(kind, yaw, min_gap, &[], &|_, _, _| true)
+            .spot_where(kind, yaw, lying, min_gap, &[], &|_, _, _| true)
             .ok_or_else(|| format!("no free spot for `{name}`"))?;
-        self.put(name, kind, at, yaw);
+        self.put(name, kind, at, yaw, lying);
         Ok(())
     }
 
@@ -240,45 +387,118 @@ impl Builder<'_> {
         &mut self,
         name: &str,
         kind: &str,
+        lying: bool,
         to: &str,
         gap: (f32, f32),
     ) -> Result<(), String> {
-        let yaw = self.yaw_for(kind);
-        let at = self
-            .next_to_spot(kind, yaw, to, gap, &[to])
-            .ok_or_else(|| format!("no spot for `{name}` next to `{to}`"))?;
-        self.put(name, kind, at, yaw);
-        Ok(())
-    }
-
-    fn next_to_spot(
-        &mut self,
-        kind: &str,
-        yaw: f32,
-        to: &str,
-        gap: (f32, f32),
-        except: &[&str],
-    ) -> Option<[f32; 2]> {
+        let yaw = self.yaw_for(kind, lying);
         let (c, h) = {
             let o = self.find(to);
             (o.at, o.half)
         };
-        self.spot_where(kind, yaw, 0.05, except, &|_, at, half| {
-            let g = box_gap(at, half, c, h);
-            g >= gap.0 && g <= gap.1
-        })
+        let at = self
+            .spot_where(kind, yaw, lying, 0.05, &[to], &|_, at, half| {
+                let g = box_gap(at, half, c, h);
+                g >= gap.0 && g <= gap.1
+            })
+            .ok_or_else(|| format!("no spot for `{name}` next to `{to}`"))?;
+        self.put(name, kind, at, yaw, lying);
+        Ok(())
+    }
+
+    /// Objects placed (not counting reserved footprints).
+    fn objects(&self) -> usize {
+        self.placed.iter().filter(|p| !p.kind.is_empty()).count()
+    }
+
+    /// Keeps a footprint free (a path something moves along) for the objects placed after.
+    fn reserve(&mut self, at: [f32; 2], half: [f32; 2]) {
+        self.placed.push(Placed {
+            name: "_reserved".into(),
+            kind: String::new(),
+            at,
+            yaw: 0.0,
+            lying: false,
+            half,
+        });
+    }
+
+    /// The centre of the placed object `name` as it rests (m).
+    fn centre(&self, name: &str) -> glam::Vec3 {
+        let p = self.find(name);
+        let h = self.shape_half(&p.kind);
+        let z = if p.lying { h.x } else { h.z };
+        glam::Vec3::new(p.at[0], p.at[1], z)
     }
 
     fn pick<T: Copy>(&mut self, xs: &[T]) -> T {
         xs[self.rng.random_range(0..xs.len())]
     }
-}
 
-/// The angle (rad) between the camera's rays to two table points.
-fn ray_angle(camera: glam::Vec3, a: [f32; 2], b: [f32; 2]) -> f32 {
-    let ra = glam::Vec3::new(a[0], a[1], 0.03) - camera;
-    let rb = glam::Vec3::new(b[0], b[1], 0.03) - camera;
-    ra.angle_between(rb)
+    /// `word`, or 30 % of the time one of its class-level aliases.
+    fn word_or_alias(&mut self, word: &'static str) -> &'static str {
+        let aliases = CLASS_ALIASES
+            .iter()
+            .find(|(w, _)| *w == word)
+            .map_or(&[][..], |(_, a)| *a);
+        if !aliases.is_empty() && self.rng.random_bool(ALIAS_SHARE) {
+            self.tags.push("words=alias".into());
+            self.pick(aliases)
+        } else {
+            word
+        }
+    }
+
+    /// A scripted move's speed (m/s), slow or fast, tagged.
+    fn speed(&mut self) -> f64 {
+        if self.rng.random_bool(SLOW_SHARE) {
+            self.event_tags.push("speed=slow".into());
+            self.rng.random_range(0.04..0.08)
+        } else {
+            self.event_tags.push("speed=fast".into());
+            self.rng.random_range(0.25..0.6)
+        }
+    }
+
+    /// A scripted move's turn (rad, 0 half the time).
+    fn turn(&mut self) -> f32 {
+        if self.rng.random_bool(TURN_SHARE) {
+            let side = if self.rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            side * self.rng.random_range(0.4..1.2f32)
+        } else {
+            0.0
+        }
+    }
+
+    /// Fills the table up to `total` objects (as many as fit, at least 8) of kinds that do not
+    /// match `desc`, 4 cm apart.
+    fn clutter(&mut self, total: usize, desc: &Description) -> Result<(), String> {
+        let kinds: Vec<Kind> = TARGETS
+            .iter()
+            .chain(&EXTRAS)
+            .filter(|o| !desc.matches(o))
+            .copied()
+            .collect();
+        let mut j = 0;
+        let mut misses = 0;
+        while self.objects() < total && misses < 12 {
+            let o = self.pick(&kinds);
+            let lying = self.draw_lying(&o, None);
+            if self
+                .place_or(&format!("clutter_{j}"), o.kind, lying, 0.04)
+                .is_ok()
+            {
+                j += 1;
+            } else {
+                misses += 1;
+            }
+        }
+        if self.objects() < 8 {
+            return Err(format!("only {} objects fit the clutter", self.objects()));
+        }
+        self.tags.push("clutter".into());
+        Ok(())
+    }
 }
 
 /// Generates variant `index` of `family` from `seed`. `scene` is the base scene file (the work
@@ -314,6 +534,8 @@ pub fn generate(
             rng,
             placed: Vec::new(),
             events: Vec::new(),
+            tags: Vec::new(),
+            event_tags: Vec::new(),
         };
         match layout(family, b, seed, index) {
             Ok(text) => {
@@ -323,13 +545,18 @@ pub fn generate(
                 );
                 return Scenario::from_toml(&source, &text);
             }
-            Err(e) => last = e,
+            Err(e) => {
+                if std::env::var_os("STOVSG_GEN_DEBUG").is_some() {
+                    eprintln!("attempt {attempt}: {e}");
+                }
+                last = e
+            }
         }
     }
     Err(fail(format!("could not lay out a variant: {last}")))
 }
 
-/// A box standing on the table, slid along it in front of the target (between it and the
+/// A box or bin standing on the table, slid along it in front of the target (between it and the
 /// camera, 13–18 cm from it, broadside on), from 20 cm to one side, on a path clear of
 /// everything (16 tries): the target is hidden from the bottom up, wholly or in part. `false`
 /// when the layout leaves no room for it (the caller then uses a board).
@@ -338,11 +565,11 @@ fn standing_occluder(
     camera: glam::Vec3,
     objects: &mut String,
 ) -> Result<bool, String> {
-    let kind = b.pick(&["cracker_box", "sugar_box"]);
+    let kind = b.pick(&["cracker_box", "sugar_box", "bin"]);
     let t = b.find("target").at;
     let to_camera = glam::Vec2::new(camera.x - t[0], camera.y - t[1]).normalize_or_zero();
     let yaw = to_camera.y.atan2(to_camera.x);
-    let half = b.half(kind, yaw);
+    let half = b.half(kind, yaw, false);
     let on_table = |p: glam::Vec2| (-0.1..1.0).contains(&p.x) && (-0.55..0.55).contains(&p.y);
     let mut found = None;
     for _ in 0..16 {
@@ -362,15 +589,111 @@ fn standing_occluder(
     let Some((start, end)) = found else {
         return Ok(false);
     };
+    for s in 0..=10 {
+        let p = start + (end - start) * (s as f32 / 10.0);
+        b.reserve([p.x, p.y], half);
+    }
+    let speed = b.speed();
+    b.event_tags.push(format!(
+        "occluder={}",
+        if kind == "bin" { "bin" } else { "box" }
+    ));
     objects.push_str(&format!(
         "\n[[object]]\nname = \"occluder\"\nkind = \"{kind}\"\nposition = [{:.3}, {:.3}]\nrpy = [0.0, 0.0, {yaw:.3}]\nbody = \"kinematic\"\n",
         start.x, start.y
     ));
     b.events.push(format!(
-        "\n[[event]]\ntype = \"move\"\nobject = \"occluder\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = 0.3\n",
+        "\n[[event]]\ntype = \"move\"\nobject = \"occluder\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = {speed:.3}\n",
         end.x, end.y
     ));
     Ok(true)
+}
+
+/// A board sliding in through the air onto the line of sight, from either side.
+fn board_occluder(b: &mut Builder, camera: glam::Vec3, objects: &mut String) -> Shadow {
+    let side = if b.rng.random_bool(0.5) { 0.6 } else { -0.6 };
+    let shadow = shadow_at(
+        b.centre("target"),
+        camera,
+        crate::scenario::DEFAULT_FRACTION as f32,
+        0.0,
+        b.shape_half("panel"),
+    );
+    b.event_tags.push("occluder=board".into());
+    objects.push_str(
+        "\n[[object]]\nname = \"board\"\nkind = \"panel\"\nposition = [1.2, 0.0, 0.5]\nbody = \"kinematic\"\n",
+    );
+    b.events.push(format!(
+        "\n[[event]]\ntype = \"occlude\"\nobject = \"board\"\ntarget = \"target\"\nfrom = \"seen\"\nat = 0.05\nside = {side}\n"
+    ));
+    shadow
+}
+
+/// Where an `occlude` event puts an occluder of half extents `half` (its own axes, as turned
+/// to face the camera): as `Scenario::build` computes it.
+fn shadow_at(
+    target: glam::Vec3,
+    camera: glam::Vec3,
+    fraction: f32,
+    shift: f32,
+    half: glam::Vec3,
+) -> Shadow {
+    let ray = (camera - target).normalize_or_zero();
+    let up = (glam::Vec3::Z - ray * ray.dot(glam::Vec3::Z)).normalize_or_zero();
+    let centre = target + (camera - target) * fraction + up * shift;
+    Shadow {
+        centre,
+        yaw: (camera.y - centre.y).atan2(camera.x - centre.x),
+        half,
+    }
+}
+
+/// A person's forearm reaching in from one side onto the line of sight, lying across it, 40–50 %
+/// of the way to the camera: on it (hiding the target wholly) or, when `partial`, shifted up or
+/// down across it so that its edge crosses the target's image within ±40 % of its half height
+/// from the centre (hiding a part).
+fn forearm_occluder(
+    b: &mut Builder,
+    camera: glam::Vec3,
+    partial: bool,
+    objects: &mut String,
+) -> Shadow {
+    let side = if b.rng.random_bool(0.5) { 0.6 } else { -0.6 };
+    let fraction = (b.rng.random_range(0.4..0.5f32) * 1e3).round() / 1e3;
+    let r = b.shape_half("forearm").x;
+    let target = b.find("target");
+    let (kind, lying) = (target.kind.clone(), target.lying);
+    let h = b.shape_half(&kind);
+    let half_height = if lying { h.x } else { h.z };
+    let mut shift = String::new();
+    let mut shift_m = 0.0;
+    if partial {
+        // At `fraction` of the way to the camera an offset s there covers s / (1 − f) at the
+        // target: the forearm's edge (s − r) lands at v · half height across the target.
+        let v = b.rng.random_range(-0.4..0.4f32);
+        let s = r + v * half_height * (1.0 - fraction);
+        let up = if b.rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        shift_m = (up * s * 1e4).round() / 1e4;
+        shift = format!("shift = {shift_m:.4}\n");
+        b.event_tags.push("occluder=forearm-partial".into());
+    } else {
+        b.event_tags.push("occluder=forearm-full".into());
+    }
+    objects.push_str(
+        "\n[[object]]\nname = \"forearm\"\nkind = \"forearm\"\nposition = [1.2, 0.0, 0.5]\nrpy = [1.5708, 0.0, 0.0]\nbody = \"kinematic\"\n",
+    );
+    b.events.push(format!(
+        "\n[[event]]\ntype = \"occlude\"\nobject = \"forearm\"\ntarget = \"target\"\nfrom = \"seen\"\nat = 0.05\nside = {side}\nfraction = {fraction:.3}\n{shift}"
+    ));
+    // Lying across the line of sight: its length along the turned frame's y.
+    let c = b.shape_half("forearm");
+    shadow_at(
+        b.centre("target"),
+        camera,
+        fraction,
+        shift_m,
+        glam::Vec3::new(c.x, c.z, c.y),
+    )
 }
 
 fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<String, String> {
@@ -384,73 +707,181 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
     let dest_kind = b.pick(&["bowl_white", "bowl_green", "tray"]);
     let dest_word = if dest_kind == "tray" { "tray" } else { "bowl" };
     let relation = if dest_kind == "tray" { "on" } else { "in" };
+    let clutter = b.rng.random_bool(CLUTTER_SHARE);
+    let clutter_total = b.rng.random_range(8..=15usize);
     let target_phrase;
     let mut destination = "dest".to_string();
-    let mut dest_phrase = dest_word.to_string();
+    let mut dest_phrase = b.word_or_alias(dest_word).to_string();
     let mut extra_objects = String::new();
     match layout_of {
         "occlusion" | "distractor" | "removed_target" => {
-            let t = &TARGETS[b.rng.random_range(0..TARGETS.len())];
-            target_phrase = match t.alias {
-                Some(a) if b.rng.random_bool(ALIAS_SHARE) => a.to_string(),
-                _ => t.phrase.to_string(),
+            // The target, and maybe a same-class twin told apart by colour or size only.
+            let pair = b.rng.random_bool(PAIR_SHARE);
+            let (t, twin, desc) = if !pair {
+                let t = b.pick(&TARGETS);
+                let phrase = match t.alias {
+                    Some(a) if b.rng.random_bool(ALIAS_SHARE) => {
+                        b.tags.push("words=alias".into());
+                        a.to_string()
+                    }
+                    _ => t.phrase.to_string(),
+                };
+                let desc = Description {
+                    class: t.class,
+                    colour: t.colour.filter(|_| t.class == "block"),
+                };
+                (t, None, (phrase, desc))
+            } else if b.rng.random_bool(0.5) {
+                // By colour: two blocks.
+                let blocks: Vec<Kind> = TARGETS
+                    .iter()
+                    .copied()
+                    .filter(|k| k.class == "block")
+                    .collect();
+                let t = b.pick(&blocks);
+                let others: Vec<Kind> = blocks
+                    .iter()
+                    .chain(EXTRAS.iter().filter(|k| k.class == "block"))
+                    .copied()
+                    .filter(|k| k.colour != t.colour)
+                    .collect();
+                let twin = b.pick(&others);
+                let colour = t.colour.expect("blocks have colours");
+                let word = b.word_or_alias("block");
+                b.tags.push("pair=colour".into());
+                (
+                    t,
+                    Some(twin),
+                    (
+                        format!("{colour} {word}"),
+                        Description {
+                            class: "block",
+                            colour: Some(colour),
+                        },
+                    ),
+                )
+            } else {
+                // By size: a larger and a smaller one of a class (and colour).
+                let (big, small) = b.pick(&SIZE_PAIRS);
+                let small_target = b.rng.random_bool(0.5);
+                let (t, twin) = if small_target {
+                    (kind_of(small), kind_of(big))
+                } else {
+                    (kind_of(big), kind_of(small))
+                };
+                let size = if small_target {
+                    b.pick(&["small", "smaller", "little"])
+                } else {
+                    b.pick(&["big", "larger", "bigger"])
+                };
+                let word = b.word_or_alias(t.class);
+                let colour = t.colour.filter(|_| b.rng.random_bool(0.5));
+                b.tags.push("pair=size".into());
+                let phrase = match colour {
+                    Some(c) => format!("{size} {c} {word}"),
+                    None => format!("{size} {word}"),
+                };
+                (
+                    t,
+                    Some(twin),
+                    (
+                        phrase,
+                        Description {
+                            class: t.class,
+                            colour,
+                        },
+                    ),
+                )
             };
-            b.place_or("dest", dest_kind, 0.08)?;
-            b.place_or("target", t.kind, 0.12)?;
-            // Others: never matching the target's description.
-            let n = b.rng.random_range(2..4);
-            for j in 0..n {
-                let o = &TARGETS[b.rng.random_range(0..TARGETS.len())];
-                if o.phrase == t.phrase || (o.class == t.class && o.class != "block") {
-                    continue;
-                }
-                b.place_or(&format!("other_{j}"), o.kind, 0.05)?;
+            let (phrase, desc) = desc;
+            target_phrase = phrase;
+            b.place_or("dest", dest_kind, false, 0.08)?;
+            let lying = b.draw_lying(&t, Some(dest_kind));
+            if lying {
+                b.tags.push("pose=lying".into());
+            }
+            b.place_or("target", t.kind, lying, 0.12)?;
+            if let Some(tw) = twin {
+                let lying = b.draw_lying(&tw, None);
+                b.place_or("twin", tw.kind, lying, 0.06)?;
             }
             if layout_of == "removed_target" {
                 b.events.push(
                     "\n[[event]]\ntype = \"remove\"\nobject = \"target\"\nfrom = \"seen\"\nat = 0.05\n"
                         .to_string(),
                 );
-            } else if !control {
-                let standing = layout_of == "occlusion"
-                    && b.rng.random_bool(STANDING_OCCLUDER_SHARE)
-                    && standing_occluder(&mut b, camera, &mut extra_objects)?;
-                if !standing {
-                    let side = if b.rng.random_bool(0.5) { 0.6 } else { -0.6 };
-                    extra_objects.push_str(
-                        "\n[[object]]\nname = \"board\"\nkind = \"panel\"\nposition = [1.2, 0.0, 0.5]\nbody = \"kinematic\"\n",
-                    );
-                    b.events.push(format!(
-                        "\n[[event]]\ntype = \"occlude\"\nobject = \"board\"\ntarget = \"target\"\nfrom = \"seen\"\nat = 0.05\nside = {side}\n"
-                    ));
+            } else if layout_of == "occlusion" {
+                // Standing box or bin (where the layout leaves room), a forearm (whole or in
+                // part), or a board.
+                let draw = b.rng.random_range(0.0..1.0f64);
+                if draw < 0.45 {
+                    if !standing_occluder(&mut b, camera, &mut extra_objects)? {
+                        board_occluder(&mut b, camera, &mut extra_objects);
+                    }
+                } else if draw < 0.8 {
+                    let partial = b.rng.random_bool(0.5);
+                    forearm_occluder(&mut b, camera, partial, &mut extra_objects);
+                } else {
+                    board_occluder(&mut b, camera, &mut extra_objects);
                 }
             }
-            if layout_of == "distractor" && !control {
-                // The look-alike, well off the board's line of sight: half the time far from the
-                // target (beyond the tracker's d_max, 0.3 m), half the time within association
-                // range of its spot (0.12–0.28 m), where a tracker may take it for the target.
+            if layout_of == "distractor" {
+                let shadow = if b.rng.random_bool(0.5) {
+                    board_occluder(&mut b, camera, &mut extra_objects)
+                } else {
+                    forearm_occluder(&mut b, camera, false, &mut extra_objects)
+                };
+                // The look-alike, in view past the occluder: half the time far from
+                // the target (beyond the tracker's d_max, 0.3 m), half the time within
+                // association range of its spot (0.12–0.28 m), where a tracker may take it for
+                // the target.
                 let target_at = b.find("target").at;
-                let yaw = b.yaw_for(t.kind);
+                let lying = b.draw_lying(&t, None);
+                let yaw = b.yaw_for(t.kind, lying);
                 let near = b.rng.random_bool(NEAR_LOOKALIKE_SHARE);
+                b.event_tags
+                    .push(format!("lookalike={}", if near { "near" } else { "far" }));
                 let range = if near { 0.12..0.28 } else { 0.33..10.0 };
+                let h = b.shape_half(t.kind);
+                let z = if lying { h.x } else { h.z };
                 let at = b
-                    .spot_where(t.kind, yaw, 0.06, &[], &|_, at, _| {
+                    .spot_where(t.kind, yaw, lying, 0.06, &[], &|_, at, _| {
                         range.contains(&(at[0] - target_at[0]).hypot(at[1] - target_at[1]))
-                            && ray_angle(camera, at, target_at) > 0.3
+                            && [z, 2.0 * z].iter().all(|&pz| {
+                                !shadow.hides(camera, glam::Vec3::new(at[0], at[1], pz), 0.01)
+                            })
                     })
                     .ok_or("no spot for the look-alike")?;
-                b.put("lookalike", t.kind, at, yaw);
+                b.put("lookalike", t.kind, at, yaw, lying);
                 b.events.push(
                     "\n[[event]]\ntype = \"appear\"\nobject = \"lookalike\"\nfrom = \"seen\"\nat = 0.05\nduration = 0.3\n"
                         .to_string(),
                 );
             }
+            if clutter {
+                b.clutter(clutter_total, &desc)?;
+            } else {
+                // Others: never matching the target's description.
+                let n = b.rng.random_range(2..4);
+                for j in 0..n {
+                    let o = b.pick(&TARGETS);
+                    if desc.matches(&o) || o.phrase == t.phrase {
+                        continue;
+                    }
+                    let lying = b.draw_lying(&o, None);
+                    b.place_or(&format!("other_{j}"), o.kind, lying, 0.05)?;
+                }
+            }
         }
         "moved_target" | "moved_reference" => {
             let class = b.pick(&PAIRS);
-            let kinds: Vec<&Kind> = TARGETS.iter().filter(|t| t.class == class).collect();
-            let ka = kinds[b.rng.random_range(0..kinds.len())].kind;
-            let kb = kinds[b.rng.random_range(0..kinds.len())].kind;
+            let kinds: Vec<Kind> = TARGETS
+                .iter()
+                .copied()
+                .filter(|t| t.class == class)
+                .collect();
+            let ka = b.pick(&kinds);
+            let kb = b.pick(&kinds);
             // The landmark: a bowl or tray (the destination is the other container), or for the
             // moved reference sometimes a hand that is also the destination.
             let hand = layout_of == "moved_reference" && b.rng.random_bool(0.4);
@@ -468,63 +899,141 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
             } else {
                 "bowl"
             };
-            b.place_or("landmark", lm_kind, 0.1)?;
-            if !hand {
-                b.place_or("dest", dest_kind, 0.1)?;
+            if layout_of == "moved_reference" {
+                b.event_tags.push(format!("landmark={lm_word}"));
             }
-            b.place_next_to("target", ka, "landmark", (0.015, 0.04))?;
+            b.place_or("landmark", lm_kind, false, 0.1)?;
+            if !hand {
+                b.place_or("dest", dest_kind, false, 0.1)?;
+            }
+            let final_dest = if hand { lm_kind } else { dest_kind };
+            let lying_a = b.draw_lying(&ka, Some(final_dest));
+            if lying_a {
+                b.tags.push("pose=lying".into());
+            }
+            b.place_next_to("target", ka.kind, lying_a, "landmark", (0.015, 0.04))?;
             {
                 let (lc, lh) = (b.find("landmark").at, b.find("landmark").half);
-                let yaw = b.yaw_for(kb);
+                let lying = b.draw_lying(&kb, None);
+                let yaw = b.yaw_for(kb.kind, lying);
                 let at = b
-                    .spot_where(kb, yaw, 0.08, &[], &|_, at, half| {
+                    .spot_where(kb.kind, yaw, lying, 0.08, &[], &|_, at, half| {
                         box_gap(at, half, lc, lh) >= 0.16
                     })
                     .ok_or("no spot for the twin")?;
-                b.put("twin", kb, at, yaw);
+                b.put("twin", kb.kind, at, yaw, lying);
             }
-            let o = &TARGETS[b.rng.random_range(0..TARGETS.len())];
-            if o.class != class {
-                let (lc, lh) = (b.find("landmark").at, b.find("landmark").half);
-                let yaw = b.yaw_for(o.kind);
-                if let Some(at) = b.spot_where(o.kind, yaw, 0.06, &[], &|_, at, half| {
-                    box_gap(at, half, lc, lh) >= 0.12
-                }) {
-                    b.put("other", o.kind, at, yaw);
-                }
-            }
-            target_phrase = format!("{class} next to the {lm_word}");
+            let desc = Description {
+                class,
+                colour: None,
+            };
+            let class_word = b.word_or_alias(class);
+            let lm_phrase = b.word_or_alias(lm_word);
+            target_phrase = format!("{class_word} next to the {lm_phrase}");
             if hand {
                 destination = "landmark".into();
-                dest_phrase = "hand".into();
+                dest_phrase = lm_phrase.into();
             }
-            if !control {
-                if layout_of == "moved_target" {
-                    // Away from the landmark: clear of it by ≥ 0.15 m, clear of the rest.
-                    let (lc, lh) = (b.find("landmark").at, b.find("landmark").half);
-                    let (from, yaw) = (b.find("target").at, b.find("target").yaw);
-                    // Far enough from the landmark to no longer be next to it, near enough to be a
-                    // hand's nudge (12–25 cm).
-                    let at = b
-                        .spot_where(ka, yaw, 0.06, &["target"], &|_, at, half| {
+            if layout_of == "moved_target" {
+                // Away from the landmark: far enough to no longer be next to it, near enough
+                // to be a hand's nudge (12–25 cm), clear of the rest, turned or not.
+                let (lc, lh) = (b.find("landmark").at, b.find("landmark").half);
+                let (from, yaw, half0) = {
+                    let t = b.find("target");
+                    (t.at, t.yaw, t.half)
+                };
+                let speed = b.speed();
+                let mut turn = b.turn();
+                let mut to = None;
+                for _ in 0..2 {
+                    to = b.spot_where(
+                        ka.kind,
+                        yaw + turn,
+                        lying_a,
+                        0.06,
+                        &["target"],
+                        &|_, at, half| {
                             let moved = (at[0] - from[0]).hypot(at[1] - from[1]);
                             box_gap(at, half, lc, lh) >= 0.16 && (0.12..=0.25).contains(&moved)
-                        })
-                        .ok_or("no spot to move the target to")?;
-                    b.events.push(format!(
-                        "\n[[event]]\ntype = \"move\"\nobject = \"target\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = 0.3\n",
-                        at[0], at[1]
-                    ));
-                } else {
-                    // The landmark goes next to the twin, away from the target.
-                    let (tc, th) = (b.find("target").at, b.find("target").half);
-                    let (tw, twh) = (b.find("twin").at, b.find("twin").half);
-                    let from = b.find("landmark").at;
+                        },
+                    );
+                    if to.is_some() || turn == 0.0 {
+                        break;
+                    }
+                    turn = 0.0;
+                }
+                let at = to.ok_or("no spot to move the target to")?;
+                let half1 = b.half(ka.kind, yaw + turn, lying_a);
+                let swept = [half0[0].max(half1[0]), half0[1].max(half1[1])];
+                for s in 1..=10 {
+                    let f = s as f32 / 10.0;
+                    b.reserve(
+                        [
+                            from[0] + f * (at[0] - from[0]),
+                            from[1] + f * (at[1] - from[1]),
+                        ],
+                        if turn != 0.0 {
+                            [swept[0].max(swept[1]); 2]
+                        } else {
+                            swept
+                        },
+                    );
+                }
+                b.event_tags.push(format!(
+                    "move={}",
+                    if turn != 0.0 { "turn" } else { "slide" }
+                ));
+                b.events.push(format!(
+                    "\n[[event]]\ntype = \"move\"\nobject = \"target\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = {speed:.3}\n{}",
+                    at[0],
+                    at[1],
+                    if turn != 0.0 { format!("turn = {turn:.3}\n") } else { String::new() }
+                ));
+                if b.rng.random_bool(OLD_SPOT_LOOKALIKE_SHARE) {
+                    // A look-alike rises right beside the spot the target left (1.5–5 cm from its
+                    // old footprint), off the target's path.
+                    let lying = b.draw_lying(&ka, None);
+                    let lyaw = b.yaw_for(ka.kind, lying);
+                    // (Clear of the target's path: the reserved footprints along it.)
+                    let spot =
+                        b.spot_where(ka.kind, lyaw, lying, 0.02, &["target"], &|_, p, half| {
+                            (0.015..=0.05).contains(&box_gap(p, half, from, half0))
+                        });
+                    if let Some(p) = spot {
+                        b.put("lookalike", ka.kind, p, lyaw, lying);
+                        b.event_tags.push("lookalike=old-spot".into());
+                        b.events.push(
+                            "\n[[event]]\ntype = \"appear\"\nobject = \"lookalike\"\nfrom = \"seen\"\nat = 0.05\nduration = 0.3\n"
+                                .to_string(),
+                        );
+                    }
+                }
+            } else {
+                // The landmark goes next to the twin, away from the target, turned or not.
+                let (tc, th) = (b.find("target").at, b.find("target").half);
+                let (tw, twh) = (b.find("twin").at, b.find("twin").half);
+                let from = b.find("landmark").at;
+                let speed = b.speed();
+                let mut turn = b.turn();
+                let mut to = None;
+                for _ in 0..2 {
+                    // While it turns, its footprint stays within the circle about its centre.
                     let lh = b.find("landmark").half;
+                    let sweep = if turn != 0.0 {
+                        let r = lh[0].hypot(lh[1]);
+                        [r, r]
+                    } else {
+                        lh
+                    };
                     // Next to the twin, far from the target, on a straight path that sweeps
                     // through nothing (the target and twin may be brushed only at the ends).
-                    let to = b
-                        .spot_where(lm_kind, 0.0, 0.015, &["landmark"], &|bb, at, half| {
+                    to = b.spot_where(
+                        lm_kind,
+                        turn,
+                        false,
+                        0.015,
+                        &["landmark"],
+                        &|bb, at, half| {
                             let g = box_gap(at, half, tw, twh);
                             if !(0.015..=0.04).contains(&g) || box_gap(at, half, tc, th) < 0.16 {
                                 return false;
@@ -535,21 +1044,87 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                                     from[0] + f * (at[0] - from[0]),
                                     from[1] + f * (at[1] - from[1]),
                                 ];
-                                bb.clear(p, lh, 0.01, &["landmark"])
+                                bb.clear(p, sweep, 0.01, &["landmark"])
                             })
-                        })
-                        .ok_or("no spot for the landmark by the twin")?;
-                    b.events.push(format!(
-                        "\n[[event]]\ntype = \"move\"\nobject = \"landmark\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = 0.3\n",
-                        to[0], to[1]
-                    ));
+                        },
+                    );
+                    if to.is_some() || turn == 0.0 {
+                        break;
+                    }
+                    turn = 0.0;
                 }
+                let to = to.ok_or("no spot for the landmark by the twin")?;
+                {
+                    let lh = b.find("landmark").half;
+                    let r = lh[0].hypot(lh[1]);
+                    for s in 1..=10 {
+                        let f = s as f32 / 10.0;
+                        b.reserve(
+                            [
+                                from[0] + f * (to[0] - from[0]),
+                                from[1] + f * (to[1] - from[1]),
+                            ],
+                            if turn != 0.0 { [r, r] } else { lh },
+                        );
+                    }
+                    // Nothing else comes next to it there either.
+                    let end = b.half(lm_kind, turn, false);
+                    b.reserve(to, [end[0] + 0.08, end[1] + 0.08]);
+                }
+                b.event_tags.push(format!(
+                    "move={}",
+                    if turn != 0.0 { "turn" } else { "slide" }
+                ));
+                b.events.push(format!(
+                    "\n[[event]]\ntype = \"move\"\nobject = \"landmark\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = {speed:.3}\n{}",
+                    to[0],
+                    to[1],
+                    if turn != 0.0 { format!("turn = {turn:.3}\n") } else { String::new() }
+                ));
+            }
+            // Nothing else next to the landmark (it would change what "next to" picks).
+            let (lc, lh) = (b.find("landmark").at, b.find("landmark").half);
+            let others: Vec<Kind> = TARGETS
+                .iter()
+                .chain(&EXTRAS)
+                .copied()
+                .filter(|o| !desc.matches(o))
+                .collect();
+            let n = if clutter {
+                clutter_total.saturating_sub(b.objects())
+            } else {
+                1
+            };
+            let mut misses = 0;
+            let mut j = 0;
+            while j < n && misses < 12 {
+                let o = b.pick(&others);
+                let lying = b.draw_lying(&o, None);
+                let yaw = b.yaw_for(o.kind, lying);
+                match b.spot_where(o.kind, yaw, lying, 0.04, &[], &|_, at, half| {
+                    box_gap(at, half, lc, lh) >= 0.12
+                }) {
+                    Some(at) => {
+                        b.put(&format!("other_{j}"), o.kind, at, yaw, lying);
+                        j += 1;
+                    }
+                    None => misses += 1,
+                }
+                if !clutter {
+                    break;
+                }
+            }
+            if clutter {
+                if b.objects() < 8 {
+                    return Err(format!("only {} objects fit the clutter", b.objects()));
+                }
+                b.tags.push("clutter".into());
             }
         }
         _ => return Err(format!("unknown family `{layout_of}`")),
     }
     let wording = b.pick(&WORDINGS);
-    let dest_relation = if dest_phrase == "hand" {
+    let dest_relation = if destination == "landmark" {
         "in"
     } else {
         relation
@@ -559,18 +1134,34 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
         .replace("{r}", dest_relation)
         .replace("{d}", &dest_phrase);
     let seen_for = 1.5 + b.rng.random_range(0.0..1.0f64);
+    let mut tags = b.tags.clone();
+    if !control {
+        tags.extend(b.event_tags.iter().cloned());
+    }
+    tags.sort();
+    tags.dedup();
     let mut text = format!(
-        "# Generated: family {family}, seed {seed}, variant {index}.\n[scenario]\nname = \"{family}-{seed}-{index}\"\nfamily = \"{family}\"\nscene = \"@SCENE@\"\nseed = {}\n",
-        seed.wrapping_mul(1_000_003).wrapping_add(index as u64)
+        "# Generated: family {family}, seed {seed}, variant {index}.\n[scenario]\nname = \"{family}-{seed}-{index}\"\nfamily = \"{family}\"\nscene = \"@SCENE@\"\nseed = {}\ntags = [{}]\n",
+        seed.wrapping_mul(1_000_003).wrapping_add(index as u64),
+        tags.iter()
+            .map(|t| format!("\"{t}\""))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
-    for p in &b.placed {
+    // Reserved footprints are no objects; a look-alike is brought in by an event, so a control
+    // variant (no events) leaves it out.
+    for p in b
+        .placed
+        .iter()
+        .filter(|p| !p.kind.is_empty() && !(control && p.name == "lookalike"))
+    {
         let body = if p.kind == "hand" {
             "\nbody = \"kinematic\""
         } else {
             ""
         };
         let yaw = p.yaw;
-        let rpy = if p.kind == "lemon" {
+        let rpy = if p.lying {
             format!("[0.0, 1.5708, {yaw:.3}]")
         } else {
             format!("[0.0, 0.0, {yaw:.3}]")
@@ -580,8 +1171,8 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
             p.name, p.kind, p.at[0], p.at[1]
         ));
     }
-    text.push_str(&extra_objects);
     if !control {
+        text.push_str(&extra_objects);
         for e in &b.events {
             text.push_str(e);
         }

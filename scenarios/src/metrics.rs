@@ -286,6 +286,9 @@ pub struct EpisodeConfig {
     /// Encoder of image features (f_img).
     #[serde(default)]
     pub visual_encoder: String,
+    /// The scenario's tags (what it exercises).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tags: Vec<String>,
 }
 
 /// One JSON line of a sweep.

@@ -115,6 +115,10 @@ pub struct Header {
     /// Detector noise (missed detections, mask erosion, label swaps) on.
     #[serde(default = "yes")]
     pub detector_noise: bool,
+    /// Labels of what the scenario exercises (`occluder=forearm`, `speed=slow`, …; the generator
+    /// sets them), carried into the records and summarised per tag.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tags: Vec<String>,
 }
 
 fn default_family() -> String {
@@ -211,6 +215,14 @@ pub struct EventSpec {
     /// own position.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub side: Option<f32>,
+    /// `occlude`: shift (m) of the occluder's spot off the line of sight, across it in the
+    /// vertical plane (+ up, − down), so that it hides the target only in part.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shift: Option<Spanned<f32>>,
+    /// `move`: turn (rad) about the vertical over the move, counter-clockwise seen from above
+    /// (default 0: the object keeps its orientation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub turn: Option<Spanned<f32>>,
     /// `push`: the velocity change (m/s, world frame; at most 10 m/s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub velocity: Option<Spanned<[f64; 3]>>,
@@ -667,6 +679,7 @@ impl Scenario {
             if e.kind != EventKind::Move {
                 not_for("path", e.path.is_some())?;
                 not_for("speed", e.speed.is_some())?;
+                not_for("turn", e.turn.is_some())?;
             }
             if e.kind != EventKind::Push {
                 not_for("velocity", e.velocity.is_some())?;
@@ -693,6 +706,18 @@ impl Scenario {
                 not_for("target", e.target.is_some())?;
                 not_for("fraction", e.fraction.is_some())?;
                 not_for("side", e.side.is_some())?;
+                not_for("shift", e.shift.is_some())?;
+            }
+            for (name, v) in [("shift", &e.shift), ("turn", &e.turn)] {
+                if let Some(v) = v
+                    && !(v.get_ref().is_finite() && v.get_ref().abs() <= 10.0)
+                {
+                    return Err(self.error(
+                        v.span(),
+                        &field(name),
+                        format!("must be finite and at most 10 in size, got {}", v.get_ref()),
+                    ));
+                }
             }
             if let Some(d) = &e.duration {
                 let v = *d.get_ref();
@@ -974,6 +999,7 @@ impl Scenario {
                 EventKind::Push => continue,
                 EventKind::Move => {
                     let path = e.path.as_ref().expect("validated");
+                    let turn = e.turn.as_ref().map_or(0.0, |t| *t.get_ref());
                     let mut poses = Vec::new();
                     for (j, p) in path.get_ref().iter().enumerate() {
                         let f = format!("event[{k}].path[{j}]");
@@ -990,14 +1016,16 @@ impl Scenario {
                                 },
                             )
                             .map_err(|err| self.error(path.span(), &f, err.detail()))?;
-                        // The object keeps its orientation; a resting waypoint keeps it resting
-                        // at the height of the object as it is turned now.
+                        // The object keeps its orientation, turned about the vertical by its
+                        // share of `turn` (by waypoint); a resting waypoint keeps it resting at
+                        // the height of the object as it is turned then.
+                        let share = (j + 1) as f32 / path.get_ref().len() as f32;
+                        let rotation = Quat::from_rotation_z(turn * share) * now.rotation;
                         let mut at = o.pose.translation;
                         if p.len() == 2 {
-                            at.z =
-                                stovsg_sim::scene::resting_height(&placed.kind.shape, now.rotation);
+                            at.z = stovsg_sim::scene::resting_height(&placed.kind.shape, rotation);
                         }
-                        poses.push(Pose::new(at, now.rotation));
+                        poses.push(Pose::new(at, rotation));
                     }
                     let mut lengths = Vec::new();
                     let mut last = now.translation;
@@ -1025,10 +1053,18 @@ impl Scenario {
                         .map_or(DEFAULT_FRACTION, |f| *f.get_ref());
                     let d = fit(e.duration_or(DEFAULT_SLIDE));
                     let c = pose_of(&scene, &keys, target.get_ref(), start + d).translation;
-                    let p = c + (camera - c) * fraction as f32;
+                    let mut p = c + (camera - c) * fraction as f32;
+                    if let Some(s) = &e.shift {
+                        // Across the line of sight, in its vertical plane.
+                        let ray = (camera - c).normalize_or_zero();
+                        let up = (Vec3::Z - ray * ray.dot(Vec3::Z)).normalize_or_zero();
+                        p += up * *s.get_ref();
+                    }
                     let towards = Vec3::new(camera.x - p.x, camera.y - p.y, 0.0);
                     let yaw = towards.y.atan2(towards.x);
-                    let at_p = Pose::new(p, Quat::from_rotation_z(yaw));
+                    // Turned to face the camera, keeping the object's own orientation in the
+                    // file (a forearm lying across the line of sight).
+                    let at_p = Pose::new(p, Quat::from_rotation_z(yaw) * placed.pose.rotation);
                     let from_pose = match e.side {
                         Some(s) => {
                             let lateral = Vec3::new(-towards.y, towards.x, 0.0).normalize_or_zero();

@@ -163,6 +163,9 @@ pub struct Summary {
     pub families: BTreeMap<String, BTreeMap<String, Cell>>,
     /// By planner.
     pub planners: BTreeMap<String, Cell>,
+    /// By planner → scenario tag (what the generator drew: `occluder=forearm`, `speed=slow`, …).
+    #[serde(default)]
+    pub tags: BTreeMap<String, BTreeMap<String, Cell>>,
     /// Gate checks (empty without a gate).
     pub gate: Vec<Check>,
     /// Whether every check holds.
@@ -207,6 +210,14 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
             .or_default()
             .add(r);
         s.planners.entry(p.clone()).or_default().add(r);
+        for t in &r.config.tags {
+            s.tags
+                .entry(p.clone())
+                .or_default()
+                .entry(t.clone())
+                .or_default()
+                .add(r);
+        }
     }
     if let Some(g) = gate {
         let rate = |planner: &str, families: &[String]| {
@@ -350,6 +361,32 @@ pub fn markdown(s: &Summary) -> String {
     for (title, value) in stages {
         out.push_str(&format!("\n{title}:\n\n"));
         table(&mut out, s, &planners, &families, value);
+    }
+    let mut tags: Vec<&String> = s.tags.values().flat_map(|m| m.keys()).collect();
+    tags.sort();
+    tags.dedup();
+    if !tags.is_empty() {
+        out.push_str(
+            "\nBy scenario tag (what the generator drew; all families, latencies together): success, and grounding error median / 95th percentile (cm):\n\n| tag |",
+        );
+        for p in &planners {
+            out.push_str(&format!(" {p} | {p} error |"));
+        }
+        out.push_str("\n|---|");
+        for _ in &planners {
+            out.push_str("---|---|");
+        }
+        out.push('\n');
+        for t in tags {
+            out.push_str(&format!("| {t} |"));
+            for p in &planners {
+                match s.tags.get(*p).and_then(|m| m.get(t)) {
+                    Some(c) => out.push_str(&format!(" {} | {} |", pct(c), error(c))),
+                    None => out.push_str(" – | – |"),
+                }
+            }
+            out.push('\n');
+        }
     }
     if !s.gate.is_empty() {
         out.push_str(&format!(
@@ -697,6 +734,7 @@ mod tests {
                 detector_noise: true,
                 text_encoder: "lexical-hash".into(),
                 visual_encoder: "colour-histogram".into(),
+                tags: vec![format!("k={}", index / 2 % 2)],
             },
             metrics: EpisodeMetrics {
                 success: ok,
@@ -736,6 +774,10 @@ mod tests {
         let s = summarise("t", &r, Some(&gate()));
         assert!(s.gate_pass, "{:#?}", s.gate);
         assert_eq!(s.cells["naive"]["occlusion"]["0.50"].successes, 10);
+        // Every record counts once under each of its tags.
+        let naive = &s.tags["naive"];
+        assert_eq!(naive["k=0"].episodes + naive["k=1"].episodes, 24);
+        assert_eq!(naive["k=1"].episodes, 12);
         // One more naive success in the adversarial family takes it over 50 %.
         r.push(record(r.len(), "naive", "occlusion", 1.0, true));
         let s = summarise("t", &r, Some(&gate()));
@@ -749,7 +791,7 @@ mod tests {
         assert_eq!(failed, ["naive, occlusion (11/21)"]);
         let md = markdown(&s);
         assert!(
-            md.contains("| occlusion | 1.00 |") && md.contains("FAIL"),
+            md.contains("| occlusion | 1.00 |") && md.contains("FAIL") && md.contains("| k=1 |"),
             "{md}"
         );
         let svg = svg_plot(&s, "occlusion");

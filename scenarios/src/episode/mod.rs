@@ -163,6 +163,7 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
         detector_noise: s.file.scenario.detector_noise,
         text_encoder: spec.encoders.text.name().to_string(),
         visual_encoder: spec.encoders.visual.name().to_string(),
+        tags: s.file.scenario.tags.clone(),
     };
     let mut metrics = EpisodeMetrics {
         intended: s.file.operator.target.get_ref().clone(),

@@ -252,3 +252,83 @@ fn a_move_keeps_the_object_turned_as_it_is_and_resting_on_the_table() {
     let end = track.keys().last().unwrap().1.translation;
     assert!((end.x - 0.50).abs() < 1e-5 && (end.y + 0.20).abs() < 1e-5);
 }
+
+#[test]
+fn a_move_with_a_turn_ends_turned_about_the_vertical_and_still_resting() {
+    // The banana lying on its side slides and turns by 0.8 rad: it stays lying at its height and
+    // ends turned by the whole turn about the vertical.
+    let dir = tempfile::tempdir().unwrap();
+    let body = GOOD.replace(
+        "kind = \"block_red\"\nposition = [0.46, -0.12]",
+        "kind = \"banana\"\nposition = [0.46, -0.12]\nrpy = [1.5708, 0.0, 0.4]",
+    ) + "\n[[event]]\ntype = \"move\"\nobject = \"target\"\nat = 0.1\npath = [[0.48, -0.16], [0.50, -0.20]]\nspeed = 0.1\nturn = 0.8\n";
+    let s = load(dir.path(), &body).unwrap();
+    let (down, up) = stovsg_scenarios::episode::episode_link(&s, None);
+    let scene = s.build(&down, &up).unwrap();
+    let banana = scene.objects.iter().find(|o| o.name == "target").unwrap();
+    let keys = banana.motion.as_ref().expect("the move is scripted").keys();
+    let z0 = banana.pose.translation.z;
+    for (t, pose) in keys {
+        assert!(
+            (pose.translation.z - z0).abs() < 1e-4,
+            "at {t:.2} s: z {}",
+            pose.translation.z
+        );
+    }
+    let end = keys.last().unwrap().1.rotation;
+    let expected = glam::Quat::from_rotation_z(0.8) * banana.pose.rotation;
+    assert!(end.angle_between(expected) < 1e-4);
+    // Halfway along the path (the first of two waypoints), half the turn.
+    let mid = keys[keys.len() - 2].1.rotation;
+    assert!(mid.angle_between(glam::Quat::from_rotation_z(0.4) * banana.pose.rotation) < 1e-4);
+    // A turn on an event that does not move is refused, naming the field.
+    let bad = GOOD.to_string()
+        + "\n[[object]]\nname = \"board\"\nkind = \"panel\"\nposition = [1.4, 0.0, 0.5]\nbody = \"kinematic\"\n\n[[event]]\ntype = \"occlude\"\nobject = \"board\"\ntarget = \"target\"\nat = 0.1\nturn = 0.5\n";
+    let err = load(dir.path(), &bad).expect_err("turn on an occlusion");
+    assert!(err.contains("event[0].turn"), "{err}");
+}
+
+#[test]
+fn an_occluder_shifted_across_the_line_of_sight_hides_part_of_the_target() {
+    // A forearm lying across the line of sight (rpy roll 90°), on it and shifted 5 cm up.
+    let dir = tempfile::tempdir().unwrap();
+    let with = |shift: &str| {
+        GOOD.to_string()
+            + "\n[[object]]\nname = \"arm\"\nkind = \"forearm\"\nposition = [1.4, 0.0, 0.5]\nrpy = [1.5708, 0.0, 0.0]\nbody = \"kinematic\"\n\n[[event]]\ntype = \"occlude\"\nobject = \"arm\"\ntarget = \"target\"\nat = 0.1\nfraction = 0.4\n"
+            + shift
+    };
+    let end = |body: &str| {
+        let s = load(dir.path(), body).unwrap();
+        let (down, up) = stovsg_scenarios::episode::episode_link(&s, None);
+        let scene = s.build(&down, &up).unwrap();
+        let camera = scene.camera.world_from_camera.translation;
+        let target = scene
+            .objects
+            .iter()
+            .find(|o| o.name == "target")
+            .unwrap()
+            .pose;
+        let arm = scene.objects.iter().find(|o| o.name == "arm").unwrap();
+        let pose = *arm
+            .motion
+            .as_ref()
+            .unwrap()
+            .keys()
+            .last()
+            .map(|(_, p)| p)
+            .unwrap();
+        (camera, target.translation, pose)
+    };
+    let (camera, c, on) = end(&with(""));
+    let ray = (camera - c).normalize();
+    // On the line of sight, 40 % of the way, its length (body z) across it and level.
+    assert!((on.translation - (c + (camera - c) * 0.4)).length() < 1e-4);
+    let axis = on.rotation * glam::Vec3::Z;
+    assert!(
+        axis.dot(ray).abs() < 1e-4 && axis.z.abs() < 1e-4,
+        "{axis:?}"
+    );
+    let (_, _, up) = end(&with("shift = 0.05\n"));
+    let d = up.translation - on.translation;
+    assert!((d.length() - 0.05).abs() < 1e-4 && d.dot(ray).abs() < 1e-4 && d.z > 0.04);
+}
