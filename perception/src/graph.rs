@@ -95,6 +95,23 @@ fn consistent(a: &Node, b: &Node) -> bool {
     inside(a, b) || inside(b, a)
 }
 
+/// Share of a clipped view's footprint box that must lie within a full view's for the clipped
+/// view to be of the object in the same place: what is left visible of an object hidden in part
+/// (the far rim of a bowl above a board) can smear along the line of sight past the full box,
+/// but an object that moved away before it was hidden shares nothing with its old place.
+pub const CLIPPED_OVERLAP: f32 = 0.3;
+
+/// The share of `clipped`'s footprint box (x–y) that lies within `full`'s.
+fn footprint_overlap(clipped: &Node, full: &Node) -> f32 {
+    let lo = |n: &Node| n.centroid - n.size / 2.0;
+    let hi = |n: &Node| n.centroid + n.size / 2.0;
+    let (a0, a1, b0, b1) = (lo(clipped), hi(clipped), lo(full), hi(full));
+    let ix = (a1.x.min(b1.x) - a0.x.max(b0.x)).max(0.0);
+    let iy = (a1.y.min(b1.y) - a0.y.max(b0.y)).max(0.0);
+    let area = (clipped.size.x * clipped.size.y).max(1e-9);
+    ix * iy / area
+}
+
 impl SceneGraph {
     /// A graph from frame graphs (in capture order) built with the default tracker settings.
     pub fn new(frames: Vec<FrameGraph>) -> Self {
@@ -187,6 +204,9 @@ impl SceneGraph {
     ///   view of the same place, while a moved object's box does not.
     /// - A view is *full* when its box volume is at least [`FULL_VIEW_SHARE`] of the track's full
     ///   volume (the 80th percentile of its views').
+    /// - A clipped latest view (not full) whose footprint box lies at least [`CLIPPED_OVERLAP`]
+    ///   within the newest full view's is of the object in place, too (what is left visible can
+    ///   smear past the full box along the line of sight).
     /// - The newest full view is taken if it is consistent with the latest view: for an object
     ///   occluded in place, its last full view (clipped views in between, whatever side they are
     ///   clipped from, are passed over); for a visible object, drifting or not, its latest view
@@ -219,7 +239,8 @@ impl SceneGraph {
         let full = |n: &Node| volume(n) >= FULL_VIEW_SHARE * reference;
         // The newest full view, if the object has not moved since (else it is completed below).
         if let Some(&(frame, n)) = views.iter().find(|(_, n)| full(n))
-            && consistent(n, latest)
+            && (consistent(n, latest)
+                || (!full(latest) && footprint_overlap(latest, n) >= CLIPPED_OVERLAP))
         {
             let source = if frame == latest_frame {
                 ViewSource::Latest
@@ -251,6 +272,25 @@ impl SceneGraph {
                     .map_or(latest_frame, |v| v.0),
             },
         })
+    }
+
+    /// The median box volume (m³) of a track's last `views` views captured by `t`: its size as
+    /// a comparison of sizes ("the small block") should see it, not one frame's noisy box.
+    pub fn typical_volume(&self, track: TrackId, t: f64, views: usize) -> Option<f32> {
+        let mut v: Vec<f32> = self
+            .frames
+            .iter()
+            .rev()
+            .filter(|g| g.capture_time <= t)
+            .filter_map(|g| g.nodes.iter().find(|n| n.track == track))
+            .take(views.max(1))
+            .map(|n| n.size.x * n.size.y * n.size.z)
+            .collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f32::total_cmp);
+        Some(v[v.len() / 2])
     }
 
     /// The latest node of a track (its current state; possibly from before an occlusion) and
@@ -458,6 +498,18 @@ mod tests {
         }
         let v = SceneGraph::new(sides).current_view(TrackId(1)).unwrap();
         assert_eq!(v.source, ViewSource::Earlier { frame: 4 });
+        // A bowl hidden but for its far rim by a board: what is left smears 8 cm past the full
+        // box along the line of sight, but lies 39 % within it: still the bowl in place.
+        let bowl = |k: u64, x: f32, sx: f32| {
+            let mut g = can(k, x, 0.0);
+            g.nodes[0].size = Vec3::new(sx, if sx > 0.15 { 0.154 } else { 0.149 }, 0.055);
+            g
+        };
+        let mut rim: Vec<FrameGraph> = (0..5).map(|k| bowl(k, 0.364, 0.162)).collect();
+        rim.extend((5..8).map(|k| bowl(k, 0.268, 0.133)));
+        let v = SceneGraph::new(rim).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Earlier { frame: 4 });
+        assert!((v.node.centroid.x - 0.364).abs() < 1e-6);
         assert!(SceneGraph::new(vec![]).current_view(TrackId(1)).is_none());
     }
 }

@@ -56,6 +56,9 @@ pub enum GroundError {
 
 /// How far back (s) grounding looks when the referent was not detected in its frame.
 const MISS_WINDOW: f64 = 0.25;
+/// Views of a track whose median volume its size words compare (see
+/// [`SceneGraph::typical_volume`]).
+const SIZE_VIEWS: usize = 10;
 
 /// Frames in a row whose depth must show a referent's place empty (or out of view) before the
 /// latency-aware planner takes it as gone (see [`SceneGraph::gone_by`]).
@@ -571,7 +574,12 @@ impl GroundedPlanner {
         } else {
             match r.size {
                 Some(big) => {
-                    let vol = |n: &Node| n.size.x * n.size.y * n.size.z;
+                    // Each by its typical size over its recent views up to this frame.
+                    let vol = |n: &Node| {
+                        graph
+                            .typical_volume(n.track, frame.capture_time, SIZE_VIEWS)
+                            .unwrap_or(n.size.x * n.size.y * n.size.z)
+                    };
                     cands.sort_by(|a, b| vol(b.0).total_cmp(&vol(a.0)));
                     if !big {
                         cands.reverse();

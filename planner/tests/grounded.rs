@@ -593,3 +593,35 @@ fn colour_words_are_judged_by_the_mean_colour_of_the_pixels() {
         Ok(Decision::Abstain(_))
     ));
 }
+
+#[test]
+fn size_words_compare_each_track_over_its_recent_views() {
+    // The small ball (3 cm) reads larger than the big one (8 cm) in the newest frame alone, as a
+    // noisy box can; over its views it is the smaller.
+    let frames: Vec<FrameGraph> = (0..5)
+        .map(|k| {
+            let small = if k == 4 { 0.09 } else { 0.03 };
+            frame(
+                k,
+                0.1 * k as f64,
+                vec![
+                    Node {
+                        size: Vec3::splat(small),
+                        ..node(6, "ball", [0.3, 0.0], RED)
+                    },
+                    node(8, "ball", [0.35, -0.1], RED),
+                ],
+                vec![],
+            )
+        })
+        .collect();
+    let g = SceneGraph::new(frames);
+    let p = GroundedPlanner::new(Mode::Naive);
+    for (instruction, track) in [("fetch the small ball", 6), ("fetch the big ball", 8)] {
+        assert_eq!(
+            picked(&act(p.plan(&g, instruction, 1.0, 1.0).unwrap())).0,
+            TrackId(track),
+            "{instruction}"
+        );
+    }
+}

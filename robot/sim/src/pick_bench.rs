@@ -54,6 +54,21 @@ pub struct TrialResult {
     pub slip: f64,
     /// Simulated seconds the trial took.
     pub sim_time: f64,
+    /// The object's extent across its narrower footprint side, where the gripper closes (m).
+    pub width: f64,
+}
+
+/// Width (m) from which an object counts as wide-ish: within 25 mm of the xArm gripper's 85 mm
+/// stroke, where centroid errors of a centimetre decide a grasp.
+pub const WIDE_FROM: f64 = 0.06;
+
+/// Trials and successes of one group.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Tally {
+    /// Trials.
+    pub trials: usize,
+    /// Successes.
+    pub successes: usize,
 }
 
 /// All trials.
@@ -69,6 +84,10 @@ pub struct PickReport {
     pub failures: BTreeMap<String, usize>,
     /// Largest slip seen in a trial that reached the destination (m).
     pub max_slip: f64,
+    /// By object kind.
+    pub by_object: BTreeMap<String, Tally>,
+    /// By grasp width: `narrow` (below [`WIDE_FROM`]) and `wide-ish`.
+    pub by_width: BTreeMap<String, Tally>,
     /// Every trial.
     pub results: Vec<TrialResult>,
 }
@@ -144,6 +163,22 @@ pub fn run_with(
             *failures.entry(cause).or_insert(0) += 1;
         }
     }
+    let mut by_object: BTreeMap<String, Tally> = BTreeMap::new();
+    let mut by_width: BTreeMap<String, Tally> = BTreeMap::new();
+    for r in &results {
+        let width = if r.width >= WIDE_FROM {
+            "wide-ish"
+        } else {
+            "narrow"
+        };
+        for t in [
+            by_object.entry(r.object.clone()).or_default(),
+            by_width.entry(width.to_string()).or_default(),
+        ] {
+            t.trials += 1;
+            t.successes += r.success as usize;
+        }
+    }
     let max_slip = results
         .iter()
         .filter(|r| r.placement_error < 0.05)
@@ -155,6 +190,8 @@ pub fn run_with(
         success_rate: successes as f64 / trials.max(1) as f64,
         failures,
         max_slip,
+        by_object,
+        by_width,
         results,
     })
 }
@@ -428,6 +465,7 @@ impl PreparedTrial {
                 ids: self.ids,
                 before: self.before,
                 destination: self.destination,
+                width: self.size[0].min(self.size[1]),
                 config: self.config,
             },
         )
@@ -442,6 +480,7 @@ pub struct TrialJudge {
     ids: Vec<InstanceId>,
     before: Vec<Pose>,
     destination: [f64; 3],
+    width: f64,
     /// The skill settings.
     pub config: SkillConfig,
 }
@@ -463,6 +502,7 @@ impl TrialJudge {
             ids,
             before,
             destination,
+            width,
             ..
         } = self;
         let dest = Vec3::new(destination[0] as f32, destination[1] as f32, 0.0);
@@ -510,6 +550,7 @@ impl TrialJudge {
             disturbance,
             slip,
             sim_time: backend.world.time() - t0,
+            width,
         }
     }
 }

@@ -261,6 +261,25 @@ fn pick(trials: usize, seed: u64, json: bool) -> Result<()> {
     for (cause, n) in &r.failures {
         outln!("  {n:>4} × {cause}");
     }
+    let pct = |t: &stovsg_robot_sim::pick_bench::Tally| {
+        format!(
+            "{}/{} ({:.1} %)",
+            t.successes,
+            t.trials,
+            100.0 * t.successes as f64 / t.trials.max(1) as f64
+        )
+    };
+    outln!(
+        "by grasp width (wide-ish: {:.0} mm or more across the narrower side, of the 85 mm stroke):",
+        1e3 * stovsg_robot_sim::pick_bench::WIDE_FROM
+    );
+    for (w, t) in &r.by_width {
+        outln!("  {w:<10} {}", pct(t));
+    }
+    outln!("by object:");
+    for (o, t) in &r.by_object {
+        outln!("  {o:<14} {}", pct(t));
+    }
     Ok(())
 }
 
