@@ -202,8 +202,8 @@ impl SceneGraph {
     ///   the other's, within [`VIEW_CONTAIN_TOL`]: a view clipped by an occluder (from the
     ///   bottom, as by a box standing in front, or from a side, as by a board) lies inside the full
     ///   view of the same place, while a moved object's box does not.
-    /// - A view is *full* when its box volume is at least [`FULL_VIEW_SHARE`] of the track's full
-    ///   volume (the 80th percentile of its views').
+    /// - A view is *full* when its box volume and its image box's area are both at least
+    ///   [`FULL_VIEW_SHARE`] of the track's (the 80th percentile of its views').
     /// - A clipped latest view (not full) whose footprint box lies at least [`CLIPPED_OVERLAP`]
     ///   within the newest full view's is of the object in place, too (what is left visible can
     ///   smear past the full box along the line of sight).
@@ -236,7 +236,19 @@ impl SceneGraph {
         let mut volumes: Vec<f32> = views.iter().map(|v| volume(v.1)).collect();
         volumes.sort_by(f32::total_cmp);
         let reference = volumes[(volumes.len() - 1) * 4 / 5];
-        let full = |n: &Node| volume(n) >= FULL_VIEW_SHARE * reference;
+        // And in the image: what is left of a clipped object can smear in depth to a full
+        // volume, but its pixels cover less than the whole object's.
+        let pixels = |n: &Node| {
+            let [u0, v0, u1, v1] = n.bbox;
+            (u1.saturating_sub(u0) as f32) * (v1.saturating_sub(v0) as f32)
+        };
+        let mut areas: Vec<f32> = views.iter().map(|v| pixels(v.1)).collect();
+        areas.sort_by(f32::total_cmp);
+        let reference_area = areas[(areas.len() - 1) * 4 / 5];
+        let full = |n: &Node| {
+            volume(n) >= FULL_VIEW_SHARE * reference
+                && pixels(n) >= FULL_VIEW_SHARE * reference_area
+        };
         // The newest full view, if the object has not moved since (else it is completed below).
         if let Some(&(frame, n)) = views.iter().find(|(_, n)| full(n))
             && (consistent(n, latest)
@@ -510,6 +522,18 @@ mod tests {
         let v = SceneGraph::new(rim).current_view(TrackId(1)).unwrap();
         assert_eq!(v.source, ViewSource::Earlier { frame: 4 });
         assert!((v.node.centroid.x - 0.364).abs() < 1e-6);
+        // Smeared to the full volume but covering a third of the pixels: still clipped.
+        let mut smear: Vec<FrameGraph> = (0..5).map(|k| bowl(k, 0.364, 0.162)).collect();
+        smear.extend((5..8).map(|k| bowl(k, 0.30, 0.165)));
+        for (k, g) in smear.iter_mut().enumerate() {
+            g.nodes[0].bbox = if k < 5 {
+                [300, 250, 380, 300]
+            } else {
+                [300, 250, 380, 267]
+            };
+        }
+        let v = SceneGraph::new(smear).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Earlier { frame: 4 });
         assert!(SceneGraph::new(vec![]).current_view(TrackId(1)).is_none());
     }
 }

@@ -23,6 +23,8 @@ use crate::frame_graph::{FrameGraph, Node, SpatialEdge};
 /// How far beyond its own horizontal size (m) a track held in place may still be matched: the
 /// shift of a partly hidden view's centre, and the noise of the centroid.
 pub const HOLD_MARGIN: f32 = 0.03;
+/// Speed (m/s) below which a track counts as standing still, and so can be held in place.
+pub const STILL_SPEED: f32 = 0.05;
 
 /// Resolves relation proposals: for each proposal of node `i`, the partner among the nodes with
 /// the proposed label whose pair box best explains the interaction zone (unique minimum cost).
@@ -241,6 +243,8 @@ impl Pipeline {
             .filter(|(_, v)| matches!(v, Visibility::Occluded | Visibility::Undetected))
             .filter_map(|(id, _)| {
                 let t = self.tracker.track(*id)?;
+                // A track last seen moving is not held where it was: it is likely still moving.
+                (t.velocity.length() < STILL_SPEED).then_some(())?;
                 Some(Hold {
                     track: *id,
                     radius: t.last.size.x.max(t.last.size.y) + HOLD_MARGIN,

@@ -129,9 +129,26 @@ pub struct Track {
     pub state: TrackState,
     /// Times matched (including the first observation).
     pub hits: u32,
+    /// Velocity (m/s) between its last two observations; zero when it moved less than the
+    /// moved threshold (noise) or was just seen again after a gap.
+    #[serde(default)]
+    pub velocity: Vec3,
 }
 
+/// Longest time (s) a track's centroid is extrapolated at its velocity.
+pub const PREDICT_HORIZON: f64 = 0.5;
+/// Fastest velocity (m/s) a track is credited with.
+pub const MAX_SPEED: f32 = 2.0;
+
 impl Track {
+    /// The predicted centroid ĉ at time `t`: the last centroid moved on at the track's velocity
+    /// (for at most [`PREDICT_HORIZON`]), so a fast-moving object is matched where it has got
+    /// to, not where it was a frame ago.
+    pub fn predicted(&self, t: f64) -> Vec3 {
+        let dt = (t - self.last_seen).clamp(0.0, PREDICT_HORIZON) as f32;
+        self.last.centroid + self.velocity * dt
+    }
+
     /// Whether the track has been seen often enough to count as an object.
     pub fn confirmed(&self, cfg: &TrackerConfig) -> bool {
         self.hits >= cfg.min_hits
@@ -163,7 +180,12 @@ pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
 
 /// The association cost between a track's last observation and a detection.
 pub fn association_cost(cfg: &TrackerConfig, track: &Observation, det: &Observation) -> f64 {
-    let d = track.centroid.distance(det.centroid) as f64;
+    cost_from(cfg, track.centroid, track, det)
+}
+
+/// The association cost with the track's centroid taken at `centre` (its prediction ĉ).
+fn cost_from(cfg: &TrackerConfig, centre: Vec3, track: &Observation, det: &Observation) -> f64 {
+    let d = centre.distance(det.centroid) as f64;
     let pos = (d / cfg.d_max).min(1.0);
     let vis = 1.0 - cosine(&track.f_img, &det.f_img);
     let cls = if track.label == det.label { 0.0 } else { 1.0 };
@@ -250,7 +272,7 @@ impl Tracker {
                 match held {
                     // Far above η (rejected), finite for the assignment.
                     Some(h) if tr.last.centroid.distance(o.centroid) > h.radius => 1e6,
-                    _ => association_cost(&cfg, &tr.last, o),
+                    _ => cost_from(&cfg, tr.predicted(t), &tr.last, o),
                 }
             })
             .collect();
@@ -267,6 +289,16 @@ impl Tracker {
             matched_obs[c] = true;
             let tr = &mut self.tracks[candidates[r]];
             let displacement = tr.last.centroid.distance(observations[c].centroid);
+            let dt = (t - tr.last_seen) as f32;
+            tr.velocity = if matches!(tr.state, TrackState::Active)
+                && dt > 0.0
+                && displacement as f64 > cfg.moved_threshold
+            {
+                let v = (observations[c].centroid - tr.last.centroid) / dt;
+                v.clamp_length_max(MAX_SPEED)
+            } else {
+                Vec3::ZERO
+            };
             let label = match tr.state {
                 TrackState::Lost { .. } => TemporalLabel::Reappeared,
                 _ if displacement as f64 > cfg.moved_threshold => TemporalLabel::Moved,
@@ -334,6 +366,7 @@ impl Tracker {
                 last_seen: t,
                 state: TrackState::Active,
                 hits: 1,
+                velocity: Vec3::ZERO,
             });
             out.tracks[c] = id;
             out.edges.push(TemporalEdge {
@@ -485,6 +518,45 @@ mod tests {
             )
             .unwrap();
         assert_eq!(a.tracks[0], TrackId(1));
+    }
+
+    #[test]
+    fn a_fast_moving_track_is_matched_where_it_is_predicted_to_be() {
+        // A mug slides at 1.2 m/s (12 cm a frame at 10 Hz) and is missed in two frames: 36 cm
+        // from its last view the next time, where the position term saturates (cost 0.5, not
+        // below η), and 0 from its prediction ĉ.
+        let red = [1.0, 0.0];
+        let mut t = Tracker::new(TrackerConfig::default());
+        for k in 0..3 {
+            t.update(k, 0.1 * k as f64, &[obs("mug", 0.12 * k as f32, red)])
+                .unwrap();
+        }
+        assert!((t.tracks()[0].velocity.x - 1.2).abs() < 1e-3);
+        let mut still = t.clone();
+        still.tracks[0].velocity = Vec3::ZERO;
+        for tr in [&mut t, &mut still] {
+            tr.update(3, 0.3, &[]).unwrap();
+            tr.update(4, 0.4, &[]).unwrap();
+        }
+        assert_eq!(
+            t.update(5, 0.5, &[obs("mug", 0.60, red)]).unwrap().tracks,
+            [TrackId(1)]
+        );
+        // From its last centroid alone it would be a new object.
+        assert_ne!(
+            still
+                .update(5, 0.5, &[obs("mug", 0.60, red)])
+                .unwrap()
+                .tracks,
+            [TrackId(1)]
+        );
+        // Standing still, a track has no velocity: noise below the moved threshold is not one.
+        let mut s = Tracker::new(TrackerConfig::default());
+        for k in 0..3 {
+            s.update(k, 0.1 * k as f64, &[obs("mug", 0.01 * (k % 2) as f32, red)])
+                .unwrap();
+        }
+        assert_eq!(s.tracks()[0].velocity, Vec3::ZERO);
     }
 
     #[test]

@@ -5,10 +5,13 @@
 //! variant can be saved, read and rerun as it is). Events are anchored to what the operator saw
 //! (`from = "seen"`), so a variant stays adversarial at whatever latency the sweep runs it.
 //!
-//! - `occlusion`: after the operator saw it, the target is hidden: by a board sliding in through
-//!   the air between the camera and the target, or (70 % of the time, where the layout leaves
-//!   room) by a box standing on the table
-//!   slid in front of it, hiding it from the bottom up, wholly or in part.
+//! - `occlusion`: after the operator saw it, the target is hidden: by a box standing on the table
+//!   slid in front of it (hiding it from the bottom up, wholly or in part; 45 %, where the layout
+//!   leaves room), by a person's forearm reaching in across the line of sight (35 %, on it or
+//!   shifted to hide a part), or by a board sliding in through the air.
+//!
+//! Each variant's draws are its `tags` (`occluder=forearm-partial`, `speed=slow`, `pair=size`,
+//! `clutter`, …), which sweep summaries report success by; README lists them with their shares.
 //!
 //! In the families with one target (occlusion, distractor, removed target) the instruction names
 //! it by a synonym that names it alone (from the library: "cube", "tangerine", "scrubber", …) 30 %
@@ -265,12 +268,29 @@ impl Builder<'_> {
         let h = self.shape_half(kind);
         // Lying on its side (pitch 90°): the body's z axis is along x before the yaw.
         let (x, y) = if lying { (h.z, h.y) } else { (h.x, h.y) };
+        // A round footprint is the same turned or not.
+        let yaw = if !lying && self.round(kind) { 0.0 } else { yaw };
         let (c, s) = (yaw.cos().abs(), yaw.sin().abs());
         [c * x + s * y, s * x + c * y]
     }
 
-    /// Whether `kind` (lying or not) fits the destination `dest` with 2 cm to spare: its longest
-    /// horizontal side within the container's narrowest inner span (a tray's shorter side).
+    /// Whether `kind` standing has a round footprint (turning it changes nothing on the table).
+    fn round(&self, kind: &str) -> bool {
+        self.scene.library.get(kind).is_some_and(|k| {
+            matches!(
+                k.shape,
+                stovsg_sim::Shape::Sphere { .. } | stovsg_sim::Shape::Cylinder { .. }
+            ) || matches!(
+                k.interior.map(|i| i.section),
+                Some(stovsg_sim::shape::Section::Round { .. })
+            )
+        })
+    }
+
+    /// Whether `kind` (lying or not) fits the destination `dest` with 4 cm to spare: its longest
+    /// horizontal side within the container's narrowest inner span (a tray's shorter side), with
+    /// room for the 2 cm a placement may be off on either side (a 12 cm can lying does not go in
+    /// a 15 cm bowl: its end lands on the rim).
     fn fits_in(&self, kind: &str, lying: bool, dest: &str) -> bool {
         let h = self.shape_half(kind);
         let long = 2.0 * if lying { h.z.max(h.y) } else { h.x.max(h.y) };
@@ -284,7 +304,7 @@ impl Builder<'_> {
                 2.0 * d.x.min(d.y)
             }
         };
-        long + 0.02 <= span
+        long + 0.04 <= span
     }
 
     /// Whether `k` lies on its side this time (drawn from its share, when it then fits `dest`).
@@ -556,24 +576,35 @@ pub fn generate(
     Err(fail(format!("could not lay out a variant: {last}")))
 }
 
-/// A box or bin standing on the table, slid along it in front of the target (between it and the
-/// camera, 13–18 cm from it, broadside on), from 20 cm to one side, on a path clear of
-/// everything (16 tries): the target is hidden from the bottom up, wholly or in part. `false`
-/// when the layout leaves no room for it (the caller then uses a board).
+/// A box standing on the table (a cracker box or a sugar box), slid along it in front of the
+/// target (between it and the camera, its face 5–10 cm from the target, broadside on), from 20 cm
+/// to one side, on a path clear of everything (8 tries for each kind, in a random order): the
+/// target is hidden from the bottom up, wholly or in part. `false` when the layout leaves no room
+/// for either (the caller then uses a board).
 fn standing_occluder(
     b: &mut Builder,
     camera: glam::Vec3,
     objects: &mut String,
 ) -> Result<bool, String> {
-    let kind = b.pick(&["cracker_box", "sugar_box", "bin"]);
+    // The kinds in a random order, each tried until one fits.
+    let mut kinds = vec!["cracker_box", "sugar_box"];
+    let first = b.rng.random_range(0..kinds.len());
+    kinds.rotate_left(first);
     let t = b.find("target").at;
     let to_camera = glam::Vec2::new(camera.x - t[0], camera.y - t[1]).normalize_or_zero();
     let yaw = to_camera.y.atan2(to_camera.x);
-    let half = b.half(kind, yaw, false);
     let on_table = |p: glam::Vec2| (-0.1..1.0).contains(&p.x) && (-0.55..0.55).contains(&p.y);
     let mut found = None;
-    for _ in 0..16 {
-        let d = b.rng.random_range(0.13..0.18f32);
+    let mut kind = kinds[0];
+    let mut half = b.half(kind, yaw, false);
+    for attempt in 0..16 {
+        if attempt % 8 == 0 {
+            kind = kinds[attempt / 8];
+            half = b.half(kind, yaw, false);
+        }
+        // 5–10 cm between the occluder's face and the target's side.
+        let near = b.shape_half(kind).x + b.find("target").half[0].max(b.find("target").half[1]);
+        let d = b.rng.random_range(near + 0.05..near + 0.10);
         let side = if b.rng.random_bool(0.5) { 1.0 } else { -1.0 };
         let end = glam::Vec2::new(t[0], t[1]) + to_camera * d;
         let start = end + glam::Vec2::new(-to_camera.y, to_camera.x) * (0.2 * side);
@@ -594,10 +625,7 @@ fn standing_occluder(
         b.reserve([p.x, p.y], half);
     }
     let speed = b.speed();
-    b.event_tags.push(format!(
-        "occluder={}",
-        if kind == "bin" { "bin" } else { "box" }
-    ));
+    b.event_tags.push("occluder=box".into());
     objects.push_str(&format!(
         "\n[[object]]\nname = \"occluder\"\nkind = \"{kind}\"\nposition = [{:.3}, {:.3}]\nrpy = [0.0, 0.0, {yaw:.3}]\nbody = \"kinematic\"\n",
         start.x, start.y
@@ -945,7 +973,8 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                 let speed = b.speed();
                 let mut turn = b.turn();
                 let mut to = None;
-                for _ in 0..2 {
+                // Three tries turned (each 2000 draws), then without the turn.
+                for k in 0..4 {
                     to = b.spot_where(
                         ka.kind,
                         yaw + turn,
@@ -960,7 +989,9 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                     if to.is_some() || turn == 0.0 {
                         break;
                     }
-                    turn = 0.0;
+                    if k == 2 {
+                        turn = 0.0;
+                    }
                 }
                 let at = to.ok_or("no spot to move the target to")?;
                 let half1 = b.half(ka.kind, yaw + turn, lying_a);
@@ -1016,10 +1047,11 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                 let speed = b.speed();
                 let mut turn = b.turn();
                 let mut to = None;
-                for _ in 0..2 {
+                // Three tries turned (each 2000 draws), then without the turn.
+                for k in 0..4 {
                     // While it turns, its footprint stays within the circle about its centre.
                     let lh = b.find("landmark").half;
-                    let sweep = if turn != 0.0 {
+                    let sweep = if turn != 0.0 && !b.round(lm_kind) {
                         let r = lh[0].hypot(lh[1]);
                         [r, r]
                     } else {
@@ -1051,12 +1083,15 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                     if to.is_some() || turn == 0.0 {
                         break;
                     }
-                    turn = 0.0;
+                    if k == 2 {
+                        turn = 0.0;
+                    }
                 }
                 let to = to.ok_or("no spot for the landmark by the twin")?;
                 {
                     let lh = b.find("landmark").half;
                     let r = lh[0].hypot(lh[1]);
+                    let turning = turn != 0.0 && !b.round(lm_kind);
                     for s in 1..=10 {
                         let f = s as f32 / 10.0;
                         b.reserve(
@@ -1064,7 +1099,7 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                                 from[0] + f * (to[0] - from[0]),
                                 from[1] + f * (to[1] - from[1]),
                             ],
-                            if turn != 0.0 { [r, r] } else { lh },
+                            if turning { [r, r] } else { lh },
                         );
                     }
                     // Nothing else comes next to it there either.
@@ -1220,5 +1255,47 @@ mod tests {
             assert_eq!(texts.len(), 6, "{family}: variants repeat");
         }
         assert!(generate("nope", 1, 0, &workcell()).is_err());
+    }
+
+    #[test]
+    fn the_ci_suite_draws_every_dimension() {
+        // The ci suite's seed and variant counts (assets/scenarios/ci.toml).
+        let mut tags = std::collections::BTreeSet::new();
+        for (family, n) in [
+            ("occlusion", 16),
+            ("moved_target", 16),
+            ("moved_reference", 12),
+            ("distractor", 16),
+            ("removed_target", 10),
+            ("control", 20),
+        ] {
+            for k in 0..n {
+                let s = generate(family, 2026, k, &workcell()).unwrap();
+                tags.extend(s.file.scenario.tags.clone());
+            }
+        }
+        for t in [
+            "occluder=board",
+            "occluder=box",
+            "occluder=forearm-full",
+            "occluder=forearm-partial",
+            "speed=slow",
+            "speed=fast",
+            "move=turn",
+            "move=slide",
+            "pose=lying",
+            "pair=colour",
+            "pair=size",
+            "clutter",
+            "lookalike=near",
+            "lookalike=far",
+            "lookalike=old-spot",
+            "landmark=hand",
+            "landmark=bowl",
+            "landmark=tray",
+            "words=alias",
+        ] {
+            assert!(tags.contains(t), "`{t}` not drawn; drawn: {tags:?}");
+        }
     }
 }
