@@ -95,6 +95,12 @@ fn consistent(a: &Node, b: &Node) -> bool {
     inside(a, b) || inside(b, a)
 }
 
+/// Views of an object standing in place whose median centre [`SceneGraph::current_view`] takes.
+pub const STILL_VIEWS: usize = 10;
+/// Largest distance (m) of a view's centre from the chosen view's for it to count as the object
+/// standing in the same place.
+pub const STILL_VIEWS_TOL: f32 = 0.02;
+
 /// Share of a clipped view's footprint box that must lie within a full view's for the clipped
 /// view to be of the object in the same place: what is left visible of an object hidden in part
 /// (the far rim of a bowl above a board) can smear along the line of sight past the full box,
@@ -204,6 +210,9 @@ impl SceneGraph {
     ///   view of the same place, while a moved object's box does not.
     /// - A view is *full* when its box volume and its image box's area are both at least
     ///   [`FULL_VIEW_SHARE`] of the track's (the 80th percentile of its views').
+    /// - The chosen full view's centre is the median of it and the views just before it that
+    ///   show it whole in the image within [`STILL_VIEWS_TOL`] (up to [`STILL_VIEWS`]): an object
+    ///   standing still.
     /// - A clipped latest view (not full) whose footprint box lies at least [`CLIPPED_OVERLAP`]
     ///   within the newest full view's is of the object in place, too (what is left visible can
     ///   smear past the full box along the line of sight).
@@ -259,10 +268,36 @@ impl SceneGraph {
             } else {
                 ViewSource::Earlier { frame }
             };
-            return Some(CurrentView {
-                node: n.clone(),
-                source,
-            });
+            // One view's centre scatters by a centimetre for a small object; the views before it
+            // of the object standing there (whole in the image, consecutive, centres within
+            // STILL_VIEWS_TOL) give the median.
+            let mut node = n.clone();
+            let still: Vec<Vec3> = views
+                .iter()
+                .skip_while(|(f, _)| *f != frame)
+                .take_while(|(_, m)| {
+                    pixels(m) >= FULL_VIEW_SHARE * reference_area
+                        && m.centroid.distance(n.centroid) <= STILL_VIEWS_TOL
+                })
+                .take(STILL_VIEWS)
+                .map(|(_, m)| m.centroid)
+                .collect();
+            // A drifting object (its views stepping the same way, newest first) is not averaged
+            // behind itself; noise does not step one way.
+            let drifting = still.len() >= 2 && {
+                let d = still[0] - still[still.len() - 1];
+                d.length() > STILL_VIEWS_TOL / 4.0
+                    && still.windows(2).all(|w| (w[0] - w[1]).dot(d) > 0.0)
+            };
+            if still.len() >= 3 && !drifting {
+                let median = |a: usize| {
+                    let mut v: Vec<f32> = still.iter().map(|c| c[a]).collect();
+                    v.sort_by(f32::total_cmp);
+                    v[v.len() / 2]
+                };
+                node.centroid = Vec3::new(median(0), median(1), median(2));
+            }
+            return Some(CurrentView { node, source });
         }
         // Moved and clipped: the latest place with the full size.
         let mut node = latest.clone();
@@ -485,6 +520,18 @@ mod tests {
         let v = SceneGraph::new(drift).current_view(TrackId(1)).unwrap();
         assert_eq!(v.source, ViewSource::Latest);
         assert!((v.node.centroid.x - 0.55).abs() < 1e-6);
+        // Standing still with its centre scattering by a centimetre: the median of its views.
+        let noisy: Vec<FrameGraph> = [0.01f32, -0.01, 0.004, -0.006, 0.012]
+            .iter()
+            .enumerate()
+            .map(|(k, e)| can(k as u64, 0.5 + e, 0.0))
+            .collect();
+        let v = SceneGraph::new(noisy).current_view(TrackId(1)).unwrap();
+        assert!(
+            (v.node.centroid.x - 0.504).abs() < 1e-6,
+            "{}",
+            v.node.centroid.x
+        );
         // Moved 10 cm, then clipped from below: the latest place, completed with the full size
         // and its visible top.
         frames.truncate(5);

@@ -280,6 +280,9 @@ fn complete_hidden_side(
 /// the area of their smallest one: a round shape's rectangles are about alike at every yaw, a
 /// turned one's are not (a 12 × 7 cm top turned 49° from it: 2.2 times).
 const TURNED_AREA_RATIO: f32 = 1.25;
+/// ... and when their smallest rectangle is this many times longer than wide: a near-square one
+/// (a small ball's few noisy points) says little about its orientation.
+const TURNED_ASPECT: f32 = 1.3;
 
 /// The angle between two footprint yaws modulo a quarter turn (rad, 0..=π/4).
 #[cfg(test)]
@@ -314,7 +317,11 @@ fn view_footprint(
         .then(|| complete_hidden_side(points, camera, centre, trim))
         .flatten()
         .filter(|c| {
-            searched.is_none_or(|f| c.seen_area <= TURNED_AREA_RATIO * f.extents[0] * f.extents[1])
+            searched.is_none_or(|f| {
+                let [a, b] = f.extents;
+                let elongated = a.max(b) >= TURNED_ASPECT * a.min(b);
+                !elongated || c.seen_area <= TURNED_AREA_RATIO * a * b
+            })
         });
     match completed {
         Some(c) => (Some(c.footprint), c.shift),
