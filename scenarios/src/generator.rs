@@ -587,7 +587,7 @@ fn standing_occluder(
     objects: &mut String,
 ) -> Result<bool, String> {
     // The kinds in a random order, each tried until one fits.
-    let mut kinds = vec!["cracker_box", "sugar_box"];
+    let mut kinds = ["cracker_box", "sugar_box"];
     let first = b.rng.random_range(0..kinds.len());
     kinds.rotate_left(first);
     let t = b.find("target").at;
@@ -1188,7 +1188,7 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
     for p in b
         .placed
         .iter()
-        .filter(|p| !p.kind.is_empty() && !(control && p.name == "lookalike"))
+        .filter(|p| !(p.kind.is_empty() || control && p.name == "lookalike"))
     {
         let body = if p.kind == "hand" {
             "\nbody = \"kinematic\""
