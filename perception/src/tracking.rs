@@ -3,6 +3,12 @@
 //! δ_cls·[label differs], accepted when C < η. Unmatched detections start tracks; unmatched tracks
 //! become disappeared and can be matched again within a grace period, which gives a temporal edge
 //! across the gap.
+//!
+//! Two additions the paper leaves open: ĉ_track is the track's last centroid moved on at its
+//! velocity ([`Track::predicted`], so an object slid fast is found where it has got to), and a
+//! track that the depth shows still in place (hidden behind something, or there but not
+//! detected) can be held to it ([`Hold`]), so a look-alike coming into view within d_max does not take
+//! its identity.
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};

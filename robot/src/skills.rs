@@ -52,6 +52,10 @@ pub struct SkillConfig {
     /// Distance from the tool point up to the gripper body (the palm), which must stay above an
     /// object's top (m).
     pub palm_above_tcp: f64,
+    /// Height (m) above the destination surface at which a held object's estimated bottom is
+    /// released: the estimate of where its bottom is errs by up to a centimetre, and an object
+    /// lowered onto the surface early stops the arm short of its target (a real arm reports it).
+    pub place_clearance: f64,
     /// Joint tolerance for arrival (rad).
     pub tolerance: f64,
     /// Home joint positions.
@@ -76,6 +80,7 @@ impl Default for SkillConfig {
             fingertip_clearance: 0.006,
             fingertip_below_tcp: 0.02,
             palm_above_tcp: 0.052,
+            place_clearance: 0.01,
             tolerance: 0.002,
             home: vec![0.0, -0.6, -1.0, 0.0, 1.6, 0.0],
         }
@@ -469,7 +474,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// Lowers the held object straight down until its bottom is at `destination`'s height.
     pub fn place(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
         let held = self.held.ok_or(SkillError::NotHolding("place"))?;
-        let z = destination[2] + held.tcp_above_bottom + 0.003;
+        let z = destination[2] + held.tcp_above_bottom + self.config.place_clearance;
         self.line_to("place", [destination[0], destination[1], z])?;
         self.placed_top = Some(z);
         Ok(())

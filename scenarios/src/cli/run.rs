@@ -110,7 +110,15 @@ fn on_xarm(out: &EpisodeOutcome, cfg: DriverConfig) -> Result<()> {
     let driver = XArmDriver::connect(cfg, &model)
         .with_context(|| format!("connecting to the xArm at {host}"))?;
     let mut exec = SkillExecutor::new(driver, &model, SkillConfig::default());
-    let result = stovsg_scenarios::execute::execute(&plan, &mut exec).and_then(|()| exec.home());
+    // Each skill as it ends, so a stop names the skill it happened in.
+    let result = stovsg_scenarios::execute::execute_with(&plan, &mut exec, |skill, _, r| {
+        match r {
+            Ok(()) => tracing::info!(skill, "skill done on the xArm"),
+            Err(e) => tracing::warn!(skill, "skill failed on the xArm: {e}"),
+        }
+        Ok::<(), stovsg_robot::skills::SkillError>(())
+    })
+    .and_then(|()| exec.home());
     match &result {
         Ok(()) => outln!("xArm at {host}: the plan ran to its end"),
         Err(e) => outln!("xArm at {host}: the plan stopped: {e}"),
