@@ -278,11 +278,13 @@ fn complete_hidden_side(
 /// The seen points are taken for a rectangle turned away from the line of sight (and not
 /// completed by symmetry) when their rectangle aligned with the line of sight is this many times
 /// the area of their smallest one: a round shape's rectangles are about alike at every yaw, a
-/// turned one's are not (a 12 × 7 cm top turned 49° from it: 2.2 times).
-const TURNED_AREA_RATIO: f32 = 1.25;
+/// turned one's are not (a 12 × 7 cm top turned 49° from it: 2.2 times). Set well clear of the
+/// noise of ordinary views, whose completion toggling from frame to frame would move their
+/// centres.
+const TURNED_AREA_RATIO: f32 = 1.5;
 /// ... and when their smallest rectangle is this many times longer than wide: a near-square one
-/// (a small ball's few noisy points) says little about its orientation.
-const TURNED_ASPECT: f32 = 1.3;
+/// (a small ball's few noisy points, a cube's top) says little about its orientation.
+const TURNED_ASPECT: f32 = 1.6;
 
 /// The angle between two footprint yaws modulo a quarter turn (rad, 0..=π/4).
 #[cfg(test)]

@@ -20,8 +20,8 @@ use crate::visibility::{Unseen, Visibility, classify};
 
 use crate::frame_graph::{FrameGraph, Node, SpatialEdge};
 
-/// How far beyond its own horizontal size (m) a track held in place may still be matched: the
-/// shift of a partly hidden view's centre, and the noise of the centroid.
+/// How far beyond its own horizontal size (its largest seen) a track held in place may still be
+/// matched (m): the shift of a partly hidden view's centre, and the noise of the centroid.
 pub const HOLD_MARGIN: f32 = 0.03;
 /// Speed (m/s) below which a track counts as standing still, and so can be held in place.
 pub const STILL_SPEED: f32 = 0.05;
@@ -208,6 +208,7 @@ impl Pipeline {
                         centroid: l.box_centre,
                         size: l.size,
                         f_img: f_img.clone(),
+                        bbox: d.bbox,
                     });
                     nodes.push(Node {
                         track: TrackId(0),
@@ -247,7 +248,7 @@ impl Pipeline {
                 (t.velocity.length() < STILL_SPEED).then_some(())?;
                 Some(Hold {
                     track: *id,
-                    radius: t.last.size.x.max(t.last.size.y) + HOLD_MARGIN,
+                    radius: t.extent + HOLD_MARGIN,
                 })
             })
             .collect();

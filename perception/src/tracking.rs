@@ -4,8 +4,9 @@
 //! become disappeared and can be matched again within a grace period, which gives a temporal edge
 //! across the gap.
 //!
-//! Two additions the paper leaves open: ĉ_track is the track's last centroid moved on at its
-//! velocity ([`Track::predicted`], so an object slid fast is found where it has got to), and a
+//! Two additions the paper leaves open: ĉ_track is the track's last centroid or that centroid
+//! moved on at its velocity ([`Track::predicted`]), whichever is nearer the detection (so an
+//! object slid fast is found where it has got to, and one that stood still where it was), and a
 //! track that the depth shows still in place (hidden behind something, or there but not
 //! detected) can be held to it ([`Hold`]), so a look-alike coming into view within d_max does not take
 //! its identity.
@@ -64,6 +65,9 @@ pub struct Observation {
     pub size: Vec3,
     /// Visual feature (unit or any length; compared by cosine).
     pub f_img: Vec<f32>,
+    /// Pixel box of the detection (u_min, v_min, u_max, v_max); all zero when unknown.
+    #[serde(default)]
+    pub bbox: [u32; 4],
 }
 
 /// Weight of a new view in a track's running appearance (the rest is what it looked like).
@@ -139,6 +143,10 @@ pub struct Track {
     /// moved threshold (noise) or was just seen again after a gap.
     #[serde(default)]
     pub velocity: Vec3,
+    /// Its largest horizontal extent over its observations (m): its size when its last view was
+    /// only a sliver of it.
+    #[serde(default)]
+    pub extent: f32,
 }
 
 /// Longest time (s) a track's centroid is extrapolated at its velocity.
@@ -199,14 +207,22 @@ fn cost_from(cfg: &TrackerConfig, centre: Vec3, track: &Observation, det: &Obser
 }
 
 /// A track that the frame's depth shows still in place (behind something, or there and not
-/// detected): it can only be matched within `radius` (m) of where it was last seen. An object
-/// that is still where it was has not jumped to a look-alike that came into view elsewhere.
+/// detected): it can only be matched within `radius` (m) of where it was last seen, or to a
+/// detection whose pixel box meets its last one (what is left visible of it, whose centre can
+/// smear far in depth). An object that is still where it was has not jumped to a look-alike that
+/// came into view elsewhere in the image.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Hold {
     /// The track.
     pub track: TrackId,
     /// How far from its last centroid a detection may still be it (m).
     pub radius: f32,
+}
+
+/// Whether two pixel boxes overlap (false when either is unknown, all zero).
+fn boxes_meet(a: [u32; 4], b: [u32; 4]) -> bool {
+    let known = |x: [u32; 4]| x != [0; 4];
+    known(a) && known(b) && a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
 }
 
 /// The tracker: all tracks so far.
@@ -277,8 +293,17 @@ impl Tracker {
                 let held = holds.iter().find(|h| h.track == tr.id);
                 match held {
                     // Far above η (rejected), finite for the assignment.
-                    Some(h) if tr.last.centroid.distance(o.centroid) > h.radius => 1e6,
-                    _ => cost_from(&cfg, tr.predicted(t), &tr.last, o),
+                    Some(h)
+                        if tr.last.centroid.distance(o.centroid) > h.radius
+                            && !boxes_meet(tr.last.bbox, o.bbox) =>
+                    {
+                        1e6
+                    }
+                    // From where it was predicted to be or from where it was last seen,
+                    // whichever is nearer: a velocity made of clipped views' shifting centres
+                    // must not carry the track away from an object that stood still.
+                    _ => cost_from(&cfg, tr.predicted(t), &tr.last, o)
+                        .min(association_cost(&cfg, &tr.last, o)),
                 }
             })
             .collect();
@@ -333,6 +358,7 @@ impl Tracker {
                     .map(|(a, b)| (1.0 - APPEARANCE_RATE) * a + APPEARANCE_RATE * b)
                     .collect();
             }
+            tr.extent = tr.extent.max(obs.size.x.max(obs.size.y));
             tr.last = obs;
             tr.last_frame = frame;
             tr.last_seen = t;
@@ -373,6 +399,7 @@ impl Tracker {
                 state: TrackState::Active,
                 hits: 1,
                 velocity: Vec3::ZERO,
+                extent: o.size.x.max(o.size.y),
             });
             out.tracks[c] = id;
             out.edges.push(TemporalEdge {
@@ -397,6 +424,7 @@ mod tests {
             centroid: Vec3::new(x, 0.0, 0.05),
             size: Vec3::splat(0.08),
             f_img: f.to_vec(),
+            bbox: [0; 4],
         }
     }
 
@@ -496,6 +524,7 @@ mod tests {
                 .unwrap();
         }
         let mut held = free.clone();
+        let mut sliver = free.clone();
         // Unheld, the association takes it for the mug that moved.
         let a = free.update(3, 0.3, &[obs("mug", 0.15, red)]).unwrap();
         assert_eq!(a.tracks, [TrackId(1)]);
@@ -514,6 +543,15 @@ mod tests {
                 .iter()
                 .any(|e| e.track == TrackId(1) && e.label == TemporalLabel::Disappeared)
         );
+        // What is left visible of it, smeared far in depth but in the same part of the image,
+        // is still it.
+        sliver.tracks[0].last.bbox = [100, 100, 140, 150];
+        let far = Observation {
+            bbox: [120, 90, 150, 110],
+            ..obs("mug", 0.15, red)
+        };
+        let a = sliver.update_held(3, 0.3, &[far], &[hold]).unwrap();
+        assert_eq!(a.tracks, [TrackId(1)]);
         // Within the radius it is matched as before.
         let a = held
             .update_held(

@@ -280,6 +280,7 @@ pub fn graph_bench(scene: &Path) -> anyhow::Result<GraphBench> {
             ),
             size: glam::Vec3::splat(0.06),
             f_img: (0..64).map(|_| rng.random_range(0.0f32..1.0)).collect(),
+            bbox: [0; 4],
         })
         .collect();
     let cam = stovsg_perception::Pose::look_at(

@@ -330,5 +330,13 @@ fn an_occluder_shifted_across_the_line_of_sight_hides_part_of_the_target() {
     );
     let (_, _, up) = end(&with("shift = 0.05\n"));
     let d = up.translation - on.translation;
-    assert!((d.length() - 0.05).abs() < 1e-4 && d.dot(ray).abs() < 1e-4 && d.z > 0.04);
+    // Up across the line of sight: as much up as the camera's elevation leaves (cos 40° here).
+    assert!(
+        (d.length() - 0.05).abs() < 1e-4 && d.dot(ray).abs() < 1e-4,
+        "{d:?}"
+    );
+    assert!(
+        (d.z - 0.05 * (1.0 - ray.z * ray.z).sqrt()).abs() < 1e-4,
+        "{d:?}"
+    );
 }
