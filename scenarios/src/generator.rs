@@ -566,9 +566,7 @@ pub fn generate(
                 return Scenario::from_toml(&source, &text);
             }
             Err(e) => {
-                if std::env::var_os("STOVSG_GEN_DEBUG").is_some() {
-                    eprintln!("attempt {attempt}: {e}");
-                }
+                tracing::debug!(family, index, attempt, "layout did not fit: {e}");
                 last = e
             }
         }
