@@ -208,8 +208,8 @@ fn cost_from(cfg: &TrackerConfig, centre: Vec3, track: &Observation, det: &Obser
 
 /// A track that the frame's depth shows still in place (behind something, or there and not
 /// detected): it can only be matched within `radius` (m) of where it was last seen, or to a
-/// detection whose pixel box meets its last one (what is left visible of it, whose centre can
-/// smear far in depth). An object that is still where it was has not jumped to a look-alike that
+/// detection of its label whose pixel box meets its last one (what is left visible of it, whose
+/// centre can smear far in depth; not the occluder in front of it, whose box meets its too). An object that is still where it was has not jumped to a look-alike that
 /// came into view elsewhere in the image.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Hold {
@@ -295,7 +295,7 @@ impl Tracker {
                     // Far above η (rejected), finite for the assignment.
                     Some(h)
                         if tr.last.centroid.distance(o.centroid) > h.radius
-                            && !boxes_meet(tr.last.bbox, o.bbox) =>
+                            && !(o.label == tr.last.label && boxes_meet(tr.last.bbox, o.bbox)) =>
                     {
                         1e6
                     }
