@@ -480,6 +480,26 @@ impl Builder<'_> {
         }
     }
 
+    /// A `move` of `object` to the resting spot `to`, anchored just after the operator's frame, at
+    /// `speed` (m/s), turning by `turn` (rad) when not zero.
+    fn push_move(&mut self, object: &str, to: [f32; 2], speed: f64, turn: f32) {
+        let turn = if turn != 0.0 {
+            format!("turn = {turn:.3}\n")
+        } else {
+            String::new()
+        };
+        self.events.push(format!(
+            "\n[[event]]\ntype = \"move\"\nobject = \"{object}\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = {speed:.3}\n{turn}",
+            to[0], to[1]
+        ));
+    }
+
+    /// Tags a move as turning or sliding.
+    fn tag_move(&mut self, turn: f32) {
+        let kind = if turn != 0.0 { "turn" } else { "slide" };
+        self.event_tags.push(format!("move={kind}"));
+    }
+
     /// A scripted move's turn (rad, 0 half the time).
     fn turn(&mut self) -> f32 {
         if self.rng.random_bool(TURN_SHARE) {
@@ -628,10 +648,7 @@ fn standing_occluder(
         "\n[[object]]\nname = \"occluder\"\nkind = \"{kind}\"\nposition = [{:.3}, {:.3}]\nrpy = [0.0, 0.0, {yaw:.3}]\nbody = \"kinematic\"\n",
         start.x, start.y
     ));
-    b.events.push(format!(
-        "\n[[event]]\ntype = \"move\"\nobject = \"occluder\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = {speed:.3}\n",
-        end.x, end.y
-    ));
+    b.push_move("occluder", [end.x, end.y], speed, 0.0);
     Ok(true)
 }
 
@@ -1008,16 +1025,8 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                         },
                     );
                 }
-                b.event_tags.push(format!(
-                    "move={}",
-                    if turn != 0.0 { "turn" } else { "slide" }
-                ));
-                b.events.push(format!(
-                    "\n[[event]]\ntype = \"move\"\nobject = \"target\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = {speed:.3}\n{}",
-                    at[0],
-                    at[1],
-                    if turn != 0.0 { format!("turn = {turn:.3}\n") } else { String::new() }
-                ));
+                b.tag_move(turn);
+                b.push_move("target", at, speed, turn);
                 if b.rng.random_bool(OLD_SPOT_LOOKALIKE_SHARE) {
                     // A look-alike rises right beside the spot the target left (1.5–5 cm from its
                     // old footprint), off the target's path.
@@ -1104,16 +1113,8 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
                     let end = b.half(lm_kind, turn, false);
                     b.reserve(to, [end[0] + 0.08, end[1] + 0.08]);
                 }
-                b.event_tags.push(format!(
-                    "move={}",
-                    if turn != 0.0 { "turn" } else { "slide" }
-                ));
-                b.events.push(format!(
-                    "\n[[event]]\ntype = \"move\"\nobject = \"landmark\"\nfrom = \"seen\"\nat = 0.05\npath = [[{:.3}, {:.3}]]\nspeed = {speed:.3}\n{}",
-                    to[0],
-                    to[1],
-                    if turn != 0.0 { format!("turn = {turn:.3}\n") } else { String::new() }
-                ));
+                b.tag_move(turn);
+                b.push_move("landmark", to, speed, turn);
             }
             // Nothing else next to the landmark (it would change what "next to" picks).
             let (lc, lh) = (b.find("landmark").at, b.find("landmark").half);
