@@ -35,6 +35,18 @@ pub struct HistoryEntry {
     pub label: String,
 }
 
+/// How far back (s) the scene someone is looking at reaches for tracks the detector missed in
+/// the frame they see (see [`SceneGraph::scene_around`]).
+pub const MISS_WINDOW: f64 = 0.25;
+
+/// Frames in a row whose depth must show a track's place empty (or out of view) before a planner
+/// takes it as gone (see [`SceneGraph::gone_by`]).
+pub const GONE_FRAMES: usize = 2;
+
+/// Views of a track whose median volume a comparison of sizes takes (see
+/// [`SceneGraph::typical_volume`]).
+pub const SIZE_VIEWS: usize = 10;
+
 /// How much two boxes may stick out of each other and still be views of the same place (m):
 /// above the extent noise and the visible-surface bias of a lifted box (a clipped view of a
 /// lemon sticks out of its full view by up to 2 cm), at most the grounding tolerance.
@@ -367,6 +379,80 @@ impl SceneGraph {
             }
         }
         frames > 0 && recent.len() >= frames && recent[..frames].iter().all(|v| v.is_gone())
+    }
+
+    /// The scene someone looking at `frame` has in mind: its nodes, and the tracks of the frames
+    /// captured up to [`MISS_WINDOW`] before it that the detector missed in it (their newest node
+    /// there, with its spatial edges to the rest) unless its depth shows them gone. A referent
+    /// described relative to others ("the small block") is then compared with all of them, not
+    /// only with those one frame's detector happened to report.
+    pub fn scene_around(&self, frame: &FrameGraph) -> FrameGraph {
+        let mut scene = frame.clone();
+        let gone = |t: TrackId| {
+            frame
+                .unseen
+                .iter()
+                .any(|u| u.track == t && u.visibility.is_gone())
+        };
+        let mut origin: Vec<(TrackId, &FrameGraph)> = Vec::new();
+        for g in self.frames.iter().rev().filter(|g| {
+            g.capture_time < frame.capture_time
+                && g.capture_time >= frame.capture_time - MISS_WINDOW
+        }) {
+            for n in &g.nodes {
+                if !gone(n.track) && !scene.nodes.iter().any(|m| m.track == n.track) {
+                    scene.nodes.push(n.clone());
+                    origin.push((n.track, g));
+                }
+            }
+        }
+        for (t, g) in origin {
+            for e in &g.spatial {
+                let ends = [e.subject, e.object];
+                if ends.contains(&t)
+                    && ends
+                        .iter()
+                        .all(|x| scene.nodes.iter().any(|n| n.track == *x))
+                    && !scene.spatial.iter().any(|f| {
+                        f.subject == e.subject && f.object == e.object && f.relation == e.relation
+                    })
+                {
+                    scene.spatial.push(e.clone());
+                }
+            }
+        }
+        scene
+    }
+
+    /// The tracks someone looking at `frame` had in view: those of the frames captured up to
+    /// [`MISS_WINDOW`] before it, and its own.
+    pub fn seen_around(&self, frame: &FrameGraph) -> Vec<TrackId> {
+        let mut t: Vec<TrackId> = self
+            .frames
+            .iter()
+            .filter(|g| {
+                g.capture_time <= frame.capture_time
+                    && g.capture_time >= frame.capture_time - MISS_WINDOW
+            })
+            .flat_map(|g| g.nodes.iter().map(|n| n.track))
+            .chain(frame.nodes.iter().map(|n| n.track))
+            .collect();
+        t.sort();
+        t.dedup();
+        t
+    }
+
+    /// Whether `track` has moved: a moved edge in `frame`, or two consecutive observations
+    /// farther apart than [`Self::still`] anywhere in its history.
+    pub fn has_moved(&self, track: TrackId, frame: &FrameGraph) -> bool {
+        frame
+            .temporal
+            .iter()
+            .any(|e| e.track == track && e.label == crate::tracking::TemporalLabel::Moved)
+            || self
+                .history(track)
+                .windows(2)
+                .any(|w| w[0].centroid.distance(w[1].centroid) > self.still())
     }
 
     /// Temporal edges of frames observed in (t0, t1].

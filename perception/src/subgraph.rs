@@ -1,21 +1,30 @@
-//! The task-oriented subgraph for a command u issued at τ_u: g_u = Φ_t(u); every node of the frame
-//! graph the operator was seeing at τ_u is scored s_i = cos(g_u, f_txt,i) + β·cos(g'_u, f_img,i),
-//! where g'_u is the command embedded by the image encoder's own text tower (a CLIP-like model);
-//! without one the image term is dropped (β = 0), since f_img then shares no space with any
-//! text. The top K are kept, expanded with
-//! their spatial neighbours in that frame graph and their temporal history, and serialised to
-//! compact JSON for the planner (schema: `assets/schemas/subgraph.schema.json`).
+//! The task-oriented subgraph for a command u issued at τ_u: g_u = Φ_t(u); every node of the scene
+//! the operator was seeing at τ_u (the frame graph seen then, with the tracks its detector just
+//! missed, see [`SceneGraph::scene_around`]) and every track the robot has found since is scored
+//! s_i = cos(g_u, f_txt,i) + β·cos(g'_u, f_img,i), where g'_u is the command embedded by the image
+//! encoder's own text tower (a CLIP-like model); without one the image term is dropped (β = 0),
+//! since f_img then shares no space with any text. The top K are kept (and every node tied with
+//! the K-th: a ranking that cannot tell two nodes apart does not get to drop one of them),
+//! expanded with their spatial neighbours and their temporal history, and serialised to compact
+//! JSON for the planner (schema: `assets/schemas/subgraph.schema.json`).
+//!
+//! Each node carries what a planner needs to ground a description and act on it without the
+//! rest of the graph: its class and the words that mean it, its colour, its typical volume, its
+//! relations then and now, whether it has moved, whether the operator saw it, whether the
+//! robot's depth shows its place empty now, and its current state (centre, size, footprint) as
+//! [`SceneGraph::current_view`] finds it.
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use crate::features::{EncodeError, TextEncoder};
-use crate::graph::SceneGraph;
+use crate::frame_graph::{FrameGraph, Node};
+use crate::graph::{GONE_FRAMES, SIZE_VIEWS, SceneGraph};
 use crate::spatial::Relation;
 use crate::tracking::{TemporalLabel, TrackId, cosine};
 
 /// Version tag of the subgraph JSON.
-pub const SCHEMA: &str = "stovsg-subgraph/1";
+pub const SCHEMA: &str = "stovsg-subgraph/2";
 
 /// Settings of the subgraph.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -59,27 +68,63 @@ pub struct HistoryOut {
     pub centroid: [f32; 3],
 }
 
+/// A node's current state: where it is now and how big, from its views (see
+/// [`SceneGraph::current_view`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CurrentOut {
+    /// Observation time of the view it comes from, τ + Δt (s).
+    pub t: f64,
+    /// Centroid (m, world).
+    pub centroid: [f32; 3],
+    /// Size (m).
+    pub size: [f32; 3],
+    /// Oriented footprint on the table, when lifting found one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub footprint: Option<crate::lifting::Footprint>,
+    /// Which view it is, in words.
+    pub source: String,
+}
+
 /// A node of the subgraph.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NodeOut {
     /// Track id.
     pub track: TrackId,
-    /// Class label.
+    /// Class label: the label the track's detections gave most often.
     pub class: String,
-    /// Centroid in the aligned frame (m, world).
+    /// Other words the detector's vocabulary has for the class.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub aliases: Vec<String>,
+    /// Mean colour of its pixels (sRGB, 0–255) in the view the centroid comes from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub colour: Option<[u8; 3]>,
+    /// Median box volume (m³) over its recent views up to the aligned frame (up to the newest
+    /// frame for a track the operator did not see).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub volume: Option<f32>,
+    /// Whether the operator had it in view at τ_u (else the robot found it since).
+    pub seen: bool,
+    /// Whether its history shows it moving.
+    pub moved: bool,
+    /// Whether the robot's depth shows its place empty in its newest frames (gone, not hidden).
+    pub gone: bool,
+    /// Centroid in the aligned frame (m, world); in the newest frame for a track not seen.
     pub centroid: [f32; 3],
-    /// Size (m).
+    /// Size (m), from the same view.
     pub size: [f32; 3],
     /// Relevance score s_i (absent for nodes added as neighbours).
     pub score: Option<f64>,
     /// Why it is in the subgraph: `top_k` or `neighbour`.
     pub reason: String,
-    /// Relations in the aligned frame.
+    /// Relations in the aligned scene (the newest frame for a track not seen).
     pub relations: Vec<RelationOut>,
+    /// Relations in the newest frame, when it is in it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub relations_now: Vec<RelationOut>,
     /// Recent observations, oldest first.
     pub history: Vec<HistoryOut>,
-    /// Its latest observation (the current state to execute on).
-    pub latest: HistoryOut,
+    /// Its current state, the one to execute on.
+    pub latest: CurrentOut,
     /// Whether it is in the newest frame (else occluded or gone since).
     pub visible_now: bool,
 }
@@ -125,6 +170,9 @@ pub enum SubgraphError {
     Encode(#[from] EncodeError),
 }
 
+/// Scores closer than this are a tie.
+const TIE: f64 = 1e-9;
+
 fn arr(v: Vec3) -> [f32; 3] {
     v.to_array()
 }
@@ -142,15 +190,23 @@ pub fn task_subgraph(
     let aligned = graph
         .seen_at(issued_at)
         .ok_or(SubgraphError::NothingSeen(issued_at))?;
-    let newest = graph
-        .frames
-        .last()
-        .map(|g| g.frame)
-        .unwrap_or(aligned.frame);
+    let scene = graph.scene_around(aligned);
+    let seen = graph.seen_around(aligned);
+    let newest_frame = graph.frames.last().unwrap_or(aligned);
+    // The operator's scene, then the tracks the robot found since (in its newest frame).
+    let mut cands: Vec<(&Node, &FrameGraph, bool)> =
+        scene.nodes.iter().map(|n| (n, &scene, true)).collect();
+    cands.extend(
+        newest_frame
+            .nodes
+            .iter()
+            .filter(|n| !seen.contains(&n.track))
+            .map(|n| (n, newest_frame, false)),
+    );
     let g_u = text.encode(command)?;
     let g_img = image_text.map(|e| e.encode(command)).transpose()?;
-    let mut scored: Vec<(f64, usize)> = Vec::with_capacity(aligned.nodes.len());
-    for (i, n) in aligned.nodes.iter().enumerate() {
+    let mut scored: Vec<(f64, usize)> = Vec::with_capacity(cands.len());
+    for (i, (n, _, _)) in cands.iter().enumerate() {
         // f_txt is not stored in saved graphs; recompute it from the label.
         let f_txt = if n.f_txt.is_empty() {
             text.encode(&n.label)?
@@ -163,30 +219,65 @@ pub fn task_subgraph(
         scored.push((cosine(&g_u, &f_txt) + image_term, i));
     }
     scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    let top: Vec<(f64, usize)> = scored.into_iter().take(cfg.top_k).collect();
-    let top_tracks: Vec<TrackId> = top.iter().map(|(_, i)| aligned.nodes[*i].track).collect();
+    // The top K, and every node tied with the K-th.
+    let cut = scored
+        .get(cfg.top_k.max(1) - 1)
+        .map_or(f64::NEG_INFINITY, |s| s.0 - TIE);
+    let top: Vec<(f64, usize)> = scored
+        .into_iter()
+        .enumerate()
+        .take_while(|(k, (s, _))| *k < cfg.top_k || *s >= cut)
+        .map(|(_, x)| x)
+        .collect();
+    let top_tracks: Vec<TrackId> = top.iter().map(|(_, i)| cands[*i].0.track).collect();
     let mut chosen: Vec<(usize, Option<f64>)> = top.iter().map(|(s, i)| (*i, Some(*s))).collect();
-    for e in &aligned.spatial {
-        for (a, b) in [(e.subject, e.object), (e.object, e.subject)] {
-            if top_tracks.contains(&a)
-                && !chosen.iter().any(|(i, _)| aligned.nodes[*i].track == b)
-                && let Some(j) = aligned.nodes.iter().position(|n| n.track == b)
-            {
-                chosen.push((j, None));
+    for (frame, is_seen) in [(&scene, true), (newest_frame, false)] {
+        for e in &frame.spatial {
+            for (a, b) in [(e.subject, e.object), (e.object, e.subject)] {
+                if top_tracks.contains(&a)
+                    && cands.iter().any(|(n, _, s)| n.track == a && *s == is_seen)
+                    && !chosen.iter().any(|(i, _)| cands[*i].0.track == b)
+                    && let Some(j) = cands.iter().position(|(n, _, _)| n.track == b)
+                {
+                    chosen.push((j, None));
+                }
             }
         }
     }
+    let relations = |frame: &FrameGraph, t: TrackId| -> Vec<RelationOut> {
+        frame
+            .spatial
+            .iter()
+            .filter(|e| e.subject == t)
+            .map(|e| RelationOut {
+                relation: e.relation,
+                object: e.object,
+            })
+            .collect()
+    };
+    let now = newest_frame.capture_time;
     let nodes = chosen
         .iter()
         .map(|(i, score)| {
-            let n = &aligned.nodes[*i];
+            let (n, frame, is_seen) = cands[*i];
             let history = graph.history(n.track);
             let keep = history.len().saturating_sub(cfg.history);
-            let (latest_node, visible_now) =
-                graph.current(n.track).expect("the node is in the graph");
+            let (_, visible_now) = graph.current(n.track).expect("the node is in the graph");
+            let current = graph
+                .current_view(n.track)
+                .expect("the node is in the graph");
+            let class = graph
+                .track_label(n.track)
+                .unwrap_or_else(|| n.label.clone());
             NodeOut {
                 track: n.track,
-                class: n.label.clone(),
+                aliases: graph.aliases.get(&class).cloned().unwrap_or_default(),
+                class,
+                colour: n.colour,
+                volume: graph.typical_volume(n.track, frame.capture_time, SIZE_VIEWS),
+                seen: is_seen,
+                moved: graph.has_moved(n.track, frame),
+                gone: graph.gone_by(n.track, now, GONE_FRAMES),
                 centroid: arr(n.centroid),
                 size: arr(n.size),
                 score: *score,
@@ -195,15 +286,12 @@ pub fn task_subgraph(
                 } else {
                     "neighbour".into()
                 },
-                relations: aligned
-                    .spatial
-                    .iter()
-                    .filter(|e| e.subject == n.track)
-                    .map(|e| RelationOut {
-                        relation: e.relation,
-                        object: e.object,
-                    })
-                    .collect(),
+                relations: relations(frame, n.track),
+                relations_now: if visible_now && frame.frame != newest_frame.frame {
+                    relations(newest_frame, n.track)
+                } else {
+                    Vec::new()
+                },
                 history: history[keep..]
                     .iter()
                     .map(|h| HistoryOut {
@@ -211,9 +299,12 @@ pub fn task_subgraph(
                         centroid: arr(h.centroid),
                     })
                     .collect(),
-                latest: HistoryOut {
-                    t: latest_node.observed_at,
-                    centroid: arr(latest_node.centroid),
+                latest: CurrentOut {
+                    t: current.node.observed_at,
+                    centroid: arr(current.node.centroid),
+                    size: arr(current.node.size),
+                    footprint: current.node.footprint,
+                    source: current.source.to_string(),
                 },
                 visible_now,
             }
@@ -256,7 +347,7 @@ pub fn task_subgraph(
             frame: aligned.frame,
             capture_time: aligned.capture_time,
             latency: aligned.latency,
-            newest_frame: newest,
+            newest_frame: newest_frame.frame,
         },
         nodes,
         dynamics,
@@ -373,6 +464,43 @@ mod tests {
         assert_eq!(json["schema"], SCHEMA);
         assert_eq!(json["nodes"][0]["relations"][0]["relation"], "next_to");
         assert!(task_subgraph(&g, "mug", 0.1, &LexicalEncoder::default(), None, &cfg).is_err());
+    }
+
+    #[test]
+    fn ties_with_the_kth_are_kept_and_tracks_found_since_are_marked_unseen() {
+        let frame = |n: u64, nodes: Vec<Node>| FrameGraph {
+            frame: n,
+            capture_time: n as f64,
+            latency: 0.5,
+            nodes,
+            temporal: vec![],
+            spatial: vec![],
+            skipped: vec![],
+            unseen: vec![],
+        };
+        // Three mugs the ranking cannot tell apart; a fourth mug appears after τ_u.
+        let g = SceneGraph::new(vec![
+            frame(
+                0,
+                vec![
+                    node(1, "mug", 0.0, 0.5),
+                    node(2, "mug", 0.2, 0.5),
+                    node(3, "mug", 0.4, 0.5),
+                    node(4, "banana", 0.6, 0.5),
+                ],
+            ),
+            frame(1, vec![node(1, "mug", 0.0, 1.5), node(5, "mug", 0.8, 1.5)]),
+        ]);
+        let cfg = SubgraphConfig {
+            top_k: 1,
+            ..Default::default()
+        };
+        let s = task_subgraph(&g, "the mug", 0.6, &LexicalEncoder::default(), None, &cfg).unwrap();
+        let tracks: Vec<(u64, bool)> = s.nodes.iter().map(|n| (n.track.0, n.seen)).collect();
+        assert_eq!(tracks, vec![(1, true), (2, true), (3, true), (5, false)]);
+        // Its current state comes from the view the robot has now.
+        assert_eq!(s.nodes[3].centroid[0], 0.8);
+        assert!(s.nodes[3].visible_now && !s.nodes[1].visible_now);
     }
 
     /// A text encoder into a two-dimensional "image" space: red things along x, the rest along y.

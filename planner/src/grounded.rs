@@ -18,7 +18,6 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use stovsg_perception::features::{EncodeError, LexicalEncoder, TextEncoder};
 use stovsg_perception::frame_graph::{FrameGraph, Node};
-use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::lifting::Footprint;
 use stovsg_perception::spatial::Relation;
 use stovsg_perception::tracking::{TrackId, cosine};
@@ -27,6 +26,7 @@ use crate::plan::{
     AbstainReason, Abstention, Action, Decision, Destination, Grounding, PlaceRelation, Plan,
     SCHEMA,
 };
+use crate::scene::GroundingScene;
 
 /// Which frame graph referents are grounded in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -54,15 +54,7 @@ pub enum GroundError {
     Encode(#[from] EncodeError),
 }
 
-/// How far back (s) grounding looks when the referent was not detected in its frame.
-const MISS_WINDOW: f64 = 0.25;
-/// Views of a track whose median volume its size words compare (see
-/// [`SceneGraph::typical_volume`]).
-const SIZE_VIEWS: usize = 10;
-
-/// Frames in a row whose depth must show a referent's place empty (or out of view) before the
-/// latency-aware planner takes it as gone (see [`SceneGraph::gone_by`]).
-pub const GONE_FRAMES: usize = 2;
+pub use stovsg_perception::graph::{GONE_FRAMES, MISS_WINDOW};
 
 /// How much lower than the original referent's class score a substitute for a gone referent may
 /// score: a substitute must be of the same class, not merely above the floor.
@@ -204,6 +196,111 @@ fn colour_name(c: [f32; 3]) -> &'static str {
     }
 }
 
+/// An instruction parsed: what to pick and, when it says, where to put it.
+#[derive(Clone, Debug, PartialEq)]
+struct Command {
+    /// The pick phrase ("the small red mug next to the bowl").
+    pick_phrase: String,
+    /// It parsed.
+    referent: Referent,
+    /// The destination phrase, parsed, and the relation.
+    destination: Option<(String, Referent, PlaceRelation)>,
+}
+
+impl Command {
+    /// Parses the instruction families a teleoperator uses.
+    fn parse(instruction: &str) -> Result<Self, GroundError> {
+        let text: String = instruction
+            .to_lowercase()
+            .chars()
+            .map(|c| {
+                if c.is_alphanumeric() || c == ' ' {
+                    c
+                } else {
+                    ' '
+                }
+            })
+            .collect();
+        let text = format!(
+            " {} ",
+            text.split_whitespace().collect::<Vec<_>>().join(" ")
+        );
+        // The pick phrase: after the first pick verb, up to a place clause or destination.
+        let (verb, start) = PICK_VERBS
+            .iter()
+            .filter_map(|v| text.find(&format!(" {v} ")).map(|i| (*v, i + v.len() + 2)))
+            // The earliest verb; at the same place the longer one ("pick up" over "pick").
+            .min_by_key(|(v, i)| (*i - v.len(), std::cmp::Reverse(v.len())))
+            .or_else(|| {
+                PLACE_VERBS
+                    .iter()
+                    .filter_map(|v| text.find(&format!(" {v} ")).map(|i| (*v, i + v.len() + 2)))
+                    .min_by_key(|(_, i)| *i)
+            })
+            .ok_or_else(|| GroundError::NoVerb(instruction.to_string()))?;
+        let rest = &text[start..];
+        let markers = [
+            " then ",
+            " and place",
+            " and put",
+            " and drop",
+            " and give",
+            " into ",
+            " onto ",
+            " to the ",
+        ];
+        // With a verb that places ("put the X in the Y", "move the X next to the L onto the
+        // Y"), the last destination word starts the destination; after a verb that only picks,
+        // "in"/"on" describe the object ("pick up the block in the bowl").
+        let places = PLACE_VERBS.contains(&verb);
+        let cut = markers
+            .iter()
+            .filter_map(|m| find_marker(rest, m))
+            .min()
+            .or_else(|| {
+                places
+                    .then(|| [" in ", " on "].iter().filter_map(|m| rest.rfind(m)).max())
+                    .flatten()
+            })
+            .unwrap_or(rest.len());
+        let pick_phrase = rest[..cut].trim().to_string();
+        let after = &rest[cut..];
+        let referent = parse_referent(&pick_phrase);
+        // The destination: "(place it) in/into/on/onto/next to/to the X".
+        let dest = [
+            (" into ", PlaceRelation::In),
+            (" in ", PlaceRelation::In),
+            (" onto ", PlaceRelation::On),
+            (" on ", PlaceRelation::On),
+            (" next to ", PlaceRelation::NextTo),
+            (" to ", PlaceRelation::In),
+        ]
+        .iter()
+        .filter_map(|(m, rel)| find_marker(after, m).map(|i| (i, m.len(), *rel)))
+        .min_by_key(|x| x.0)
+        .map(|(i, len, relation)| {
+            let phrase = after[i + len..].trim().to_string();
+            let r = parse_referent(&phrase);
+            (phrase, r, relation)
+        });
+        Ok(Self {
+            pick_phrase,
+            referent,
+            destination: dest,
+        })
+    }
+}
+
+/// The pick phrase of an instruction and, when it names one, its destination phrase and the
+/// relation ("in", "on", "next to"): the planner's parse, for planners that name objects
+/// without grounding them.
+pub fn parse_command(
+    instruction: &str,
+) -> Result<(String, Option<(String, PlaceRelation)>), GroundError> {
+    let c = Command::parse(instruction)?;
+    Ok((c.pick_phrase, c.destination.map(|(p, _, r)| (p, r))))
+}
+
 /// The first occurrence of `marker` in `text` that is not the "to" of "next to".
 fn find_marker(text: &str, marker: &str) -> Option<usize> {
     let mut from = 0;
@@ -215,48 +312,6 @@ fn find_marker(text: &str, marker: &str) -> Option<usize> {
         from = i + 1;
     }
     None
-}
-
-/// The scene someone looking at `frame` has in mind: its nodes, and the tracks of the frames
-/// captured up to [`MISS_WINDOW`] before it that the detector missed in it (their newest node
-/// there, with its spatial edges to the rest) unless its depth shows them gone. A referent
-/// described relative to others ("the small block") is then compared with all of them, not
-/// only with those one frame's detector happened to report.
-pub fn scene_around(graph: &SceneGraph, frame: &FrameGraph) -> FrameGraph {
-    let mut scene = frame.clone();
-    let gone = |t: TrackId| {
-        frame
-            .unseen
-            .iter()
-            .any(|u| u.track == t && u.visibility.is_gone())
-    };
-    let mut origin: Vec<(TrackId, &FrameGraph)> = Vec::new();
-    for g in graph.frames.iter().rev().filter(|g| {
-        g.capture_time < frame.capture_time && g.capture_time >= frame.capture_time - MISS_WINDOW
-    }) {
-        for n in &g.nodes {
-            if !gone(n.track) && !scene.nodes.iter().any(|m| m.track == n.track) {
-                scene.nodes.push(n.clone());
-                origin.push((n.track, g));
-            }
-        }
-    }
-    for (t, g) in origin {
-        for e in &g.spatial {
-            let ends = [e.subject, e.object];
-            if ends.contains(&t)
-                && ends
-                    .iter()
-                    .all(|x| scene.nodes.iter().any(|n| n.track == *x))
-                && !scene.spatial.iter().any(|f| {
-                    f.subject == e.subject && f.object == e.object && f.relation == e.relation
-                })
-            {
-                scene.spatial.push(e.clone());
-            }
-        }
-    }
-    scene
 }
 
 /// Embeddings of the words a plan compares.
@@ -350,13 +405,13 @@ pub fn rank_classes(
 }
 
 /// How well `class` names `label`: the best cosine over the label and its aliases.
-fn label_score(class: &str, label: &str, graph: &SceneGraph, vocab: &Vocab) -> f64 {
+fn label_score(class: &str, label: &str, graph: &dyn GroundingScene, vocab: &Vocab) -> f64 {
     let Some(c) = vocab.get(class) else {
         return 0.0;
     };
     graph
         .words_for(label)
-        .into_iter()
+        .iter()
         .filter_map(|w| vocab.get(w))
         .map(|v| cosine(c, v))
         .fold(0.0, f64::max)
@@ -419,7 +474,7 @@ impl GroundedPlanner {
     /// in `graph`, computed once per plan so grounding itself cannot fail on the encoder.
     fn vocabulary(
         &self,
-        graph: &SceneGraph,
+        graph: &dyn GroundingScene,
         referents: &[&Referent],
     ) -> Result<Vocab, EncodeError> {
         let mut words: Vec<String> = Vec::new();
@@ -430,19 +485,9 @@ impl GroundedPlanner {
                 stack.push(lm);
             }
         }
-        let mut tracks = Vec::new();
-        for f in &graph.frames {
-            for n in &f.nodes {
-                words.push(n.label.clone());
-                tracks.push(n.track);
-            }
-        }
-        tracks.sort();
-        tracks.dedup();
-        words.extend(tracks.into_iter().filter_map(|t| graph.track_label(t)));
-        let labels = words.clone();
-        for l in &labels {
-            words.extend(graph.words_for(l).into_iter().map(str::to_string));
+        for l in graph.labels() {
+            words.extend(graph.words_for(&l));
+            words.push(l);
         }
         words.sort();
         words.dedup();
@@ -458,7 +503,7 @@ impl GroundedPlanner {
         &self,
         r: &Referent,
         n: &Node,
-        graph: &SceneGraph,
+        graph: &dyn GroundingScene,
         vocab: &Vocab,
     ) -> (f64, String) {
         let label = graph
@@ -477,7 +522,7 @@ impl GroundedPlanner {
         r: &Referent,
         phrase: &str,
         frame: &FrameGraph,
-        graph: &SceneGraph,
+        graph: &dyn GroundingScene,
         vocab: &Vocab,
     ) -> Result<(), Abstention> {
         if r.class.is_empty() {
@@ -521,7 +566,7 @@ impl GroundedPlanner {
         &self,
         r: &Referent,
         frame: &'a FrameGraph,
-        graph: &SceneGraph,
+        graph: &dyn GroundingScene,
         vocab: &Vocab,
         floor: f64,
         exclude: &[TrackId],
@@ -540,15 +585,7 @@ impl GroundedPlanner {
             cands.retain(|(n, _, _)| node_colour(n).is_some_and(|nc| colour_name(nc) == c));
         }
         if r.moved {
-            cands.retain(|(n, _, _)| {
-                frame.temporal.iter().any(|e| {
-                    e.track == n.track
-                        && e.label == stovsg_perception::tracking::TemporalLabel::Moved
-                }) || graph
-                    .history(n.track)
-                    .windows(2)
-                    .any(|w| w[0].centroid.distance(w[1].centroid) > graph.still())
-            });
+            cands.retain(|(n, _, _)| graph.has_moved(n.track, frame));
         }
         let mut why = String::new();
         if let Some((rel, lm)) = &r.landmark {
@@ -577,7 +614,7 @@ impl GroundedPlanner {
                     // Each by its typical size over its recent views up to this frame.
                     let vol = |n: &Node| {
                         graph
-                            .typical_volume(n.track, frame.capture_time, SIZE_VIEWS)
+                            .typical_volume(n.track, frame.capture_time)
                             .unwrap_or(n.size.x * n.size.y * n.size.z)
                     };
                     cands.sort_by(|a, b| vol(b.0).total_cmp(&vol(a.0)));
@@ -609,27 +646,19 @@ impl GroundedPlanner {
         &self,
         r: &Referent,
         frame: &'a FrameGraph,
-        graph: &'a SceneGraph,
+        graph: &'a dyn GroundingScene,
         vocab: &Vocab,
     ) -> Option<Match<'a>> {
         let floor = self.classes.floor;
         if let Some(m) = self.ground(r, frame, graph, vocab, floor, &[]) {
             return Some(m);
         }
-        graph
-            .frames
-            .iter()
-            .rev()
-            .filter(|g| {
-                g.capture_time < frame.capture_time
-                    && g.capture_time >= frame.capture_time - MISS_WINDOW
+        graph.missed_in(frame).into_iter().find_map(|g| {
+            self.ground(r, g, graph, vocab, floor, &[]).map(|mut m| {
+                m.why = format!("{} (not detected in frame {})", m.why, frame.frame);
+                m
             })
-            .find_map(|g| {
-                self.ground(r, g, graph, vocab, floor, &[]).map(|mut m| {
-                    m.why = format!("{} (not detected in frame {})", m.why, frame.frame);
-                    m
-                })
-            })
+        })
     }
 
     /// Grounds `r` for acting at `received_at`: in this mode's frame, then (latency-aware) checks
@@ -640,7 +669,7 @@ impl GroundedPlanner {
         r: &Referent,
         phrase: &str,
         frame: &'a FrameGraph,
-        graph: &'a SceneGraph,
+        graph: &'a dyn GroundingScene,
         vocab: &Vocab,
         received_at: f64,
     ) -> Result<Match<'a>, Abstention> {
@@ -659,13 +688,12 @@ impl GroundedPlanner {
         let found = if m.frame == frame.frame {
             Some(frame)
         } else {
-            graph.frames.iter().find(|g| g.frame == m.frame)
+            graph.frame(m.frame)
         };
         if let Some(found) = found {
             self.class_verdict(r, phrase, found, graph, vocab)?;
         }
-        if self.mode != Mode::LatencyAware || !graph.gone_by(m.node.track, received_at, GONE_FRAMES)
-        {
+        if self.mode != Mode::LatencyAware || !graph.gone_by(m.node.track, received_at) {
             return Ok(m);
         }
         let gone = format!(
@@ -679,16 +707,8 @@ impl GroundedPlanner {
         // A substitute is a track the operator did not see (the same object tracked anew): an
         // object that was in view when the command was issued, and was not the one described,
         // is not what the operator meant.
-        let seen: Vec<TrackId> = graph
-            .frames
-            .iter()
-            .filter(|g| {
-                g.capture_time <= frame.capture_time
-                    && g.capture_time >= frame.capture_time - MISS_WINDOW
-            })
-            .flat_map(|g| g.nodes.iter().map(|n| n.track))
-            .chain([m.node.track])
-            .collect();
+        let mut seen = graph.seen_around(frame);
+        seen.push(m.node.track);
         match newest.and_then(|g| self.ground(r, g, graph, vocab, floor, &seen)) {
             Some(mut sub) => {
                 sub.why = format!("{gone}; in its stead {}", sub.why);
@@ -704,7 +724,7 @@ impl GroundedPlanner {
     /// The frame to ground in for this mode.
     fn frame<'a>(
         &self,
-        graph: &'a SceneGraph,
+        graph: &'a dyn GroundingScene,
         issued_at: f64,
         received_at: f64,
     ) -> Result<&'a FrameGraph, GroundError> {
@@ -723,10 +743,10 @@ impl GroundedPlanner {
     /// The state to act on, and how it was found: latency-aware follows the track to where it
     /// is now, from its views there (see [`SceneGraph::current_view`]); naive acts on the node it
     /// grounded.
-    fn act_on(&self, graph: &SceneGraph, n: &Node) -> (Node, String) {
+    fn act_on(&self, graph: &dyn GroundingScene, n: &Node) -> (Node, String) {
         match self.mode {
             Mode::LatencyAware => match graph.current_view(n.track) {
-                Some(v) => (v.node, format!("; acting on {}", v.source)),
+                Some((node, source)) => (node, format!("; acting on {source}")),
                 None => (n.clone(), String::new()),
             },
             Mode::Naive => (n.clone(), String::new()),
@@ -739,86 +759,18 @@ impl GroundedPlanner {
     /// its stead.
     pub fn plan(
         &self,
-        graph: &SceneGraph,
+        graph: &dyn GroundingScene,
         instruction: &str,
         issued_at: f64,
         received_at: f64,
     ) -> Result<Decision, GroundError> {
-        let text: String = instruction
-            .to_lowercase()
-            .chars()
-            .map(|c| {
-                if c.is_alphanumeric() || c == ' ' {
-                    c
-                } else {
-                    ' '
-                }
-            })
-            .collect();
-        let text = format!(
-            " {} ",
-            text.split_whitespace().collect::<Vec<_>>().join(" ")
-        );
-        let scene = scene_around(graph, self.frame(graph, issued_at, received_at)?);
+        let scene = graph.scene_around(self.frame(graph, issued_at, received_at)?);
         let frame = &scene;
-        // The pick phrase: after the first pick verb, up to a place clause or destination.
-        let (verb, start) = PICK_VERBS
-            .iter()
-            .filter_map(|v| text.find(&format!(" {v} ")).map(|i| (*v, i + v.len() + 2)))
-            // The earliest verb; at the same place the longer one ("pick up" over "pick").
-            .min_by_key(|(v, i)| (*i - v.len(), std::cmp::Reverse(v.len())))
-            .or_else(|| {
-                PLACE_VERBS
-                    .iter()
-                    .filter_map(|v| text.find(&format!(" {v} ")).map(|i| (*v, i + v.len() + 2)))
-                    .min_by_key(|(_, i)| *i)
-            })
-            .ok_or_else(|| GroundError::NoVerb(instruction.to_string()))?;
-        let rest = &text[start..];
-        let markers = [
-            " then ",
-            " and place",
-            " and put",
-            " and drop",
-            " and give",
-            " into ",
-            " onto ",
-            " to the ",
-        ];
-        // With a verb that places ("put the X in the Y", "move the X next to the L onto the
-        // Y"), the last destination word starts the destination; after a verb that only picks,
-        // "in"/"on" describe the object ("pick up the block in the bowl").
-        let places = PLACE_VERBS.contains(&verb);
-        let cut = markers
-            .iter()
-            .filter_map(|m| find_marker(rest, m))
-            .min()
-            .or_else(|| {
-                places
-                    .then(|| [" in ", " on "].iter().filter_map(|m| rest.rfind(m)).max())
-                    .flatten()
-            })
-            .unwrap_or(rest.len());
-        let pick_phrase = rest[..cut].trim().to_string();
-        let after = &rest[cut..];
-        let referent = parse_referent(&pick_phrase);
-        // The destination: "(place it) in/into/on/onto/next to/to the X".
-        let dest = [
-            (" into ", PlaceRelation::In),
-            (" in ", PlaceRelation::In),
-            (" onto ", PlaceRelation::On),
-            (" on ", PlaceRelation::On),
-            (" next to ", PlaceRelation::NextTo),
-            (" to ", PlaceRelation::In),
-        ]
-        .iter()
-        .filter_map(|(m, rel)| find_marker(after, m).map(|i| (i, m.len(), *rel)))
-        .min_by_key(|x| x.0)
-        .map(|(i, len, relation)| {
-            let phrase = after[i + len..].trim().to_string();
-            let r = parse_referent(&phrase);
-            (phrase, r, relation)
-        });
+        let Command {
+            pick_phrase,
+            referent,
+            destination: dest,
+        } = Command::parse(instruction)?;
         let mut referents = vec![&referent];
         referents.extend(dest.as_ref().map(|d| &d.1));
         let vocab = self.vocabulary(graph, &referents)?;

@@ -13,7 +13,9 @@ pub mod lvlm;
 pub mod lvlm_detector;
 pub mod plan;
 pub mod planner;
+pub mod scene;
 pub mod similarity;
+pub mod subgraph_planner;
 
 pub use chat::{ChatClient, LvlmConfig, LvlmError};
 pub use grounded::{ClassDecision, ClassThresholds, GraspFit, GroundError, GroundedPlanner, Mode};
@@ -24,3 +26,4 @@ pub use plan::{
     PlanError, Workspace, validate,
 };
 pub use planner::{PlanRequest, Planner, PlannerError};
+pub use subgraph_planner::{SubgraphPlanError, SubgraphPlanner, SubgraphScene};

@@ -55,6 +55,27 @@ struct ReplyGrounding {
     track: TrackId,
     #[serde(default)]
     why: String,
+    /// The frame graph it was grounded in, when the model says.
+    #[serde(default)]
+    frame: u64,
+}
+
+/// The start of the user message's text, before the issue time.
+const INSTRUCTION_HEAD: &str = "Instruction (issued at t = ";
+/// Between the instruction and the subgraph JSON.
+const GRAPH_HEAD: &str = "\nScene graph:\n";
+
+/// The text part of the user message: the instruction, its issue time and the subgraph JSON.
+pub fn user_text(instruction: &str, issued_at: f64, subgraph_json: &str) -> String {
+    format!("{INSTRUCTION_HEAD}{issued_at:.3} s): {instruction}{GRAPH_HEAD}{subgraph_json}")
+}
+
+/// The instruction and the subgraph JSON of a user message's text written by [`user_text`], or
+/// `None` when it is not one.
+pub fn parse_user_text(text: &str) -> Option<(&str, &str)> {
+    let rest = text.strip_prefix(INSTRUCTION_HEAD)?;
+    let (_, rest) = rest.split_once(" s): ")?;
+    rest.split_once(GRAPH_HEAD)
 }
 
 /// The planner.
@@ -110,7 +131,7 @@ impl LvlmPlanner {
             serde_json::to_string(subgraph).map_err(|e| LvlmError::Protocol(e.to_string()))?;
         let mut content = vec![json!({
             "type": "text",
-            "text": format!("Instruction (issued at t = {issued_at:.3} s): {instruction}\nScene graph:\n{graph}"),
+            "text": user_text(instruction, issued_at, &graph),
         })];
         for png in frames_png {
             let b64 = base64::engine::general_purpose::STANDARD.encode(png);
@@ -168,12 +189,148 @@ impl LvlmPlanner {
                 .map(|g| Grounding {
                     phrase: g.phrase,
                     track: g.track,
-                    frame: 0,
+                    frame: g.frame,
                     why: g.why,
                 })
                 .collect(),
         };
         validate(&plan, known, &self.workspace).map_err(|e: PlanError| e.to_string())?;
         Ok(Decision::Act(plan))
+    }
+}
+
+/// The system prompt without a scene graph (the paper's "without ST-OVSG" baseline).
+pub const RAW_SYSTEM_PROMPT: &str = r#"You control a UFACTORY xArm 6 with a parallel gripper on a tabletop, commanded by a remote operator over a delayed link.
+You receive the operator's instruction, the time it was issued, and the newest camera image(s) the operator saw. There is no scene graph.
+Reply with JSON only, exactly of this form:
+{"actions": [STEP, ...]}
+where STEP is one of
+{"action": "pick", "object": "a short noun phrase naming the object"}
+{"action": "place", "object": "a short noun phrase naming the destination", "relation": "in" | "on" | "next_to"}
+Every place follows a pick. If the object the operator means is not in the image(s) or several fit equally well, reply instead
+{"abstain": {"reason": "not_found" | "ambiguous" | "cannot_grasp", "detail": "a sentence for the operator"}}"#;
+
+/// What follows the instruction in a request without a scene graph.
+const RAW_TAIL: &str = "\nNo scene graph: plan from the image(s).";
+
+/// The text part of a request without a scene graph.
+pub fn raw_user_text(instruction: &str, issued_at: f64) -> String {
+    format!("{INSTRUCTION_HEAD}{issued_at:.3} s): {instruction}{RAW_TAIL}")
+}
+
+/// The instruction of a user message's text written by [`raw_user_text`].
+pub fn parse_raw_user_text(text: &str) -> Option<&str> {
+    let rest = text.strip_prefix(INSTRUCTION_HEAD)?;
+    let (_, rest) = rest.split_once(" s): ")?;
+    rest.strip_suffix(RAW_TAIL)
+}
+
+/// One step of a plan made without a scene graph: it names objects, it cannot point at tracks.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, Deserialize)]
+#[serde(tag = "action", rename_all = "snake_case", deny_unknown_fields)]
+pub enum RawStep {
+    /// Pick the object the phrase names.
+    Pick {
+        /// A noun phrase.
+        object: String,
+    },
+    /// Place the held object in/on/next to the object the phrase names.
+    Place {
+        /// A noun phrase.
+        object: String,
+        /// How.
+        relation: crate::plan::PlaceRelation,
+    },
+}
+
+impl RawStep {
+    /// The imperative sentence of the step ("pick up the red mug", "place it in the bowl").
+    pub fn sentence(&self) -> String {
+        let noun = |o: &str| {
+            let o = o.trim();
+            let bare = ["the ", "a ", "an "]
+                .iter()
+                .find_map(|a| o.strip_prefix(a))
+                .unwrap_or(o);
+            format!("the {bare}")
+        };
+        match self {
+            RawStep::Pick { object } => format!("pick up {}", noun(object)),
+            RawStep::Place { object, relation } => {
+                format!("place it {} {}", relation.phrase(), noun(object))
+            }
+        }
+    }
+}
+
+/// What a planner without a scene graph answered.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RawDecision {
+    /// The steps.
+    Act(Vec<RawStep>),
+    /// It declined.
+    Abstain(Abstention),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawReply {
+    #[serde(default)]
+    actions: Option<Vec<RawStep>>,
+    #[serde(default)]
+    abstain: Option<Abstention>,
+}
+
+impl LvlmPlanner {
+    /// Plans `instruction` from the images alone (no scene graph): the paper's baseline. The
+    /// steps name objects and cannot be executed; they are scored by plan similarity.
+    pub fn plan_raw(
+        &self,
+        instruction: &str,
+        issued_at: f64,
+        frames_png: &[Vec<u8>],
+    ) -> Result<RawDecision, LvlmError> {
+        let mut content =
+            vec![json!({"type": "text", "text": raw_user_text(instruction, issued_at)})];
+        for png in frames_png {
+            let b64 = base64::engine::general_purpose::STANDARD.encode(png);
+            content.push(json!({"type": "image_url", "image_url": {"url": format!("data:image/png;base64,{b64}")}}));
+        }
+        let mut messages = vec![
+            json!({"role": "system", "content": RAW_SYSTEM_PROMPT}),
+            json!({"role": "user", "content": content}),
+        ];
+        let mut last = String::new();
+        for ask in 1..=self.chat.config.max_reasks + 1 {
+            let reply = self.chat.complete(&messages)?;
+            let t = crate::chat::strip_code_fence(&reply);
+            let checked = serde_json::from_str::<RawReply>(t)
+                .map_err(|e| format!("not a valid plan JSON: {e}"))
+                .and_then(|r| match (r.actions, r.abstain) {
+                    (Some(a), None) if a.is_empty() => Err("the plan has no steps".to_string()),
+                    (Some(a), None) => Ok(RawDecision::Act(a)),
+                    (None, Some(x)) => Ok(RawDecision::Abstain(x)),
+                    (Some(_), Some(_)) => {
+                        Err("the reply has both `actions` and `abstain`; give one".into())
+                    }
+                    (None, None) => Err("the reply has neither `actions` nor `abstain`".into()),
+                });
+            match checked {
+                Ok(d) => return Ok(d),
+                Err(e) => {
+                    tracing::warn!(ask, "invalid LVLM plan: {e}");
+                    last = e.clone();
+                    messages.push(json!({"role": "assistant", "content": reply}));
+                    messages.push(json!({
+                        "role": "user",
+                        "content": format!("Your reply was rejected: {e}. Reply again with JSON only, following the schema."),
+                    }));
+                }
+            }
+        }
+        Err(LvlmError::InvalidPlan {
+            asks: self.chat.config.max_reasks + 1,
+            last,
+        })
     }
 }

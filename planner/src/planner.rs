@@ -37,6 +37,9 @@ pub enum PlannerError {
     /// The plan did not validate.
     #[error(transparent)]
     Invalid(#[from] PlanError),
+    /// The subgraph document could not be written or read.
+    #[error("subgraph document: {0}")]
+    Document(String),
 }
 
 /// A planner.

@@ -1,8 +1,6 @@
-//! The paper's plan-similarity metric (zero-latency ablation): actions linearised into imperative
-//! sentences, embedded with the text encoder, and compared at sequence level.
-//!
-//! Sequence similarity: the mean, over aligned positions, of the cosine similarity of the two
-//! plans' sentence embeddings, divided by the longer length (so missing or extra steps cost).
+//! The paper's plan-similarity metric (its zero-latency ablation, §V): each action sequence is
+//! linearised into imperative sentences, normalised, and encoded, and the cosine similarity is
+//! taken at the sequence level: one embedding per plan text (its sentences joined), one cosine.
 
 use stovsg_perception::features::{EncodeError, TextEncoder};
 use stovsg_perception::tracking::cosine;
@@ -29,21 +27,40 @@ pub fn sentence(action: &Action, class_of: &dyn Fn(u64) -> String) -> String {
     }
 }
 
-/// Similarity in [−1, 1] of two plans' sentence sequences.
+/// A plan's text: its sentences normalised (lower case, single spaces, each ended by a full
+/// stop) and joined.
+pub fn plan_text(sentences: &[String]) -> String {
+    sentences
+        .iter()
+        .map(|s| {
+            let s = s.to_lowercase();
+            let words: Vec<&str> = s
+                .split_whitespace()
+                .map(|w| w.trim_end_matches(['.', ',', ';', '!']))
+                .filter(|w| !w.is_empty())
+                .collect();
+            format!("{}.", words.join(" "))
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Similarity in [−1, 1] of two plans' sentence sequences: the cosine of their texts'
+/// embeddings (see [`plan_text`]). Two empty plans are the same (1); an empty plan and another
+/// share nothing (0).
 pub fn plan_similarity(
     a: &[String],
     b: &[String],
     text: &dyn TextEncoder,
 ) -> Result<f64, EncodeError> {
-    let n = a.len().max(b.len());
-    if n == 0 {
-        return Ok(1.0);
+    match (a.is_empty(), b.is_empty()) {
+        (true, true) => Ok(1.0),
+        (true, false) | (false, true) => Ok(0.0),
+        _ => Ok(cosine(
+            &text.encode(&plan_text(a))?,
+            &text.encode(&plan_text(b))?,
+        )),
     }
-    let mut sum = 0.0;
-    for (x, y) in a.iter().zip(b) {
-        sum += cosine(&text.encode(x)?, &text.encode(y)?);
-    }
-    Ok(sum / n as f64)
 }
 
 /// The sentences of a plan, with object classes from its grounding notes.
@@ -85,12 +102,22 @@ mod tests {
         let a = vec![sentence(&pick, &class), sentence(&place, &class)];
         assert_eq!(a, ["pick up the orange", "place it in the hand"]);
         let sim = |x: &[String], y: &[String]| plan_similarity(x, y, &e).unwrap();
-        assert!((sim(&a, &a) - 1.0).abs() < 1e-9);
-        // Half the plan: at most one half.
-        assert!(sim(&a, &a[..1]) <= 0.5 + 1e-9);
-        // Another object scores lower than the same one.
+        assert!((sim(&a, &a) - 1.0).abs() < 1e-6);
+        // Normalisation: case, spacing and full stops do not count.
+        let shouted = vec![
+            "Pick up  the ORANGE.".to_string(),
+            "place it in the hand".into(),
+        ];
+        assert_eq!(
+            plan_text(&shouted),
+            "pick up the orange. place it in the hand."
+        );
+        assert!((sim(&a, &shouted) - 1.0).abs() < 1e-6);
+        // A missing step and another object each cost.
+        let half = sim(&a, &a[..1]);
         let other = vec!["pick up the banana".to_string(), a[1].clone()];
-        assert!(sim(&a, &other) < 0.95);
+        assert!(half < 0.95 && sim(&a, &other) < 0.95, "{half}");
         assert_eq!(sim(&[], &[]), 1.0);
+        assert_eq!(sim(&a, &[]), 0.0);
     }
 }

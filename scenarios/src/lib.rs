@@ -16,5 +16,6 @@ pub mod link;
 pub mod metrics;
 pub mod render;
 pub mod scenario;
+pub mod serve;
 pub mod suite;
 pub mod sweep;

@@ -124,6 +124,24 @@ pub enum Expect {
     Abstain,
 }
 
+/// Whether the task subgraph built for the command (the one the `subgraph` and `lvlm` planners
+/// are given; built in every episode, whatever the planner) holds the intended objects: a node
+/// whose track is, by its detections' ground truth, the intended instance.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SubgraphRecall {
+    /// Nodes in the subgraph.
+    pub nodes: usize,
+    /// The intended target is among them; `None` when the operator's scene at τ_u holds no track
+    /// of it (nothing to recall, as when it was removed before the command).
+    pub target: Option<bool>,
+    /// The intended destination is among them; `None` without a destination or a track of it in
+    /// the operator's scene.
+    pub destination: Option<bool>,
+    /// Why no subgraph was built, when none was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
 /// The grounding stage: which true instance the planned track is, against the intended one.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GroundingStage {
@@ -250,6 +268,9 @@ pub struct EpisodeMetrics {
     pub timings: Timings,
     /// Graph accuracies.
     pub graph: GraphScores,
+    /// What the task subgraph for the command holds.
+    #[serde(default)]
+    pub subgraph: SubgraphRecall,
 }
 
 /// The configuration an episode ran with (enough to run it again).

@@ -116,6 +116,14 @@ pub struct Gate {
     /// The control families.
     #[serde(default = "controls")]
     pub control: Vec<String>,
+    /// Least success of the `subgraph` planner in every adversarial and abstention family (and
+    /// `control_min` on the controls); unchecked when absent.
+    #[serde(default)]
+    pub subgraph_min_family: Option<f64>,
+    /// Least share of the adversarial episodes whose task subgraph holds the intended target
+    /// (of those whose operator scene held it); unchecked when absent.
+    #[serde(default)]
+    pub subgraph_recall_min: Option<f64>,
 }
 
 fn adversarial() -> Vec<String> {

@@ -92,9 +92,44 @@ pub struct Cell {
     /// Grounding centroid errors (m) of the episodes grounded on the intended instance, sorted.
     #[serde(default)]
     pub grounding_errors: Vec<f64>,
+    /// Episodes whose operator scene held the intended target (see
+    /// [`crate::metrics::SubgraphRecall`]).
+    #[serde(default)]
+    pub recall_judged: usize,
+    /// Of those, the target was in the task subgraph.
+    #[serde(default)]
+    pub target_recalled: usize,
+    /// Episodes whose operator scene held the intended destination.
+    #[serde(default)]
+    pub destination_judged: usize,
+    /// Of those, the destination was in the task subgraph.
+    #[serde(default)]
+    pub destination_recalled: usize,
+    /// Episodes with a plan similarity (those whose planner gave steps).
+    #[serde(default)]
+    pub similarity_judged: usize,
+    /// The sum of their plan similarities.
+    #[serde(default)]
+    pub similarity_sum: f64,
 }
 
 impl Cell {
+    /// The share of judged episodes whose task subgraph held the target (`None` if none judged).
+    pub fn target_recall(&self) -> Option<f64> {
+        (self.recall_judged > 0).then(|| self.target_recalled as f64 / self.recall_judged as f64)
+    }
+
+    /// The share of judged episodes whose task subgraph held the destination.
+    pub fn destination_recall(&self) -> Option<f64> {
+        (self.destination_judged > 0)
+            .then(|| self.destination_recalled as f64 / self.destination_judged as f64)
+    }
+
+    /// The mean plan similarity of the episodes whose planner gave steps.
+    pub fn mean_similarity(&self) -> Option<f64> {
+        (self.similarity_judged > 0).then(|| self.similarity_sum / self.similarity_judged as f64)
+    }
+
     /// The `q`-quantile (0..=1, nearest rank) of the grounding errors, if any.
     pub fn grounding_error(&self, q: f64) -> Option<f64> {
         let e = &self.grounding_errors;
@@ -127,6 +162,18 @@ impl Cell {
             }
         }
         self.collateral += m.collateral.len();
+        if let Some(t) = m.subgraph.target {
+            self.recall_judged += 1;
+            self.target_recalled += t as usize;
+        }
+        if let Some(p) = m.plan_similarity {
+            self.similarity_judged += 1;
+            self.similarity_sum += p;
+        }
+        if let Some(d) = m.subgraph.destination {
+            self.destination_judged += 1;
+            self.destination_recalled += d as usize;
+        }
         self.rate = self.successes as f64 / self.episodes as f64;
     }
 }
@@ -276,12 +323,55 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
                 g.aware_min_family,
             );
         }
-        for p in ["grounded", "naive"] {
+        if let Some(min) = g.subgraph_min_family {
+            for f in g.adversarial.iter().chain(&g.abstention) {
+                check(
+                    format!("subgraph, {f}"),
+                    &rate("subgraph", std::slice::from_ref(f)),
+                    ">=",
+                    min,
+                );
+            }
+        }
+        let mut controlled = vec!["grounded", "naive"];
+        if g.subgraph_min_family.is_some() {
+            controlled.push("subgraph");
+        }
+        for p in controlled {
             check(
                 format!("{p}, control"),
                 &rate(p, &g.control),
                 ">=",
                 g.control_min,
+            );
+        }
+        if let Some(min) = g.subgraph_recall_min {
+            // The subgraph is built in every episode; its recall is the planners' common input.
+            let (mut judged, mut recalled) = (0, 0);
+            for r in records
+                .iter()
+                .filter(|r| g.adversarial.contains(&r.config.family))
+            {
+                if let Some(t) = r.metrics.subgraph.target {
+                    judged += 1;
+                    recalled += t as usize;
+                }
+            }
+            let c = Cell {
+                episodes: judged,
+                successes: recalled,
+                rate: if judged > 0 {
+                    recalled as f64 / judged as f64
+                } else {
+                    0.0
+                },
+                ..Default::default()
+            };
+            check(
+                "subgraph recall of the target, adversarial families".into(),
+                &c,
+                ">=",
+                min,
             );
         }
         s.gate_pass = s.gate.iter().all(|c| c.pass);
@@ -336,7 +426,11 @@ pub fn markdown(s: &Summary) -> String {
         (Some(m), Some(p)) => format!("{:.1} / {:.1}", 100.0 * m, 100.0 * p),
         _ => "–".into(),
     };
-    let stages: [Stage; 5] = [
+    let similarity = |c: &Cell| match c.mean_similarity() {
+        Some(v) => format!("{v:.4} ({})", c.similarity_judged),
+        None => "–".into(),
+    };
+    let stages: [Stage; 8] = [
         (
             "Grounding correct (the planned track is the intended instance; of the episodes with a judged plan)",
             &|c| ratio(c.grounding_correct, c.grounding_judged),
@@ -356,6 +450,18 @@ pub fn markdown(s: &Summary) -> String {
         (
             "Collateral (bodies other than the target moved beyond the tolerance or lost, summed)",
             &|c| c.collateral.to_string(),
+        ),
+        (
+            "Subgraph recall, target (the task subgraph for the command holds the intended object; of the episodes whose operator scene held it; built whatever the planner)",
+            &|c| ratio(c.target_recalled, c.recall_judged),
+        ),
+        (
+            "Subgraph recall, destination (likewise for the destination)",
+            &|c| ratio(c.destination_recalled, c.destination_judged),
+        ),
+        (
+            "Plan similarity to the operator's intended plan, mean (episodes with steps): the paper's metric, one embedding per plan text, cosine at the sequence level",
+            &similarity,
         ),
     ];
     for (title, value) in stages {
@@ -757,6 +863,8 @@ mod tests {
             adversarial: vec!["occlusion".into()],
             abstention: vec![],
             control: vec!["control".into()],
+            subgraph_min_family: None,
+            subgraph_recall_min: None,
         }
     }
 

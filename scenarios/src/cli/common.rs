@@ -55,8 +55,13 @@ pub enum PlannerKind {
     Grounded,
     /// Grounding in the newest frame at receive time.
     Naive,
+    /// The grounded planner fed only the task subgraph JSON (the CI stand-in for an LVLM).
+    Subgraph,
     /// A vision-language model on an OpenAI-compatible server, given the task subgraph.
     Lvlm,
+    /// The same model given only the image and the instruction (no scene graph): the paper's
+    /// baseline, scored by plan similarity, never executed.
+    LvlmRaw,
 }
 
 /// The planner options of `run` and `plan`.
@@ -80,7 +85,8 @@ impl PlannerOpts {
         Ok(match self.planner {
             PlannerKind::Grounded => PlannerChoice::Grounded,
             PlannerKind::Naive => PlannerChoice::Naive,
-            PlannerKind::Lvlm => {
+            PlannerKind::Subgraph => PlannerChoice::Subgraph,
+            PlannerKind::Lvlm | PlannerKind::LvlmRaw => {
                 let mut cfg = LvlmConfig::from_env()?;
                 if let Some(u) = &self.lvlm_url {
                     cfg.base_url = u.clone();
@@ -88,7 +94,11 @@ impl PlannerOpts {
                 if let Some(m) = &self.lvlm_model {
                     cfg.model = m.clone();
                 }
-                PlannerChoice::Lvlm(cfg)
+                if matches!(self.planner, PlannerKind::Lvlm) {
+                    PlannerChoice::Lvlm(cfg)
+                } else {
+                    PlannerChoice::LvlmRaw(cfg)
+                }
             }
         })
     }

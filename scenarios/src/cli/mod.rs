@@ -30,6 +30,7 @@ mod plan;
 mod render;
 mod robot;
 mod run;
+mod serve_planner;
 mod sweep;
 
 pub use common::Globals;
@@ -73,6 +74,9 @@ enum Command {
     },
     /// A plan for a command, from a saved scene graph.
     Plan(plan::Args),
+    /// Serve the `subgraph` planner as an OpenAI-compatible chat-completions endpoint, the
+    /// stand-in LVLM for `--planner lvlm`.
+    ServePlanner(serve_planner::Args),
     /// The spatio-temporal open-vocabulary scene graph of a recording.
     Graph {
         #[command(subcommand)]
@@ -100,6 +104,7 @@ impl Cli {
             Command::Bench { what } => bench::run(what, g),
             Command::Robot { what } => robot::run(what),
             Command::Plan(a) => plan::run(a, g),
+            Command::ServePlanner(a) => serve_planner::run(a, g),
             Command::Graph { what } => graph::run(what, g),
         }
     }

@@ -39,6 +39,13 @@ pub struct Args {
     /// Exit non-zero when the suite's gate fails.
     #[arg(long)]
     assert: bool,
+    /// OpenAI-compatible base URL for the `lvlm` and `lvlm-raw` planners (default
+    /// `STOVSG_LVLM_URL` or http://127.0.0.1:8000/v1).
+    #[arg(long)]
+    lvlm_url: Option<String>,
+    /// Model name for the `lvlm` and `lvlm-raw` planners (default `STOVSG_LVLM_MODEL`).
+    #[arg(long)]
+    lvlm_model: Option<String>,
 }
 
 /// Runs the sweep and writes its outputs.
@@ -48,7 +55,19 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         latencies: a.latencies,
         seeds: a.seeds,
     };
-    let suite = suite::load(&a.suite, &overrides, &g.encoders()?)?;
+    let mut suite = suite::load(&a.suite, &overrides, &g.encoders()?)?;
+    for e in &mut suite.episodes {
+        if let stovsg_scenarios::episode::PlannerChoice::Lvlm(c)
+        | stovsg_scenarios::episode::PlannerChoice::LvlmRaw(c) = &mut e.planner
+        {
+            if let Some(u) = &a.lvlm_url {
+                c.base_url = u.clone();
+            }
+            if let Some(m) = &a.lvlm_model {
+                c.model = m.clone();
+            }
+        }
+    }
     let shard = match &a.shard {
         Some(s) => sweep::Shard::parse(s).map_err(anyhow::Error::msg)?,
         None => sweep::Shard::all(),

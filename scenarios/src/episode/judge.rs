@@ -114,16 +114,10 @@ impl SceneBefore {
     }
 }
 
-/// The plan-similarity metric of `plan` against the operator's intended plan, object classes
-/// taken from the world's labels (intended) and the graph's track labels (planned).
-pub(super) fn intended_plan_similarity(
-    s: &Scenario,
-    world: &SimWorld,
-    graph: &SceneGraph,
-    plan: &Plan,
-    spec: &EpisodeSpec,
-) -> Result<f64, String> {
-    use stovsg_planner::similarity::{plan_similarity, sentence, sentences};
+/// The operator's intended plan as sentences ("pick up the <target>", "place it <relation> the
+/// <destination>"), classes from the world's labels.
+pub(super) fn intended_sentences(s: &Scenario, world: &SimWorld) -> Vec<String> {
+    use stovsg_planner::similarity::sentence;
     let label = |name: &str| {
         world
             .find(name)
@@ -143,12 +137,30 @@ pub(super) fn intended_plan_similarity(
         };
         intended.push(sentence(&place, &|_| label(d.get_ref())));
     }
+    intended
+}
+
+/// The plan-similarity metric of `plan` against the operator's intended plan, object classes
+/// taken from the world's labels (intended) and the graph's track labels (planned).
+pub(super) fn intended_plan_similarity(
+    s: &Scenario,
+    world: &SimWorld,
+    graph: &SceneGraph,
+    plan: &Plan,
+    spec: &EpisodeSpec,
+) -> Result<f64, String> {
+    use stovsg_planner::similarity::{plan_similarity, sentences};
     let planned = sentences(plan, &|t| {
         graph
             .track_label(stovsg_perception::tracking::TrackId(t))
             .unwrap_or_else(|| "object".into())
     });
-    plan_similarity(&planned, &intended, spec.encoders.text.as_ref()).map_err(|e| e.to_string())
+    plan_similarity(
+        &planned,
+        &intended_sentences(s, world),
+        spec.encoders.text.as_ref(),
+    )
+    .map_err(|e| e.to_string())
 }
 
 #[derive(serde::Serialize)]

@@ -21,7 +21,9 @@ use std::time::Instant;
 
 use stovsg_perception::detector::{GroundTruthDetector, GtNoise};
 use stovsg_perception::learned::Encoders;
-use stovsg_planner::{GraspFit, GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, Plan, Planner};
+use stovsg_planner::{
+    GraspFit, GroundedPlanner, LvlmConfig, LvlmPlanner, Mode, Plan, Planner, SubgraphPlanner,
+};
 use stovsg_sim::{InstanceId, RecordedInstance, SimWorld};
 
 use crate::link::LatencyModel;
@@ -46,20 +48,33 @@ pub enum PlannerChoice {
     Grounded,
     /// The naive grounded planner (newest frame at arrival).
     Naive,
-    /// An LVLM over an OpenAI-compatible server.
+    /// The grounded planner fed only the task subgraph JSON (the CI stand-in for an LVLM).
+    Subgraph,
+    /// An LVLM over an OpenAI-compatible server, given the task subgraph (and the seen frame).
     Lvlm(LvlmConfig),
+    /// An LVLM given only the newest frame the operator saw and the instruction: the paper's
+    /// "without ST-OVSG" baseline. Its steps name objects, not tracks: nothing is executed
+    /// (outcome `no_plan`) and the plan is scored by plan similarity.
+    LvlmRaw(LvlmConfig),
 }
 
 impl PlannerChoice {
-    /// Parses `grounded`, `naive` or `lvlm` (the LVLM is configured from `STOVSG_LVLM_*`).
+    /// Parses `grounded`, `naive`, `subgraph`, `lvlm` or `lvlm-raw` (the LVLM is configured
+    /// from `STOVSG_LVLM_*`).
     pub fn parse(s: &str) -> Result<Self, String> {
         match s {
             "grounded" | "latency-aware" | "aware" => Ok(PlannerChoice::Grounded),
             "naive" => Ok(PlannerChoice::Naive),
+            "subgraph" => Ok(PlannerChoice::Subgraph),
             "lvlm" => LvlmConfig::from_env()
                 .map(PlannerChoice::Lvlm)
                 .map_err(|e| e.to_string()),
-            _ => Err(format!("unknown planner `{s}` (grounded, naive or lvlm)")),
+            "lvlm-raw" => LvlmConfig::from_env()
+                .map(PlannerChoice::LvlmRaw)
+                .map_err(|e| e.to_string()),
+            _ => Err(format!(
+                "unknown planner `{s}` (grounded, naive, subgraph, lvlm or lvlm-raw)"
+            )),
         }
     }
 
@@ -68,8 +83,15 @@ impl PlannerChoice {
         match self {
             PlannerChoice::Grounded => "grounded",
             PlannerChoice::Naive => "naive",
+            PlannerChoice::Subgraph => "subgraph",
             PlannerChoice::Lvlm(_) => "lvlm",
+            PlannerChoice::LvlmRaw(_) => "lvlm-raw",
         }
+    }
+
+    /// Whether the planner is given the frame the operator saw as an image.
+    pub fn wants_image(&self) -> bool {
+        matches!(self, PlannerChoice::Lvlm(_) | PlannerChoice::LvlmRaw(_))
     }
 
     /// The planner, using `enc` for its text comparisons (the one construction `run`, `sweep`
@@ -88,9 +110,17 @@ impl PlannerChoice {
         Ok(match self {
             PlannerChoice::Grounded => Box::new(grounded(Mode::LatencyAware)),
             PlannerChoice::Naive => Box::new(grounded(Mode::Naive)),
+            PlannerChoice::Subgraph => {
+                let mut p = SubgraphPlanner::new(enc.text.clone(), gripper);
+                p.image_text = enc.image_text.clone();
+                Box::new(p)
+            }
             PlannerChoice::Lvlm(c) => {
                 let p = LvlmPlanner::new(c.clone()).map_err(|e| e.to_string())?;
                 Box::new(p.with_encoders(enc.text.clone(), enc.image_text.clone()))
+            }
+            PlannerChoice::LvlmRaw(_) => {
+                return Err("`lvlm-raw` plans without a scene graph: see `plan_raw`".into());
             }
         })
     }

@@ -18,8 +18,8 @@ use stovsg_sim::{InstanceId, RecordingWriter, RgbdSensor, SensorNoise};
 
 use super::executor::{ArmRequest, Reply, Request, Worker};
 use super::judge::{
-    SceneBefore, centre, intended_plan_similarity, judge_grounding, judge_placement, plan_summary,
-    verdict,
+    SceneBefore, centre, intended_plan_similarity, intended_sentences, judge_grounding,
+    judge_placement, plan_summary, verdict,
 };
 use super::remote::{HoldMonitor, Remote, take_renderer};
 use super::{EpisodeSpec, NODE_POINTS, PlannerChoice, ground_truth_detector, not_objects};
@@ -64,6 +64,17 @@ pub(super) fn closed_loop(
     ep.run_until(arrival);
     ep.check()?;
     let t_plan = Instant::now();
+    if let PlannerChoice::LvlmRaw(cfg) = &spec.planner {
+        let answer = ep.plan_raw(cfg, issued, m)?;
+        profile.planning += t_plan.elapsed().as_secs_f64();
+        let planned = match &answer {
+            Ok(()) => Planned::Abstained,
+            Err(why) => Planned::Failed(why),
+        };
+        (m.outcome, m.outcome_detail) = verdict(m, planned, &s.file.success);
+        m.success = m.outcome.is_success();
+        return ep.finish(m, profile);
+    }
     let (graph, decision) = ep.plan(issued, arrival, m)?;
     profile.planning += t_plan.elapsed().as_secs_f64();
     let tol = s.file.success;
@@ -168,7 +179,7 @@ impl<'a> Episode<'a> {
             }
             None => (None, None),
         };
-        let wants_image = matches!(spec.planner, PlannerChoice::Lvlm(_));
+        let wants_image = spec.planner.wants_image();
         let hold = HoldMonitor {
             fingers: arm.finger_ids().to_vec(),
             not_objects: not_objects(&world),
@@ -249,6 +260,14 @@ impl<'a> Episode<'a> {
         });
         let graph = r.pipeline.scene_graph();
         m.timings.seen_capture = graph.seen_at(issued).map(|g| g.capture_time);
+        m.subgraph = subgraph_recall(
+            &graph,
+            &self.spec.scenario.file.operator.instruction,
+            issued,
+            &self.spec.encoders,
+            self.target,
+            self.destination,
+        );
         let frames_png: Vec<Vec<u8>> = image.into_iter().collect();
         let gripper = self.model.gripper.as_ref().map(|g| GraspFit {
             max_width: g.max_width(),
@@ -265,6 +284,53 @@ impl<'a> Episode<'a> {
             })
             .map_err(|e| e.to_string());
         Ok((graph, decision))
+    }
+
+    /// Plans without a scene graph (`lvlm-raw`): the seen frame and the instruction to the LVLM,
+    /// its steps and their similarity to the operator's intent into the metrics. `Ok` when it
+    /// abstained, else why nothing is executed (set-up errors are the outer `Err`).
+    fn plan_raw(
+        &mut self,
+        cfg: &stovsg_planner::LvlmConfig,
+        issued: f64,
+        m: &mut EpisodeMetrics,
+    ) -> Result<Result<(), String>, String> {
+        let r = &self.remote;
+        let image = r.seen_image.as_ref().and_then(|(_, c)| {
+            stovsg_perception::frame::rgb_png(
+                c,
+                r.sensor.camera.intrinsics.width,
+                r.sensor.camera.intrinsics.height,
+            )
+        });
+        m.timings.seen_capture = r.seen_image.as_ref().map(|(t, _)| *t);
+        let frames: Vec<Vec<u8>> = image.into_iter().collect();
+        let planner = stovsg_planner::LvlmPlanner::new(cfg.clone()).map_err(|e| e.to_string())?;
+        let s = &self.spec.scenario;
+        match planner.plan_raw(&s.file.operator.instruction, issued, &frames) {
+            Err(e) => Ok(Err(e.to_string())),
+            Ok(stovsg_planner::lvlm::RawDecision::Abstain(a)) => {
+                m.abstained = Some(a);
+                Ok(Ok(()))
+            }
+            Ok(stovsg_planner::lvlm::RawDecision::Act(steps)) => {
+                let planned: Vec<String> = steps.iter().map(|x| x.sentence()).collect();
+                m.plan_similarity = Some(
+                    stovsg_planner::similarity::plan_similarity(
+                        &planned,
+                        &intended_sentences(s, &self.backend.world),
+                        self.spec.encoders.text.as_ref(),
+                    )
+                    .map_err(|e| e.to_string())?,
+                );
+                m.plan = Some(serde_json::json!({
+                    "planner": format!("lvlm-raw:{}", cfg.model),
+                    "steps": steps,
+                    "sentences": planned,
+                }));
+                Ok(Err("a plan made without a scene graph names objects, not tracks: nothing to execute (scored by plan similarity)".into()))
+            }
+        }
     }
 
     /// Runs `plan` on the arm, skill by skill, stopping at `deadline` (s); then the arm goes home
@@ -411,4 +477,72 @@ fn answer(b: &mut SimBackend, remote: &mut Remote, request: ArmRequest) -> Reply
             }
         }
     }
+}
+
+/// The task subgraph the `subgraph` and `lvlm` planners would be given for the command, and
+/// whether it holds the intended target and destination (by the ground truth of the tracks'
+/// detections).
+fn subgraph_recall(
+    graph: &SceneGraph,
+    instruction: &str,
+    issued: f64,
+    enc: &stovsg_perception::learned::Encoders,
+    target: InstanceId,
+    destination: Option<InstanceId>,
+) -> crate::metrics::SubgraphRecall {
+    use stovsg_perception::subgraph::{SubgraphConfig, task_subgraph};
+    let sub = match task_subgraph(
+        graph,
+        instruction,
+        issued,
+        enc.text.as_ref(),
+        enc.image_text.as_deref(),
+        &SubgraphConfig::default(),
+    ) {
+        Ok(s) => s,
+        Err(e) => {
+            return crate::metrics::SubgraphRecall {
+                error: Some(e.to_string()),
+                ..Default::default()
+            };
+        }
+    };
+    let owner = |track| graph_owner(graph, track);
+    // What the operator's scene held: only those can be recalled.
+    let scene: Vec<Option<InstanceId>> = graph
+        .seen_at(issued)
+        .map(|f| graph.seen_around(f).into_iter().map(owner).collect())
+        .unwrap_or_default();
+    let recalled = |id: InstanceId| {
+        scene
+            .contains(&Some(id))
+            .then(|| sub.nodes.iter().any(|n| owner(n.track) == Some(id)))
+    };
+    crate::metrics::SubgraphRecall {
+        nodes: sub.nodes.len(),
+        target: recalled(target),
+        destination: destination.and_then(recalled),
+        error: None,
+    }
+}
+
+/// The true instance a track is: the one its detections were of most often.
+fn graph_owner(
+    graph: &SceneGraph,
+    track: stovsg_perception::tracking::TrackId,
+) -> Option<InstanceId> {
+    let mut counts: Vec<(InstanceId, usize)> = Vec::new();
+    for id in graph
+        .frames
+        .iter()
+        .flat_map(|g| g.nodes.iter().filter(|n| n.track == track))
+        .filter_map(|n| n.gt_id)
+    {
+        match counts.iter_mut().find(|(i, _)| *i == id) {
+            Some((_, c)) => *c += 1,
+            None => counts.push((id, 1)),
+        }
+    }
+    let best = counts.iter().map(|c| c.1).max()?;
+    counts.into_iter().find(|c| c.1 == best).map(|c| c.0)
 }

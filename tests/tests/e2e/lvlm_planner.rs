@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use stovsg_perception::subgraph::{AlignmentOut, HistoryOut, NodeOut, Subgraph};
+use stovsg_perception::subgraph::{AlignmentOut, CurrentOut, NodeOut, SCHEMA, Subgraph};
 use stovsg_perception::tracking::TrackId;
 use stovsg_planner::{Action, LvlmConfig, LvlmError, LvlmPlanner};
 use stovsg_tests::chat_server::{Scripted, ok, server};
@@ -13,20 +13,30 @@ fn subgraph() -> Subgraph {
     let node = |t: u64, class: &str, c: [f32; 3]| NodeOut {
         track: TrackId(t),
         class: class.into(),
+        aliases: vec![],
+        colour: None,
+        volume: None,
+        seen: true,
+        moved: false,
+        gone: false,
         centroid: c,
         size: [0.07, 0.07, 0.07],
         score: Some(0.8),
         reason: "top_k".into(),
         relations: vec![],
+        relations_now: vec![],
         history: vec![],
-        latest: HistoryOut {
+        latest: CurrentOut {
             t: 1.0,
             centroid: c,
+            size: [0.07, 0.07, 0.07],
+            footprint: None,
+            source: "its latest view".into(),
         },
         visible_now: true,
     };
     Subgraph {
-        schema: "stovsg-subgraph/1".into(),
+        schema: SCHEMA.into(),
         command: "put the orange in the hand".into(),
         issued_at: 5.5,
         alignment: AlignmentOut {

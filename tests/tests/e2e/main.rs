@@ -12,4 +12,5 @@ mod recording_roundtrip;
 mod render_truth;
 mod scenarios;
 mod sensor_model;
+mod serve_planner;
 mod world_truth;
