@@ -7,6 +7,8 @@
 
 pub mod assets;
 pub mod bench;
+pub mod clock;
+pub mod compute;
 pub mod encoder_bench;
 pub mod episode;
 pub mod execute;

@@ -124,6 +124,59 @@ pub enum Expect {
     Abstain,
 }
 
+/// Times of one component over an episode (s).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ComponentTimes {
+    /// Runs.
+    pub runs: usize,
+    /// Mean time per run (s).
+    pub mean: f64,
+    /// Longest run (s).
+    pub max: f64,
+}
+
+impl ComponentTimes {
+    /// Adds one run.
+    pub fn add(&mut self, t: f64) {
+        self.mean = (self.mean * self.runs as f64 + t) / (self.runs + 1) as f64;
+        self.runs += 1;
+        self.max = self.max.max(t);
+    }
+}
+
+/// The compute latency an episode had (simulated seconds; see `scenarios::compute`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ComputeRecord {
+    /// Detection per processed frame.
+    pub detector: ComponentTimes,
+    /// Graph update per processed frame.
+    pub graph: ComponentTimes,
+    /// The planner's time.
+    pub planner: f64,
+    /// Frames dropped while the detector was busy.
+    pub dropped: usize,
+}
+
+/// The clocks of an episode and the robot's estimates at the command's arrival (see
+/// `scenarios::clock`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ClockRecord {
+    /// The true offset (operator minus robot clock) at τ_u (s).
+    pub offset: f64,
+    /// The robot's estimate of it at arrival (s).
+    pub offset_estimate: Option<f64>,
+    /// τ_u on the operator's clock, as the command carries it (s).
+    pub issued_operator: f64,
+    /// τ̂_u: the issue time the planner was given, on the robot's clock (s).
+    pub issued_estimate: Option<f64>,
+    /// The true latency of the frame the planner aligned to (s).
+    pub seen_latency: Option<f64>,
+    /// Its latency tag, as estimated (s).
+    pub seen_latency_estimate: Option<f64>,
+    /// Tag minus truth (s).
+    pub latency_error: Option<f64>,
+}
+
 /// Whether the task subgraph built for the command (the one the `subgraph` and `lvlm` planners
 /// are given; built in every episode, whatever the planner) holds the intended objects: a node
 /// whose track is, by its detections' ground truth, the intended instance.
@@ -206,7 +259,18 @@ pub struct Timings {
     pub seen_capture: Option<f64>,
     /// When the command reached the robot.
     pub arrived_at: f64,
-    /// Execution start (the plan was made at arrival).
+    /// Capture time of the newest frame the operator had really seen at τ_u (by the link's true
+    /// delays, every rendered frame, processed or not); `seen_capture` − this is how far the
+    /// planner's alignment is off.
+    #[serde(default)]
+    pub operator_capture: Option<f64>,
+    /// Capture time of the newest frame graph the planner had at the command's arrival.
+    #[serde(default)]
+    pub newest_capture: Option<f64>,
+    /// When the plan existed: the arrival plus the planner's compute time.
+    #[serde(default)]
+    pub plan_ready: Option<f64>,
+    /// Execution start (when the plan existed).
     pub execution_start: Option<f64>,
     /// Execution end.
     pub execution_end: Option<f64>,
@@ -271,6 +335,12 @@ pub struct EpisodeMetrics {
     /// What the task subgraph for the command holds.
     #[serde(default)]
     pub subgraph: SubgraphRecall,
+    /// Compute latency.
+    #[serde(default)]
+    pub compute: ComputeRecord,
+    /// Clocks and their estimates.
+    #[serde(default)]
+    pub clock: ClockRecord,
 }
 
 /// The configuration an episode ran with (enough to run it again).
@@ -310,6 +380,26 @@ pub struct EpisodeConfig {
     /// The scenario's tags (what it exercises).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub tags: Vec<String>,
+    /// Compute latency (absent: free).
+    #[serde(default, skip_serializing_if = "crate::compute::ComputeSpec::is_free")]
+    pub compute: crate::compute::ComputeSpec,
+    /// Clocks (absent: the defaults, agreeing clocks estimated by NTP probes).
+    #[serde(default, skip_serializing_if = "crate::clock::ClockSpec::is_default")]
+    pub clocks: crate::clock::ClockSpec,
+    /// What sets this episode apart on a compute or clock axis, in words (absent: neither);
+    /// summaries group it apart from its family and the gate leaves it out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<String>,
+}
+
+impl EpisodeConfig {
+    /// The group a summary puts it in: its family, and its axis if it has one.
+    pub fn group(&self) -> String {
+        match &self.axis {
+            Some(a) => format!("{} @ {a}", self.family),
+            None => self.family.clone(),
+        }
+    }
 }
 
 /// One JSON line of a sweep.

@@ -36,6 +36,17 @@
 //! downlink = { model = "fixed", latency = 0.5 }
 //! uplink = { model = "fixed", latency = 0.5 }
 //!
+//! [compute]                         # optional; each: none | fixed | uniform | normal | measured
+//! detector = { kind = "fixed", seconds = 0.3 }  # per frame
+//! graph = { kind = "none" }                     # per frame
+//! planner = { kind = "measured", scale = 1.0 }  # per plan
+//! policy = "drop"                   # frames captured while the detector is busy: drop | queue
+//!
+//! [clocks]                          # optional
+//! offset = 0.2                      # operator clock − robot clock (s)
+//! drift_ppm = 0.0
+//! sync = "ntp"                      # ntp (four-timestamp probes over the link) | none
+//!
 //! [success]
 //! grounding = 0.03                  # m, planned vs true centroid at execution start
 //! ```
@@ -60,6 +71,8 @@ use stovsg_sim::scene::NewObject;
 use stovsg_sim::{BodyKind, PoseTrack, Scene};
 use toml::Spanned;
 
+use crate::clock::ClockSpec;
+use crate::compute::ComputeSpec;
 use crate::link::LatencyModel;
 
 /// Share of the change window (first event start to arrival) an anchored event may take.
@@ -364,6 +377,12 @@ pub struct ScenarioFile {
     /// Tolerances.
     #[serde(default)]
     pub success: Tolerances,
+    /// Compute latency of the detector, the graph update and the planner (free by default).
+    #[serde(default, skip_serializing_if = "ComputeSpec::is_free")]
+    pub compute: ComputeSpec,
+    /// The operator's and the robot's clocks, and how the offset is estimated.
+    #[serde(default, skip_serializing_if = "ClockSpec::is_default")]
+    pub clocks: ClockSpec,
 }
 
 /// A loaded, validated scenario.
@@ -867,6 +886,12 @@ impl Scenario {
             *m = Spanned::new(span, resolved);
         }
         self.file.link = link;
+        if let Err(e) = f.compute.validate() {
+            return Err(self.error(0..0, "compute", e));
+        }
+        if let Err(e) = f.clocks.validate() {
+            return Err(self.error(0..0, "clocks", e));
+        }
         let tol = &f.success;
         for (name, v) in [
             ("success.grounding", tol.grounding),

@@ -34,6 +34,8 @@ use serde::{Deserialize, Serialize};
 
 use stovsg_perception::learned::Encoders;
 
+use crate::clock::{ClockSpec, SyncMode};
+use crate::compute::{ComputeSpec, ComputeTime};
 use crate::episode::{EpisodeSpec, PlannerChoice};
 use crate::generator;
 use crate::scenario::{Scenario, ScenarioError};
@@ -81,6 +83,12 @@ pub struct GenerateSpec {
     pub variants: usize,
     /// One-way latencies (s) each variant runs at.
     pub latencies: Vec<f64>,
+    /// Compute latency the variants run with (see [`crate::compute`]).
+    #[serde(default)]
+    pub compute: Option<ComputeSpec>,
+    /// Clocks the variants run with (see [`crate::clock`]).
+    #[serde(default)]
+    pub clocks: Option<ClockSpec>,
 }
 
 /// A scenario file in a suite.
@@ -92,6 +100,12 @@ pub struct FileSpec {
     /// One-way latencies (s); empty: the file's own link.
     #[serde(default)]
     pub latencies: Vec<f64>,
+    /// Compute latency instead of the file's.
+    #[serde(default)]
+    pub compute: Option<ComputeSpec>,
+    /// Clocks instead of the file's.
+    #[serde(default)]
+    pub clocks: Option<ClockSpec>,
 }
 
 /// The thresholds a sweep must meet (`--assert`).
@@ -179,6 +193,13 @@ pub struct Overrides {
     pub latencies: Option<Vec<f64>>,
     /// Episode seeds per cell instead of the suite's repeats.
     pub seeds: Option<u32>,
+    /// An axis over the detector's time per frame (s, fixed; 0 is free): every scenario runs at
+    /// each.
+    pub detector_times: Option<Vec<f64>>,
+    /// An axis over the clocks' offset (s): every scenario runs at each, with `clock_sync`.
+    pub clock_offsets: Option<Vec<f64>>,
+    /// How the offset is estimated on the `clock_offsets` axis (default NTP).
+    pub clock_sync: Option<SyncMode>,
 }
 
 /// A suite expanded into episodes.
@@ -296,12 +317,14 @@ fn from_file(
             return Err(err(path, format!("generate `{}`: no latencies", g.family)));
         }
         for k in 0..g.variants {
-            let s = generator::generate(&g.family, f.suite.seed, k, &scene)?;
+            let mut s = generator::generate(&g.family, f.suite.seed, k, &scene)?;
+            with_settings(&mut s, g.compute, g.clocks, path)?;
             cells.push((Arc::new(s), latencies.iter().map(|l| Some(*l)).collect()));
         }
     }
     for fs in &f.file {
-        let s = Scenario::load(&base.join(&fs.path))?;
+        let mut s = Scenario::load(&base.join(&fs.path))?;
+        with_settings(&mut s, fs.compute, fs.clocks, path)?;
         let latencies = match (&o.latencies, controls.contains(&s.file.scenario.family)) {
             (Some(l), false) => l.clone(),
             _ => fs.latencies.clone(),
@@ -314,6 +337,7 @@ fn from_file(
         };
         cells.push((Arc::new(s), l));
     }
+    let cells = axes(cells, o, path)?;
     Ok(Suite {
         name: f.suite.name,
         gate: f.gate,
@@ -349,6 +373,7 @@ fn from_folder(dir: &Path, o: &Overrides, encoders: &Encoders) -> Result<Suite, 
     if cells.is_empty() {
         return Err(err(dir, "no scenario files (*.toml) in the folder"));
     }
+    let cells = axes(cells, o, dir)?;
     Ok(Suite {
         name: dir
             .file_name()
@@ -357,6 +382,68 @@ fn from_folder(dir: &Path, o: &Overrides, encoders: &Encoders) -> Result<Suite, 
         gate: None,
         episodes: expand(&cells, &planners, o.seeds.unwrap_or(1).max(1), encoders),
     })
+}
+
+/// A scenario's compute latency and clocks replaced by a suite entry's, checked.
+fn with_settings(
+    s: &mut Scenario,
+    compute: Option<ComputeSpec>,
+    clocks: Option<ClockSpec>,
+    file: &Path,
+) -> Result<(), SuiteError> {
+    if let Some(c) = compute {
+        c.validate().map_err(|e| err(file, e))?;
+        s.file.compute = c;
+    }
+    if let Some(c) = clocks {
+        c.validate().map_err(|e| err(file, e))?;
+        s.file.clocks = c;
+    }
+    Ok(())
+}
+
+type Cells = Vec<(Arc<Scenario>, Vec<Option<f64>>)>;
+
+/// Every cell at each value of the command line's detector-time and clock-offset axes.
+fn axes(cells: Cells, o: &Overrides, file: &Path) -> Result<Cells, SuiteError> {
+    let mut cells = cells;
+    if let Some(times) = &o.detector_times {
+        let mut out = Vec::new();
+        for (s, l) in &cells {
+            for t in times {
+                let detector = if *t == 0.0 {
+                    ComputeTime::None
+                } else {
+                    ComputeTime::Fixed { seconds: *t }
+                };
+                let mut v = (**s).clone();
+                let compute = ComputeSpec {
+                    detector,
+                    ..v.file.compute
+                };
+                with_settings(&mut v, Some(compute), None, file)?;
+                out.push((Arc::new(v), l.clone()));
+            }
+        }
+        cells = out;
+    }
+    if let Some(offsets) = &o.clock_offsets {
+        let mut out = Vec::new();
+        for (s, l) in &cells {
+            for x in offsets {
+                let mut v = (**s).clone();
+                let clocks = ClockSpec {
+                    offset: *x,
+                    sync: o.clock_sync.unwrap_or(v.file.clocks.sync),
+                    ..v.file.clocks
+                };
+                with_settings(&mut v, None, Some(clocks), file)?;
+                out.push((Arc::new(v), l.clone()));
+            }
+        }
+        cells = out;
+    }
+    Ok(cells)
 }
 
 fn expand(

@@ -241,7 +241,7 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
         }
     }
     for r in records {
-        let (p, f) = (&r.config.planner, &r.config.family);
+        let (p, f) = (&r.config.planner, &r.config.group());
         s.cells
             .entry(p.clone())
             .or_default()
@@ -270,7 +270,10 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
         let rate = |planner: &str, families: &[String]| {
             let mut c = Cell::default();
             for r in records {
-                if r.config.planner == planner && families.contains(&r.config.family) {
+                if r.config.planner == planner
+                    && r.config.axis.is_none()
+                    && families.contains(&r.config.family)
+                {
                     c.add(r);
                 }
             }
@@ -350,7 +353,7 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
             let (mut judged, mut recalled) = (0, 0);
             for r in records
                 .iter()
-                .filter(|r| g.adversarial.contains(&r.config.family))
+                .filter(|r| r.config.axis.is_none() && g.adversarial.contains(&r.config.family))
             {
                 if let Some(t) = r.metrics.subgraph.target {
                     judged += 1;
@@ -841,6 +844,9 @@ mod tests {
                 text_encoder: "lexical-hash".into(),
                 visual_encoder: "colour-histogram".into(),
                 tags: vec![format!("k={}", index / 2 % 2)],
+                compute: Default::default(),
+                clocks: Default::default(),
+                axis: None,
             },
             metrics: EpisodeMetrics {
                 success: ok,

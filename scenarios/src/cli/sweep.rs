@@ -9,6 +9,15 @@ use stovsg_scenarios::{suite, sweep};
 
 use super::Globals;
 
+/// How the robot estimates the clocks' offset.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Sync {
+    /// NTP-style probes over the link.
+    Ntp,
+    /// None: the clocks are taken to agree.
+    None,
+}
+
 /// Options of `sweep`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -24,6 +33,16 @@ pub struct Args {
     /// Episode seeds per scenario × latency × planner (default: the suite's).
     #[arg(long)]
     seeds: Option<u32>,
+    /// An axis over the detector's time per frame (s, comma-separated; 0 is free): every
+    /// scenario runs at each (frames arriving while it is busy are dropped).
+    #[arg(long, value_delimiter = ',')]
+    detector_times: Option<Vec<f64>>,
+    /// An axis over the clocks' offset (operator minus robot, s, comma-separated).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    clock_offsets: Option<Vec<f64>>,
+    /// How the robot estimates the offset on that axis: `ntp` (probes over the link) or `none`.
+    #[arg(long, value_enum)]
+    clock_sync: Option<Sync>,
     /// Parallel episodes (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -54,6 +73,12 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         planners: a.planners,
         latencies: a.latencies,
         seeds: a.seeds,
+        detector_times: a.detector_times,
+        clock_offsets: a.clock_offsets,
+        clock_sync: a.clock_sync.map(|s| match s {
+            Sync::Ntp => stovsg_scenarios::clock::SyncMode::Ntp,
+            Sync::None => stovsg_scenarios::clock::SyncMode::None,
+        }),
     };
     let mut suite = suite::load(&a.suite, &overrides, &g.encoders()?)?;
     for e in &mut suite.episodes {

@@ -194,6 +194,18 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
         text_encoder: spec.encoders.text.name().to_string(),
         visual_encoder: spec.encoders.visual.name().to_string(),
         tags: s.file.scenario.tags.clone(),
+        compute: s.file.compute,
+        clocks: s.file.clocks,
+        axis: {
+            let mut a = Vec::new();
+            if !s.file.compute.is_free() {
+                a.push(s.file.compute.describe());
+            }
+            if !s.file.clocks.is_default() {
+                a.push(s.file.clocks.describe());
+            }
+            (!a.is_empty()).then(|| a.join("; "))
+        },
     };
     let mut metrics = EpisodeMetrics {
         intended: s.file.operator.target.get_ref().clone(),

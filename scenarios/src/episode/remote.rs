@@ -10,7 +10,9 @@ use stovsg_perception::pipeline::Pipeline;
 use stovsg_sim::recording::true_frame;
 use stovsg_sim::{InstanceId, RecordingWriter, Renderer, RgbdSensor, SimWorld};
 
+use crate::compute::{FrameFate, PerceptionClock};
 use crate::link::Channel;
+use crate::metrics::ComputeRecord;
 use crate::metrics::{HOLD_TIME, LIFT_CLEARANCE};
 
 thread_local! {
@@ -58,6 +60,15 @@ pub(super) struct Remote {
     pub(super) rendering: f64,
     pub(super) perception: f64,
     pub(super) error: Option<String>,
+    /// The perception worker's compute latency.
+    pub(super) worker: PerceptionClock,
+    /// (frame, when its graph exists) of every processed frame.
+    pub(super) ready: Vec<(u64, f64)>,
+    /// Compute times and dropped frames.
+    pub(super) compute: ComputeRecord,
+    /// τ_u (true time), and the newest capture the operator had seen by then.
+    pub(super) issue: f64,
+    pub(super) operator_capture: Option<f64>,
 }
 
 impl Remote {
@@ -102,17 +113,35 @@ impl Remote {
                 }
             };
             frame.latency = self.down.next_delay();
+            if frame.capture_time + frame.latency <= self.issue {
+                self.operator_capture = Some(frame.capture_time);
+            }
             if let Some(until) = self.keep_image_until
                 && frame.capture_time + frame.latency <= until
             {
                 self.seen_image = Some((frame.capture_time, frame.color.clone()));
+            }
+            if self.worker.drops(frame.capture_time) {
+                self.compute.dropped += 1;
+                continue;
             }
             let t1 = Instant::now();
             let truth = true_frame(world, &frame);
             if let Err(e) = self.pipeline.process(&frame) {
                 self.error = Some(format!("frame {n}: {e}"));
             }
-            self.perception += t1.elapsed().as_secs_f64();
+            let wall = t1.elapsed().as_secs_f64();
+            self.perception += wall;
+            if let FrameFate::Processed {
+                detect,
+                graph,
+                ready,
+            } = self.worker.process(n, frame.capture_time, wall)
+            {
+                self.compute.detector.add(detect);
+                self.compute.graph.add(graph);
+                self.ready.push((n, ready));
+            }
             if let Some(r) = &mut self.recorder
                 && let Err(e) = r.write_frame_and_truth(&frame, truth.clone())
             {

@@ -23,8 +23,12 @@ use super::judge::{
 };
 use super::remote::{HoldMonitor, Remote, take_renderer};
 use super::{EpisodeSpec, NODE_POINTS, PlannerChoice, ground_truth_detector, not_objects};
+use crate::clock::ClockEstimator;
+use crate::compute::PerceptionClock;
 use crate::link::{Channel, LatencyModel};
-use crate::metrics::{EpisodeMetrics, ExecStop, GraphScores, GraspStage, Planned, Profile};
+use crate::metrics::{
+    ClockRecord, ComputeRecord, EpisodeMetrics, ExecStop, GraphScores, GraspStage, Planned, Profile,
+};
 
 /// What the planner answered: a decision, or why it could not plan.
 type PlannerAnswer = Result<Decision, String>;
@@ -65,8 +69,10 @@ pub(super) fn closed_loop(
     ep.check()?;
     let t_plan = Instant::now();
     if let PlannerChoice::LvlmRaw(cfg) = &spec.planner {
-        let answer = ep.plan_raw(cfg, issued, m)?;
-        profile.planning += t_plan.elapsed().as_secs_f64();
+        let answer = ep.plan_raw(cfg, issued, arrival, m)?;
+        let wall = t_plan.elapsed().as_secs_f64();
+        profile.planning += wall;
+        ep.wait_for_plan(arrival, wall, m);
         let planned = match &answer {
             Ok(()) => Planned::Abstained,
             Err(why) => Planned::Failed(why),
@@ -76,7 +82,9 @@ pub(super) fn closed_loop(
         return ep.finish(m, profile);
     }
     let (graph, decision) = ep.plan(issued, arrival, m)?;
-    profile.planning += t_plan.elapsed().as_secs_f64();
+    let wall = t_plan.elapsed().as_secs_f64();
+    profile.planning += wall;
+    ep.wait_for_plan(arrival, wall, m);
     let tol = s.file.success;
     let plan = match decision {
         Ok(Decision::Act(p)) => p,
@@ -204,6 +212,11 @@ impl<'a> Episode<'a> {
             rendering: 0.0,
             perception: 0.0,
             error: None,
+            worker: PerceptionClock::new(s.file.compute, seed),
+            ready: Vec::new(),
+            compute: ComputeRecord::default(),
+            issue: s.anchors(down, up).issue,
+            operator_capture: None,
         };
         Ok(Self {
             spec,
@@ -258,8 +271,7 @@ impl<'a> Episode<'a> {
                 r.sensor.camera.intrinsics.height,
             )
         });
-        let graph = r.pipeline.scene_graph();
-        m.timings.seen_capture = graph.seen_at(issued).map(|g| g.capture_time);
+        let (graph, issued) = self.graph_at(issued, arrival, m)?;
         m.subgraph = subgraph_recall(
             &graph,
             &self.spec.scenario.file.operator.instruction,
@@ -286,6 +298,76 @@ impl<'a> Episode<'a> {
         Ok((graph, decision))
     }
 
+    /// The graph as the robot has it at the command's arrival, and τ̂_u on the robot's clock:
+    /// the frame graphs that exist by then (compute latency), their latency tags estimated and
+    /// the command's issue time converted with the estimated clock offset (see
+    /// [`crate::clock`]). Fills the timings, clock and compute records.
+    fn graph_at(
+        &self,
+        issued: f64,
+        arrival: f64,
+        m: &mut EpisodeMetrics,
+    ) -> Result<(SceneGraph, f64), String> {
+        let r = &self.remote;
+        let s = &self.spec.scenario;
+        let mut graph = r.pipeline.scene_graph();
+        graph.frames.retain(|g| {
+            r.ready
+                .iter()
+                .any(|(n, ready)| *n == g.frame && *ready <= arrival)
+        });
+        let clocks = s.file.clocks;
+        let (down, up) = super::episode_link(s, self.spec.latency);
+        let seed = self.spec.seed.unwrap_or(s.file.scenario.seed);
+        let est =
+            ClockEstimator::probe(clocks, &down, &up, seed, arrival).map_err(|e| e.to_string())?;
+        let true_latency: Vec<(u64, f64)> =
+            graph.frames.iter().map(|g| (g.frame, g.latency)).collect();
+        for g in &mut graph.frames {
+            // A frame no probe has yet covered cannot be placed in time: it is not shown.
+            let tag = est
+                .latency(g.capture_time, arrival)
+                .unwrap_or(f64::INFINITY);
+            g.latency = tag;
+            for n in &mut g.nodes {
+                n.observed_at = g.capture_time + tag;
+            }
+        }
+        let offset_estimate = est.offset(arrival);
+        let issued_operator = clocks.operator_time(issued);
+        let issued_estimate = offset_estimate.map(|o| issued_operator - o);
+        let tau_u = issued_estimate.unwrap_or(f64::NEG_INFINITY);
+        let seen = graph.seen_at(tau_u);
+        let seen_latency = seen.and_then(|g| {
+            true_latency
+                .iter()
+                .find(|(n, _)| *n == g.frame)
+                .map(|x| x.1)
+        });
+        m.clock = ClockRecord {
+            offset: issued_operator - issued,
+            offset_estimate,
+            issued_operator,
+            issued_estimate,
+            seen_latency,
+            seen_latency_estimate: seen.map(|g| g.latency),
+            latency_error: seen.zip(seen_latency).map(|(g, t)| g.latency - t),
+        };
+        m.timings.seen_capture = seen.map(|g| g.capture_time);
+        m.timings.operator_capture = r.operator_capture;
+        m.timings.newest_capture = graph.frames.last().map(|g| g.capture_time);
+        Ok((graph, tau_u))
+    }
+
+    /// The planner's compute time (its wall time `wall` where measured): the world runs on until
+    /// the plan exists.
+    fn wait_for_plan(&mut self, arrival: f64, wall: f64, m: &mut EpisodeMetrics) {
+        let t = self.remote.worker.plan_time(wall);
+        m.compute.planner = t;
+        m.timings.plan_ready = Some(arrival + t);
+        self.run_until(arrival + t);
+    }
+
     /// Plans without a scene graph (`lvlm-raw`): the seen frame and the instruction to the LVLM,
     /// its steps and their similarity to the operator's intent into the metrics. `Ok` when it
     /// abstained, else why nothing is executed (set-up errors are the outer `Err`).
@@ -293,8 +375,10 @@ impl<'a> Episode<'a> {
         &mut self,
         cfg: &stovsg_planner::LvlmConfig,
         issued: f64,
+        arrival: f64,
         m: &mut EpisodeMetrics,
     ) -> Result<Result<(), String>, String> {
+        let (_, issued) = self.graph_at(issued, arrival, m)?;
         let r = &self.remote;
         let image = r.seen_image.as_ref().and_then(|(_, c)| {
             stovsg_perception::frame::rgb_png(
@@ -303,7 +387,6 @@ impl<'a> Episode<'a> {
                 r.sensor.camera.intrinsics.height,
             )
         });
-        m.timings.seen_capture = r.seen_image.as_ref().map(|(t, _)| *t);
         let frames: Vec<Vec<u8>> = image.into_iter().collect();
         let planner = stovsg_planner::LvlmPlanner::new(cfg.clone()).map_err(|e| e.to_string())?;
         let s = &self.spec.scenario;
@@ -414,6 +497,11 @@ impl<'a> Episode<'a> {
         let world = &self.backend.world;
         let r = &mut self.remote;
         m.timings.end = world.time();
+        let planner = m.compute.planner;
+        m.compute = ComputeRecord {
+            planner,
+            ..r.compute.clone()
+        };
         profile.sim_time = world.time();
         let t = Instant::now();
         let report = evaluate(

@@ -144,6 +144,7 @@ fn a_failure_inside_one_episode_is_recorded_and_the_sweep_goes_on() {
             planners: Some(vec!["naive".into()]),
             latencies: Some(vec![5.0]),
             seeds: None,
+            ..Default::default()
         },
         &Encoders::lexical(),
     )

@@ -20,6 +20,7 @@ fn run(planner: &str, lvlm: Option<LvlmConfig>) -> Vec<EpisodeRecord> {
             planners: Some(vec![planner.into()]),
             latencies: Some(vec![1.0]),
             seeds: None,
+            ..Default::default()
         },
         &enc,
     )
