@@ -529,6 +529,7 @@ pub fn episode_bench(
             index: k,
             record: None,
             encoders: encoders.clone(),
+            detector: Default::default(),
         });
         if !o.record.metrics.success {
             tracing::warn!(

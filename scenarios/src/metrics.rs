@@ -124,6 +124,33 @@ pub enum Expect {
     Abstain,
 }
 
+/// Frames the detector failed on.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DetectorFailures {
+    /// How many.
+    pub frames: usize,
+    /// The first few: (frame, why).
+    pub first: Vec<(u64, String)>,
+}
+
+impl DetectorFailures {
+    /// Failures kept in full.
+    pub const KEPT: usize = 5;
+
+    /// Whether there were none.
+    pub fn is_empty(&self) -> bool {
+        self.frames == 0
+    }
+
+    /// Adds one.
+    pub fn add(&mut self, frame: u64, why: String) {
+        self.frames += 1;
+        if self.first.len() < Self::KEPT {
+            self.first.push((frame, why));
+        }
+    }
+}
+
 /// Times of one component over an episode (s).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ComponentTimes {
@@ -338,6 +365,9 @@ pub struct EpisodeMetrics {
     /// Compute latency.
     #[serde(default)]
     pub compute: ComputeRecord,
+    /// Frames the detector failed on (the episode went on without their graphs).
+    #[serde(default, skip_serializing_if = "DetectorFailures::is_empty")]
+    pub detector_failures: DetectorFailures,
     /// Clocks and their estimates.
     #[serde(default)]
     pub clock: ClockRecord,
@@ -380,6 +410,9 @@ pub struct EpisodeConfig {
     /// The scenario's tags (what it exercises).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub tags: Vec<String>,
+    /// The detector (`ground-truth` or `lvlm-desc:<model>`).
+    #[serde(default = "gt_detector")]
+    pub detector: String,
     /// Compute latency (absent: free).
     #[serde(default, skip_serializing_if = "crate::compute::ComputeSpec::is_free")]
     pub compute: crate::compute::ComputeSpec,
@@ -390,6 +423,10 @@ pub struct EpisodeConfig {
     /// summaries group it apart from its family and the gate leaves it out.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axis: Option<String>,
+}
+
+fn gt_detector() -> String {
+    "ground-truth".into()
 }
 
 impl EpisodeConfig {

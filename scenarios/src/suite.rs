@@ -200,6 +200,8 @@ pub struct Overrides {
     pub clock_offsets: Option<Vec<f64>>,
     /// How the offset is estimated on the `clock_offsets` axis (default NTP).
     pub clock_sync: Option<SyncMode>,
+    /// The detector of every episode (default: the ground truth).
+    pub detector: Option<crate::episode::DetectorChoice>,
 }
 
 /// A suite expanded into episodes.
@@ -341,7 +343,7 @@ fn from_file(
     Ok(Suite {
         name: f.suite.name,
         gate: f.gate,
-        episodes: expand(&cells, &planners, repeats, encoders),
+        episodes: expand(&cells, &planners, repeats, encoders, o),
     })
 }
 
@@ -380,7 +382,7 @@ fn from_folder(dir: &Path, o: &Overrides, encoders: &Encoders) -> Result<Suite, 
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "folder".into()),
         gate: None,
-        episodes: expand(&cells, &planners, o.seeds.unwrap_or(1).max(1), encoders),
+        episodes: expand(&cells, &planners, o.seeds.unwrap_or(1).max(1), encoders, o),
     })
 }
 
@@ -451,6 +453,7 @@ fn expand(
     planners: &[PlannerChoice],
     repeats: u32,
     encoders: &Encoders,
+    o: &Overrides,
 ) -> Vec<EpisodeSpec> {
     let mut out = Vec::new();
     for (s, latencies) in cells {
@@ -466,6 +469,7 @@ fn expand(
                         index: out.len(),
                         record: None,
                         encoders: encoders.clone(),
+                        detector: o.detector.clone().unwrap_or_default(),
                     });
                 }
             }

@@ -844,6 +844,7 @@ mod tests {
                 text_encoder: "lexical-hash".into(),
                 visual_encoder: "colour-histogram".into(),
                 tags: vec![format!("k={}", index / 2 % 2)],
+                detector: "ground-truth".into(),
                 compute: Default::default(),
                 clocks: Default::default(),
                 axis: None,

@@ -8,7 +8,7 @@ use clap::ValueEnum;
 use stovsg_perception::learned::{Encoders, TextChoice};
 use stovsg_planner::LvlmConfig;
 use stovsg_scenarios::assets;
-use stovsg_scenarios::episode::PlannerChoice;
+use stovsg_scenarios::episode::{DetectorChoice, PlannerChoice};
 
 /// Options every command takes.
 #[derive(clap::Args)]
@@ -99,6 +99,48 @@ impl PlannerOpts {
                 } else {
                     PlannerChoice::LvlmRaw(cfg)
                 }
+            }
+        })
+    }
+}
+
+/// Which detector perception runs in episodes.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum DetectorKind {
+    /// The simulator's ground truth, with the scenario's detector noise.
+    Gt,
+    /// The detection–description LVLM on an OpenAI-compatible server.
+    Lvlm,
+}
+
+/// The detector options of `run` and `sweep`.
+#[derive(clap::Args, Clone)]
+pub struct DetectorOpts {
+    /// Which detector every processed frame goes to.
+    #[arg(long, value_enum, default_value = "gt")]
+    pub detector: DetectorKind,
+    /// OpenAI-compatible base URL for `--detector lvlm` (default `STOVSG_LVLM_URL`).
+    #[arg(long)]
+    pub detector_url: Option<String>,
+    /// Model name for `--detector lvlm` (default `STOVSG_LVLM_MODEL`).
+    #[arg(long)]
+    pub detector_model: Option<String>,
+}
+
+impl DetectorOpts {
+    /// The detector these options name.
+    pub fn choice(&self) -> Result<DetectorChoice> {
+        Ok(match self.detector {
+            DetectorKind::Gt => DetectorChoice::GroundTruth,
+            DetectorKind::Lvlm => {
+                let mut cfg = LvlmConfig::from_env()?;
+                if let Some(u) = &self.detector_url {
+                    cfg.base_url = u.clone();
+                }
+                if let Some(m) = &self.detector_model {
+                    cfg.model = m.clone();
+                }
+                DetectorChoice::Lvlm(cfg)
             }
         })
     }

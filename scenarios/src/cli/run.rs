@@ -11,7 +11,7 @@ use stovsg_robot::{RobotModel, SkillConfig, SkillExecutor};
 use stovsg_scenarios::episode::{self, EpisodeOutcome};
 
 use super::Globals;
-use super::common::{PlannerOpts, assets_root, fmt_m};
+use super::common::{DetectorOpts, PlannerOpts, assets_root, fmt_m};
 
 /// Where the plan runs after the closed-loop episode.
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -29,6 +29,8 @@ pub struct Args {
     scenario: PathBuf,
     #[command(flatten)]
     planner: PlannerOpts,
+    #[command(flatten)]
+    detector: DetectorOpts,
     /// Fixed one-way latency for both directions (s), replacing the scenario's link.
     #[arg(long)]
     latency: Option<f64>,
@@ -83,6 +85,7 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         a.seed,
         a.record,
         g.encoders()?,
+        a.detector.choice()?,
     )?;
     if let Some(cfg) = xarm {
         on_xarm(&out, cfg)?;

@@ -65,6 +65,8 @@ pub struct Args {
     /// Model name for the `lvlm` and `lvlm-raw` planners (default `STOVSG_LVLM_MODEL`).
     #[arg(long)]
     lvlm_model: Option<String>,
+    #[command(flatten)]
+    detector: super::common::DetectorOpts,
 }
 
 /// Runs the sweep and writes its outputs.
@@ -79,6 +81,7 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
             Sync::Ntp => stovsg_scenarios::clock::SyncMode::Ntp,
             Sync::None => stovsg_scenarios::clock::SyncMode::None,
         }),
+        detector: Some(a.detector.choice()?),
     };
     let mut suite = suite::load(&a.suite, &overrides, &g.encoders()?)?;
     for e in &mut suite.episodes {

@@ -126,6 +126,30 @@ impl PlannerChoice {
     }
 }
 
+/// Which detector the episode's perception runs.
+#[derive(Clone, Debug, Default)]
+pub enum DetectorChoice {
+    /// The simulator's ground truth (instance ids), with the scenario's detector noise.
+    #[default]
+    GroundTruth,
+    /// The detection–description LVLM on an OpenAI-compatible server: every processed frame is
+    /// sent to it; a frame it fails on is recorded and has no graph, and the episode goes on.
+    Lvlm(LvlmConfig),
+}
+
+impl DetectorChoice {
+    /// Parses `gt` or `lvlm` (configured from `STOVSG_LVLM_*`).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "gt" | "ground-truth" => Ok(DetectorChoice::GroundTruth),
+            "lvlm" => LvlmConfig::from_env()
+                .map(DetectorChoice::Lvlm)
+                .map_err(|e| e.to_string()),
+            _ => Err(format!("unknown detector `{s}` (gt or lvlm)")),
+        }
+    }
+}
+
 /// One episode to run.
 #[derive(Clone, Debug)]
 pub struct EpisodeSpec {
@@ -143,6 +167,8 @@ pub struct EpisodeSpec {
     pub record: Option<PathBuf>,
     /// The feature encoders (shared by the episodes of a sweep).
     pub encoders: Encoders,
+    /// The detector.
+    pub detector: DetectorChoice,
 }
 
 /// What an episode gives: its record (deterministic) and where the time went (not).
@@ -194,6 +220,10 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
         text_encoder: spec.encoders.text.name().to_string(),
         visual_encoder: spec.encoders.visual.name().to_string(),
         tags: s.file.scenario.tags.clone(),
+        detector: match &spec.detector {
+            DetectorChoice::GroundTruth => "ground-truth".into(),
+            DetectorChoice::Lvlm(c) => format!("lvlm-desc:{}", c.model),
+        },
         compute: s.file.compute,
         clocks: s.file.clocks,
         axis: {
@@ -290,6 +320,7 @@ pub fn run_file(
     seed: Option<u64>,
     record: Option<PathBuf>,
     encoders: Encoders,
+    detector: DetectorChoice,
 ) -> Result<EpisodeOutcome, crate::scenario::ScenarioError> {
     let scenario = Scenario::load(path)?;
     Ok(run_episode(&EpisodeSpec {
@@ -300,5 +331,6 @@ pub fn run_file(
         index: 0,
         record,
         encoders,
+        detector,
     }))
 }

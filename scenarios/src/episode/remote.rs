@@ -69,6 +69,10 @@ pub(super) struct Remote {
     /// τ_u (true time), and the newest capture the operator had seen by then.
     pub(super) issue: f64,
     pub(super) operator_capture: Option<f64>,
+    /// Whether a detector failure is recorded and the episode goes on (an LVLM detector) or
+    /// ends it (the ground truth cannot fail but on a bug).
+    pub(super) tolerate_detector: bool,
+    pub(super) detector_failures: crate::metrics::DetectorFailures,
 }
 
 impl Remote {
@@ -127,11 +131,21 @@ impl Remote {
             }
             let t1 = Instant::now();
             let truth = true_frame(world, &frame);
-            if let Err(e) = self.pipeline.process(&frame) {
-                self.error = Some(format!("frame {n}: {e}"));
-            }
+            let result = self.pipeline.process(&frame).map(|_| ());
             let wall = t1.elapsed().as_secs_f64();
             self.perception += wall;
+            match result {
+                Ok(()) => {}
+                Err(stovsg_perception::pipeline::PipelineError::Detect(e))
+                    if self.tolerate_detector =>
+                {
+                    // No graph for this frame; the detector was busy all the same.
+                    self.detector_failures.add(n, e.to_string());
+                    let _ = self.worker.process(n, frame.capture_time, wall);
+                    continue;
+                }
+                Err(e) => self.error = Some(format!("frame {n}: {e}")),
+            }
             if let FrameFate::Processed {
                 detect,
                 graph,

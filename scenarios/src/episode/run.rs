@@ -22,7 +22,9 @@ use super::judge::{
     judge_placement, plan_summary, verdict,
 };
 use super::remote::{HoldMonitor, Remote, take_renderer};
-use super::{EpisodeSpec, NODE_POINTS, PlannerChoice, ground_truth_detector, not_objects};
+use super::{
+    DetectorChoice, EpisodeSpec, NODE_POINTS, PlannerChoice, ground_truth_detector, not_objects,
+};
 use crate::clock::ClockEstimator;
 use crate::compute::PerceptionClock;
 use crate::link::{Channel, LatencyModel};
@@ -157,12 +159,19 @@ impl<'a> Episode<'a> {
             .iter()
             .filter_map(|(_, id)| centre(&world, *id).map(|c| (*id, c.0)))
             .collect();
-        let pipeline = Pipeline::new(
-            Box::new(ground_truth_detector(
+        let detector: Box<dyn stovsg_perception::detector::Detector> = match &spec.detector {
+            DetectorChoice::GroundTruth => Box::new(ground_truth_detector(
                 &world,
                 s.file.scenario.detector_noise,
                 seed,
             )),
+            DetectorChoice::Lvlm(c) => Box::new(
+                stovsg_planner::LvlmDetector::new(stovsg_planner::DescConfig::new(c.clone()))
+                    .map_err(|e| e.to_string())?,
+            ),
+        };
+        let pipeline = Pipeline::new(
+            detector,
             Box::new(spec.encoders.visual.clone()),
             Box::new(spec.encoders.text.clone()),
             GraphConfig {
@@ -217,6 +226,8 @@ impl<'a> Episode<'a> {
             compute: ComputeRecord::default(),
             issue: s.anchors(down, up).issue,
             operator_capture: None,
+            tolerate_detector: matches!(spec.detector, DetectorChoice::Lvlm(_)),
+            detector_failures: Default::default(),
         };
         Ok(Self {
             spec,
@@ -497,6 +508,7 @@ impl<'a> Episode<'a> {
         let world = &self.backend.world;
         let r = &mut self.remote;
         m.timings.end = world.time();
+        m.detector_failures = r.detector_failures.clone();
         let planner = m.compute.planner;
         m.compute = ComputeRecord {
             planner,

@@ -24,6 +24,7 @@ fn episode(change: impl Fn(&mut Scenario)) -> EpisodeMetrics {
         index: 0,
         record: None,
         encoders: Encoders::lexical(),
+        detector: Default::default(),
     });
     out.record.metrics
 }

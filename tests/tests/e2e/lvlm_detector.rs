@@ -13,7 +13,7 @@ use stovsg_perception::spatial::Relation;
 use stovsg_planner::LvlmConfig;
 use stovsg_planner::lvlm_detector::{BoxUnits, DescConfig, LvlmDetector, parse_reply};
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
-use stovsg_tests::chat_server::{ok, server};
+use stovsg_tests::chat_server::{Scripted, ok, server};
 use stovsg_tests::temp_scene;
 
 const SCENE: &str = r#"
@@ -275,4 +275,50 @@ fn a_model_that_never_answers_validly_is_a_typed_error() {
         }
         other => panic!("expected a backend error, got {other:?}"),
     }
+}
+
+/// A whole episode with the detection–description detector: every processed frame goes to the
+/// server; a frame it fails on (a 500, two malformed replies) is recorded and the episode goes on.
+#[test]
+fn an_episode_runs_on_the_lvlm_detector_and_records_the_frames_it_failed_on() {
+    use std::sync::Arc;
+    use stovsg_scenarios::episode::{DetectorChoice, EpisodeSpec, PlannerChoice, run_episode};
+    use stovsg_scenarios::metrics::Outcome;
+
+    let good = r#"{"objects": [{"id": 1, "label": "red block", "box": [300, 220, 340, 260], "score": 0.9}], "relations": []}"#;
+    let mut replies: Vec<Scripted> = (0..400).map(|_| ok(good)).collect();
+    replies[5] = Scripted {
+        status: 500,
+        content: "overloaded".into(),
+        delay_ms: 0,
+    };
+    replies[9] = ok("not json");
+    replies[10] = ok(r#"{"objects": [{"id": 1}]}"#);
+    let (url, seen) = server(replies);
+    let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");
+    let out = run_episode(&EpisodeSpec {
+        scenario: Arc::new(stovsg_scenarios::scenario::Scenario::load(&path).unwrap()),
+        planner: PlannerChoice::Grounded,
+        latency: None,
+        seed: None,
+        index: 0,
+        record: None,
+        encoders: stovsg_perception::learned::Encoders::lexical(),
+        detector: DetectorChoice::Lvlm(config(url).chat),
+    });
+    let m = &out.record.metrics;
+    assert_ne!(m.outcome, Outcome::Error, "{:?}", m.outcome_detail);
+    assert_eq!(out.record.config.detector, "lvlm-desc:scripted-vl");
+    assert_eq!(m.detector_failures.frames, 2, "{:?}", m.detector_failures);
+    let failed: Vec<u64> = m.detector_failures.first.iter().map(|f| f.0).collect();
+    assert_eq!(failed, [5, 9]);
+    assert!(m.detector_failures.first[0].1.contains("500"));
+    // Every other frame was sent and has its graph.
+    let requests = seen.lock().unwrap().len();
+    assert_eq!(
+        requests,
+        m.graph.frames + 3,
+        "one reply each, two for the re-asked frame"
+    );
+    assert!(m.graph.frames >= 30, "{}", m.graph.frames);
 }

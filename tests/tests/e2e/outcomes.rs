@@ -43,6 +43,7 @@ fn run_file(p: &std::path::Path, planner: PlannerChoice) -> EpisodeMetrics {
         index: 0,
         record: None,
         encoders: Encoders::lexical(),
+        detector: Default::default(),
     });
     out.record.metrics
 }

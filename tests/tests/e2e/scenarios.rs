@@ -105,6 +105,7 @@ fn the_built_in_occlusion_scenario_separates_the_planners_and_repeats_byte_for_b
         index: 0,
         record: None,
         encoders: encoders.clone(),
+        detector: Default::default(),
     };
     let aware = run_episode(&spec(PlannerChoice::Grounded));
     let m = &aware.record.metrics;
