@@ -22,7 +22,11 @@ scripts/check_deps.sh
 cargo test --release --workspace
 # UFACTORY's official Python SDK (PyPI xarm-python-sdk, in .venv) drives `stovsg emulator`.
 scripts/xarm_sdk_check.sh
-# The latency-robustness regression gate: the built-in `ci` suite (442 closed-loop episodes,
-# about 6 minutes on 2 cores); fails when the latency-aware planner drops below its thresholds,
-# the naive one rises above its own, or the zero-latency controls fail.
+# The LVLM planner over HTTP against `stovsg serve-planner` (the subgraph planner as a stand-in
+# model): the smoke suite episode for episode, and the with/without ST-OVSG ablation.
+scripts/lvlm_check.sh
+# The latency-robustness regression gate: the built-in `ci` suite (three planners, about 12
+# minutes on 2 cores); fails when the latency-aware or the subgraph planner drops below its
+# thresholds, the task subgraph misses the target, the naive planner rises above its ceiling, or
+# the zero-latency controls fail.
 cargo run --release -q -- sweep --suite ci --out target/sweep-ci --assert
