@@ -12,6 +12,7 @@ mod plan_execution;
 mod recording_roundtrip;
 mod render_truth;
 mod scenarios;
+mod schemas;
 mod sensor_model;
 mod serve_planner;
 mod world_truth;
