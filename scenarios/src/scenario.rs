@@ -35,6 +35,8 @@
 //! [link]                            # each: fixed | uniform | gilbert_elliott | trace | trace_file
 //! downlink = { model = "fixed", latency = 0.5 }
 //! uplink = { model = "fixed", latency = 0.5 }
+//! jitter = 0.0                      # when a sweep's latency replaces the link: uniform jitter
+//!                                   # around it (s), the mean kept
 //!
 //! [compute]                         # optional; each: none | fixed | uniform | normal | measured
 //! detector = { kind = "fixed", seconds = 0.3 }  # per frame
@@ -292,6 +294,14 @@ pub struct LinkSpec {
     /// Commands to the robot.
     #[serde(default = "zero_link")]
     pub uplink: Spanned<LatencyModel>,
+    /// When a sweep's latency replaces this link: uniform jitter (s) around that latency in both
+    /// directions, the mean kept (so at most twice the latency; a sweep axis, `--link-jitters`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub jitter: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 fn zero_link() -> Spanned<LatencyModel> {
@@ -303,6 +313,7 @@ impl Default for LinkSpec {
         Self {
             downlink: zero_link(),
             uplink: zero_link(),
+            jitter: 0.0,
         }
     }
 }
@@ -886,6 +897,13 @@ impl Scenario {
             *m = Spanned::new(span, resolved);
         }
         self.file.link = link;
+        if !(f.link.jitter.is_finite() && f.link.jitter >= 0.0) {
+            return Err(self.error(
+                0..0,
+                "link.jitter",
+                format!("must be ≥ 0 s, got {}", f.link.jitter),
+            ));
+        }
         if let Err(e) = f.compute.validate() {
             return Err(self.error(0..0, "compute", e));
         }

@@ -200,6 +200,10 @@ pub struct Overrides {
     pub clock_offsets: Option<Vec<f64>>,
     /// How the offset is estimated on the `clock_offsets` axis (default NTP).
     pub clock_sync: Option<SyncMode>,
+    /// An axis over the operator clock's drift (ppm).
+    pub clock_drifts: Option<Vec<f64>>,
+    /// An axis over the link's jitter around the sweep's latency (s).
+    pub link_jitters: Option<Vec<f64>>,
     /// The detector of every episode (default: the ground truth).
     pub detector: Option<crate::episode::DetectorChoice>,
 }
@@ -440,6 +444,36 @@ fn axes(cells: Cells, o: &Overrides, file: &Path) -> Result<Cells, SuiteError> {
                     ..v.file.clocks
                 };
                 with_settings(&mut v, None, Some(clocks), file)?;
+                out.push((Arc::new(v), l.clone()));
+            }
+        }
+        cells = out;
+    }
+    if let Some(drifts) = &o.clock_drifts {
+        let mut out = Vec::new();
+        for (s, l) in &cells {
+            for d in drifts {
+                let mut v = (**s).clone();
+                let clocks = ClockSpec {
+                    drift_ppm: *d,
+                    sync: o.clock_sync.unwrap_or(v.file.clocks.sync),
+                    ..v.file.clocks
+                };
+                with_settings(&mut v, None, Some(clocks), file)?;
+                out.push((Arc::new(v), l.clone()));
+            }
+        }
+        cells = out;
+    }
+    if let Some(jitters) = &o.link_jitters {
+        let mut out = Vec::new();
+        for (s, l) in &cells {
+            for j in jitters {
+                if !(j.is_finite() && *j >= 0.0) {
+                    return Err(err(file, format!("link jitter {j} s must be ≥ 0")));
+                }
+                let mut v = (**s).clone();
+                v.file.link.jitter = *j;
                 out.push((Arc::new(v), l.clone()));
             }
         }

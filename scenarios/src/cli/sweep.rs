@@ -40,9 +40,17 @@ pub struct Args {
     /// An axis over the clocks' offset (operator minus robot, s, comma-separated).
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     clock_offsets: Option<Vec<f64>>,
-    /// How the robot estimates the offset on that axis: `ntp` (probes over the link) or `none`.
+    /// How the robot estimates the offset on the clock axes: `ntp` (probes over the link) or
+    /// `none`.
     #[arg(long, value_enum)]
     clock_sync: Option<Sync>,
+    /// An axis over the operator clock's drift (ppm, comma-separated).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    clock_drifts: Option<Vec<f64>>,
+    /// An axis over the link's jitter (s, comma-separated): both directions uniform around the
+    /// sweep's latency, the mean kept (the jitter at most twice the latency).
+    #[arg(long, value_delimiter = ',')]
+    link_jitters: Option<Vec<f64>>,
     /// Parallel episodes (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -81,6 +89,8 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
             Sync::Ntp => stovsg_scenarios::clock::SyncMode::Ntp,
             Sync::None => stovsg_scenarios::clock::SyncMode::None,
         }),
+        clock_drifts: a.clock_drifts,
+        link_jitters: a.link_jitters,
         detector: Some(a.detector.choice()?),
     };
     let mut suite = suite::load(&a.suite, &overrides, &g.encoders()?)?;

@@ -185,6 +185,15 @@ pub struct EpisodeOutcome {
 /// The link of an episode: the scenario's, or a fixed one-way latency both ways.
 pub fn episode_link(s: &Scenario, latency: Option<f64>) -> (LatencyModel, LatencyModel) {
     match latency {
+        Some(l) if s.file.link.jitter > 0.0 => {
+            // Uniform around l, the mean kept: the jitter capped at twice the latency.
+            let j = s.file.link.jitter.min(2.0 * l);
+            let m = LatencyModel::Uniform {
+                latency: l - j / 2.0,
+                jitter: j,
+            };
+            (m.clone(), m)
+        }
         Some(l) => (
             LatencyModel::Fixed { latency: l },
             LatencyModel::Fixed { latency: l },
@@ -233,6 +242,9 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
             }
             if !s.file.clocks.is_default() {
                 a.push(s.file.clocks.describe());
+            }
+            if s.file.link.jitter > 0.0 {
+                a.push(format!("link jitter {:.3} s", s.file.link.jitter));
             }
             (!a.is_empty()).then(|| a.join("; "))
         },
