@@ -349,12 +349,13 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
             );
         }
         if let Some(min) = g.subgraph_recall_min {
-            // The subgraph is built in every episode; its recall is the planners' common input.
+            // Built in every episode alike; counted once, in the subgraph planner's episodes.
             let (mut judged, mut recalled) = (0, 0);
-            for r in records
-                .iter()
-                .filter(|r| r.config.axis.is_none() && g.adversarial.contains(&r.config.family))
-            {
+            for r in records.iter().filter(|r| {
+                r.config.planner == "subgraph"
+                    && r.config.axis.is_none()
+                    && g.adversarial.contains(&r.config.family)
+            }) {
                 if let Some(t) = r.metrics.subgraph.target {
                     judged += 1;
                     recalled += t as usize;
@@ -371,7 +372,7 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
                 ..Default::default()
             };
             check(
-                "subgraph recall of the target, adversarial families".into(),
+                "subgraph recall of the target, adversarial families (subgraph episodes)".into(),
                 &c,
                 ">=",
                 min,
@@ -911,6 +912,41 @@ mod tests {
         );
         let svg = svg_plot(&s, "occlusion");
         assert!(svg.starts_with("<svg") && svg.matches("<polyline").count() == 2);
+    }
+
+    #[test]
+    fn the_subgraph_rows_of_the_gate_and_axis_episodes_kept_apart() {
+        let mut g = gate();
+        g.subgraph_min_family = Some(0.9);
+        g.subgraph_recall_min = Some(0.98);
+        let mut r = Vec::new();
+        for k in 0..10 {
+            for p in ["grounded", "subgraph"] {
+                let mut x = record(r.len(), p, "occlusion", 0.5, true);
+                x.metrics.subgraph.target = Some(k > 0 || p == "grounded");
+                r.push(x);
+            }
+            r.push(record(r.len(), "naive", "occlusion", 0.5, false));
+            // On an axis: grouped apart, never in the gate (all failures here).
+            let mut x = record(r.len(), "subgraph", "occlusion", 0.5, false);
+            x.config.axis = Some("detector fixed 1.000 s".into());
+            r.push(x);
+        }
+        for p in ["grounded", "naive", "subgraph"] {
+            r.push(record(r.len(), p, "control", 0.0, true));
+        }
+        let s = summarise("t", &r, Some(&g));
+        let check = |name: &str| s.gate.iter().find(|c| c.name.starts_with(name)).unwrap();
+        assert!(check("subgraph, occlusion (10/10)").pass);
+        assert!(check("subgraph, control (1/1)").pass);
+        // One subgraph episode of ten missed the target: 90 %, below 98 %; counted once.
+        let recall = check("subgraph recall of the target");
+        assert!(
+            !recall.pass && (recall.value - 0.9).abs() < 1e-9,
+            "{recall:?}"
+        );
+        assert!(s.families["subgraph"].contains_key("occlusion @ detector fixed 1.000 s"));
+        assert_eq!(s.families["subgraph"]["occlusion"].episodes, 10);
     }
 
     #[test]
