@@ -111,6 +111,29 @@ pub struct Cell {
     /// The sum of their plan similarities.
     #[serde(default)]
     pub similarity_sum: f64,
+    /// Alignment errors (s), sorted: the capture of the frame the planner aligned the command to
+    /// minus that of the frame the operator really saw.
+    #[serde(default)]
+    pub alignment_errors: Vec<f64>,
+    /// Latency-tag errors (s), sorted: the aligned frame's tag minus its true latency.
+    #[serde(default)]
+    pub tag_errors: Vec<f64>,
+}
+
+fn insert_sorted(v: &mut Vec<f64>, x: f64) {
+    let at = v.partition_point(|y| *y <= x);
+    v.insert(at, x);
+}
+
+/// The median and the value farthest from zero of sorted values.
+fn median_and_extreme(v: &[f64]) -> Option<(f64, f64)> {
+    let (first, last) = (v.first()?, v.last()?);
+    let extreme = if first.abs() > last.abs() {
+        *first
+    } else {
+        *last
+    };
+    Some((v[v.len() / 2], extreme))
 }
 
 impl Cell {
@@ -165,6 +188,12 @@ impl Cell {
         if let Some(t) = m.subgraph.target {
             self.recall_judged += 1;
             self.target_recalled += t as usize;
+        }
+        if let (Some(a), Some(b)) = (m.timings.seen_capture, m.timings.operator_capture) {
+            insert_sorted(&mut self.alignment_errors, a - b);
+        }
+        if let Some(e) = m.clock.latency_error {
+            insert_sorted(&mut self.tag_errors, e);
         }
         if let Some(p) = m.plan_similarity {
             self.similarity_judged += 1;
@@ -434,7 +463,13 @@ pub fn markdown(s: &Summary) -> String {
         Some(v) => format!("{v:.4} ({})", c.similarity_judged),
         None => "–".into(),
     };
-    let stages: [Stage; 8] = [
+    let signed = |v: &[f64]| match median_and_extreme(v) {
+        Some((m, x)) => format!("{:+.0} / {:+.0}", 1000.0 * m, 1000.0 * x),
+        None => "–".into(),
+    };
+    let alignment = |c: &Cell| signed(&c.alignment_errors);
+    let tags = |c: &Cell| signed(&c.tag_errors);
+    let stages: [Stage; 10] = [
         (
             "Grounding correct (the planned track is the intended instance; of the episodes with a judged plan)",
             &|c| ratio(c.grounding_correct, c.grounding_judged),
@@ -462,6 +497,14 @@ pub fn markdown(s: &Summary) -> String {
         (
             "Subgraph recall, destination (likewise for the destination)",
             &|c| ratio(c.destination_recalled, c.destination_judged),
+        ),
+        (
+            "Alignment error, median / farthest from zero (ms): the capture of the frame graph the command was aligned to minus that of the frame the operator really saw (compute latency and clock error move it; 0 without either)",
+            &alignment,
+        ),
+        (
+            "Latency-tag error, median / farthest from zero (ms): the aligned frame's estimated tag minus its true latency",
+            &tags,
         ),
         (
             "Plan similarity to the operator's intended plan, mean (episodes with steps): the paper's metric, one embedding per plan text, cosine at the sequence level",

@@ -321,30 +321,30 @@ impl<'a> Episode<'a> {
     ) -> Result<(SceneGraph, f64), String> {
         let r = &self.remote;
         let s = &self.spec.scenario;
+        // The planner runs at the first physics step at or after the arrival.
+        let now = self.backend.world.time().max(arrival);
         let mut graph = r.pipeline.scene_graph();
         graph.frames.retain(|g| {
             r.ready
                 .iter()
-                .any(|(n, ready)| *n == g.frame && *ready <= arrival)
+                .any(|(n, ready)| *n == g.frame && *ready <= now)
         });
         let clocks = s.file.clocks;
         let (down, up) = super::episode_link(s, self.spec.latency);
         let seed = self.spec.seed.unwrap_or(s.file.scenario.seed);
         let est =
-            ClockEstimator::probe(clocks, &down, &up, seed, arrival).map_err(|e| e.to_string())?;
+            ClockEstimator::probe(clocks, &down, &up, seed, now).map_err(|e| e.to_string())?;
         let true_latency: Vec<(u64, f64)> =
             graph.frames.iter().map(|g| (g.frame, g.latency)).collect();
         for g in &mut graph.frames {
             // A frame no probe has yet covered cannot be placed in time: it is not shown.
-            let tag = est
-                .latency(g.capture_time, arrival)
-                .unwrap_or(f64::INFINITY);
+            let tag = est.latency(g.capture_time, now).unwrap_or(f64::INFINITY);
             g.latency = tag;
             for n in &mut g.nodes {
                 n.observed_at = g.capture_time + tag;
             }
         }
-        let offset_estimate = est.offset(arrival);
+        let offset_estimate = est.offset(now);
         let issued_operator = clocks.operator_time(issued);
         let issued_estimate = offset_estimate.map(|o| issued_operator - o);
         let tau_u = issued_estimate.unwrap_or(f64::NEG_INFINITY);
