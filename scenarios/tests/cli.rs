@@ -340,9 +340,25 @@ fn graph_build_eval_and_query_on_a_rendered_recording() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(s["schema"], "stovsg-subgraph/1");
+    assert_eq!(s["schema"], "stovsg-subgraph/2");
     assert_eq!(s["nodes"][0]["class"], "orange");
     assert_eq!(s["alignment"]["frame"], 30);
+    // The same subgraph planned on by the subgraph planner, from a saved graph.
+    let o = stovsg(&[
+        "plan",
+        "--graph",
+        graph.to_str().unwrap(),
+        "--command",
+        "pick up the orange and put it in the bowl",
+        "--issued-at",
+        "1.0",
+        "--planner",
+        "subgraph",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(p["planner"], "subgraph");
+    assert_eq!(p["actions"][0]["action"], "pick");
     // A plan from the saved graph: both modes agree on a static target; it validates.
     let o = stovsg(&[
         "plan",
