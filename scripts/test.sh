@@ -25,6 +25,8 @@ scripts/xarm_sdk_check.sh
 # The LVLM planner over HTTP against `stovsg serve-planner` (the subgraph planner as a stand-in
 # model): the smoke suite episode for episode, and the with/without ST-OVSG ablation.
 scripts/lvlm_check.sh
+# A Rerun recording of an episode read back with the rerun-sdk Python package (in .venv).
+scripts/rerun_check.sh
 # The latency-robustness regression gate: the built-in `ci` suite (three planners, about 12
 # minutes on 2 cores); fails when the latency-aware or the subgraph planner drops below its
 # thresholds, the task subgraph misses the target, the naive planner rises above its ceiling, or

@@ -530,6 +530,7 @@ pub fn episode_bench(
             record: None,
             encoders: encoders.clone(),
             detector: Default::default(),
+            rerun: None,
         });
         if !o.record.metrics.success {
             tracing::warn!(

@@ -37,7 +37,31 @@ pub struct Built {
 /// detection–description LVLM on the server of `lvlm` when given, else the ground-truth detector
 /// (noise on, seeded with the recording's seed).
 pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Built> {
+    build_logged(dir, enc, lvlm, None)
+}
+
+/// [`build`], writing every frame and the frame graph it made into a Rerun recording at `rerun`
+/// (see [`crate::rerun_log`]).
+pub fn build_logged(
+    dir: &Path,
+    enc: &Encoders,
+    lvlm: Option<&LvlmConfig>,
+    rerun: Option<&Path>,
+) -> Result<Built> {
     let rec = RecordingReader::open(dir)?;
+    let rr = match rerun {
+        Some(p) => {
+            let rr = crate::rerun_log::RerunLog::create(p, &dir.display().to_string())?;
+            let classes: Vec<(u32, String)> = rec
+                .instances
+                .iter()
+                .map(|i| (i.id.0, format!("{} ({})", i.name, i.label)))
+                .collect();
+            rr.classes(&classes)?;
+            Some(rr)
+        }
+        None => None,
+    };
     let config = GraphConfig::default();
     let detector = GroundTruthDetector::for_instances(
         &rec.instances,
@@ -61,10 +85,13 @@ pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Bu
     let mut bad = Vec::new();
     for k in 0..rec.len() {
         match rec.frame(k).map_err(anyhow::Error::from).and_then(|f| {
-            pipeline
-                .process(&f)
-                .map(|_| ())
-                .map_err(anyhow::Error::from)
+            let g = pipeline.process(&f).map_err(anyhow::Error::from)?;
+            if let Some(rr) = &rr {
+                rr.at(f.capture_time, Some(f.index));
+                rr.frame(&f)?;
+                rr.graph(g)?;
+            }
+            Ok(())
         }) {
             Ok(()) => {}
             Err(e) => {
@@ -72,6 +99,9 @@ pub fn build(dir: &Path, enc: &Encoders, lvlm: Option<&LvlmConfig>) -> Result<Bu
                 bad.push(format!("frame {k}: {e:#}"));
             }
         }
+    }
+    if let Some(rr) = rr {
+        rr.finish()?;
     }
     let graph = pipeline.scene_graph();
     let skipped = graph.frames.iter().map(|g| g.skipped.len()).sum();

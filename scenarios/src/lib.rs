@@ -17,6 +17,7 @@ pub mod graph;
 pub mod link;
 pub mod metrics;
 pub mod render;
+pub mod rerun_log;
 pub mod scenario;
 pub mod serve;
 pub mod suite;

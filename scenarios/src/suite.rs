@@ -206,6 +206,8 @@ pub struct Overrides {
     pub link_jitters: Option<Vec<f64>>,
     /// The detector of every episode (default: the ground truth).
     pub detector: Option<crate::episode::DetectorChoice>,
+    /// Write a Rerun recording of every episode into this folder (`<index>.rrd`).
+    pub rerun_dir: Option<PathBuf>,
 }
 
 /// A suite expanded into episodes.
@@ -504,6 +506,10 @@ fn expand(
                         record: None,
                         encoders: encoders.clone(),
                         detector: o.detector.clone().unwrap_or_default(),
+                        rerun: o
+                            .rerun_dir
+                            .as_ref()
+                            .map(|d| d.join(format!("{}.rrd", out.len()))),
                     });
                 }
             }

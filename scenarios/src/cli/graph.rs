@@ -34,6 +34,9 @@ pub enum Command {
         /// Detector.
         #[arg(long, value_enum, default_value = "gt")]
         detector: DetectorKind,
+        /// Also write a Rerun recording of the frames and their graphs (`.rrd`).
+        #[arg(long)]
+        rerun: Option<PathBuf>,
     },
     /// Build the graph and score it against the recording's truth.json.
     Eval {
@@ -58,7 +61,8 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
             frames,
             out,
             detector,
-        } => build(&frames, &out, detector, g),
+            rerun,
+        } => build(&frames, &out, detector, rerun.as_deref(), g),
         Command::Eval { frames, json } => eval(&frames, json, g),
         Command::Query { cmd } => {
             let s = graph::query(&cmd.graph, &cmd.command, cmd.issued_at, &g.encoders()?)?;
@@ -72,13 +76,14 @@ fn build(
     frames: &std::path::Path,
     out: &std::path::Path,
     d: DetectorKind,
+    rerun: Option<&std::path::Path>,
     g: &Globals,
 ) -> Result<()> {
     let lvlm = match d {
         DetectorKind::Gt => None,
         DetectorKind::Lvlm => Some(LvlmConfig::from_env()?),
     };
-    let built = graph::build(frames, &g.encoders()?, lvlm.as_ref())?;
+    let built = graph::build_logged(frames, &g.encoders()?, lvlm.as_ref(), rerun)?;
     std::fs::write(out, serde_json::to_string(&built)?)
         .with_context(|| format!("{}: cannot write", out.display()))?;
     outln!(

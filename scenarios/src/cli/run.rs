@@ -40,6 +40,9 @@ pub struct Args {
     /// Also write the frames, their ground truth and a per-step log to this folder.
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Also write a Rerun recording of the episode (`.rrd`; open it with `rerun FILE`).
+    #[arg(long)]
+    rerun: Option<PathBuf>,
     /// Print the JSON record instead of a summary.
     #[arg(long)]
     json: bool,
@@ -86,6 +89,7 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         a.record,
         g.encoders()?,
         a.detector.choice()?,
+        a.rerun,
     )?;
     if let Some(cfg) = xarm {
         on_xarm(&out, cfg)?;

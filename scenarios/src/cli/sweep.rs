@@ -75,6 +75,21 @@ pub struct Args {
     lvlm_model: Option<String>,
     #[command(flatten)]
     detector: super::common::DetectorOpts,
+    /// Write Rerun recordings (`<index>.rrd`, the index of `episodes.jsonl`) into this folder.
+    #[arg(long)]
+    rerun_dir: Option<PathBuf>,
+    /// Which recordings to keep: `failures` (the default) or `all`.
+    #[arg(long, value_enum, default_value = "failures")]
+    rerun_keep: Keep,
+}
+
+/// Which Rerun recordings a sweep keeps.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Keep {
+    /// Only the episodes that did not succeed.
+    Failures,
+    /// Every episode.
+    All,
 }
 
 /// Runs the sweep and writes its outputs.
@@ -92,7 +107,11 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         clock_drifts: a.clock_drifts,
         link_jitters: a.link_jitters,
         detector: Some(a.detector.choice()?),
+        rerun_dir: a.rerun_dir.clone(),
     };
+    if let Some(d) = &a.rerun_dir {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
     let mut suite = suite::load(&a.suite, &overrides, &g.encoders()?)?;
     for e in &mut suite.episodes {
         if let stovsg_scenarios::episode::PlannerChoice::Lvlm(c)
@@ -128,10 +147,14 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
     );
     let failures = std::sync::atomic::AtomicUsize::new(0);
     let t0 = std::time::Instant::now();
+    let keep_all = a.rerun_keep == Keep::All;
     let (mut records, profile) = sweep::run(&suite, shard, jobs, &|o| {
         if !o.record.metrics.success {
             let n = failures.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             bar.set_message(format!("({n} failed)"));
+        } else if let (Some(d), false) = (&a.rerun_dir, keep_all) {
+            // Only the failures' recordings are kept.
+            let _ = std::fs::remove_file(d.join(format!("{}.rrd", o.record.index)));
         }
         bar.inc(1);
     })?;

@@ -169,6 +169,8 @@ pub struct EpisodeSpec {
     pub encoders: Encoders,
     /// The detector.
     pub detector: DetectorChoice,
+    /// Write a Rerun recording of the episode here (`.rrd`).
+    pub rerun: Option<PathBuf>,
 }
 
 /// What an episode gives: its record (deterministic) and where the time went (not).
@@ -333,6 +335,7 @@ pub fn run_file(
     record: Option<PathBuf>,
     encoders: Encoders,
     detector: DetectorChoice,
+    rerun: Option<PathBuf>,
 ) -> Result<EpisodeOutcome, crate::scenario::ScenarioError> {
     let scenario = Scenario::load(path)?;
     Ok(run_episode(&EpisodeSpec {
@@ -344,5 +347,6 @@ pub fn run_file(
         record,
         encoders,
         detector,
+        rerun,
     }))
 }

@@ -73,6 +73,8 @@ pub(super) struct Remote {
     /// ends it (the ground truth cannot fail but on a bug).
     pub(super) tolerate_detector: bool,
     pub(super) detector_failures: crate::metrics::DetectorFailures,
+    /// The Rerun recording, when one is written.
+    pub(super) rerun: Option<crate::rerun_log::RerunLog>,
 }
 
 impl Remote {
@@ -156,6 +158,11 @@ impl Remote {
                 self.compute.graph.add(graph);
                 self.ready.push((n, ready));
             }
+            if let Some(rr) = &self.rerun
+                && let Err(e) = self.log_rerun(rr, world, &frame)
+            {
+                self.error = Some(e.to_string());
+            }
             if let Some(r) = &mut self.recorder
                 && let Err(e) = r.write_frame_and_truth(&frame, truth.clone())
             {
@@ -168,6 +175,35 @@ impl Remote {
                 .retain(|i| !self.hold.not_objects.contains(&i.id));
             self.truth.push(truth);
         }
+    }
+}
+
+impl Remote {
+    /// One processed frame into the Rerun recording: the camera, the frame graph it made, the
+    /// arm's links.
+    fn log_rerun(
+        &self,
+        rr: &crate::rerun_log::RerunLog,
+        world: &SimWorld,
+        frame: &stovsg_perception::RgbdFrame,
+    ) -> Result<(), crate::rerun_log::RerunError> {
+        rr.at(frame.capture_time, Some(frame.index));
+        rr.frame(frame)?;
+        if let Some(g) = self.pipeline.graphs().last()
+            && g.frame == frame.index
+        {
+            rr.graph(g)?;
+        }
+        let links: Vec<(String, glam::Vec3, glam::Vec3)> = world
+            .instances()
+            .iter()
+            .filter(|i| i.role == stovsg_sim::BodyRole::RobotLink)
+            .filter_map(|i| {
+                let s = world.state(i.id).ok()?;
+                Some((i.name.clone(), s.aabb_min, s.aabb_max))
+            })
+            .collect();
+        rr.arm(&links)
     }
 }
 

@@ -103,6 +103,7 @@ pub(super) fn closed_loop(
         }
     };
     m.plan = serde_json::to_value(plan_summary(&plan)).ok();
+    ep.log_plan(&plan, issued, arrival)?;
     m.plan_similarity = Some(intended_plan_similarity(
         s,
         &ep.backend.world,
@@ -228,6 +229,20 @@ impl<'a> Episode<'a> {
             operator_capture: None,
             tolerate_detector: matches!(spec.detector, DetectorChoice::Lvlm(_)),
             detector_failures: Default::default(),
+            rerun: match &spec.rerun {
+                Some(p) => {
+                    let rr = crate::rerun_log::RerunLog::create(p, &s.file.scenario.name)
+                        .map_err(|e| e.to_string())?;
+                    let classes: Vec<(u32, String)> = world
+                        .instances()
+                        .iter()
+                        .map(|i| (i.id.0, format!("{} ({})", i.name, i.label)))
+                        .collect();
+                    rr.classes(&classes).map_err(|e| e.to_string())?;
+                    Some(rr)
+                }
+                None => None,
+            },
         };
         Ok(Self {
             spec,
@@ -370,6 +385,55 @@ impl<'a> Episode<'a> {
         Ok((graph, tau_u))
     }
 
+    /// The plan's pick and place boxes and the intended object's true box at execution start,
+    /// into the Rerun recording.
+    fn log_plan(&self, plan: &Plan, _issued: f64, _arrival: f64) -> Result<(), String> {
+        let Some(rr) = &self.remote.rerun else {
+            return Ok(());
+        };
+        let rerr = |e: crate::rerun_log::RerunError| e.to_string();
+        rr.at(self.backend.world.time(), None);
+        for a in &plan.actions {
+            match a {
+                stovsg_planner::Action::Pick {
+                    target,
+                    centroid,
+                    size,
+                    ..
+                } => rr
+                    .boxed(
+                        "world/plan/target",
+                        *centroid,
+                        *size,
+                        &format!("planned pick: track {}", target.0),
+                    )
+                    .map_err(rerr)?,
+                stovsg_planner::Action::Place {
+                    destination:
+                        stovsg_planner::Destination::Object {
+                            track,
+                            centroid,
+                            size,
+                            ..
+                        },
+                } => rr
+                    .boxed(
+                        "world/plan/destination",
+                        *centroid,
+                        *size,
+                        &format!("planned place: track {}", track.0),
+                    )
+                    .map_err(rerr)?,
+                stovsg_planner::Action::Place { .. } => {}
+            }
+        }
+        if let Some((c, lo, hi)) = centre(&self.backend.world, self.target) {
+            rr.boxed("world/truth/target", c, hi - lo, "intended target (truth)")
+                .map_err(rerr)?;
+        }
+        Ok(())
+    }
+
     /// The planner's compute time (its wall time `wall` where measured): the world runs on until
     /// the plan exists.
     fn wait_for_plan(&mut self, arrival: f64, wall: f64, m: &mut EpisodeMetrics) {
@@ -509,6 +573,27 @@ impl<'a> Episode<'a> {
         let r = &mut self.remote;
         m.timings.end = world.time();
         m.detector_failures = r.detector_failures.clone();
+        if let Some(rr) = r.rerun.take() {
+            let t = m.timings.issued_at;
+            rr.at(t, None);
+            let rerr = |e: crate::rerun_log::RerunError| e.to_string();
+            rr.note("events/operator", "command issued (τ_u)", false)
+                .map_err(rerr)?;
+            rr.at(m.timings.arrived_at, None);
+            rr.note("events/operator", "command arrived", false)
+                .map_err(rerr)?;
+            rr.at(world.time(), None);
+            let verdict = format!(
+                "{}{}",
+                m.outcome.name(),
+                m.outcome_detail
+                    .as_deref()
+                    .map(|d| format!(": {d}"))
+                    .unwrap_or_default()
+            );
+            rr.note("verdict", &verdict, !m.success).map_err(rerr)?;
+            rr.finish().map_err(rerr)?;
+        }
         let planner = m.compute.planner;
         m.compute = ComputeRecord {
             planner,

@@ -25,6 +25,7 @@ fn episode(change: impl Fn(&mut Scenario)) -> EpisodeMetrics {
         record: None,
         encoders: Encoders::lexical(),
         detector: Default::default(),
+        rerun: None,
     });
     out.record.metrics
 }

@@ -44,6 +44,7 @@ fn run_file(p: &std::path::Path, planner: PlannerChoice) -> EpisodeMetrics {
         record: None,
         encoders: Encoders::lexical(),
         detector: Default::default(),
+        rerun: None,
     });
     out.record.metrics
 }

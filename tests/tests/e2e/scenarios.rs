@@ -106,6 +106,7 @@ fn the_built_in_occlusion_scenario_separates_the_planners_and_repeats_byte_for_b
         record: None,
         encoders: encoders.clone(),
         detector: Default::default(),
+        rerun: None,
     };
     let aware = run_episode(&spec(PlannerChoice::Grounded));
     let m = &aware.record.metrics;
