@@ -81,16 +81,19 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         }),
         (Backend::Xarm, None) => bail!("--backend xarm needs --xarm-host"),
     };
-    let out = episode::run_file(
-        &a.scenario,
+    let (encoders, detector) = (g.encoders()?, a.detector.choice()?);
+    let spec = episode::spec_for_file(&a.scenario, |scenario| episode::EpisodeSpec {
+        scenario,
         planner,
-        a.latency,
-        a.seed,
-        a.record,
-        g.encoders()?,
-        a.detector.choice()?,
-        a.rerun,
-    )?;
+        latency: a.latency,
+        seed: a.seed,
+        index: 0,
+        record: a.record,
+        encoders,
+        detector,
+        rerun: a.rerun,
+    })?;
+    let out = episode::run_episode(&spec);
     if let Some(cfg) = xarm {
         on_xarm(&out, cfg)?;
     }

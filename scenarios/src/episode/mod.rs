@@ -326,27 +326,11 @@ pub fn not_objects(world: &SimWorld) -> Vec<InstanceId> {
         .collect()
 }
 
-/// Runs the scenario at `path` once (for `stovsg run`).
-pub fn run_file(
+/// Loads the scenario at `path` as one episode to run (for `stovsg run`): `configure` fills in
+/// the rest of the spec (planner, latency, seed, recordings, encoders, detector).
+pub fn spec_for_file(
     path: &Path,
-    planner: PlannerChoice,
-    latency: Option<f64>,
-    seed: Option<u64>,
-    record: Option<PathBuf>,
-    encoders: Encoders,
-    detector: DetectorChoice,
-    rerun: Option<PathBuf>,
-) -> Result<EpisodeOutcome, crate::scenario::ScenarioError> {
-    let scenario = Scenario::load(path)?;
-    Ok(run_episode(&EpisodeSpec {
-        scenario: Arc::new(scenario),
-        planner,
-        latency,
-        seed,
-        index: 0,
-        record,
-        encoders,
-        detector,
-        rerun,
-    }))
+    configure: impl FnOnce(Arc<Scenario>) -> EpisodeSpec,
+) -> Result<EpisodeSpec, crate::scenario::ScenarioError> {
+    Ok(configure(Arc::new(Scenario::load(path)?)))
 }
