@@ -129,26 +129,40 @@ impl LvlmPlanner {
     ) -> Result<Decision, LvlmError> {
         let graph =
             serde_json::to_string(subgraph).map_err(|e| LvlmError::Protocol(e.to_string()))?;
-        let mut content = vec![json!({
-            "type": "text",
-            "text": user_text(instruction, issued_at, &graph),
-        })];
+        let known: Vec<TrackId> = subgraph.nodes.iter().map(|n| n.track).collect();
+        self.ask(
+            SYSTEM_PROMPT,
+            &user_text(instruction, issued_at, &graph),
+            frames_png,
+            |reply| self.check(reply, instruction, &known),
+        )
+    }
+
+    /// Asks the model with the system prompt, the user text and the frames as image parts, and
+    /// asks again with the problem while `check` rejects the reply, a bounded number of times.
+    fn ask<T>(
+        &self,
+        system: &str,
+        text: &str,
+        frames_png: &[Vec<u8>],
+        check: impl Fn(&str) -> Result<T, String>,
+    ) -> Result<T, LvlmError> {
+        let mut content = vec![json!({"type": "text", "text": text})];
         for png in frames_png {
             let b64 = base64::engine::general_purpose::STANDARD.encode(png);
             content.push(json!({"type": "image_url", "image_url": {"url": format!("data:image/png;base64,{b64}")}}));
         }
         let mut messages = vec![
-            json!({"role": "system", "content": SYSTEM_PROMPT}),
+            json!({"role": "system", "content": system}),
             json!({"role": "user", "content": content}),
         ];
-        let known: Vec<TrackId> = subgraph.nodes.iter().map(|n| n.track).collect();
         let mut last = String::new();
         for ask in 1..=self.chat.config.max_reasks + 1 {
             let reply = self.chat.complete(&messages)?;
-            match self.check(&reply, instruction, &known) {
-                Ok(plan) => return Ok(plan),
+            match check(&reply) {
+                Ok(answer) => return Ok(answer),
                 Err(e) => {
-                    tracing::warn!(ask, "invalid LVLM plan: {e}");
+                    tracing::warn!(ask, "invalid LVLM reply: {e}");
                     last = e.clone();
                     messages.push(json!({"role": "assistant", "content": reply}));
                     messages.push(json!({
@@ -290,23 +304,15 @@ impl LvlmPlanner {
         issued_at: f64,
         frames_png: &[Vec<u8>],
     ) -> Result<RawDecision, LvlmError> {
-        let mut content =
-            vec![json!({"type": "text", "text": raw_user_text(instruction, issued_at)})];
-        for png in frames_png {
-            let b64 = base64::engine::general_purpose::STANDARD.encode(png);
-            content.push(json!({"type": "image_url", "image_url": {"url": format!("data:image/png;base64,{b64}")}}));
-        }
-        let mut messages = vec![
-            json!({"role": "system", "content": RAW_SYSTEM_PROMPT}),
-            json!({"role": "user", "content": content}),
-        ];
-        let mut last = String::new();
-        for ask in 1..=self.chat.config.max_reasks + 1 {
-            let reply = self.chat.complete(&messages)?;
-            let t = crate::chat::strip_code_fence(&reply);
-            let checked = serde_json::from_str::<RawReply>(t)
-                .map_err(|e| format!("not a valid plan JSON: {e}"))
-                .and_then(|r| match (r.actions, r.abstain) {
+        self.ask(
+            RAW_SYSTEM_PROMPT,
+            &raw_user_text(instruction, issued_at),
+            frames_png,
+            |reply| {
+                let t = crate::chat::strip_code_fence(reply);
+                let r: RawReply =
+                    serde_json::from_str(t).map_err(|e| format!("not a valid plan JSON: {e}"))?;
+                match (r.actions, r.abstain) {
                     (Some(a), None) if a.is_empty() => Err("the plan has no steps".to_string()),
                     (Some(a), None) => Ok(RawDecision::Act(a)),
                     (None, Some(x)) => Ok(RawDecision::Abstain(x)),
@@ -314,23 +320,8 @@ impl LvlmPlanner {
                         Err("the reply has both `actions` and `abstain`; give one".into())
                     }
                     (None, None) => Err("the reply has neither `actions` nor `abstain`".into()),
-                });
-            match checked {
-                Ok(d) => return Ok(d),
-                Err(e) => {
-                    tracing::warn!(ask, "invalid LVLM plan: {e}");
-                    last = e.clone();
-                    messages.push(json!({"role": "assistant", "content": reply}));
-                    messages.push(json!({
-                        "role": "user",
-                        "content": format!("Your reply was rejected: {e}. Reply again with JSON only, following the schema."),
-                    }));
                 }
-            }
-        }
-        Err(LvlmError::InvalidPlan {
-            asks: self.chat.config.max_reasks + 1,
-            last,
-        })
+            },
+        )
     }
 }

@@ -412,76 +412,65 @@ fn with_settings(
 
 type Cells = Vec<(Arc<Scenario>, Vec<Option<f64>>)>;
 
-/// Every cell at each value of the command line's detector-time and clock-offset axes.
+/// Every cell once per value of an axis, the scenario changed by `set` (which may refuse a
+/// value).
+fn vary(
+    cells: Cells,
+    values: Option<&Vec<f64>>,
+    set: impl Fn(&mut Scenario, f64) -> Result<(), SuiteError>,
+) -> Result<Cells, SuiteError> {
+    let Some(values) = values else {
+        return Ok(cells);
+    };
+    let mut out = Vec::new();
+    for (s, l) in &cells {
+        for x in values {
+            let mut v = (**s).clone();
+            set(&mut v, *x)?;
+            out.push((Arc::new(v), l.clone()));
+        }
+    }
+    Ok(out)
+}
+
+/// Every cell at each value of the command line's axes: detector time, clock offset, clock
+/// drift, link jitter.
 fn axes(cells: Cells, o: &Overrides, file: &Path) -> Result<Cells, SuiteError> {
-    let mut cells = cells;
-    if let Some(times) = &o.detector_times {
-        let mut out = Vec::new();
-        for (s, l) in &cells {
-            for t in times {
-                let detector = if *t == 0.0 {
-                    ComputeTime::None
-                } else {
-                    ComputeTime::Fixed { seconds: *t }
-                };
-                let mut v = (**s).clone();
-                let compute = ComputeSpec {
-                    detector,
-                    ..v.file.compute
-                };
-                with_settings(&mut v, Some(compute), None, file)?;
-                out.push((Arc::new(v), l.clone()));
-            }
+    let clocks = |v: &Scenario, change: &dyn Fn(&mut ClockSpec)| {
+        let mut c = ClockSpec {
+            sync: o.clock_sync.unwrap_or(v.file.clocks.sync),
+            ..v.file.clocks
+        };
+        change(&mut c);
+        c
+    };
+    let cells = vary(cells, o.detector_times.as_ref(), |v, t| {
+        let detector = if t == 0.0 {
+            ComputeTime::None
+        } else {
+            ComputeTime::Fixed { seconds: t }
+        };
+        let compute = ComputeSpec {
+            detector,
+            ..v.file.compute
+        };
+        with_settings(v, Some(compute), None, file)
+    })?;
+    let cells = vary(cells, o.clock_offsets.as_ref(), |v, x| {
+        let c = clocks(v, &|c| c.offset = x);
+        with_settings(v, None, Some(c), file)
+    })?;
+    let cells = vary(cells, o.clock_drifts.as_ref(), |v, d| {
+        let c = clocks(v, &|c| c.drift_ppm = d);
+        with_settings(v, None, Some(c), file)
+    })?;
+    vary(cells, o.link_jitters.as_ref(), |v, j| {
+        if !(j.is_finite() && j >= 0.0) {
+            return Err(err(file, format!("link jitter {j} s must be ≥ 0")));
         }
-        cells = out;
-    }
-    if let Some(offsets) = &o.clock_offsets {
-        let mut out = Vec::new();
-        for (s, l) in &cells {
-            for x in offsets {
-                let mut v = (**s).clone();
-                let clocks = ClockSpec {
-                    offset: *x,
-                    sync: o.clock_sync.unwrap_or(v.file.clocks.sync),
-                    ..v.file.clocks
-                };
-                with_settings(&mut v, None, Some(clocks), file)?;
-                out.push((Arc::new(v), l.clone()));
-            }
-        }
-        cells = out;
-    }
-    if let Some(drifts) = &o.clock_drifts {
-        let mut out = Vec::new();
-        for (s, l) in &cells {
-            for d in drifts {
-                let mut v = (**s).clone();
-                let clocks = ClockSpec {
-                    drift_ppm: *d,
-                    sync: o.clock_sync.unwrap_or(v.file.clocks.sync),
-                    ..v.file.clocks
-                };
-                with_settings(&mut v, None, Some(clocks), file)?;
-                out.push((Arc::new(v), l.clone()));
-            }
-        }
-        cells = out;
-    }
-    if let Some(jitters) = &o.link_jitters {
-        let mut out = Vec::new();
-        for (s, l) in &cells {
-            for j in jitters {
-                if !(j.is_finite() && *j >= 0.0) {
-                    return Err(err(file, format!("link jitter {j} s must be ≥ 0")));
-                }
-                let mut v = (**s).clone();
-                v.file.link.jitter = *j;
-                out.push((Arc::new(v), l.clone()));
-            }
-        }
-        cells = out;
-    }
-    Ok(cells)
+        v.file.link.jitter = j;
+        Ok(())
+    })
 }
 
 fn expand(

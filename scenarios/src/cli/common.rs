@@ -87,13 +87,7 @@ impl PlannerOpts {
             PlannerKind::Naive => PlannerChoice::Naive,
             PlannerKind::Subgraph => PlannerChoice::Subgraph,
             PlannerKind::Lvlm | PlannerKind::LvlmRaw => {
-                let mut cfg = LvlmConfig::from_env()?;
-                if let Some(u) = &self.lvlm_url {
-                    cfg.base_url = u.clone();
-                }
-                if let Some(m) = &self.lvlm_model {
-                    cfg.model = m.clone();
-                }
+                let cfg = lvlm_config(&self.lvlm_url, &self.lvlm_model)?;
                 if matches!(self.planner, PlannerKind::Lvlm) {
                     PlannerChoice::Lvlm(cfg)
                 } else {
@@ -133,17 +127,23 @@ impl DetectorOpts {
         Ok(match self.detector {
             DetectorKind::Gt => DetectorChoice::GroundTruth,
             DetectorKind::Lvlm => {
-                let mut cfg = LvlmConfig::from_env()?;
-                if let Some(u) = &self.detector_url {
-                    cfg.base_url = u.clone();
-                }
-                if let Some(m) = &self.detector_model {
-                    cfg.model = m.clone();
-                }
-                DetectorChoice::Lvlm(cfg)
+                DetectorChoice::Lvlm(lvlm_config(&self.detector_url, &self.detector_model)?)
             }
         })
     }
+}
+
+/// The server settings from `STOVSG_LVLM_*`, with the URL and model of the command line when
+/// given.
+pub fn lvlm_config(url: &Option<String>, model: &Option<String>) -> Result<LvlmConfig> {
+    let mut cfg = LvlmConfig::from_env()?;
+    if let Some(u) = url {
+        cfg.base_url = u.clone();
+    }
+    if let Some(m) = model {
+        cfg.model = m.clone();
+    }
+    Ok(cfg)
 }
 
 /// Formats an optional length in metres.
