@@ -128,7 +128,13 @@ impl Remote {
                 self.seen_image = Some((frame.capture_time, frame.color.clone()));
             }
             if self.worker.drops(frame.capture_time) {
+                // The detector is busy: no graph, but the camera's recording keeps the frame.
                 self.compute.dropped += 1;
+                if let Some(r) = &mut self.recorder
+                    && let Err(e) = r.write_frame_and_truth(&frame, true_frame(world, &frame))
+                {
+                    self.error = Some(format!("recording frame {n}: {e}"));
+                }
                 continue;
             }
             let t1 = Instant::now();
