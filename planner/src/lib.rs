@@ -2,9 +2,12 @@
 //!
 //! Planners turn an operator's instruction and the ST-OVSG into a grounded, validated plan. Today:
 //! the plan schema and its validation (`plan`), the deterministic grounded planner in its
-//! latency-aware and naive modes (`grounded`), the LVLM planner for OpenAI-compatible servers
-//! (`lvlm`) over the shared chat client (`chat`), the detection–description detector on the same
-//! client (`lvlm_detector`, perception's `Detector` trait), and the plan-similarity metric
+//! latency-aware and naive modes (`grounded`) over what it asks of a scene (`scene`: the full
+//! graph or a task subgraph answers it), the same planner fed only the task subgraph JSON
+//! (`subgraph_planner`, the CI stand-in for an LVLM, which also answers chat completions), the
+//! LVLM planner for OpenAI-compatible servers with and without the subgraph (`lvlm`) over the
+//! shared chat client (`chat`), the detection–description detector on the same client
+//! (`lvlm_detector`, perception's `Detector` trait), and the plan-similarity metric
 //! (`similarity`).
 
 pub mod chat;
