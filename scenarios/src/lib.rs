@@ -6,6 +6,7 @@
 //! pick-and-place, graph, episodes, encoders).
 
 pub mod assets;
+pub mod bag;
 pub mod bench;
 pub mod clock;
 pub mod compute;
