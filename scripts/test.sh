@@ -27,6 +27,9 @@ scripts/xarm_sdk_check.sh
 scripts/lvlm_check.sh
 # A Rerun recording of an episode read back with the rerun-sdk Python package (in .venv).
 scripts/rerun_check.sh
+# ROS 2 bags both ways with the rosbags Python package (in .venv): a bag it writes from a rendered
+# folder scores like the folder in `graph eval --bag`; a bag stovsg writes decodes message by message.
+scripts/bag_check.sh
 # The latency-robustness regression gate: the built-in `ci` suite (three planners, about 12
 # minutes on 2 cores); fails when the latency-aware or the subgraph planner drops below its
 # thresholds, the task subgraph misses the target, the naive planner rises above its ceiling, or

@@ -531,6 +531,7 @@ pub fn episode_bench(
             encoders: encoders.clone(),
             detector: Default::default(),
             rerun: None,
+            bag: None,
         });
         if !o.record.metrics.success {
             tracing::warn!(

@@ -1,12 +1,15 @@
 //! Rendering a scene: step it and write its RGB-D frames, with their ground truth, to a recording
-//! folder (what `stovsg render` does).
+//! folder, and optionally a ROS 2 bag (what `stovsg render` does).
 
 use std::path::{Path, PathBuf};
 
 use stovsg_perception::Intrinsics;
 use stovsg_perception::recording::RecordingManifest;
 use stovsg_robot_sim::SimScene;
+use stovsg_sim::recording::true_frame;
 use stovsg_sim::{RecordingWriter, Renderer, RgbdSensor, Scene, SensorNoise};
+
+use crate::bag::BagWriter;
 
 /// What to render.
 #[derive(Clone, Debug)]
@@ -23,6 +26,8 @@ pub struct RenderJob {
     pub noise: bool,
     /// Seed override (default: the scene's).
     pub seed: Option<u64>,
+    /// Also write the frames and their truth as a ROS 2 bag (MCAP) here.
+    pub bag: Option<PathBuf>,
 }
 
 /// Why a render job failed.
@@ -34,6 +39,9 @@ pub enum RenderError {
     /// The scene's robot.
     #[error(transparent)]
     Robot(#[from] stovsg_robot::ModelError),
+    /// The bag.
+    #[error(transparent)]
+    Bag(#[from] crate::bag::BagError),
 }
 
 /// Runs a render job; `progress` is called after each frame with (done, total).
@@ -57,12 +65,23 @@ pub fn run(
     let sensor = RgbdSensor::new(camera, noise, job.seed.unwrap_or(scene.seed));
     let mut renderer = Renderer::new(camera.intrinsics)?;
     let mut writer = RecordingWriter::create(&job.out, &scene.name, &sensor)?;
+    let mut bag = match &job.bag {
+        Some(p) => Some(BagWriter::for_sensor(p, &scene.name, &sensor)?),
+        None => None,
+    };
     for n in 0..job.frames {
         sim.step_until(camera.frame_time(n));
         let frame = sensor.capture(&mut renderer, &sim.world, n)?;
-        writer.write_with_truth(&frame, &sim.world)?;
+        let truth = true_frame(&sim.world, &frame);
+        if let Some(b) = &mut bag {
+            b.frame(&frame, Some(&truth))?;
+        }
+        writer.write_frame_and_truth(&frame, truth)?;
         progress(n + 1, job.frames);
     }
     tracing::info!(adapter = %renderer.adapter().name, frames = job.frames, "render done");
+    if let Some(b) = bag {
+        b.finish_with_world(&sim.world)?;
+    }
     Ok(writer.finish(&sim.world)?)
 }

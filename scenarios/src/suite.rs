@@ -499,6 +499,7 @@ fn expand(
                             .rerun_dir
                             .as_ref()
                             .map(|d| d.join(format!("{}.rrd", out.len()))),
+                        bag: None,
                     });
                 }
             }

@@ -134,6 +134,33 @@ impl BagWriter {
         })
     }
 
+    /// [`BagWriter::create`] for the recording of `sensor` (its seed, noise and depth range).
+    pub fn for_sensor(
+        path: &Path,
+        source: &str,
+        sensor: &stovsg_sim::RgbdSensor,
+    ) -> Result<Self, BagError> {
+        let c = &sensor.camera;
+        Self::create(
+            path,
+            source,
+            sensor.seed,
+            sensor.noise.enabled,
+            [c.depth_min, c.depth_max],
+        )
+    }
+
+    /// [`BagWriter::finish`] with the instances of `world`.
+    pub fn finish_with_world(self, world: &stovsg_sim::SimWorld) -> Result<(), BagError> {
+        self.finish(
+            world
+                .instances()
+                .iter()
+                .map(RecordedInstance::from)
+                .collect(),
+        )
+    }
+
     fn put(&mut self, channel: u16, stamp: u64, data: &[u8]) -> Result<(), BagError> {
         self.sequence += 1;
         self.out

@@ -1,4 +1,4 @@
-//! `stovsg graph build|eval|query`: the ST-OVSG of a recording folder.
+//! `stovsg graph build|eval|query`: the ST-OVSG of a recording folder or a ROS 2 bag.
 
 use std::path::PathBuf;
 
@@ -6,6 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Subcommand, ValueEnum};
 use stovsg_perception::eval::Accuracy;
 use stovsg_planner::LvlmConfig;
+use stovsg_scenarios::bag::Topics;
 use stovsg_scenarios::graph;
 
 use super::Globals;
@@ -20,14 +21,65 @@ pub enum DetectorKind {
     Lvlm,
 }
 
+/// Where the frames come from: a recording folder or a ROS 2 bag, and the bag's topics.
+#[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["frames", "bag"])))]
+pub struct InputOpts {
+    /// Recording folder (as `stovsg render` writes).
+    #[arg(long)]
+    frames: Option<PathBuf>,
+    /// ROS 2 bag in MCAP storage: a `.mcap` file or a rosbag2 folder.
+    #[arg(long)]
+    bag: Option<PathBuf>,
+    /// Colour topic (default: realsense-ros's /camera/camera/color/image_raw).
+    #[arg(long, requires = "bag")]
+    color_topic: Option<String>,
+    /// Colour camera-info topic (default: /camera/camera/color/camera_info).
+    #[arg(long, requires = "bag")]
+    info_topic: Option<String>,
+    /// Depth aligned to colour (default: /camera/camera/aligned_depth_to_color/image_raw).
+    #[arg(long, requires = "bag")]
+    depth_topic: Option<String>,
+    /// The camera's optical frame (default: the colour images' frame_id).
+    #[arg(long, requires = "bag")]
+    camera_frame: Option<String>,
+    /// The world frame (default: the root of the camera frame's TF tree).
+    #[arg(long, requires = "bag")]
+    world_frame: Option<String>,
+    /// Largest colour–depth stamp difference to pair them (s).
+    #[arg(long, requires = "bag", default_value_t = 0.01)]
+    sync_tolerance: f64,
+}
+
+impl InputOpts {
+    /// The input these options name.
+    pub fn input(&self) -> graph::Input {
+        match (&self.frames, &self.bag) {
+            (Some(f), _) => graph::Input::Folder(f.clone()),
+            (None, b) => {
+                let d = Topics::default();
+                let topics = Topics {
+                    color: self.color_topic.clone().unwrap_or(d.color.clone()),
+                    color_info: self.info_topic.clone().unwrap_or(d.color_info.clone()),
+                    depth: self.depth_topic.clone().unwrap_or(d.depth.clone()),
+                    camera_frame: self.camera_frame.clone(),
+                    world_frame: self.world_frame.clone(),
+                    sync_tolerance: self.sync_tolerance,
+                    ..d
+                };
+                graph::Input::Bag(b.clone().unwrap_or_default(), Box::new(topics))
+            }
+        }
+    }
+}
+
 /// The `graph` subcommands.
 #[derive(Subcommand)]
 pub enum Command {
-    /// Build the graph of a recording folder (as `stovsg render` writes) and save it as JSON.
+    /// Build the graph of a recording folder or a ROS 2 bag and save it as JSON.
     Build {
-        /// Recording folder.
-        #[arg(long)]
-        frames: PathBuf,
+        #[command(flatten)]
+        input: InputOpts,
         /// Output file.
         #[arg(long, default_value = "graph.json")]
         out: PathBuf,
@@ -38,11 +90,11 @@ pub enum Command {
         #[arg(long)]
         rerun: Option<PathBuf>,
     },
-    /// Build the graph and score it against the recording's truth.json.
+    /// Build the graph and score it against the recording's ground truth (a folder's truth.json,
+    /// a bag's /stovsg/truth).
     Eval {
-        /// Recording folder.
-        #[arg(long)]
-        frames: PathBuf,
+        #[command(flatten)]
+        input: InputOpts,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -58,12 +110,12 @@ pub enum Command {
 pub fn run(c: Command, g: &Globals) -> Result<()> {
     match c {
         Command::Build {
-            frames,
+            input,
             out,
             detector,
             rerun,
-        } => build(&frames, &out, detector, rerun.as_deref(), g),
-        Command::Eval { frames, json } => eval(&frames, json, g),
+        } => build(&input.input(), &out, detector, rerun.as_deref(), g),
+        Command::Eval { input, json } => eval(&input.input(), json, g),
         Command::Query { cmd } => {
             let s = graph::query(&cmd.graph, &cmd.command, cmd.issued_at, &g.encoders()?)?;
             outln!("{}", serde_json::to_string_pretty(&s)?);
@@ -73,7 +125,7 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
 }
 
 fn build(
-    frames: &std::path::Path,
+    input: &graph::Input,
     out: &std::path::Path,
     d: DetectorKind,
     rerun: Option<&std::path::Path>,
@@ -83,7 +135,7 @@ fn build(
         DetectorKind::Gt => None,
         DetectorKind::Lvlm => Some(LvlmConfig::from_env()?),
     };
-    let built = graph::build_logged(frames, &g.encoders()?, lvlm.as_ref(), rerun)?;
+    let built = graph::build_logged(input, &g.encoders()?, lvlm.as_ref(), rerun)?;
     std::fs::write(out, serde_json::to_string(&built)?)
         .with_context(|| format!("{}: cannot write", out.display()))?;
     outln!(
@@ -106,8 +158,8 @@ fn build(
     Ok(())
 }
 
-fn eval(frames: &std::path::Path, json: bool, g: &Globals) -> Result<()> {
-    let e = graph::eval(frames, &g.encoders()?, None)?;
+fn eval(input: &graph::Input, json: bool, g: &Globals) -> Result<()> {
+    let e = graph::eval(input, &g.encoders()?, None)?;
     if json {
         outln!("{}", serde_json::to_string(&e)?);
     } else {
@@ -131,7 +183,7 @@ fn eval(frames: &std::path::Path, json: bool, g: &Globals) -> Result<()> {
     if !e.report.scored() {
         bail!(
             "{}: nothing could be scored ({}): no accuracy to report",
-            frames.display(),
+            input.path().display(),
             e.report.node_accuracy.reason.as_deref().unwrap_or("")
         );
     }

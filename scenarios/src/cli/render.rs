@@ -40,6 +40,9 @@ pub struct Args {
     /// Seed (default: the scene's).
     #[arg(long)]
     seed: Option<u64>,
+    /// Also write the frames, camera info, TF and ground truth as a ROS 2 bag (MCAP) here.
+    #[arg(long)]
+    bag: Option<PathBuf>,
 }
 
 /// Renders the frames.
@@ -54,6 +57,7 @@ pub fn run(a: Args) -> Result<()> {
         size: a.width.zip(a.height),
         noise: matches!(a.noise, OnOff::On),
         seed: a.seed,
+        bag: a.bag.clone(),
     };
     let bar = ProgressBar::new(a.frames).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} frames {elapsed}")
@@ -68,5 +72,8 @@ pub fn run(a: Args) -> Result<()> {
         manifest.intrinsics.height,
         a.out.display()
     );
+    if let Some(b) = &a.bag {
+        outln!("wrote the ROS 2 bag {}", b.display());
+    }
     Ok(())
 }

@@ -43,6 +43,9 @@ pub struct Args {
     /// Also write a Rerun recording of the episode (`.rrd`; open it with `rerun FILE`).
     #[arg(long)]
     rerun: Option<PathBuf>,
+    /// Also write the camera's frames and their ground truth as a ROS 2 bag (MCAP).
+    #[arg(long)]
+    bag: Option<PathBuf>,
     /// Print the JSON record instead of a summary.
     #[arg(long)]
     json: bool,
@@ -92,6 +95,7 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         encoders,
         detector,
         rerun: a.rerun,
+        bag: a.bag,
     })?;
     let out = episode::run_episode(&spec);
     if let Some(cfg) = xarm {

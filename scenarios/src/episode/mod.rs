@@ -171,6 +171,8 @@ pub struct EpisodeSpec {
     pub detector: DetectorChoice,
     /// Write a Rerun recording of the episode here (`.rrd`).
     pub rerun: Option<PathBuf>,
+    /// Write the camera's frames and their truth as a ROS 2 bag (MCAP) here.
+    pub bag: Option<PathBuf>,
 }
 
 /// What an episode gives: its record (deterministic) and where the time went (not).

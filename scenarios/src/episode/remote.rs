@@ -5,6 +5,7 @@
 use std::cell::RefCell;
 use std::time::Instant;
 
+use stovsg_perception::RgbdFrame;
 use stovsg_perception::eval::TrueFrame;
 use stovsg_perception::pipeline::Pipeline;
 use stovsg_sim::recording::true_frame;
@@ -53,6 +54,8 @@ pub(super) struct Remote {
     pub(super) keep_image_until: Option<f64>,
     pub(super) seen_image: Option<(f64, Vec<u8>)>,
     pub(super) recorder: Option<RecordingWriter>,
+    /// The ROS 2 bag the camera's frames go to, when one is written.
+    pub(super) bag: Option<crate::bag::BagWriter>,
     pub(super) step_log: Option<std::io::BufWriter<std::fs::File>>,
     pub(super) logged: Vec<(String, InstanceId)>,
     pub(super) phase: &'static str,
@@ -130,11 +133,7 @@ impl Remote {
             if self.worker.drops(frame.capture_time) {
                 // The detector is busy: no graph, but the camera's recording keeps the frame.
                 self.compute.dropped += 1;
-                if let Some(r) = &mut self.recorder
-                    && let Err(e) = r.write_frame_and_truth(&frame, true_frame(world, &frame))
-                {
-                    self.error = Some(format!("recording frame {n}: {e}"));
-                }
+                self.record(&frame, true_frame(world, &frame));
                 continue;
             }
             let t1 = Instant::now();
@@ -169,11 +168,7 @@ impl Remote {
             {
                 self.error = Some(e.to_string());
             }
-            if let Some(r) = &mut self.recorder
-                && let Err(e) = r.write_frame_and_truth(&frame, truth.clone())
-            {
-                self.error = Some(format!("recording frame {n}: {e}"));
-            }
+            self.record(&frame, truth.clone());
             // The graph is scored on the objects only (the table and the arm are not detected).
             let mut truth = truth;
             truth
@@ -185,6 +180,21 @@ impl Remote {
 }
 
 impl Remote {
+    /// A frame and its truth into the episode's recording folder and bag, when they are written.
+    fn record(&mut self, frame: &RgbdFrame, truth: TrueFrame) {
+        let n = frame.index;
+        if let Some(b) = &mut self.bag
+            && let Err(e) = b.frame(frame, Some(&truth))
+        {
+            self.error = Some(format!("bag frame {n}: {e}"));
+        }
+        if let Some(r) = &mut self.recorder
+            && let Err(e) = r.write_frame_and_truth(frame, truth)
+        {
+            self.error = Some(format!("recording frame {n}: {e}"));
+        }
+    }
+
     /// One processed frame into the Rerun recording: the camera, the frame graph it made, the
     /// arm's links.
     fn log_rerun(

@@ -197,6 +197,13 @@ impl<'a> Episode<'a> {
             }
             None => (None, None),
         };
+        let bag = match &spec.bag {
+            Some(p) => Some(
+                crate::bag::BagWriter::for_sensor(p, &s.source.display().to_string(), &sensor)
+                    .map_err(|e| e.to_string())?,
+            ),
+            None => None,
+        };
         let wants_image = spec.planner.wants_image();
         let hold = HoldMonitor {
             fingers: arm.finger_ids().to_vec(),
@@ -215,6 +222,7 @@ impl<'a> Episode<'a> {
             keep_image_until: wants_image.then_some(s.anchors(down, up).issue),
             seen_image: None,
             recorder,
+            bag,
             step_log,
             logged,
             phase: "observe",
@@ -619,6 +627,9 @@ impl<'a> Episode<'a> {
         profile.perception += r.perception;
         if let Some(rec) = r.recorder.take() {
             rec.finish(world).map_err(|e| e.to_string())?;
+        }
+        if let Some(bag) = r.bag.take() {
+            bag.finish_with_world(world).map_err(|e| e.to_string())?;
         }
         if let Some(mut log) = r.step_log.take() {
             use std::io::Write;

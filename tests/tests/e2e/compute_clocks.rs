@@ -26,6 +26,7 @@ fn episode(change: impl Fn(&mut Scenario)) -> EpisodeMetrics {
         encoders: Encoders::lexical(),
         detector: Default::default(),
         rerun: None,
+        bag: None,
     });
     out.record.metrics
 }

@@ -1,5 +1,6 @@
 //! End-to-end tests across the crates, in one test binary (one link instead of one per file).
 
+mod bag_roundtrip;
 mod compute_clocks;
 mod graph_accuracy;
 mod learned_encoders;

@@ -45,6 +45,7 @@ fn run_file(p: &std::path::Path, planner: PlannerChoice) -> EpisodeMetrics {
         encoders: Encoders::lexical(),
         detector: Default::default(),
         rerun: None,
+        bag: None,
     });
     out.record.metrics
 }

@@ -18,6 +18,7 @@ fn recordings_read_back_as_captured_and_damage_is_named() {
         size: None,
         noise: true,
         seed: None,
+        bag: None,
     };
     run(&job, |_, _| {}).unwrap();
     // The same frames captured directly.

@@ -107,6 +107,7 @@ fn the_built_in_occlusion_scenario_separates_the_planners_and_repeats_byte_for_b
         encoders: encoders.clone(),
         detector: Default::default(),
         rerun: None,
+        bag: None,
     };
     let aware = run_episode(&spec(PlannerChoice::Grounded));
     let m = &aware.record.metrics;

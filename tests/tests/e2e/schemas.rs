@@ -41,6 +41,7 @@ fn episode_records_and_subgraphs_match_their_schemas() {
         encoders: enc.clone(),
         detector: Default::default(),
         rerun: None,
+        bag: None,
     });
     let record = serde_json::to_value(&out.record).unwrap();
     assert!(record["config"]["axis"].is_string() && record["metrics"]["plan"].is_object());

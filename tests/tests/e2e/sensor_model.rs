@@ -88,6 +88,7 @@ fn the_same_seed_gives_byte_identical_frames() {
         size: None,
         noise: true,
         seed: Some(seed),
+        bag: None,
     };
     run(&job("a", 5), |_, _| {}).unwrap();
     run(&job("b", 5), |_, _| {}).unwrap();
