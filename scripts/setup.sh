@@ -3,12 +3,13 @@
 # - a software graphics adapter: OpenGL through EGL on Mesa llvmpipe (libegl1 libegl-mesa0
 #   libgl1-mesa-dri) and Vulkan on Mesa lavapipe (libvulkan1 mesa-vulkan-drivers). wgpu picks Vulkan
 #   when present; on a machine with a GPU its own driver is used instead;
-# - Python 3 with venv (the model converter and the xArm SDK check run in the local .venv).
+# - Python 3 with venv (the model converter and the xArm SDK check run in the local .venv);
+# - a sans-serif font (fonts-dejavu-core) for the labels of the PNG plots.
 # The Rust toolchain is expected to be installed already (rustup).
 set -euo pipefail
 
 need=()
-for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri libvulkan1 mesa-vulkan-drivers; do
+for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri libvulkan1 mesa-vulkan-drivers fonts-dejavu-core; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 # Python 3 with venv and pip, for the local .venv of the model converter and the xArm SDK check.

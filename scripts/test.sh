@@ -30,6 +30,9 @@ scripts/rerun_check.sh
 # ROS 2 bags both ways with the rosbags Python package (in .venv): a bag it writes from a rendered
 # folder scores like the folder in `graph eval --bag`; a bag stovsg writes decodes message by message.
 scripts/bag_check.sh
+# The main job as the README gives it: scripts/run.sh writes out/report/ (summary, plots as SVG and
+# PNG, a failed and a successful episode's Rerun recording) and prints the headline.
+scripts/run_check.sh
 # The latency-robustness regression gate: the built-in `ci` suite (three planners, about 12
 # minutes on 2 cores); fails when the latency-aware or the subgraph planner drops below its
 # thresholds, the task subgraph misses the target, the naive planner rises above its ceiling, or

@@ -17,6 +17,7 @@ pub mod generator;
 pub mod graph;
 pub mod link;
 pub mod metrics;
+pub mod raster;
 pub mod render;
 pub mod rerun_log;
 pub mod scenario;

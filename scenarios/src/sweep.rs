@@ -720,8 +720,8 @@ pub fn svg_plot(s: &Summary, family: &str) -> String {
     out
 }
 
-/// Writes `episodes.jsonl` (sorted by index), `summary.md`, `summary.json`, `plots/*.svg` and
-/// `sweep.json` into `out`.
+/// Writes `episodes.jsonl` (sorted by index), `summary.md`, `summary.json`, `plots/*.svg` (and the
+/// same plots as `plots/*.png`) and `sweep.json` into `out`.
 pub fn write_outputs(
     out: &Path,
     info: &SweepInfo,
@@ -741,11 +741,12 @@ pub fn write_outputs(
     let mut families: Vec<&String> = s.families.values().flat_map(|m| m.keys()).collect();
     families.sort();
     families.dedup();
+    let raster = crate::raster::Rasteriser::new();
     for fam in families {
-        std::fs::write(
-            out.join("plots").join(format!("{fam}.svg")),
-            svg_plot(&s, fam),
-        )?;
+        let svg = svg_plot(&s, fam);
+        std::fs::write(out.join("plots").join(format!("{fam}.svg")), &svg)?;
+        let png = raster.png(&svg, 2.0).map_err(std::io::Error::other)?;
+        std::fs::write(out.join("plots").join(format!("{fam}.png")), png)?;
     }
     Ok(s)
 }

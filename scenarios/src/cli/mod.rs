@@ -28,6 +28,7 @@ mod graph;
 mod merge;
 mod plan;
 mod render;
+mod report;
 mod robot;
 mod run;
 mod serve_planner;
@@ -56,6 +57,10 @@ enum Command {
     Emulator(emulator::Args),
     /// Run a suite of episodes in parallel and write per-episode JSON lines, summaries and plots.
     Sweep(sweep::Args),
+    /// Run a sweep (by default: `smoke`, latency-aware vs naive) and write the report a user reads:
+    /// summary, per-stage tables, plots as SVG and PNG, a Rerun recording of one failed and one
+    /// successful episode, and the headline.
+    Report(report::Args),
     /// Merge the output folders of a sharded sweep into one summary.
     Merge(merge::Args),
     /// Write randomised scenario variants of a family as TOML files.
@@ -98,6 +103,7 @@ impl Cli {
             Command::Run(a) => run::run(a, g),
             Command::Emulator(a) => emulator::run(a),
             Command::Sweep(a) => sweep::run(a, g),
+            Command::Report(a) => report::run(a, g),
             Command::Merge(a) => merge::run(a),
             Command::Generate(a) => generate::run(a),
             Command::Render(a) => render::run(a),

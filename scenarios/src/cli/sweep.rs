@@ -92,20 +92,50 @@ enum Keep {
     All,
 }
 
-/// Runs the sweep and writes its outputs.
+/// A sweep that ran and wrote its outputs.
+pub struct Swept {
+    /// The suite, its episodes' specs by index.
+    pub suite: suite::Suite,
+    /// The records, sorted by index.
+    pub records: Vec<stovsg_scenarios::metrics::EpisodeRecord>,
+    /// Their summary.
+    pub summary: sweep::Summary,
+}
+
+/// Runs the sweep and writes its outputs; prints the summary and checks the gate.
 pub fn run(a: Args, g: &Globals) -> Result<()> {
+    let swept = execute(&a, g)?;
+    if a.assert && !swept.summary.gate_pass {
+        bail!(
+            "the gate of suite `{}` failed (see {})",
+            swept.suite.name,
+            a.out.join("summary.md").display()
+        );
+    }
+    Ok(())
+}
+
+impl Args {
+    /// The output folder.
+    pub fn out(&self) -> &std::path::Path {
+        &self.out
+    }
+}
+
+/// Runs the sweep of `a`, writes its outputs and prints its summary.
+pub fn execute(a: &Args, g: &Globals) -> Result<Swept> {
     let overrides = suite::Overrides {
-        planners: a.planners,
-        latencies: a.latencies,
+        planners: a.planners.clone(),
+        latencies: a.latencies.clone(),
         seeds: a.seeds,
-        detector_times: a.detector_times,
-        clock_offsets: a.clock_offsets,
+        detector_times: a.detector_times.clone(),
+        clock_offsets: a.clock_offsets.clone(),
         clock_sync: a.clock_sync.map(|s| match s {
             Sync::Ntp => stovsg_scenarios::clock::SyncMode::Ntp,
             Sync::None => stovsg_scenarios::clock::SyncMode::None,
         }),
-        clock_drifts: a.clock_drifts,
-        link_jitters: a.link_jitters,
+        clock_drifts: a.clock_drifts.clone(),
+        link_jitters: a.link_jitters.clone(),
         detector: Some(a.detector.choice()?),
         rerun_dir: a.rerun_dir.clone(),
     };
@@ -191,12 +221,9 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
             out.display()
         );
     }
-    if a.assert && !summary.gate_pass {
-        bail!(
-            "the gate of suite `{}` failed (see {})",
-            info.suite,
-            out.join("summary.md").display()
-        );
-    }
-    Ok(())
+    Ok(Swept {
+        suite,
+        records,
+        summary,
+    })
 }
