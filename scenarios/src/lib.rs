@@ -15,6 +15,7 @@ pub mod episode;
 pub mod execute;
 pub mod generator;
 pub mod graph;
+pub mod journal;
 pub mod link;
 pub mod metrics;
 pub mod raster;

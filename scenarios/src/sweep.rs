@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::episode::{EpisodeOutcome, run_episode};
+use crate::episode::{EpisodeOutcome, EpisodeSpec, run_episode};
 use crate::metrics::{EpisodeRecord, Outcome, Profile};
 use crate::suite::{Gate, Suite};
 
@@ -60,6 +60,30 @@ pub struct SweepInfo {
     pub shard: Shard,
     /// The gate.
     pub gate: Option<Gate>,
+    /// A hash of every episode's key, seed and latency: folders with different ones are not
+    /// shards (or parts) of one sweep.
+    #[serde(default)]
+    pub fingerprint: String,
+    /// The command line that ran the sweep (after the program name), for `--resume`.
+    #[serde(default)]
+    pub command: Vec<String>,
+}
+
+/// The fingerprint of a suite's episodes (see [`SweepInfo::fingerprint`]).
+pub fn fingerprint(episodes: &[EpisodeSpec]) -> String {
+    let mut h = crc32fast::Hasher::new();
+    for e in episodes {
+        h.update(
+            format!(
+                "{}|{:?}|{:?}\n",
+                crate::journal::episode_key(e),
+                e.seed,
+                e.latency
+            )
+            .as_bytes(),
+        );
+    }
+    format!("{}-{:08x}", episodes.len(), h.finalize())
 }
 
 /// Success and per-stage counts of one group.
@@ -729,11 +753,15 @@ pub fn write_outputs(
 ) -> std::io::Result<Summary> {
     std::fs::create_dir_all(out.join("plots"))?;
     records.sort_by_key(|r| r.index);
-    let mut f = std::io::BufWriter::new(std::fs::File::create(out.join("episodes.jsonl"))?);
+    // Written aside and renamed over the journal, so a kill now leaves one or the other whole.
+    let tmp = out.join("episodes.jsonl.tmp");
+    let mut f = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
     for r in records.iter() {
         writeln!(f, "{}", serde_json::to_string(r)?)?;
     }
     f.flush()?;
+    drop(f);
+    std::fs::rename(&tmp, out.join("episodes.jsonl"))?;
     let s = summarise(&info.suite, records, info.gate.as_ref());
     std::fs::write(out.join("summary.md"), markdown(&s))?;
     std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&s)?)?;
@@ -758,13 +786,24 @@ pub fn run(
     jobs: usize,
     progress: &(dyn Fn(&EpisodeOutcome) + Sync),
 ) -> Result<(Vec<EpisodeRecord>, Profile), rayon::ThreadPoolBuildError> {
+    run_except(suite, shard, jobs, &Default::default(), progress)
+}
+
+/// [`run`], leaving out the episodes whose index is in `done` (already recorded).
+pub fn run_except(
+    suite: &Suite,
+    shard: Shard,
+    jobs: usize,
+    done: &std::collections::HashSet<usize>,
+    progress: &(dyn Fn(&EpisodeOutcome) + Sync),
+) -> Result<(Vec<EpisodeRecord>, Profile), rayon::ThreadPoolBuildError> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.max(1))
         .build()?;
     let mine: Vec<_> = suite
         .episodes
         .iter()
-        .filter(|e| e.index % shard.count == shard.index)
+        .filter(|e| e.index % shard.count == shard.index && !done.contains(&e.index))
         .collect();
     let outcomes: Vec<EpisodeOutcome> = pool.install(|| {
         mine.par_iter()
@@ -814,6 +853,20 @@ pub fn read_shards(dirs: &[PathBuf]) -> Result<(SweepInfo, Vec<EpisodeRecord>), 
             file: f.clone(),
             message: e.to_string(),
         })?;
+        if let Some(first) = &info
+            && !first.fingerprint.is_empty()
+            && !i.fingerprint.is_empty()
+            && first.fingerprint != i.fingerprint
+        {
+            return Err(MergeError::Mismatch(format!(
+                "{} is a shard of another sweep of `{}`: its episodes (scenarios, planners, \
+                 seeds, latencies) differ, fingerprint {} against {}",
+                d.display(),
+                i.suite,
+                i.fingerprint,
+                first.fingerprint
+            )));
+        }
         if let Some(first) = &info
             && (first.suite != i.suite || first.total_episodes != i.total_episodes)
         {
@@ -1007,6 +1060,8 @@ mod tests {
                 total_episodes: 7,
                 shard: Shard { index: i, count: 3 },
                 gate: None,
+                fingerprint: "7-aaaa".into(),
+                command: Vec::new(),
             };
             let mut mine: Vec<EpisodeRecord> =
                 all.iter().filter(|r| r.index % 3 == i).cloned().collect();
@@ -1025,10 +1080,30 @@ mod tests {
             total_episodes: 7,
             shard: Shard::all(),
             gate: None,
+            fingerprint: "7-aaaa".into(),
+            command: Vec::new(),
         };
         write_outputs(&other, &info, &mut all.clone()).unwrap();
-        dirs.push(other);
+        dirs.push(other.clone());
         assert!(matches!(read_shards(&dirs), Err(MergeError::Mismatch(_))));
+        // So is a shard of the same suite run with other seeds (another fingerprint).
+        let reseeded = dir.path().join("reseeded");
+        let info = SweepInfo {
+            suite: "t".into(),
+            total_episodes: 7,
+            shard: Shard { index: 0, count: 3 },
+            gate: None,
+            fingerprint: "7-bbbb".into(),
+            command: Vec::new(),
+        };
+        write_outputs(&reseeded, &info, &mut Vec::new()).unwrap();
+        dirs.pop();
+        dirs.push(reseeded);
+        let e = read_shards(&dirs).unwrap_err().to_string();
+        assert!(
+            e.contains("its episodes (scenarios, planners, seeds, latencies) differ"),
+            "{e}"
+        );
         assert!(Shard::parse("3/3").is_err() && Shard::parse("1/4").is_ok());
     }
 }

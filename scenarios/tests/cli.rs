@@ -634,3 +634,137 @@ fn an_installed_binary_finds_its_built_in_assets_from_any_directory() {
     }
     assert!(!help.contains("paper"), "{help}");
 }
+
+/// A sweep killed with SIGKILL part-way and resumed gives the episodes an uninterrupted one does,
+/// byte for byte; a last line cut short is run again; another sweep's folder is refused.
+#[test]
+fn a_killed_sweep_resumes_to_the_uninterrupted_result() {
+    let dir = tempfile::tempdir().unwrap();
+    // The generator finds its scenes beside the suite's folder, as in `assets/`.
+    std::fs::create_dir(dir.path().join("scenarios")).unwrap();
+    std::os::unix::fs::symlink(root().join("assets/scenes"), dir.path().join("scenes")).unwrap();
+    let suite = dir.path().join("scenarios/suite.toml");
+    std::fs::write(
+        &suite,
+        "[suite]\nname = \"resume\"\nplanners = [\"grounded\"]\nseed = 3\n\n\
+         [[generate]]\nfamily = \"control\"\nvariants = 6\nlatencies = [0.0]\n",
+    )
+    .unwrap();
+    let sweep = |out: &Path| -> Vec<String> {
+        [
+            "--text-encoder",
+            "lexical",
+            "sweep",
+            "--suite",
+            suite.to_str().unwrap(),
+            "--jobs",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let whole = dir.path().join("whole");
+    let o = stovsg(&sweep(&whole).iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let cut = dir.path().join("cut");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_stovsg"))
+        .args(sweep(&cut))
+        .current_dir(root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let journal = cut.join("episodes.jsonl");
+    let t0 = std::time::Instant::now();
+    loop {
+        let lines = std::fs::read_to_string(&journal)
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if lines >= 2 {
+            break;
+        }
+        assert!(t0.elapsed().as_secs() < 300, "the sweep wrote no records");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the sweep ended before the kill"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let before = std::fs::read_to_string(&journal).unwrap();
+    let kept = before.lines().filter(|l| l.ends_with('}')).count();
+    assert!(
+        (2..6).contains(&kept),
+        "{kept} episodes recorded before the kill"
+    );
+    // As if the kill had cut the next record mid-write.
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&journal)
+        .unwrap();
+    use std::io::Write;
+    f.write_all(b"{\"index\":5,\"config\":{\"scen").unwrap();
+    drop(f);
+
+    let o = stovsg(&[
+        "--text-encoder",
+        "lexical",
+        "sweep",
+        "--resume",
+        cut.to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        out.contains(&format!("{kept} episodes recorded, the rest run now")),
+        "{out}"
+    );
+    let sorted = |p: &Path| {
+        let mut l: Vec<String> = std::fs::read_to_string(p.join("episodes.jsonl"))
+            .unwrap()
+            .lines()
+            .map(String::from)
+            .collect();
+        l.sort();
+        l
+    };
+    let (a, b) = (sorted(&whole), sorted(&cut));
+    assert_eq!(a.len(), 6);
+    let keys = |l: &[String]| -> Vec<String> { l.iter().map(|x| x[..20].to_string()).collect() };
+    assert_eq!(keys(&a), keys(&b), "episodes of the resumed sweep");
+    for (x, y) in a.iter().zip(&b) {
+        let at = x.bytes().zip(y.bytes()).position(|(p, q)| p != q);
+        assert!(
+            at.is_none() && x.len() == y.len(),
+            "records differ at byte {at:?}: …{}… vs …{}…",
+            &x[at.unwrap_or(0).saturating_sub(60)..(at.unwrap_or(0) + 60).min(x.len())],
+            &y[at.unwrap_or(0).saturating_sub(60)..(at.unwrap_or(0) + 60).min(y.len())]
+        );
+    }
+    assert_eq!(
+        std::fs::read(whole.join("summary.md")).unwrap(),
+        std::fs::read(cut.join("summary.md")).unwrap()
+    );
+
+    // A journal line from another suite is refused with its line number.
+    let mut text = std::fs::read_to_string(&journal).unwrap();
+    text = text.replacen("\"scenario\":\"control-3-0\"", "\"scenario\":\"other\"", 1);
+    std::fs::write(&journal, text).unwrap();
+    let o = stovsg(&[
+        "sweep",
+        "--resume",
+        cut.to_str().unwrap(),
+        "--text-encoder",
+        "lexical",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("episodes.jsonl: line 1: episode 0 is not this suite's"),
+        "{err}"
+    );
+}

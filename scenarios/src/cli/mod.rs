@@ -47,7 +47,7 @@ pub struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {
+pub(crate) enum Command {
     /// Print the text encoder's embeddings of phrases (and their cosine similarities).
     Embed(embed::Args),
     /// Run one scenario episode in closed loop and print its metrics.

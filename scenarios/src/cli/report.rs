@@ -23,6 +23,13 @@ pub struct Args {
     recordings: Option<PathBuf>,
 }
 
+impl Args {
+    /// The sweep's options alone.
+    pub fn into_sweep(self) -> sweep::Args {
+        self.sweep
+    }
+}
+
 /// The planner the latency-aware headline is about, and the one it is set against.
 const AWARE: &str = "grounded";
 const NAIVE: &str = "naive";
@@ -76,7 +83,7 @@ fn rate(s: &Cell) -> String {
 
 /// Runs the report.
 pub fn run(a: Args, g: &Globals) -> Result<()> {
-    let out = a.sweep.out().to_path_buf();
+    let out = a.sweep.out();
     let swept = sweep::execute(&a.sweep, g)?;
     let dir = a.recordings.unwrap_or_else(|| out.join("recordings"));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+use stovsg_scenarios::journal::Journal;
 use stovsg_scenarios::{suite, sweep};
 
 use super::Globals;
@@ -22,8 +23,8 @@ enum Sync {
 #[derive(clap::Args)]
 pub struct Args {
     /// A built-in suite name (`ci`, `smoke`), a suite file, or a folder of scenario files.
-    #[arg(long)]
-    suite: String,
+    #[arg(long, required_unless_present = "resume")]
+    suite: Option<String>,
     /// Planners, comma-separated (default: the suite's).
     #[arg(long, value_delimiter = ',')]
     planners: Option<Vec<String>>,
@@ -58,8 +59,12 @@ pub struct Args {
     #[arg(long)]
     shard: Option<String>,
     /// Output folder.
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required_unless_present = "resume")]
+    out: Option<PathBuf>,
+    /// Go on with the sweep whose output folder this is (killed part-way): its own command line
+    /// (from `sweep.json`) runs the episodes `episodes.jsonl` does not hold yet.
+    #[arg(long, conflicts_with_all = ["suite", "out"])]
+    resume: Option<PathBuf>,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -109,7 +114,7 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         bail!(
             "the gate of suite `{}` failed (see {})",
             swept.suite.name,
-            a.out.join("summary.md").display()
+            a.out().join("summary.md").display()
         );
     }
     Ok(())
@@ -117,13 +122,74 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
 
 impl Args {
     /// The output folder.
-    pub fn out(&self) -> &std::path::Path {
-        &self.out
+    pub fn out(&self) -> PathBuf {
+        match (&self.out, &self.resume) {
+            (Some(o), _) | (None, Some(o)) => o.clone(),
+            (None, None) => PathBuf::from("out"),
+        }
     }
 }
 
-/// Runs the sweep of `a`, writes its outputs and prints its summary.
+/// Runs the sweep of `a` (or goes on with the one `--resume` names), writes its outputs and prints
+/// its summary.
 pub fn execute(a: &Args, g: &Globals) -> Result<Swept> {
+    let Some(dir) = &a.resume else {
+        return execute_in(a, g, false);
+    };
+    let f = dir.join("sweep.json");
+    let text = std::fs::read_to_string(&f).with_context(|| {
+        format!(
+            "{}: cannot read; is {} a sweep's folder?",
+            f.display(),
+            dir.display()
+        )
+    })?;
+    let info: sweep::SweepInfo = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a sweep's info", f.display()))?;
+    if info.command.is_empty() {
+        bail!(
+            "{}: no command line recorded (a sweep from before --resume existed)",
+            f.display()
+        );
+    }
+    let cli = <super::Cli as clap::Parser>::try_parse_from(
+        std::iter::once("stovsg".to_string()).chain(info.command.iter().cloned()),
+    )
+    .with_context(|| {
+        format!(
+            "{}: its command line does not parse: {:?}",
+            f.display(),
+            info.command
+        )
+    })?;
+    let args = match cli.command {
+        super::Command::Sweep(a) => a,
+        super::Command::Report(r) => r.into_sweep(),
+        _ => bail!(
+            "{}: not a sweep's command line: {:?}",
+            f.display(),
+            info.command
+        ),
+    };
+    if args.out.as_deref() != Some(dir.as_path()) {
+        tracing::warn!(
+            "{} was written as {:?}; resuming it in place",
+            dir.display(),
+            args.out
+        );
+    }
+    let args = Args {
+        out: Some(dir.clone()),
+        resume: None,
+        ..args
+    };
+    execute_in(&args, &cli.globals, true)
+}
+
+/// Runs the sweep of `a`; with `resuming`, only the episodes its folder's journal lacks.
+fn execute_in(a: &Args, g: &Globals, resuming: bool) -> Result<Swept> {
+    let out = &a.out();
+    let suite_name = a.suite.as_deref().unwrap_or_default();
     let overrides = suite::Overrides {
         planners: a.planners.clone(),
         latencies: a.latencies.clone(),
@@ -142,7 +208,7 @@ pub fn execute(a: &Args, g: &Globals) -> Result<Swept> {
     if let Some(d) = &a.rerun_dir {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
     }
-    let mut suite = suite::load(&a.suite, &overrides, &g.encoders()?)?;
+    let mut suite = suite::load(suite_name, &overrides, &g.encoders()?)?;
     for e in &mut suite.episodes {
         if let stovsg_scenarios::episode::PlannerChoice::Lvlm(c)
         | stovsg_scenarios::episode::PlannerChoice::LvlmRaw(c) = &mut e.planner
@@ -164,10 +230,53 @@ pub fn execute(a: &Args, g: &Globals) -> Result<Swept> {
             .map(|n| n.get())
             .unwrap_or(1)
     });
+    let mut info = sweep::SweepInfo {
+        suite: suite.name.clone(),
+        total_episodes: suite.episodes.len(),
+        shard,
+        gate: suite.gate.clone(),
+        fingerprint: sweep::fingerprint(&suite.episodes),
+        command: std::env::args().skip(1).collect(),
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let journal_path = out.join("episodes.jsonl");
+    let (journal, done) = if resuming {
+        let f = out.join("sweep.json");
+        let old: sweep::SweepInfo = serde_json::from_str(&std::fs::read_to_string(&f)?)
+            .with_context(|| format!("{}: not a sweep's info", f.display()))?;
+        if old.fingerprint != info.fingerprint || old.shard != info.shard {
+            bail!(
+                "{}: the sweep recorded there ({} episodes, fingerprint {}, shard {:?}) is not \
+                 the one its command line makes now ({}, {}, {:?}): the suite or the assets changed",
+                out.display(),
+                old.total_episodes,
+                old.fingerprint,
+                old.shard,
+                info.total_episodes,
+                info.fingerprint,
+                info.shard
+            );
+        }
+        // The command that made the sweep stays its command (not `sweep --resume DIR`).
+        info.command = old.command;
+        Journal::resume(&journal_path, &suite.episodes)?
+    } else {
+        std::fs::write(out.join("sweep.json"), serde_json::to_string_pretty(&info)?)
+            .with_context(|| format!("writing {}", out.join("sweep.json").display()))?;
+        (Journal::create(&journal_path)?, Vec::new())
+    };
+    let done_set: std::collections::HashSet<usize> = done.iter().map(|r| r.index).collect();
+    if resuming {
+        outln!(
+            "resuming {}: {} episodes recorded, the rest run now",
+            out.display(),
+            done.len()
+        );
+    }
     let mine = suite
         .episodes
         .iter()
-        .filter(|e| e.index % shard.count == shard.index)
+        .filter(|e| e.index % shard.count == shard.index && !done_set.contains(&e.index))
         .count();
     let bar = ProgressBar::new(mine as u64).with_style(
         ProgressStyle::with_template(
@@ -178,7 +287,14 @@ pub fn execute(a: &Args, g: &Globals) -> Result<Swept> {
     let failures = std::sync::atomic::AtomicUsize::new(0);
     let t0 = std::time::Instant::now();
     let keep_all = a.rerun_keep == Keep::All;
-    let (mut records, profile) = sweep::run(&suite, shard, jobs, &|o| {
+    let journal_error = std::sync::Mutex::new(None);
+    let (mut records, profile) = sweep::run_except(&suite, shard, jobs, &done_set, &|o| {
+        if let Err(e) = journal.append(&o.record) {
+            journal_error
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .get_or_insert(e);
+        }
         if !o.record.metrics.success {
             let n = failures.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             bar.set_message(format!("({n} failed)"));
@@ -189,14 +305,15 @@ pub fn execute(a: &Args, g: &Globals) -> Result<Swept> {
         bar.inc(1);
     })?;
     bar.finish_and_clear();
+    if let Some(e) = journal_error
+        .into_inner()
+        .unwrap_or_else(|p| p.into_inner())
+    {
+        return Err(e.into());
+    }
+    drop(journal);
     let wall = t0.elapsed().as_secs_f64();
-    let info = sweep::SweepInfo {
-        suite: suite.name.clone(),
-        total_episodes: suite.episodes.len(),
-        shard,
-        gate: suite.gate.clone(),
-    };
-    let out = &a.out;
+    records.extend(done);
     let summary = sweep::write_outputs(out, &info, &mut records)
         .with_context(|| format!("writing {}", out.display()))?;
     let timing = serde_json::json!({
