@@ -144,6 +144,21 @@ pub struct ChatClient {
     client: reqwest::blocking::Client,
 }
 
+/// The assistant's text of a chat-completion response body: `choices[0].message.content`.
+pub fn reply_content(body: &str) -> Result<String, LvlmError> {
+    let v: serde_json::Value = serde_json::from_str(body)
+        .map_err(|e| LvlmError::Protocol(format!("{e}: {}", snippet(body))))?;
+    v["choices"][0]["message"]["content"]
+        .as_str()
+        .map(str::to_string)
+        .ok_or_else(|| {
+            LvlmError::Protocol(format!(
+                "no choices[0].message.content in {}",
+                snippet(body)
+            ))
+        })
+}
+
 /// A reply with one fenced code block around it (```json … ``` or ``` … ```) unwrapped; other
 /// text is left as it is.
 pub fn strip_code_fence(reply: &str) -> &str {
@@ -199,17 +214,7 @@ impl ChatClient {
                     let status = resp.status().as_u16();
                     let text = resp.text().unwrap_or_default();
                     if status == 200 {
-                        let v: serde_json::Value = serde_json::from_str(&text)
-                            .map_err(|e| LvlmError::Protocol(format!("{e}: {}", snippet(&text))))?;
-                        return v["choices"][0]["message"]["content"]
-                            .as_str()
-                            .map(str::to_string)
-                            .ok_or_else(|| {
-                                LvlmError::Protocol(format!(
-                                    "no choices[0].message.content in {}",
-                                    snippet(&text)
-                                ))
-                            });
+                        return reply_content(&text);
                     }
                     let err = LvlmError::Http {
                         status,

@@ -134,7 +134,7 @@ impl LvlmPlanner {
             SYSTEM_PROMPT,
             &user_text(instruction, issued_at, &graph),
             frames_png,
-            |reply| self.check(reply, instruction, &known),
+            |reply| self.check_reply(reply, instruction, &known),
         )
     }
 
@@ -178,8 +178,14 @@ impl LvlmPlanner {
         })
     }
 
-    /// Parses and validates one reply.
-    fn check(&self, reply: &str, instruction: &str, known: &[TrackId]) -> Result<Decision, String> {
+    /// Parses and validates one reply against the tracks the subgraph held (`known`): the
+    /// decision, or why the reply is rejected (what the model is told when it is asked again).
+    pub fn check_reply(
+        &self,
+        reply: &str,
+        instruction: &str,
+        known: &[TrackId],
+    ) -> Result<Decision, String> {
         // Tolerate a fenced code block around the JSON, nothing else.
         let t = crate::chat::strip_code_fence(reply);
         let r: Reply =

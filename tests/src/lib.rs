@@ -7,6 +7,7 @@ use glam::DVec3;
 use stovsg_perception::{Intrinsics, Pose};
 
 pub mod chat_server;
+pub mod mutate;
 pub mod schema;
 
 /// The repository root (the tests crate sits one level below it).

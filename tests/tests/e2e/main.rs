@@ -3,6 +3,7 @@
 mod bag_roundtrip;
 mod compute_clocks;
 mod graph_accuracy;
+mod inputs_never_panic;
 mod learned_encoders;
 mod lvlm_detector;
 mod lvlm_planner;
