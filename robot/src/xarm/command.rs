@@ -60,6 +60,8 @@ pub mod reg {
     pub const TGPIO_W16B: u8 = 127;
     /// TGPIO_R16B.
     pub const TGPIO_R16B: u8 = 128;
+    /// SET_COLLIS_SENS: collision sensitivity 0–5 (one byte).
+    pub const SET_COLLIS_SENS: u8 = 37;
     /// FEEDBACK_CHECK.
     pub const FEEDBACK_CHECK: u8 = 253;
     /// SET_FEEDBACK_TYPE.

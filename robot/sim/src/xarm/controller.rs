@@ -27,6 +27,21 @@ pub const MIN_JOINT_SPEED: f64 = 0.01;
 pub const MIN_JOINT_ACCEL: f64 = 0.1;
 /// Error code: joint limit.
 pub const ERROR_JOINT_LIMIT: u8 = 23;
+/// Error code: collision caused abnormal current (C31): the arm was blocked while moving.
+pub const ERROR_COLLISION: u8 = 31;
+/// Joint tracking error while a move runs (rad) beyond which it counts as blocked, by collision
+/// sensitivity 1–5 (0 turns the check off; the controller's default is 3). Free moves of the
+/// simulated arm lag by up to about 0.13 rad (the wrist, in a 0.5 rad/s move from home:
+/// `tracking_peak`, measured in `robot/sim/tests/integration/xarm_collision.rs`), so this only
+/// catches gross blocking early; small blocking is caught at the goal ([`SETTLE_TOLERANCE`]).
+pub const COLLISION_TRACKING: [f64; 6] = [f64::INFINITY, 0.6, 0.45, 0.3, 0.22, 0.16];
+/// Once a move's trajectory has ended and [`SETTLE_TIME`] has passed, every joint must be within
+/// this of its goal (rad, 0.5°) or the arm is blocked at it (C31), unless the check is off.
+pub const SETTLE_TOLERANCE: f64 = 0.5 * std::f64::consts::PI / 180.0;
+/// How long the error must last to count (s): contact, not a transient.
+pub const COLLISION_DWELL: f64 = 0.05;
+/// How long after its trajectory ends a move may take to settle on its goal (s).
+pub const SETTLE_TIME: f64 = 0.5;
 /// Motion commands queued at most (the SDK stalls at this count too).
 pub const MAX_QUEUE: usize = 512;
 /// Warning code: command cache full.
@@ -75,6 +90,13 @@ pub struct Controller {
     last_servo: f64,
     gripper: GripperRegs,
     feedback_mask: u8,
+    collision_sensitivity: u8,
+    /// Time the tracking error has been beyond the limit (s).
+    blocked_for: f64,
+    /// Largest joint tracking error of the moves since the last `clean_error` (rad).
+    tracking_peak: f64,
+    /// When the last queued move's trajectory ended (s), while the arm settles on its goal.
+    settling_since: Option<f64>,
 }
 
 fn limit_of(model: &RobotModel) -> Vec<JointLimit> {
@@ -137,7 +159,21 @@ impl Controller {
                 ..Default::default()
             },
             feedback_mask: 0,
+            collision_sensitivity: 3,
+            blocked_for: 0.0,
+            tracking_peak: 0.0,
+            settling_since: None,
         }
+    }
+
+    /// Largest joint tracking error (rad) of the moves since boot or the last `clean_error`.
+    pub fn tracking_peak(&self) -> f64 {
+        self.tracking_peak
+    }
+
+    /// The collision sensitivity (0 = off, 1–5).
+    pub fn collision_sensitivity(&self) -> u8 {
+        self.collision_sensitivity
     }
 
     /// State (1 moving, 2 idle, 3 paused, 4 stopped).
@@ -233,6 +269,7 @@ impl Controller {
             Command::GetError => vec![self.error, self.warn],
             Command::CleanError => {
                 self.error = 0;
+                self.tracking_peak = 0.0;
                 vec![]
             }
             Command::CleanWarning => {
@@ -318,6 +355,13 @@ impl Controller {
                 Some(d) => d,
                 None => return (self.status() | STATUS_INVALID, vec![*host]),
             },
+            Command::Other { register, params } if *register == reg::SET_COLLIS_SENS => {
+                match params.first() {
+                    Some(v) if *v <= 5 => self.collision_sensitivity = *v,
+                    _ => return (self.status() | STATUS_INVALID, vec![]),
+                }
+                vec![]
+            }
             Command::Other { register, .. } => {
                 // Answered (the SDK waits 2 s on silence), flagged as unknown.
                 tracing::debug!("emulator: register {register} is not emulated");
@@ -409,6 +453,7 @@ impl Controller {
     fn halt_motion(&mut self) {
         self.queue.clear();
         self.running = false;
+        self.settling_since = None;
         let _ = self.backend.stop();
         self.target = self.joints();
     }
@@ -494,6 +539,9 @@ impl Controller {
             Some((traj, t0)) => now - t0 > traj.duration(),
             None => true,
         };
+        if self.running && self.watch_tracking(now) {
+            return;
+        }
         if finished && self.mode == 0 && self.state != 3 {
             if let Some(m) = self.queue.pop_front() {
                 let q0 = self.joints();
@@ -512,7 +560,8 @@ impl Controller {
                 self.backend.arm.follow(&self.backend.world, traj);
                 self.target = m.goal;
                 self.running = true;
-            } else if self.running {
+                self.settling_since = None;
+            } else if self.running && self.settled(now) {
                 self.running = false;
                 if self.state == 1 {
                     self.state = 2;
@@ -528,6 +577,69 @@ impl Controller {
         while self.gripper.history.len() > window.max(1) {
             self.gripper.history.pop_front();
         }
+    }
+
+    /// Whether the finished move's arm is on its goal (or, with the check off, has had its
+    /// settling time); short of it after [`SETTLE_TIME`], the arm is blocked: C31.
+    fn settled(&mut self, now: f64) -> bool {
+        let q = self.joints();
+        let off = q
+            .iter()
+            .zip(&self.target)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let ended = *self.settling_since.get_or_insert(now);
+        if off <= SETTLE_TOLERANCE {
+            self.settling_since = None;
+            return true;
+        }
+        if now - ended < SETTLE_TIME {
+            return false;
+        }
+        self.settling_since = None;
+        if self.collision_sensitivity > 0 {
+            tracing::warn!(
+                "emulator: {off:.4} rad short of the goal {SETTLE_TIME} s after the move: C31"
+            );
+            self.error = ERROR_COLLISION;
+            self.halt();
+            return false;
+        }
+        true
+    }
+
+    /// The collision check of a running move: the joints against where the trajectory has them
+    /// now (its goal once it has ended). Blocked beyond the sensitivity's limit for
+    /// [`COLLISION_DWELL`], the arm stops with error 31 in state 4, as the controller does; true
+    /// then.
+    fn watch_tracking(&mut self, now: f64) -> bool {
+        let Some((traj, t0)) = self.backend.arm.trajectory() else {
+            return false;
+        };
+        let (want, _) = traj.sample(now - t0);
+        let q = self.joints();
+        let err = q
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        self.tracking_peak = self.tracking_peak.max(err);
+        let limit = COLLISION_TRACKING[self.collision_sensitivity.min(5) as usize];
+        if err > limit {
+            self.blocked_for += self.backend.world.timestep();
+        } else {
+            self.blocked_for = 0.0;
+        }
+        if self.blocked_for >= COLLISION_DWELL {
+            tracing::warn!(
+                "emulator: tracking error {err:.3} rad beyond {limit} rad for {COLLISION_DWELL} s: C31"
+            );
+            self.blocked_for = 0.0;
+            self.error = ERROR_COLLISION;
+            self.halt();
+            return true;
+        }
+        false
     }
 
     /// The report frame of `kind` for now.
@@ -549,6 +661,7 @@ impl Controller {
         r.brakes = bits;
         r.enabled = bits;
         r.error = self.error;
+        r.collision_sensitivity = self.collision_sensitivity;
         r.warn = self.warn;
         let (a, b, c) = self.version.firmware;
         r.firmware = format!("v{a}.{b}.{c}");
