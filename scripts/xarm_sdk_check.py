@@ -10,6 +10,7 @@ The report port is the standard 30002 (the SDK picks its report parser by that n
 """
 
 import json
+import time
 import sys
 
 from xarm.core.config.x_config import XCONF
@@ -47,6 +48,25 @@ for t in targets:
     code, angles = arm.get_servo_angle()
     err = max(abs(a - b) for a, b in zip(angles[:6], t))
     check(f"get_servo_angle after {t}", code == 0 and err <= 0.5, f"code {code}, angles {angles}, error {err:.3f} deg")
+# A move into the table: the controller stops the arm with C31 and the SDK reports it; motion
+# works again after clean_error + motion_enable + set_state(0).
+into_table = [0, 49.62, -48.8, 0, -0.81, 0]
+code = arm.set_servo_angle(angle=into_table, speed=60, mvacc=600, wait=True)
+check(f"set_servo_angle({into_table}, wait=True) into the table", code != 0, f"code {code}")
+code, (err, warn) = arm.get_err_warn_code()
+check("get_err_warn_code after the collision", code == 0 and err == 31, f"code {code}, error {err}, warning {warn}")
+check("clean_error after C31", arm.clean_error() == 0)
+check("motion_enable after C31", arm.motion_enable(enable=True) == 0)
+check("set_state(0) after C31", arm.set_state(state=0) == 0)
+# The SDK takes the error from the report stream; let a report without it arrive (UFACTORY's own
+# examples sleep after set_state too).
+time.sleep(1.0)
+free = [0, -34, -57, 0, 92, 0]
+code = arm.set_servo_angle(angle=free, speed=60, mvacc=600, wait=True)
+check(f"set_servo_angle({free}, wait=True) after clearing", code == 0, f"code {code}, error/warning {arm.get_err_warn_code()[1]}, state {arm.get_state()[1]}, angles {arm.get_servo_angle()[1]}")
+code, angles = arm.get_servo_angle()
+err = max(abs(a - b) for a, b in zip(angles[:6], free))
+check("a free move after clearing reaches its target within 0.5°", code == 0 and err <= 0.5, f"angles {angles}, error {err:.3f} deg")
 code, pose = arm.get_position()
 check("get_position", code == 0 and len(pose) == 6 and abs(pose[0]) < 1000, f"code {code}, pose {pose}")
 check("set_gripper_enable", arm.set_gripper_enable(True) == 0)

@@ -31,10 +31,11 @@ pub const ERROR_JOINT_LIMIT: u8 = 23;
 pub const ERROR_COLLISION: u8 = 31;
 /// Joint tracking error while a move runs (rad) beyond which it counts as blocked, by collision
 /// sensitivity 1–5 (0 turns the check off; the controller's default is 3). Free moves of the
-/// simulated arm lag by up to about 0.13 rad (the wrist, in a 0.5 rad/s move from home:
-/// `tracking_peak`, measured in `robot/sim/tests/integration/xarm_collision.rs`), so this only
-/// catches gross blocking early; small blocking is caught at the goal ([`SETTLE_TOLERANCE`]).
-pub const COLLISION_TRACKING: [f64; 6] = [f64::INFINITY, 0.6, 0.45, 0.3, 0.22, 0.16];
+/// simulated arm lag by up to about 0.15 rad on the wrist in a 0.5 rad/s move from home, and more
+/// in faster, longer wrist moves (`tracking_peak`, measured in
+/// `robot/sim/tests/integration/xarm_collision.rs`), so this only catches gross blocking early;
+/// blocking of any size is caught at the goal ([`SETTLE_TOLERANCE`]).
+pub const COLLISION_TRACKING: [f64; 6] = [f64::INFINITY, 1.2, 0.9, 0.6, 0.45, 0.35];
 /// Once a move's trajectory has ended and [`SETTLE_TIME`] has passed, every joint must be within
 /// this of its goal (rad, 0.5°) or the arm is blocked at it (C31), unless the check is off.
 pub const SETTLE_TOLERANCE: f64 = 0.5 * std::f64::consts::PI / 180.0;
