@@ -137,4 +137,8 @@ pub enum RobotError {
     /// The controller reported an error or the connection failed.
     #[error("controller: {0}")]
     Controller(String),
+    /// The arm was blocked and stopped by its collision detection (the xArm's C31); it moves
+    /// again once the error is cleared.
+    #[error("collision: {0}")]
+    Collision(String),
 }

@@ -111,6 +111,15 @@ pub enum XArmError {
         /// Warning code.
         warn: u8,
     },
+    /// The arm was blocked and stopped: C31, "collision caused abnormal current". Motion is
+    /// refused until the error is cleared, the motors enabled and the state set to 0.
+    #[error(
+        "xArm stopped by a collision (C31, warning {warn}): clear the error, enable, set state 0"
+    )]
+    Collision {
+        /// Warning code.
+        warn: u8,
+    },
     /// The controller refused a motion because it is not ready (state ≥ 4 or motors off).
     #[error("xArm register {register}: not ready to move (state {state})")]
     NotReady {
@@ -124,9 +133,23 @@ pub enum XArmError {
     Refused(u8),
 }
 
+impl XArmError {
+    /// The error the controller's codes stand for: [`XArmError::Collision`] for C31, else
+    /// [`XArmError::Controller`].
+    pub fn from_codes(error: u8, warn: u8) -> Self {
+        match error {
+            31 => XArmError::Collision { warn },
+            _ => XArmError::Controller { error, warn },
+        }
+    }
+}
+
 impl From<XArmError> for RobotError {
     fn from(e: XArmError) -> Self {
-        RobotError::Controller(e.to_string())
+        match e {
+            XArmError::Collision { .. } => RobotError::Collision(e.to_string()),
+            e => RobotError::Controller(e.to_string()),
+        }
     }
 }
 
@@ -429,7 +452,7 @@ impl XArmDriver {
                 e.data.first().copied().unwrap_or(0),
                 e.data.get(1).copied().unwrap_or(0),
             );
-            return Err(XArmError::Controller { error, warn });
+            return Err(XArmError::from_codes(error, warn));
         }
         if r.status & STATUS_WARNING != 0 {
             tracing::warn!("xArm: controller warning after register {register}");
@@ -474,10 +497,7 @@ impl XArmDriver {
         if let Some(r) = &slot.latest
             && r.error != 0
         {
-            return Err(XArmError::Controller {
-                error: r.error,
-                warn: r.warn,
-            });
+            return Err(XArmError::from_codes(r.error, r.warn));
         }
         Ok(())
     }

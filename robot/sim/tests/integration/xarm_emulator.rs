@@ -344,3 +344,22 @@ fn a_controller_that_stops_answering_is_a_typed_error_and_the_arm_is_told_to_sto
         "a SET_STATE (stop) after the timeout: {regs:?}"
     );
 }
+
+#[test]
+fn a_move_into_the_table_is_a_typed_collision_for_the_driver() {
+    let (em, model) = tabletop_emulator(4.0);
+    let driver = XArmDriver::connect(driver_config(&em), &model).unwrap();
+    let mut d = driver;
+    let q0 = d.current_joint_positions().unwrap();
+    // Link6 3 cm below the table top (robot ik 0.4 0 -0.03 1 0 0 0).
+    let into_table = vec![0.0, 0.866003, -0.851783, -0.000514, -0.01422, 0.000417];
+    let limits = stovsg_robot::skills::joint_limits(&model, 1.0, 10.0);
+    let traj = joint_move(&d.joint_names(), &limits, &q0, &into_table, 0.01);
+    let res = d
+        .send_joint_trajectory(traj)
+        .and_then(|m| d.wait_until_reached(m, 0.01, 20.0));
+    match res {
+        Err(RobotError::Collision(why)) => assert!(why.contains("C31"), "{why}"),
+        other => panic!("expected a collision, got {other:?}"),
+    }
+}
