@@ -250,6 +250,15 @@ impl Iterator for Messages<'_> {
     }
 }
 
+impl Plan {
+    /// The messages the frame is made of.
+    fn slots(&self) -> impl Iterator<Item = Slot> {
+        [Some(self.color), self.depth, self.ids]
+            .into_iter()
+            .flatten()
+    }
+}
+
 /// A bag opened for reading: its index, camera and ground truth.
 #[derive(Debug)]
 pub struct BagReader {
@@ -640,7 +649,7 @@ impl BagReader {
     pub fn frames(&self) -> impl Iterator<Item = Result<RgbdFrame, BagError>> + '_ {
         let mut wanted: HashMap<usize, usize> = HashMap::new();
         for p in &self.plans {
-            for s in [Some(p.color), p.depth, p.ids].into_iter().flatten() {
+            for s in p.slots() {
                 *wanted.entry(s.pos).or_default() += 1;
             }
         }
@@ -810,44 +819,38 @@ fn color_rgb(img: &Image) -> Result<Vec<u8>, (&'static str, String)> {
     Ok(out)
 }
 
+/// Each pixel's `N` bytes, in little-endian order whatever the image's byte order.
+fn words<'a, const N: usize>(
+    img: &'a Image,
+) -> Result<impl Iterator<Item = [u8; N]> + 'a, (&'static str, String)> {
+    let be = img.is_bigendian != 0;
+    Ok(rows(img, N)?.flat_map(move |row| {
+        row.chunks_exact(N).map(move |c| {
+            let mut w = [0u8; N];
+            w.copy_from_slice(c);
+            if be {
+                w.reverse();
+            }
+            w
+        })
+    }))
+}
+
 /// Metres from 16UC1/mono16 (mm) or 32FC1 (m); invalid values become 0.
 fn depth_m(img: &Image) -> Result<Vec<f32>, (&'static str, String)> {
-    let be = img.is_bigendian != 0;
-    let mut out = Vec::with_capacity(img.width as usize * img.height as usize);
     match img.encoding.as_str() {
-        "16UC1" | "mono16" => {
-            for row in rows(img, 2)? {
-                for b in row.chunks_exact(2) {
-                    let v = if be {
-                        u16::from_be_bytes([b[0], b[1]])
-                    } else {
-                        u16::from_le_bytes([b[0], b[1]])
-                    };
-                    out.push(v as f32 * 0.001);
-                }
-            }
-        }
-        "32FC1" => {
-            for row in rows(img, 4)? {
-                for b in row.chunks_exact(4) {
-                    let b = [b[0], b[1], b[2], b[3]];
-                    let v = if be {
-                        f32::from_be_bytes(b)
-                    } else {
-                        f32::from_le_bytes(b)
-                    };
-                    out.push(if v.is_finite() && v > 0.0 { v } else { 0.0 });
-                }
-            }
-        }
-        e => {
-            return Err((
-                "encoding",
-                format!("`{e}` is not a depth encoding read here (16UC1 in mm, 32FC1 in m)"),
-            ));
-        }
+        "16UC1" | "mono16" => Ok(words::<2>(img)?
+            .map(|w| u16::from_le_bytes(w) as f32 * 0.001)
+            .collect()),
+        "32FC1" => Ok(words::<4>(img)?
+            .map(f32::from_le_bytes)
+            .map(|v| if v.is_finite() && v > 0.0 { v } else { 0.0 })
+            .collect()),
+        e => Err((
+            "encoding",
+            format!("`{e}` is not a depth encoding read here (16UC1 in mm, 32FC1 in m)"),
+        )),
     }
-    Ok(out)
 }
 
 /// Instance ids from 32SC1.
@@ -855,20 +858,10 @@ fn ids_u32(img: &Image) -> Result<Vec<u32>, (&'static str, String)> {
     if img.encoding != "32SC1" {
         return Err(("encoding", format!("`{}`, expected 32SC1", img.encoding)));
     }
-    let be = img.is_bigendian != 0;
-    let mut out = Vec::with_capacity(img.width as usize * img.height as usize);
-    for row in rows(img, 4)? {
-        for b in row.chunks_exact(4) {
-            let b = [b[0], b[1], b[2], b[3]];
-            let v = if be {
-                i32::from_be_bytes(b)
-            } else {
-                i32::from_le_bytes(b)
-            };
-            out.push(u32::try_from(v).map_err(|_| ("data", format!("negative instance id {v}")))?);
-        }
-    }
-    Ok(out)
+    words::<4>(img)?
+        .map(i32::from_le_bytes)
+        .map(|v| u32::try_from(v).map_err(|_| ("data", format!("negative instance id {v}"))))
+        .collect()
 }
 
 /// Walks the message streams once, stashing the messages the frames need and handing out each
@@ -885,12 +878,7 @@ struct FrameIter<'a> {
 
 impl FrameIter<'_> {
     fn last_pos(p: &Plan) -> usize {
-        [Some(p.color), p.depth, p.ids]
-            .into_iter()
-            .flatten()
-            .map(|s| s.pos)
-            .max()
-            .unwrap_or(0)
+        p.slots().map(|s| s.pos).max().unwrap_or(0)
     }
 }
 
@@ -921,10 +909,7 @@ impl Iterator for FrameIter<'_> {
         }
         self.next += 1;
         let out = self.bag.assemble(plan, &self.stash);
-        for s in [Some(plan.color), plan.depth, plan.ids]
-            .into_iter()
-            .flatten()
-        {
+        for s in plan.slots() {
             if let Some(n) = self.wanted.get_mut(&s.pos) {
                 *n -= 1;
                 if *n == 0 {

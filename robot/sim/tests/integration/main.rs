@@ -4,3 +4,17 @@ mod sim_arm;
 mod xarm_collision;
 mod xarm_controller;
 mod xarm_emulator;
+
+/// The standard tabletop's controller, booted, motors enabled and in state 0: ready to move.
+fn ready_tabletop_controller() -> stovsg_robot_sim::xarm::controller::Controller {
+    use stovsg_robot::xarm::command::Command;
+    let scene =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/tabletop.toml");
+    let mut c = stovsg_robot_sim::xarm::controller::Controller::from_scene(&scene).unwrap();
+    c.handle(&Command::MotionEnable {
+        servo: 8,
+        enable: true,
+    });
+    c.handle(&Command::SetState(0));
+    c
+}

@@ -2,8 +2,6 @@
 //! C31 (error 31, state 4, the error bit in every answer) and motion is refused until the error is
 //! cleared, the motors enabled and the state set to 0; a free move reaches its goal as before.
 
-use std::path::Path;
-
 use stovsg_robot::xarm::command::Command;
 use stovsg_robot::xarm::wire::STATUS_ERROR;
 use stovsg_robot_sim::xarm::controller::{
@@ -11,14 +9,7 @@ use stovsg_robot_sim::xarm::controller::{
 };
 
 fn booted() -> Controller {
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/tabletop.toml");
-    let mut c = Controller::from_scene(&scene).unwrap();
-    c.handle(&Command::MotionEnable {
-        servo: 8,
-        enable: true,
-    });
-    c.handle(&Command::SetState(0));
-    c
+    crate::ready_tabletop_controller()
 }
 
 fn move_to(c: &mut Controller, q: [f32; 6]) -> u8 {

@@ -84,16 +84,7 @@ fn the_emulated_controller_answers_a_recorded_sdk_session_like_the_capture() {
 
 fn shared_controller() -> &'static std::sync::Mutex<Controller> {
     static C: std::sync::OnceLock<std::sync::Mutex<Controller>> = std::sync::OnceLock::new();
-    C.get_or_init(|| {
-        let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/tabletop.toml");
-        let mut c = Controller::from_scene(&scene).unwrap();
-        c.handle(&Command::MotionEnable {
-            servo: 8,
-            enable: true,
-        });
-        c.handle(&Command::SetState(0));
-        std::sync::Mutex::new(c)
-    })
+    C.get_or_init(|| std::sync::Mutex::new(crate::ready_tabletop_controller()))
 }
 
 proptest! {
