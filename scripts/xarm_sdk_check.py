@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """UFACTORY's official xArm Python SDK (xarm-python-sdk from PyPI) driving `stovsg emulator`:
 connect, clean errors and warnings, enable, set mode and state, several joint moves with
-wait=True whose read-back angles must match within 0.5 degrees, a TCP pose read, and the gripper
-enabled, opened and closed with waits. Exits non-zero, naming the step, on any failure.
+wait=True whose read-back angles must match within 0.5 degrees, a TCP pose read, a move into the
+table that stops with C31 until cleared, the gripper enabled, opened and closed with waits, and
+closed on a soda can it cannot close over (it reports where its fingers stopped). Exits non-zero,
+naming the step, on any failure.
 
 usage: xarm_sdk_check.py HOST COMMAND_PORT
 The SDK hard-codes the command port 502; this script overrides that constant before connecting.
@@ -36,6 +38,27 @@ check("clean_warn", arm.clean_warn() == 0)
 check("motion_enable", arm.motion_enable(enable=True) == 0)
 check("set_mode(0)", arm.set_mode(0) == 0)
 check("set_state(0)", arm.set_state(state=0) == 0)
+check("set_gripper_enable", arm.set_gripper_enable(True) == 0)
+check("set_gripper_mode(0)", arm.set_gripper_mode(0) == 0)
+# First, while the scene is as the file has it, the gripper closing on an object it cannot close
+# over: the tabletop's soda can (6.6 cm across, at x 0.30, y 0.10), taken from above. The gripper stops on the can and reports where it stopped,
+# about 6.6 cm of its 8.5 cm stroke (850 pulses), not the 0 it was told.
+above_can = [18.43, -32.52, -37.10, 0, 69.61, 18.43]
+at_can = [18.43, -18.91, -21.71, 0, 40.62, 18.43]
+check("set_gripper_position(850, wait=True) before the can", arm.set_gripper_position(850, wait=True) == 0)
+for name, t in [("above the can", above_can), ("around the can", at_can)]:
+    code = arm.set_servo_angle(angle=t, speed=30, mvacc=300, wait=True)
+    check(f"set_servo_angle({t}, wait=True) {name}", code == 0, f"code {code}, error/warning {arm.get_err_warn_code()[1]}")
+code = arm.set_gripper_position(0, wait=True)
+check("set_gripper_position(0, wait=True) on the can", code == 0, f"code {code}")
+code, p = arm.get_gripper_position()
+expected = 0.066 / 0.085 * 850
+check("get_gripper_position on the can reports where the fingers stopped", code == 0 and abs(p - expected) <= 50, f"code {code}, position {p}, expected about {expected:.0f}")
+code, (err, warn) = arm.get_err_warn_code()
+check("no error after closing on the can", code == 0 and err == 0, f"code {code}, error {err}, warning {warn}")
+check("set_gripper_position(850, wait=True) off the can", arm.set_gripper_position(850, wait=True) == 0)
+code = arm.set_servo_angle(angle=above_can, speed=30, mvacc=300, wait=True)
+check("set_servo_angle back above the can", code == 0, f"code {code}")
 targets = [
     [10, -10, -20, 0, 30, 0],
     [0, -30, -40, 0, 60, 0],
@@ -69,8 +92,6 @@ err = max(abs(a - b) for a, b in zip(angles[:6], free))
 check("a free move after clearing reaches its target within 0.5°", code == 0 and err <= 0.5, f"angles {angles}, error {err:.3f} deg")
 code, pose = arm.get_position()
 check("get_position", code == 0 and len(pose) == 6 and abs(pose[0]) < 1000, f"code {code}, pose {pose}")
-check("set_gripper_enable", arm.set_gripper_enable(True) == 0)
-check("set_gripper_mode(0)", arm.set_gripper_mode(0) == 0)
 code = arm.set_gripper_position(850, wait=True)
 check("set_gripper_position(850, wait=True)", code == 0, f"code {code}")
 code, p = arm.get_gripper_position()

@@ -2,7 +2,9 @@
 # The official UFACTORY Python SDK against `stovsg emulator` (run by scripts/test.sh): installs
 # xarm-python-sdk 1.18.4 from PyPI into the local venv .venv, starts the emulator on loopback
 # (command port 15502, the SDK's standard report port 30002) in front of the tabletop scene, runs
-# scripts/xarm_sdk_check.py, and stops the emulator.
+# scripts/xarm_sdk_check.py, and stops the emulator. Then the 30 s soak: the driver and the SDK
+# take turns to connect, move and disconnect against one emulator, and memory, threads and file
+# descriptors must stay flat (`stovsg bench soak --assert`; the 5-minute figure is in BENCHMARKS).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=.venv
@@ -22,3 +24,6 @@ for _ in $(seq 50); do
   sleep 0.1
 done
 timeout 240 "$venv/bin/python" scripts/xarm_sdk_check.py 127.0.0.1 "$port"
+kill $emu 2>/dev/null || true
+wait $emu 2>/dev/null || true
+./target/release/stovsg bench soak --seconds "${XARM_SOAK_SECONDS:-30}" --python "$venv/bin/python" --assert

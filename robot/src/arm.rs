@@ -48,4 +48,11 @@ pub trait Arm {
 
     /// Stops motion now: the arm holds where it is.
     fn stop(&mut self) -> Result<(), RobotError>;
+
+    /// Clears a latched fault (a collision stop, [`RobotError::Collision`]) so the arm moves
+    /// again: on the xArm, `clean_error`, enable and state 0. Arms that latch no faults (the
+    /// simulated one stops and is ready at once) do nothing.
+    fn clear_fault(&mut self) -> Result<(), RobotError> {
+        Ok(())
+    }
 }

@@ -77,6 +77,10 @@ impl<R: Arm> Arm for Limited<R> {
     fn stop(&mut self) -> Result<(), RobotError> {
         self.inner.stop()
     }
+
+    fn clear_fault(&mut self) -> Result<(), RobotError> {
+        self.inner.clear_fault()
+    }
 }
 
 impl<R: Gripper> Gripper for Limited<R> {

@@ -15,7 +15,7 @@ use crate::kinematics::{Isometry, Kinematics};
 use crate::limited::Limited;
 use crate::limits::JointLimit;
 use crate::model::RobotModel;
-use crate::trajectory::{joint_move, timed_path};
+use crate::trajectory::{JointTrajectory, joint_move, timed_path};
 
 /// Settings of the skills.
 #[derive(Clone, Debug, PartialEq)]
@@ -130,6 +130,14 @@ pub enum SkillError {
         /// The skill that noticed.
         during: &'static str,
     },
+    /// The arm was blocked during a move and stopped (the xArm's C31).
+    #[error("collision during {what}: {detail}")]
+    Collision {
+        /// Which move.
+        what: &'static str,
+        /// What the arm reported.
+        detail: String,
+    },
     /// Nothing is held, but the skill needs an object.
     #[error("{0} needs a grasped object")]
     NotHolding(&'static str),
@@ -240,6 +248,19 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         duration * 1.5 + 1.0
     }
 
+    /// Sends `traj` and waits for it; a blocked arm is [`SkillError::Collision`] naming `what`.
+    fn follow(&mut self, what: &'static str, traj: JointTrajectory) -> Result<(), SkillError> {
+        let timeout = self.timeout(traj.duration());
+        let motion = self.backend.send_joint_trajectory(traj)?;
+        match self
+            .backend
+            .wait_until_reached(motion, self.config.tolerance, timeout)
+        {
+            Err(RobotError::Collision(detail)) => Err(SkillError::Collision { what, detail }),
+            r => Ok(r?),
+        }
+    }
+
     /// A joint-space move of the tool to `p` (slower while carrying).
     fn move_to(
         &mut self,
@@ -262,11 +283,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             self.limits.clone()
         };
         let traj = joint_move(&self.names, &limits, &q0, &q1, 0.01);
-        let d = traj.duration();
-        let motion = self.backend.send_joint_trajectory(traj)?;
-        self.backend
-            .wait_until_reached(motion, self.config.tolerance, self.timeout(d))?;
-        Ok(())
+        self.follow(what, traj)
     }
 
     /// A straight-line move of the tool from where it is to `p`.
@@ -298,11 +315,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             self.config.cartesian_speed,
             self.config.cartesian_accel,
         );
-        let d = traj.duration();
-        let motion = self.backend.send_joint_trajectory(traj)?;
-        self.backend
-            .wait_until_reached(motion, self.config.tolerance, self.timeout(d))?;
-        Ok(())
+        self.follow(what, traj)
     }
 
     fn tool_position(&mut self) -> Result<na::Vector3<f64>, SkillError> {
@@ -471,12 +484,24 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         self.check_holding("transport")
     }
 
-    /// Lowers the held object straight down until its bottom is at `destination`'s height.
+    /// Lowers the held object straight down until its bottom is at `destination`'s height, or
+    /// until it touches down first: a guarded move. The object's bottom can be lower than the
+    /// grasp estimated (a size misjudged, a slip in the fingers), and then the descent presses it
+    /// into the surface until the arm's collision detection stops the arm; that stop is the
+    /// contact, so the fault is cleared ([`Arm::clear_fault`]) and the object is placed where it
+    /// stands. A stop on any other move is a failure.
     pub fn place(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
         let held = self.held.ok_or(SkillError::NotHolding("place"))?;
         let z = destination[2] + held.tcp_above_bottom + self.config.place_clearance;
-        self.line_to("place", [destination[0], destination[1], z])?;
-        self.placed_top = Some(z);
+        match self.line_to("place", [destination[0], destination[1], z]) {
+            Ok(()) => self.placed_top = Some(z),
+            Err(SkillError::Collision { detail, .. }) => {
+                tracing::debug!("place: touched down early ({detail})");
+                self.backend.clear_fault()?;
+                self.placed_top = Some(self.tool_position()?.z);
+            }
+            Err(e) => return Err(e),
+        }
         Ok(())
     }
 
@@ -504,11 +529,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         self.rise_to(tcp_for_tips(&self.config, self.config.travel_height))?;
         let q0 = self.backend.current_joint_positions()?;
         let traj = joint_move(&self.names, &self.limits, &q0, &self.config.home, 0.01);
-        let d = traj.duration();
-        let motion = self.backend.send_joint_trajectory(traj)?;
-        self.backend
-            .wait_until_reached(motion, self.config.tolerance, self.timeout(d))?;
-        Ok(())
+        self.follow("home", traj)
     }
 
     /// The whole sequence: approach, descend, grasp, lift, transport, place, release, retreat.

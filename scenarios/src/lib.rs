@@ -23,5 +23,6 @@ pub mod render;
 pub mod rerun_log;
 pub mod scenario;
 pub mod serve;
+pub mod soak;
 pub mod suite;
 pub mod sweep;

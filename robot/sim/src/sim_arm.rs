@@ -20,6 +20,10 @@ use stovsg_robot::kinematics::Kinematics;
 use stovsg_robot::model::{RobotModel, to_pose};
 use stovsg_robot::trajectory::JointTrajectory;
 
+/// Joint errors (rad) below which the servo's integral action works: the sag of a loaded joint
+/// (up to about 0.008 rad), not the error of a blocked or lagging one.
+pub const INTEGRAL_BAND: f64 = 0.012;
+
 /// Motor gains of the simulated arm.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArmGains {
@@ -33,6 +37,14 @@ pub struct ArmGains {
     pub finger_damping: f32,
     /// Finger closing/opening speed of the commanded position (m/s).
     pub finger_speed: f64,
+    /// Integral gain of the arm joints' servo (1/s) while the arm holds a position: an offset
+    /// added to the motor target grows by `integral × error × dt`, so a joint under a steady
+    /// load (gravity, a held object) settles on its target as a servo with integral action
+    /// does, instead of sagging by load / stiffness (up to about 0.008 rad here). The offset is
+    /// frozen while a trajectory runs (no wind-up on tracking lag) and kept across moves.
+    pub integral: f64,
+    /// Bound on the integral offset of each joint (rad).
+    pub integral_limit: f64,
 }
 
 impl Default for ArmGains {
@@ -43,6 +55,8 @@ impl Default for ArmGains {
             finger_stiffness: 4000.0,
             finger_damping: 60.0,
             finger_speed: 0.08,
+            integral: 10.0,
+            integral_limit: 0.03,
         }
     }
 }
@@ -63,6 +77,8 @@ pub struct SimArm {
     links: Vec<(String, InstanceId)>,
     trajectory: Option<(JointTrajectory, f64)>,
     hold: Vec<f64>,
+    /// The servo's integral offsets (rad), one per arm joint.
+    offsets: Vec<f64>,
     finger_goal: f64,
     finger_command: f64,
     finger_force: f32,
@@ -471,6 +487,7 @@ impl SimArm {
             links,
             trajectory: None,
             hold: q0.to_vec(),
+            offsets: vec![0.0; q0.len()],
             finger_goal: finger_max,
             finger_command: finger_max,
             finger_force: 40.0,
@@ -594,10 +611,18 @@ impl SimArm {
         self.trajectory.as_ref()
     }
 
-    /// Holds the current joint positions.
+    /// The joint positions the arm holds once its trajectory has ended (its goal) or it was
+    /// stopped (where it stopped) (rad).
+    pub fn hold_target(&self) -> &[f64] {
+        &self.hold
+    }
+
+    /// Holds the current joint positions (and forgets the servo's integral offsets, which
+    /// belonged to the held position before).
     pub fn stop(&mut self, world: &SimWorld) {
         self.trajectory = None;
         self.hold = self.joint_positions(world);
+        self.offsets.iter_mut().for_each(|o| *o = 0.0);
     }
 
     /// Commands an opening `width` (m, clamped to the stroke) with at most `force` newtons per finger.
@@ -648,14 +673,32 @@ impl SimArm {
                 }
                 r
             }
-            None => (self.hold.clone(), vec![0.0; self.hold.len()]),
+            None => {
+                // Holding: integral action on the error from the held position.
+                let q = self.joint_positions(world);
+                let (ki, lim) = (self.gains.integral, self.gains.integral_limit);
+                for ((o, want), now) in self.offsets.iter_mut().zip(&self.hold).zip(&q) {
+                    // Only on sag-sized errors: a larger one is a blocked or still-moving joint,
+                    // and integrating it would wind up the push.
+                    let e = want - now;
+                    if e.abs() < INTEGRAL_BAND {
+                        *o = (*o + ki * e * dt).clamp(-lim, lim);
+                    }
+                }
+                (self.hold.clone(), vec![0.0; self.hold.len()])
+            }
         };
         // The finger command moves towards the goal at the finger speed.
         let step = self.gains.finger_speed * dt;
         self.finger_command += (self.finger_goal - self.finger_command).clamp(-step, step);
         let g = self.gains;
         let phys = world.physics_mut();
-        for (h, (p, v)) in self.joints.iter().zip(pos.iter().zip(&vel)) {
+        for ((h, (p, v)), o) in self
+            .joints
+            .iter()
+            .zip(pos.iter().zip(&vel))
+            .zip(&self.offsets)
+        {
             if let Some(l) = phys
                 .multibody_joints
                 .get_mut(*h)
@@ -663,7 +706,7 @@ impl SimArm {
             {
                 l.joint.data.set_motor(
                     JointAxis::AngX,
-                    *p as f32,
+                    (p + o) as f32,
                     *v as f32,
                     g.stiffness,
                     g.damping,

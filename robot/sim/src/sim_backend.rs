@@ -9,6 +9,7 @@ use std::collections::VecDeque;
 
 use stovsg_sim::{InstanceId, SimWorld};
 
+use crate::blocked::{BlockedMotion, Settle};
 use crate::sim_arm::SimArm;
 use stovsg_robot::arm::{Arm, Motion};
 use stovsg_robot::error::RobotError;
@@ -21,61 +22,85 @@ pub struct SimBackend {
     pub world: SimWorld,
     /// The arm.
     pub arm: SimArm,
+    /// Collision sensitivity of the blocked-motion check of every wait (0 = off, 1–5; default
+    /// 3, the xArm controller's).
+    pub collision_sensitivity: u8,
     tracking_error: f64,
 }
 
-/// Waiting for the trajectory in progress to end within a tolerance of its goal.
+/// Waiting for the trajectory in progress to end within a tolerance of its goal, watching it for
+/// blocked motion as the xArm controller does ([`BlockedMotion`]): a blocked arm ends the wait
+/// with [`RobotError::Collision`] (and [`SimBackend::check_joints`] stops it there).
 #[derive(Clone, Debug)]
 pub struct JointWait {
     tolerance: f64,
     timeout: f64,
     start: f64,
+    blocked: BlockedMotion,
+    /// When the wait first saw the arm without a trajectory (s).
+    ended: Option<f64>,
     /// Largest joint error (rad) from the commanded trajectory so far.
     pub tracking_error: f64,
 }
 
 impl JointWait {
-    /// Starts waiting now (`timeout` seconds of simulated time).
-    pub fn new(world: &SimWorld, tolerance: f64, timeout: f64) -> Self {
+    /// Starts waiting now (`timeout` seconds of simulated time), with the collision check at
+    /// `sensitivity` (0 = off, 1–5, the controller's default 3).
+    pub fn new(world: &SimWorld, tolerance: f64, timeout: f64, sensitivity: u8) -> Self {
         Self {
             tolerance,
             timeout,
             start: world.time(),
+            blocked: BlockedMotion::new(sensitivity),
+            ended: None,
             tracking_error: 0.0,
         }
     }
 
-    /// Checks the condition before the next step: `Some` when the wait is over (reached, or timed
-    /// out), `None` to step on.
+    /// Checks the condition before the next step: `Some` when the wait is over (reached, blocked
+    /// or timed out), `None` to step on.
     pub fn check(&mut self, arm: &SimArm, world: &SimWorld) -> Option<Result<(), RobotError>> {
-        if let Some((traj, t0)) = arm.trajectory() {
-            let (want, _) = traj.sample(world.time() - t0);
-            self.tracking_error = self.tracking_error.max(joint_error(arm, world, &want));
-        }
-        let done = match arm.trajectory() {
+        let now = world.time();
+        let q = arm.joint_positions(world);
+        let (goal, since_end) = match arm.trajectory() {
             Some((traj, t0)) => {
-                let goal = traj.goal().unwrap_or(&[]).to_vec();
-                (world.time() - t0 > traj.duration()).then_some(goal)
+                let (want, _) = traj.sample(now - t0);
+                let err = max_error(&q, &want);
+                self.tracking_error = self.tracking_error.max(err);
+                if let Some(why) = self.blocked.track(err, world.timestep()) {
+                    return Some(Err(RobotError::Collision(why)));
+                }
+                return self.timed_out(now, max_error(&q, traj.goal().unwrap_or(&[])));
             }
-            None => Some(arm.joint_positions(world)),
+            // The trajectory has ended (the arm holds its goal) or the arm was stopped (it holds
+            // where it stopped).
+            None => {
+                let ended = *self.ended.get_or_insert(now);
+                (arm.hold_target().to_vec(), now - ended)
+            }
         };
-        let goal = done.unwrap_or_default();
-        let err = if goal.is_empty() {
+        let off = if goal.is_empty() {
             f64::INFINITY
         } else {
-            joint_error(arm, world, &goal)
+            max_error(&q, &goal)
         };
-        if err <= self.tolerance {
+        if off <= self.tolerance {
             return Some(Ok(()));
         }
-        if world.time() - self.start > self.timeout {
-            return Some(Err(RobotError::Timeout {
+        if let Settle::Blocked(why) = self.blocked.settle(off, since_end) {
+            return Some(Err(RobotError::Collision(why)));
+        }
+        self.timed_out(now, off)
+    }
+
+    fn timed_out(&self, now: f64, error: f64) -> Option<Result<(), RobotError>> {
+        (now - self.start > self.timeout).then(|| {
+            Err(RobotError::Timeout {
                 what: "joint trajectory".into(),
                 timeout: self.timeout,
-                error: err,
-            }));
-        }
-        None
+                error,
+            })
+        })
     }
 }
 
@@ -133,10 +158,10 @@ impl FingerWait {
     }
 }
 
-fn joint_error(arm: &SimArm, world: &SimWorld, goal: &[f64]) -> f64 {
-    arm.joint_positions(world)
-        .iter()
-        .zip(goal)
+/// The largest difference between two joint vectors (rad).
+pub fn max_error(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max)
 }
@@ -157,6 +182,7 @@ impl SimBackend {
         Self {
             world,
             arm,
+            collision_sensitivity: crate::blocked::DEFAULT_SENSITIVITY,
             tracking_error: 0.0,
         }
     }
@@ -172,6 +198,22 @@ impl SimBackend {
         while self.world.time() + 0.5 * self.world.timestep() < end {
             self.step();
         }
+    }
+
+    /// A wait for the trajectory in progress, with this backend's collision sensitivity.
+    pub fn joint_wait(&self, tolerance: f64, timeout: f64) -> JointWait {
+        JointWait::new(&self.world, tolerance, timeout, self.collision_sensitivity)
+    }
+
+    /// Checks `wait` before the next step (`None` to step on); a blocked arm is stopped where it
+    /// is, as the controller stops it.
+    pub fn check_joints(&mut self, wait: &mut JointWait) -> Option<Result<(), RobotError>> {
+        let r = wait.check(&self.arm, &self.world)?;
+        if matches!(r, Err(RobotError::Collision(_))) {
+            self.arm.stop(&self.world);
+        }
+        self.tracking_error = wait.tracking_error;
+        Some(r)
     }
 
     /// Largest joint error (rad) from the commanded trajectory during the last wait.
@@ -212,15 +254,13 @@ impl Arm for SimBackend {
         tolerance: f64,
         timeout: f64,
     ) -> Result<(), RobotError> {
-        let mut w = JointWait::new(&self.world, tolerance, timeout);
-        let result = loop {
-            if let Some(r) = w.check(&self.arm, &self.world) {
-                break r;
+        let mut w = self.joint_wait(tolerance, timeout);
+        loop {
+            if let Some(r) = self.check_joints(&mut w) {
+                return r;
             }
             self.step();
-        };
-        self.tracking_error = w.tracking_error;
-        result
+        }
     }
 
     fn stop(&mut self) -> Result<(), RobotError> {

@@ -203,6 +203,44 @@ fn connect(host: &str, port: u16, timeout: Duration) -> Result<TcpStream, XArmEr
     Err(conn(&what, last))
 }
 
+/// Connects to the command port afresh and sends SET_STATE(4) (stop), waiting for its answer: how
+/// the driver stops the arm when its own connection is lost or stalled.
+fn stop_over_new_connection(cfg: &DriverConfig, protocol: u16) -> Result<(), XArmError> {
+    let mut s = connect(&cfg.host, cfg.port, cfg.timeout)?;
+    let _ = s.set_nodelay(true);
+    s.set_read_timeout(Some(cfg.timeout))
+        .map_err(|e| conn("configure the socket", e))?;
+    let stop = Command::SetState(4);
+    let mut body = vec![stop.register()];
+    body.extend(stop.params());
+    let frame = RawFrame {
+        transaction: 1,
+        protocol,
+        body,
+    };
+    s.write_all(&frame.encode())
+        .map_err(|e| conn("send the stop", e))?;
+    let mut reader = FrameReader::new();
+    let mut buf = [0u8; 256];
+    let deadline = Instant::now() + cfg.timeout;
+    while Instant::now() < deadline {
+        match s.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => reader.push(&buf[..n]),
+            Err(e) => return Err(conn("wait for the stop's answer", e)),
+        }
+        while let Ok(Some(f)) = reader.next_frame() {
+            if f.transaction == 1 && f.register() == reg::SET_STATE {
+                return Ok(());
+            }
+        }
+    }
+    Err(XArmError::Timeout {
+        register: reg::SET_STATE,
+        timeout: cfg.timeout,
+    })
+}
+
 /// Reads report frames into `slot` until told to stop or the stream fails.
 fn read_reports(mut s: TcpStream, slot: Arc<Mutex<ReportSlot>>, stop: Arc<AtomicBool>) {
     let _ = s.set_read_timeout(Some(Duration::from_millis(200)));
@@ -470,6 +508,20 @@ impl XArmDriver {
         Ok(r)
     }
 
+    /// Sends a request without waiting for its answer (a late answer is skipped by its
+    /// transaction id); errors are ignored.
+    fn send_only(&mut self, cmd: &Command) {
+        self.transaction = self.transaction.wrapping_add(1).max(1);
+        let mut body = vec![cmd.register()];
+        body.extend(cmd.params());
+        let frame = RawFrame {
+            transaction: self.transaction,
+            protocol: self.protocol,
+            body,
+        };
+        let _ = self.stream.write_all(&frame.encode());
+    }
+
     /// Stops the arm (state 4, queue dropped) and makes it ready to take commands again.
     fn halt(&mut self) -> Result<(), XArmError> {
         self.call(&Command::SetState(4))?;
@@ -479,12 +531,27 @@ impl XArmDriver {
         Ok(())
     }
 
-    /// Stops the arm when it can, and returns `e`.
+    /// Stops the arm when it can, and returns `e`: over the command connection, or, when that
+    /// is lost or does not answer, over a fresh one (a controller keeps running the moves of a
+    /// client that went away).
     fn stop_on(&mut self, e: XArmError) -> RobotError {
-        if !matches!(e, XArmError::Connection { .. })
-            && let Err(stop) = self.halt()
-        {
-            tracing::error!("xArm: stopping after `{e}` failed: {stop}");
+        let stopped = match e {
+            XArmError::Connection { .. } => Err(e.clone()),
+            XArmError::Timeout { .. } => {
+                // The answer may never come: send the stop without waiting for it, then make
+                // sure over a new connection.
+                self.send_only(&Command::SetState(4));
+                Err(e.clone())
+            }
+            _ => self.halt(),
+        };
+        if let Err(why) = stopped {
+            self.goal = None;
+            self.servo = None;
+            match stop_over_new_connection(&self.cfg, self.protocol) {
+                Ok(()) => tracing::warn!("xArm: `{why}`; stopped the arm over a new connection"),
+                Err(stop) => tracing::error!("xArm: stopping after `{e}` failed: {stop}"),
+            }
         }
         e.into()
     }
@@ -502,8 +569,10 @@ impl XArmDriver {
         Ok(())
     }
 
+    /// The joint positions (rad). A read, so it answers while a fault stands: the controller
+    /// sends valid data with the error bit set, and the fault is the business of motion.
     fn joints(&mut self) -> Result<Vec<f64>, XArmError> {
-        let r = self.checked(&Command::GetJointPos(None))?;
+        let r = self.call(&Command::GetJointPos(None))?;
         let q = f32s(&r.data);
         if q.len() < self.names.len() {
             return Err(XArmError::Protocol {
@@ -759,6 +828,24 @@ impl Arm for XArmDriver {
 
     fn stop(&mut self) -> Result<(), RobotError> {
         self.halt().map_err(RobotError::from)
+    }
+
+    fn clear_fault(&mut self) -> Result<(), RobotError> {
+        self.goal = None;
+        self.ready().map_err(RobotError::from)?;
+        // The report stream still carries the old error until the controller's next frame: wait
+        // for two more, so one was produced wholly after the clear.
+        let seen = self.report_frames();
+        let start = Instant::now();
+        while self.report_frames() < seen + 2 {
+            if start.elapsed() > Duration::from_secs(2) {
+                return Err(RobotError::Controller(
+                    "no report frame within 2 s of clearing the fault".into(),
+                ));
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        self.report_error().map_err(RobotError::from)
     }
 }
 

@@ -26,6 +26,33 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The xArm soak: our driver and (given a Python with xarm-python-sdk) UFACTORY's SDK take
+    /// turns to connect, move and disconnect against one emulator; this process's memory,
+    /// threads and file descriptors are printed as it goes.
+    Soak {
+        /// How long to loop (s).
+        #[arg(long, default_value_t = 300.0)]
+        seconds: f64,
+        /// A Python with xarm-python-sdk (e.g. `.venv/bin/python`); without it, the driver alone.
+        #[arg(long)]
+        python: Option<PathBuf>,
+        /// The SDK client script.
+        #[arg(long, default_value = "scripts/xarm_soak_client.py")]
+        sdk_client: PathBuf,
+        /// Emulator time scale.
+        #[arg(long, default_value_t = 4.0)]
+        time_scale: f64,
+        /// Exit non-zero unless flat: threads and descriptors back at the baseline, resident
+        /// memory within `--rss-slack` MiB over the second half, no cycle failed.
+        #[arg(long)]
+        assert: bool,
+        /// Resident-memory growth allowed over the second half with `--assert` (MiB).
+        #[arg(long, default_value_t = 4.0)]
+        rss_slack: f64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Text encoders: open-vocabulary query ranks over the object library and time per label;
     /// image encoders: time per mask.
     Encoders {
@@ -171,6 +198,23 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
             time_scale,
             json,
         } => xarm(trials, time_scale, json),
+        Command::Soak {
+            seconds,
+            python,
+            sdk_client,
+            time_scale,
+            assert,
+            rss_slack,
+            json,
+        } => {
+            let cfg = stovsg_scenarios::soak::SoakConfig {
+                seconds,
+                python,
+                sdk_client,
+                time_scale,
+            };
+            soak(&cfg, assert.then_some(rss_slack), json)
+        }
         Command::Encoders { scene, json } => encoders(or_builtin(scene, TABLETOP)?, json, g),
         Command::Graph { scene, json } => {
             let b = bench::graph_bench(&or_builtin(scene, TABLETOP)?)?;
@@ -307,6 +351,59 @@ fn xarm(trials: usize, time_scale: f64, json: bool) -> Result<()> {
         b.time_scale,
         b.differing_outcomes
     );
+    Ok(())
+}
+
+fn soak(cfg: &stovsg_scenarios::soak::SoakConfig, slack: Option<f64>, json: bool) -> Result<()> {
+    let bar = ProgressBar::new((cfg.seconds * 10.0) as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {elapsed}/{duration} {msg}")
+            .expect("a valid template"),
+    );
+    let r = stovsg_scenarios::soak::run(&assets_root()?, cfg, |s| {
+        bar.set_position((s.t * 10.0) as u64);
+        bar.set_message(format!(
+            "{} cycles, {:.1} MiB, {} threads, {} fds",
+            s.cycles, s.rss_mib, s.threads, s.fds
+        ));
+    })?;
+    bar.finish_and_clear();
+    if json {
+        outln!("{}", serde_json::to_string(&r)?);
+    } else {
+        outln!(
+            "xArm soak, {:.0} s: {} driver and {} SDK cycles (connect, move there and back, disconnect), {} failed",
+            r.seconds,
+            r.driver_cycles,
+            r.sdk_cycles,
+            r.failures.len()
+        );
+        outln!("| sample | t (s) | cycles | resident (MiB) | threads | fds |");
+        outln!("|---|---|---|---|---|---|");
+        for (name, s) in [("first", r.first), ("middle", r.middle), ("last", r.last)] {
+            outln!(
+                "| {name} | {:.0} | {} | {:.1} | {} | {} |",
+                s.t,
+                s.cycles,
+                s.rss_mib,
+                s.threads,
+                s.fds
+            );
+        }
+        outln!(
+            "peak: {:.1} MiB, {} threads",
+            r.peak_rss_mib,
+            r.peak_threads
+        );
+        for f in &r.failures {
+            outln!("failed: {f}");
+        }
+    }
+    if let Some(slack) = slack
+        && let Some(why) = r.not_flat(slack)
+    {
+        bail!("the soak is not flat: {why}");
+    }
     Ok(())
 }
 

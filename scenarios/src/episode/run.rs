@@ -12,7 +12,7 @@ use stovsg_perception::graph::SceneGraph;
 use stovsg_perception::pipeline::Pipeline;
 use stovsg_planner::{Decision, GraspFit, Plan, PlanRequest};
 use stovsg_robot::{Arm, Gripper, RobotModel};
-use stovsg_robot_sim::sim_backend::{FingerWait, JointWait};
+use stovsg_robot_sim::sim_backend::FingerWait;
 use stovsg_robot_sim::{SimBackend, SimScene};
 use stovsg_sim::{InstanceId, RecordingWriter, RgbdSensor, SensorNoise};
 
@@ -655,9 +655,9 @@ fn answer(b: &mut SimBackend, remote: &mut Remote, request: ArmRequest) -> Reply
         ArmRequest::GripperMove { width, effort } => Reply::Fingers(b.gripper_move(width, effort)),
         ArmRequest::GripperState => Reply::Gripper(b.gripper_state()),
         ArmRequest::WaitJoints { tolerance, timeout } => {
-            let mut w = JointWait::new(&b.world, tolerance, timeout);
+            let mut w = b.joint_wait(tolerance, timeout);
             loop {
-                if let Some(r) = w.check(&b.arm, &b.world) {
+                if let Some(r) = b.check_joints(&mut w) {
                     break Reply::Done(r);
                 }
                 advance(b, remote);

@@ -8,7 +8,8 @@
 
 use std::collections::VecDeque;
 
-use crate::sim_backend::SimBackend;
+use crate::blocked::{BlockedMotion, Settle};
+use crate::sim_backend::{SimBackend, max_error};
 use stovsg_robot::kinematics::Kinematics;
 use stovsg_robot::limits::JointLimit;
 use stovsg_robot::model::RobotModel;
@@ -29,20 +30,7 @@ pub const MIN_JOINT_ACCEL: f64 = 0.1;
 pub const ERROR_JOINT_LIMIT: u8 = 23;
 /// Error code: collision caused abnormal current (C31): the arm was blocked while moving.
 pub const ERROR_COLLISION: u8 = 31;
-/// Joint tracking error while a move runs (rad) beyond which it counts as blocked, by collision
-/// sensitivity 1–5 (0 turns the check off; the controller's default is 3). Free moves of the
-/// simulated arm lag by up to about 0.15 rad on the wrist in a 0.5 rad/s move from home, and more
-/// in faster, longer wrist moves (`tracking_peak`, measured in
-/// `robot/sim/tests/integration/xarm_collision.rs`), so this only catches gross blocking early;
-/// blocking of any size is caught at the goal ([`SETTLE_TOLERANCE`]).
-pub const COLLISION_TRACKING: [f64; 6] = [f64::INFINITY, 1.2, 0.9, 0.6, 0.45, 0.35];
-/// Once a move's trajectory has ended and [`SETTLE_TIME`] has passed, every joint must be within
-/// this of its goal (rad, 0.5°) or the arm is blocked at it (C31), unless the check is off.
-pub const SETTLE_TOLERANCE: f64 = 0.5 * std::f64::consts::PI / 180.0;
-/// How long the error must last to count (s): contact, not a transient.
-pub const COLLISION_DWELL: f64 = 0.05;
-/// How long after its trajectory ends a move may take to settle on its goal (s).
-pub const SETTLE_TIME: f64 = 0.5;
+pub use crate::blocked::{COLLISION_DWELL, COLLISION_TRACKING, SETTLE_TIME, SETTLE_TOLERANCE};
 /// Motion commands queued at most (the SDK stalls at this count too).
 pub const MAX_QUEUE: usize = 512;
 /// Warning code: command cache full.
@@ -91,11 +79,8 @@ pub struct Controller {
     last_servo: f64,
     gripper: GripperRegs,
     feedback_mask: u8,
-    collision_sensitivity: u8,
-    /// Time the tracking error has been beyond the limit (s).
-    blocked_for: f64,
-    /// Largest joint tracking error of the moves since the last `clean_error` (rad).
-    tracking_peak: f64,
+    /// The collision check (C31) of the moves, with its sensitivity.
+    blocked: BlockedMotion,
     /// When the last queued move's trajectory ended (s), while the arm settles on its goal.
     settling_since: Option<f64>,
 }
@@ -160,21 +145,19 @@ impl Controller {
                 ..Default::default()
             },
             feedback_mask: 0,
-            collision_sensitivity: 3,
-            blocked_for: 0.0,
-            tracking_peak: 0.0,
+            blocked: BlockedMotion::default(),
             settling_since: None,
         }
     }
 
     /// Largest joint tracking error (rad) of the moves since boot or the last `clean_error`.
     pub fn tracking_peak(&self) -> f64 {
-        self.tracking_peak
+        self.blocked.peak()
     }
 
     /// The collision sensitivity (0 = off, 1–5).
     pub fn collision_sensitivity(&self) -> u8 {
-        self.collision_sensitivity
+        self.blocked.sensitivity()
     }
 
     /// State (1 moving, 2 idle, 3 paused, 4 stopped).
@@ -270,7 +253,7 @@ impl Controller {
             Command::GetError => vec![self.error, self.warn],
             Command::CleanError => {
                 self.error = 0;
-                self.tracking_peak = 0.0;
+                self.blocked.reset();
                 vec![]
             }
             Command::CleanWarning => {
@@ -358,7 +341,7 @@ impl Controller {
             },
             Command::Other { register, params } if *register == reg::SET_COLLIS_SENS => {
                 match params.first() {
-                    Some(v) if *v <= 5 => self.collision_sensitivity = *v,
+                    Some(v) if *v <= 5 => self.blocked.set_sensitivity(*v),
                     _ => return (self.status() | STATUS_INVALID, vec![]),
                 }
                 vec![]
@@ -583,30 +566,20 @@ impl Controller {
     /// Whether the finished move's arm is on its goal (or, with the check off, has had its
     /// settling time); short of it after [`SETTLE_TIME`], the arm is blocked: C31.
     fn settled(&mut self, now: f64) -> bool {
-        let q = self.joints();
-        let off = q
-            .iter()
-            .zip(&self.target)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let off = max_error(&self.joints(), &self.target);
         let ended = *self.settling_since.get_or_insert(now);
-        if off <= SETTLE_TOLERANCE {
-            self.settling_since = None;
-            return true;
+        match self.blocked.settle(off, now - ended) {
+            Settle::Settled => {
+                self.settling_since = None;
+                true
+            }
+            Settle::Settling => false,
+            Settle::Blocked(why) => {
+                self.settling_since = None;
+                self.collide(&why);
+                false
+            }
         }
-        if now - ended < SETTLE_TIME {
-            return false;
-        }
-        self.settling_since = None;
-        if self.collision_sensitivity > 0 {
-            tracing::warn!(
-                "emulator: {off:.4} rad short of the goal {SETTLE_TIME} s after the move: C31"
-            );
-            self.error = ERROR_COLLISION;
-            self.halt();
-            return false;
-        }
-        true
     }
 
     /// The collision check of a running move: the joints against where the trajectory has them
@@ -618,29 +591,21 @@ impl Controller {
             return false;
         };
         let (want, _) = traj.sample(now - t0);
-        let q = self.joints();
-        let err = q
-            .iter()
-            .zip(&want)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        self.tracking_peak = self.tracking_peak.max(err);
-        let limit = COLLISION_TRACKING[self.collision_sensitivity.min(5) as usize];
-        if err > limit {
-            self.blocked_for += self.backend.world.timestep();
-        } else {
-            self.blocked_for = 0.0;
+        let err = max_error(&self.joints(), &want);
+        match self.blocked.track(err, self.backend.world.timestep()) {
+            Some(why) => {
+                self.collide(&why);
+                true
+            }
+            None => false,
         }
-        if self.blocked_for >= COLLISION_DWELL {
-            tracing::warn!(
-                "emulator: tracking error {err:.3} rad beyond {limit} rad for {COLLISION_DWELL} s: C31"
-            );
-            self.blocked_for = 0.0;
-            self.error = ERROR_COLLISION;
-            self.halt();
-            return true;
-        }
-        false
+    }
+
+    /// The arm was blocked: error 31, stopped in state 4.
+    fn collide(&mut self, why: &str) {
+        tracing::warn!("emulator: {why}: C31");
+        self.error = ERROR_COLLISION;
+        self.halt();
     }
 
     /// The report frame of `kind` for now.
@@ -662,7 +627,7 @@ impl Controller {
         r.brakes = bits;
         r.enabled = bits;
         r.error = self.error;
-        r.collision_sensitivity = self.collision_sensitivity;
+        r.collision_sensitivity = self.blocked.sensitivity();
         r.warn = self.warn;
         let (a, b, c) = self.version.firmware;
         r.firmware = format!("v{a}.{b}.{c}");

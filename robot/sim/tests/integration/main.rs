@@ -1,9 +1,12 @@
 //! The simulated robot's integration tests, in one test binary.
 
+mod fault_proxy;
 mod sim_arm;
+mod sim_blocked;
 mod xarm_collision;
 mod xarm_controller;
 mod xarm_emulator;
+mod xarm_faults;
 
 /// The standard tabletop's controller, booted, motors enabled and in state 0: ready to move.
 fn ready_tabletop_controller() -> stovsg_robot_sim::xarm::controller::Controller {

@@ -362,4 +362,17 @@ fn a_move_into_the_table_is_a_typed_collision_for_the_driver() {
         Err(RobotError::Collision(why)) => assert!(why.contains("C31"), "{why}"),
         other => panic!("expected a collision, got {other:?}"),
     }
+    // Refused while the fault stands; moves again once it is cleared.
+    let q1 = d.current_joint_positions().unwrap();
+    let back = joint_move(&d.joint_names(), &limits, &q1, &q0, 0.01);
+    let refused = d
+        .send_joint_trajectory(back.clone())
+        .and_then(|m| d.wait_until_reached(m, 0.01, 20.0));
+    assert!(refused.is_err(), "moved with C31 standing: {refused:?}");
+    d.clear_fault().unwrap();
+    let q1 = d.current_joint_positions().unwrap();
+    let back = joint_move(&d.joint_names(), &limits, &q1, &q0, 0.01);
+    d.send_joint_trajectory(back)
+        .and_then(|m| d.wait_until_reached(m, 0.01, 20.0))
+        .unwrap();
 }
