@@ -678,10 +678,11 @@ impl SimArm {
                 let q = self.joint_positions(world);
                 let (ki, lim) = (self.gains.integral, self.gains.integral_limit);
                 for ((o, want), now) in self.offsets.iter_mut().zip(&self.hold).zip(&q) {
-                    // Only on sag-sized errors: a larger one is a blocked or still-moving joint,
-                    // and integrating it would wind up the push.
+                    // Winding up only on sag-sized errors (a larger one is a blocked or
+                    // still-moving joint, and integrating it would wind up the push); unwinding
+                    // always (an offset kept from another load can itself cause a large error).
                     let e = want - now;
-                    if e.abs() < INTEGRAL_BAND {
+                    if e.abs() < INTEGRAL_BAND || e * *o < 0.0 {
                         *o = (*o + ki * e * dt).clamp(-lim, lim);
                     }
                 }

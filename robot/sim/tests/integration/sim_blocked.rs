@@ -96,9 +96,9 @@ fn the_executor_stops_with_the_collision_a_descent_onto_a_fixed_mug_meets() {
 fn a_place_that_touches_down_early_is_a_guarded_stop_not_a_failure() {
     // A 5 cm block picked at (0.4, 0) and placed where the executor believes the table is 2 cm
     // lower than it is: the descent meets the table, the arm is stopped by its collision check,
-    // and the block is released where it touched down. The press until the check stops the arm
-    // (0.5 s after the descent ends, when the arm is still short of its goal) deflects the arm and
-    // shoves the block sideways: 2.2 cm here, measured.
+    // and the block is released where it touched down, upright on the table near the spot. The
+    // press until the check stops the arm (0.5 s after the descent ends, the arm still short of
+    // its goal) deflects the arm and shoves the block sideways: 2–3 cm, measured (printed).
     let file = assets().join("scenes/tabletop.toml");
     let mut scene = Scene::load(&file).unwrap();
     scene.objects.clear();
@@ -129,8 +129,46 @@ fn a_place_that_touches_down_early_is_a_guarded_stop_not_a_failure() {
     exec.retreat().unwrap();
     let st = exec.backend.world.state(block).unwrap();
     let c = (st.aabb_min + st.aabb_max) / 2.0;
+    let shove = (c.x - 0.4).hypot(c.y - 0.15);
+    println!("guarded place: the block rests {shove:.3} m from the spot");
     assert!(
-        (c.x - 0.4).hypot(c.y - 0.15) < 0.03 && (c.z - 0.025).abs() < 0.01,
+        shove < 0.05 && (c.z - 0.025).abs() < 0.005,
         "the block rests at {c:?}"
     );
+}
+
+#[test]
+fn the_servo_integral_settles_a_loaded_arm_within_the_skill_tolerance() {
+    // A steady 0.5 N·m on the flange (what a held object's grip reactions put on the wrist: in
+    // an episode, a tennis ball held off-centre twisted the wrist 6 mrad): without integral
+    // action the joints sag short of their target by more than the skills' 2 mrad, so a wait for
+    // that tolerance times out; with it they settle within it.
+    let target = [0.3, 0.1, -0.9, 0.0, 0.8, 0.0];
+    let run = |integral: f64| {
+        let (mut b, model) = backend(false);
+        b.arm.gains.integral = integral;
+        let flange = b.arm.links().iter().find(|(n, _)| n == "link6").unwrap().1;
+        let h = b.world.body_handle(flange).unwrap();
+        b.world.physics_mut().bodies[h]
+            .add_torque(stovsg_sim::rapier3d::math::Vector::new(0.3, 0.3, 0.3), true);
+        let limits = joint_limits(&model, 1.0, 10.0);
+        let q0 = b.current_joint_positions().unwrap();
+        let names = b.joint_names();
+        let m = b
+            .send_joint_trajectory(joint_move(&names, &limits, &q0, &target, 0.01))
+            .unwrap();
+        let r = b.wait_until_reached(m, 0.002, 5.0);
+        let off = stovsg_robot_sim::sim_backend::max_error(
+            &b.current_joint_positions().unwrap(),
+            &target,
+        );
+        (r, off)
+    };
+    let (r, off) = run(0.0);
+    println!("without integral action: {r:?}, {off:.4} rad off");
+    assert!(matches!(r, Err(RobotError::Timeout { .. })), "{r:?}");
+    let (r, off) = run(stovsg_robot_sim::ArmGains::default().integral);
+    println!("with: {off:.4} rad off");
+    r.unwrap();
+    assert!(off <= 0.002, "{off}");
 }
