@@ -297,15 +297,15 @@ impl Detector for GroundTruthDetector {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0xde7e_c7ed);
         rng.set_stream(frame.index);
         // Id-image values are instance ids (0 is the background).
-        let masks: HashMap<InstanceId, Mask> = Mask::all_from_ids(ids, w, h)
-            .into_iter()
-            .map(|(id, m)| (InstanceId(id), m))
-            .collect();
-        let mut present: Vec<InstanceId> = masks
-            .keys()
-            .copied()
-            .filter(|id| id.0 != 0 && self.labels.contains_key(id) && !self.ignore.contains(id))
-            .collect();
+        let reported = |id: InstanceId| {
+            id.0 != 0 && self.labels.contains_key(&id) && !self.ignore.contains(&id)
+        };
+        let masks: HashMap<InstanceId, Mask> =
+            Mask::from_ids_where(ids, w, h, |id| reported(InstanceId(id)))
+                .into_iter()
+                .map(|(id, m)| (InstanceId(id), m))
+                .collect();
+        let mut present: Vec<InstanceId> = masks.keys().copied().collect();
         present.sort();
         let n = self.noise;
         let mut out = Vec::new();

@@ -44,23 +44,39 @@ impl Mask {
 
     /// Every id of an id image with its mask, in one pass (ids in increasing order).
     pub fn all_from_ids(ids: &[u32], width: u32, height: u32) -> Vec<(u32, Mask)> {
+        Self::from_ids_where(ids, width, height, |_| true)
+    }
+
+    /// [`Mask::all_from_ids`] for the ids `wanted` accepts only: the others' pixels (the
+    /// background, the table, most of a frame) are never collected.
+    pub fn from_ids_where(
+        ids: &[u32],
+        width: u32,
+        height: u32,
+        wanted: impl Fn(u32) -> bool,
+    ) -> Vec<(u32, Mask)> {
         // Neighbouring pixels mostly share an id: look the id up only when it changes.
-        let mut slots: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
+        let mut slots: std::collections::HashMap<u32, Option<usize>> =
+            std::collections::HashMap::new();
         let mut by_id: Vec<(u32, Vec<u32>)> = Vec::new();
-        let mut current: Option<(u32, usize)> = None;
+        let mut current: Option<(u32, Option<usize>)> = None;
         for (k, v) in ids.iter().enumerate() {
             let slot = match current {
                 Some((id, slot)) if id == *v => slot,
                 _ => {
                     let slot = *slots.entry(*v).or_insert_with(|| {
-                        by_id.push((*v, Vec::new()));
-                        by_id.len() - 1
+                        wanted(*v).then(|| {
+                            by_id.push((*v, Vec::new()));
+                            by_id.len() - 1
+                        })
                     });
                     current = Some((*v, slot));
                     slot
                 }
             };
-            by_id[slot].1.push(k as u32);
+            if let Some(slot) = slot {
+                by_id[slot].1.push(k as u32);
+            }
         }
         by_id.sort_by_key(|(id, _)| *id);
         by_id
@@ -768,6 +784,15 @@ mod tests {
             )
         );
         assert_eq!(all[1].1.bbox(), Some([0, 0, 1, 1]));
+        // Only the wanted ids, each mask as the full split gives it.
+        let ids = [0, 3, 3, 7, 0, 7, 3, 0, 9];
+        let every = Mask::all_from_ids(&ids, 3, 3);
+        let some = Mask::from_ids_where(&ids, 3, 3, |id| id == 3 || id == 9);
+        let expected: Vec<_> = every
+            .into_iter()
+            .filter(|(id, _)| *id == 3 || *id == 9)
+            .collect();
+        assert_eq!(some, expected);
     }
 
     #[test]

@@ -118,8 +118,39 @@ pub enum PipelineError {
     },
 }
 
+/// Wall seconds a [`Pipeline`] spent per stage, summed over the frames it processed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StageTimes {
+    /// Frames processed.
+    pub frames: u64,
+    /// The detector.
+    pub detector: f64,
+    /// Lifting masks to 3D (depth filter, points, box, footprint).
+    pub lifting: f64,
+    /// Visual and text features and the node's colour.
+    pub features: f64,
+    /// Depth visibility of known tracks and the Hungarian association.
+    pub association: f64,
+    /// Spatial relations and their resolution.
+    pub relations: f64,
+}
+
+impl StageTimes {
+    /// Adds another's.
+    pub fn add(&mut self, o: &StageTimes) {
+        self.frames += o.frames;
+        self.detector += o.detector;
+        self.lifting += o.lifting;
+        self.features += o.features;
+        self.association += o.association;
+        self.relations += o.relations;
+    }
+}
+
 /// Detect, lift, featurise and associate, frame after frame.
 pub struct Pipeline {
+    /// Wall time spent in each stage so far (for profiles; never part of a result).
+    pub times: StageTimes,
     detector: Box<dyn Detector>,
     visual: Box<dyn VisualEncoder>,
     text: Box<dyn TextEncoder>,
@@ -139,6 +170,7 @@ impl Pipeline {
         config: GraphConfig,
     ) -> Self {
         Self {
+            times: StageTimes::default(),
             detector,
             visual,
             text,
@@ -192,14 +224,28 @@ impl Pipeline {
                 });
             }
         }
+        let clock = std::time::Instant::now();
+        let mut lap = {
+            let mut last = clock;
+            move || {
+                let now = std::time::Instant::now();
+                let d = (now - last).as_secs_f64();
+                last = now;
+                d
+            }
+        };
         let detections = self.detector.detect(frame)?;
+        self.times.detector += lap();
         let observed_at = frame.capture_time + frame.latency;
         let mut nodes = Vec::new();
         let mut observations = Vec::new();
         let mut proposals = Vec::new();
         let mut skipped = Vec::new();
         for d in detections {
-            match lift(frame, &d.mask, &self.config.lift) {
+            lap();
+            let lifted = lift(frame, &d.mask, &self.config.lift);
+            self.times.lifting += lap();
+            match lifted {
                 Ok(l) => {
                     let f_img = self.visual.encode(frame, &d.mask)?;
                     proposals.push(d.relations.clone());
@@ -235,6 +281,7 @@ impl Pipeline {
                 }
                 Err(e) => skipped.push(format!("`{}` at {:?}: {e}", d.label, d.bbox)),
             }
+            self.times.features += lap();
         }
         // What the depth says at every confirmed track's last seen surface, before matching:
         // a track still in place (hidden behind something, or there) is held to it.
@@ -265,8 +312,11 @@ impl Pipeline {
             .filter(|(id, _)| !assoc.tracks.contains(id))
             .map(|(track, visibility)| Unseen { track, visibility })
             .collect();
+        self.times.association += lap();
         let mut spatial = spatial_edges(&nodes, &frame.world_from_camera, &self.config.spatial);
         spatial.extend(proposed_edges(&nodes, &proposals, &self.config.resolve));
+        self.times.relations += lap();
+        self.times.frames += 1;
         self.graphs.push(FrameGraph {
             frame: frame.index,
             capture_time: frame.capture_time,

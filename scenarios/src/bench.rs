@@ -492,6 +492,8 @@ pub struct EpisodeBench {
     pub wall_s_per_episode: f64,
     /// Share of the wall time in physics, rendering, perception and planning.
     pub share: EpisodeShare,
+    /// Wall seconds per part, summed over the runs, with the parts' own parts.
+    pub profile: crate::metrics::Profile,
 }
 
 /// Where an episode's wall time goes (shares of the total).
@@ -558,5 +560,6 @@ pub fn episode_bench(
             perception: share(total.perception),
             planning: share(total.planning),
         },
+        profile: total,
     })
 }

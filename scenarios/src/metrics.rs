@@ -465,6 +465,15 @@ pub struct Profile {
     pub planning: f64,
     /// Simulated seconds.
     pub sim_time: f64,
+    /// Of `rendering`: the renderer (colour, depth, ids, read back).
+    #[serde(default)]
+    pub render: f64,
+    /// Of `rendering`: the sensor model.
+    #[serde(default)]
+    pub noise: f64,
+    /// Of `perception`: the pipeline's stages (the rest is the graph's evaluation).
+    #[serde(default)]
+    pub stages: stovsg_perception::pipeline::StageTimes,
 }
 
 impl Profile {
@@ -476,6 +485,9 @@ impl Profile {
         self.perception += o.perception;
         self.planning += o.planning;
         self.sim_time += o.sim_time;
+        self.render += o.render;
+        self.noise += o.noise;
+        self.stages.add(&o.stages);
     }
 }
 

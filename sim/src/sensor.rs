@@ -8,6 +8,15 @@ use crate::noise::SensorNoise;
 use crate::render::{RenderOutput, Renderer};
 use crate::world::SimWorld;
 
+/// Wall seconds one capture spent.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CaptureTimes {
+    /// Rendering colour, depth and ids, read back.
+    pub render: f64,
+    /// The sensor model (noise, holes, quantisation).
+    pub noise: f64,
+}
+
 /// A camera with its sensor model, seeded for an episode.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RgbdSensor {
@@ -37,12 +46,28 @@ impl RgbdSensor {
         world: &SimWorld,
         index: u64,
     ) -> SimResult<RgbdFrame> {
+        self.capture_timed(renderer, world, index).map(|(f, _)| f)
+    }
+
+    /// [`Self::capture`], with the wall seconds spent rendering and in the sensor model.
+    pub fn capture_timed(
+        &self,
+        renderer: &mut Renderer,
+        world: &SimWorld,
+        index: u64,
+    ) -> SimResult<(RgbdFrame, CaptureTimes)> {
         if renderer.intrinsics() != self.camera.intrinsics {
             renderer.set_intrinsics(self.camera.intrinsics)?;
         }
+        let t0 = std::time::Instant::now();
         let mut out = renderer.render(world, &self.camera.world_from_camera)?;
+        let t1 = std::time::Instant::now();
         self.apply(&mut out, index);
-        Ok(RgbdFrame {
+        let times = CaptureTimes {
+            render: (t1 - t0).as_secs_f64(),
+            noise: t1.elapsed().as_secs_f64(),
+        };
+        let frame = RgbdFrame {
             index,
             capture_time: world.time(),
             latency: 0.0,
@@ -51,7 +76,8 @@ impl RgbdSensor {
             color: out.color,
             depth: out.depth,
             ids: Some(out.ids),
-        })
+        };
+        Ok((frame, times))
     }
 
     /// Applies the sensor model to an ideal render of frame `index`.

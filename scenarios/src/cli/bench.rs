@@ -71,6 +71,9 @@ pub enum Command {
         /// Episodes to run (one after another, on one core).
         #[arg(long, default_value_t = 5)]
         runs: usize,
+        /// Also print where the time goes inside rendering and perception (per frame).
+        #[arg(long)]
+        profile: bool,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -147,6 +150,7 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
         Command::Episode {
             scenario,
             runs,
+            profile,
             json,
         } => {
             let path = or_builtin(scenario, "scenarios/occlusion_after_command.toml")?;
@@ -174,6 +178,9 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
                 100.0 * b.share.perception,
                 100.0 * b.share.planning
             );
+            if profile {
+                print_profile(&b.profile, b.runs)?;
+            }
             Ok(())
         }
         Command::Pick { trials, seed, json } => pick(trials, seed, json),
@@ -350,6 +357,47 @@ fn xarm(trials: usize, time_scale: f64, json: bool) -> Result<()> {
         b.tcp_s_per_trial,
         b.time_scale,
         b.differing_outcomes
+    );
+    Ok(())
+}
+
+/// The episode profile as a table: seconds per episode, milliseconds per frame.
+fn print_profile(p: &stovsg_scenarios::metrics::Profile, runs: usize) -> Result<()> {
+    let st = &p.stages;
+    let frames = st.frames.max(1) as f64;
+    let runs = runs.max(1) as f64;
+    let stages = st.detector + st.lifting + st.features + st.association + st.relations;
+    outln!("| part | s per episode | ms per perceived frame | share |");
+    outln!("|---|---|---|---|");
+    for (name, v) in [
+        ("physics", p.physics),
+        ("rendering", p.rendering),
+        ("  renderer (colour, depth, ids, read back)", p.render),
+        ("  sensor model", p.noise),
+        (
+            "  the rest (frame bookkeeping)",
+            p.rendering - p.render - p.noise,
+        ),
+        ("perception", p.perception),
+        ("  detector", st.detector),
+        ("  lifting", st.lifting),
+        ("  features", st.features),
+        ("  association", st.association),
+        ("  relations", st.relations),
+        ("  graph evaluation and the rest", p.perception - stages),
+        ("planning", p.planning),
+        ("total", p.total),
+    ] {
+        outln!(
+            "| {name} | {:.3} | {:.2} | {:.1} % |",
+            v / runs,
+            1e3 * v / frames,
+            100.0 * v / p.total.max(1e-9)
+        );
+    }
+    outln!(
+        "({} perceived frames per episode)",
+        (st.frames as f64 / runs).round()
     );
     Ok(())
 }

@@ -61,6 +61,9 @@ pub(super) struct Remote {
     pub(super) phase: &'static str,
     pub(super) hold: HoldMonitor,
     pub(super) rendering: f64,
+    /// Of `rendering`: the renderer and the sensor model.
+    pub(super) render: f64,
+    pub(super) noise: f64,
     pub(super) perception: f64,
     pub(super) error: Option<String>,
     /// The perception worker's compute latency.
@@ -112,7 +115,11 @@ impl Remote {
                 self.error = Some("no renderer".into());
                 return;
             };
-            let frame = self.sensor.capture(renderer, world, n);
+            let frame = self.sensor.capture_timed(renderer, world, n).map(|(f, t)| {
+                self.render += t.render;
+                self.noise += t.noise;
+                f
+            });
             self.rendering += t0.elapsed().as_secs_f64();
             let mut frame = match frame {
                 Ok(f) => f,

@@ -228,6 +228,8 @@ impl<'a> Episode<'a> {
             phase: "observe",
             hold,
             rendering: 0.0,
+            render: 0.0,
+            noise: 0.0,
             perception: 0.0,
             error: None,
             worker: PerceptionClock::new(s.file.compute, seed),
@@ -624,7 +626,10 @@ impl<'a> Episode<'a> {
             id_switches: report.id_switches,
         };
         profile.rendering += r.rendering;
+        profile.render += r.render;
+        profile.noise += r.noise;
         profile.perception += r.perception;
+        profile.stages.add(&r.pipeline.times);
         if let Some(rec) = r.recorder.take() {
             rec.finish(world).map_err(|e| e.to_string())?;
         }
