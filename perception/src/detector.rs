@@ -192,8 +192,20 @@ fn morph(mask: &Mask, dilate: bool) -> Mask {
     let (w, h) = (mask.width as i64, mask.height as i64);
     let (x0, y0) = ((u0 as i64 - 1).max(0), (v0 as i64 - 1).max(0));
     let (x1, y1) = ((u1 as i64 + 1).min(w - 1), (v1 as i64 + 1).min(h - 1));
-    let set =
-        |x: i64, y: i64| x >= 0 && y >= 0 && x < w && y < h && mask.contains((y * w + x) as u32);
+    // The mask's pixels as flags over the grown box (one lookup per neighbour, no search).
+    let bw = (x1 - x0 + 1) as usize;
+    let mut flags = vec![false; bw * (y1 - y0 + 1) as usize];
+    for &k in &mask.pixels {
+        let (x, y) = ((k % mask.width) as i64, (k / mask.width) as i64);
+        flags[(y - y0) as usize * bw + (x - x0) as usize] = true;
+    }
+    let set = |x: i64, y: i64| {
+        x >= x0
+            && y >= y0
+            && x <= x1
+            && y <= y1
+            && flags[(y - y0) as usize * bw + (x - x0) as usize]
+    };
     let mut pixels = Vec::with_capacity(mask.pixels.len() + 64);
     for y in y0..=y1 {
         for x in x0..=x1 {
@@ -400,6 +412,52 @@ impl Detector for GroundTruthDetector {
 mod tests {
     use super::*;
     use crate::{Intrinsics, Pose};
+
+    /// Erosion and dilation by the 4-neighbourhood, straight from the definition.
+    fn morph_reference(mask: &Mask, dilate: bool) -> Vec<u32> {
+        let (w, h) = (mask.width as i64, mask.height as i64);
+        let set = |x: i64, y: i64| {
+            x >= 0 && y >= 0 && x < w && y < h && mask.contains((y * w + x) as u32)
+        };
+        let mut out = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                let n = [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)];
+                let keep = if dilate {
+                    set(x, y) || n.iter().any(|&(a, b)| set(a, b))
+                } else {
+                    set(x, y) && n.iter().all(|&(a, b)| set(a, b))
+                };
+                if keep {
+                    out.push((y * w + x) as u32);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn morph_erodes_and_dilates_as_the_definition_says() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for case in 0..200 {
+            let (w, h) = (rng.random_range(1..12u32), rng.random_range(1..12u32));
+            let fill = rng.random_range(0.2..0.95);
+            let bits: Vec<bool> = (0..w * h).map(|_| rng.random_bool(fill)).collect();
+            let mask = Mask::from_bits(w, h, &bits);
+            for dilate in [false, true] {
+                let got = morph(&mask, dilate);
+                if mask.pixels.is_empty() {
+                    assert_eq!(got, mask);
+                } else {
+                    assert_eq!(
+                        got.pixels,
+                        morph_reference(&mask, dilate),
+                        "case {case} {w}x{h}"
+                    );
+                }
+            }
+        }
+    }
 
     fn frame(ids: Vec<u32>, w: u32, h: u32, index: u64) -> RgbdFrame {
         RgbdFrame {

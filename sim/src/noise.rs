@@ -160,18 +160,21 @@ impl SensorNoise {
             let mut normal = Normals::new(&mut rng);
             let ideal = out.depth.clone();
             let jump = |a: f32, b: f32| (a - b).abs() > self.edge_relative_jump * a.max(b);
-            for y in 0..h {
+            // Row by row over slices (the neighbours' bounds checked once per row, not per pixel).
+            for (y, row_out) in out.depth.chunks_exact_mut(w).enumerate().take(h) {
+                let row = &ideal[y * w..(y + 1) * w];
+                let up = (y > 0).then(|| &ideal[(y - 1) * w..y * w]);
+                let down = (y + 1 < h).then(|| &ideal[(y + 1) * w..(y + 2) * w]);
                 for x in 0..w {
-                    let k = y * w + x;
-                    let z = ideal[k];
+                    let z = row[x];
                     if z <= 0.0 {
                         continue;
                     }
-                    let edge = (x > 0 && jump(z, ideal[k - 1]))
-                        || (x + 1 < w && jump(z, ideal[k + 1]))
-                        || (y > 0 && jump(z, ideal[k - w]))
-                        || (y + 1 < h && jump(z, ideal[k + w]));
-                    out.depth[k] = if edge {
+                    let edge = (x > 0 && jump(z, row[x - 1]))
+                        || (x + 1 < w && jump(z, row[x + 1]))
+                        || up.is_some_and(|r| jump(z, r[x]))
+                        || down.is_some_and(|r| jump(z, r[x]));
+                    row_out[x] = if edge {
                         0.0
                     } else {
                         z + normal.next() * self.depth_rms(z)
