@@ -8,6 +8,7 @@ use stovsg_robot::error::RobotError;
 use stovsg_robot::skills::joint_limits;
 use stovsg_robot::trajectory::joint_move;
 use stovsg_robot::{Arm, SkillConfig, SkillError, SkillExecutor};
+use stovsg_robot_sim::sim_backend::max_error;
 use stovsg_robot_sim::{SimBackend, SimScene};
 use stovsg_sim::Scene;
 use stovsg_sim::scene::{BodyKind, NewObject};
@@ -18,16 +19,22 @@ fn assets() -> PathBuf {
 
 /// The standard tabletop with its arm and no objects, or with a fixed mug (8.2 cm across, 9.5 cm tall) at (0.4, 0).
 fn backend(block: bool) -> (SimBackend, stovsg_robot::RobotModel) {
+    backend_with(block.then_some(("mug_red", BodyKind::Fixed)))
+}
+
+/// The standard tabletop with its arm and at most one object, named `object`, of library kind
+/// and body kind `object` resting at (0.4, 0).
+fn backend_with(object: Option<(&str, BodyKind)>) -> (SimBackend, stovsg_robot::RobotModel) {
     let file = assets().join("scenes/tabletop.toml");
     let mut scene = Scene::load(&file).unwrap();
     scene.objects.clear();
-    if block {
+    if let Some((kind, body)) = object {
         let o = NewObject {
-            name: "wall",
-            kind: "mug_red",
+            name: "object",
+            kind,
             position: &[0.4, 0.0],
             rpy: [0.0; 3],
-            body: BodyKind::Fixed,
+            body,
         };
         scene
             .objects
@@ -60,7 +67,7 @@ fn a_joint_move_into_the_table_ends_in_a_collision_and_the_arm_stops() {
     // Stopped: it stays where it was stopped.
     let q = b.current_joint_positions().unwrap();
     b.run_for(0.5);
-    let drift = stovsg_robot_sim::sim_backend::max_error(&q, &b.current_joint_positions().unwrap());
+    let drift = max_error(&q, &b.current_joint_positions().unwrap());
     assert!(drift < 0.02, "drifted {drift} rad after the stop");
     // With the check off, the same move waits out its timeout short of the goal instead.
     let (mut b, _) = backend(false);
@@ -99,23 +106,8 @@ fn a_place_that_touches_down_early_is_a_guarded_stop_not_a_failure() {
     // and the block is released where it touched down, upright on the table near the spot. The
     // press until the check stops the arm (0.5 s after the descent ends, the arm still short of
     // its goal) deflects the arm and shoves the block sideways: 2–3 cm, measured (printed).
-    let file = assets().join("scenes/tabletop.toml");
-    let mut scene = Scene::load(&file).unwrap();
-    scene.objects.clear();
-    let o = NewObject {
-        name: "block",
-        kind: "block_green",
-        position: &[0.4, 0.0],
-        rpy: [0.0; 3],
-        body: BodyKind::Dynamic,
-    };
-    scene
-        .objects
-        .push(scene.place_object(&file, "test", &o).unwrap());
-    let sim = SimScene::new(&scene).unwrap();
-    let block = sim.world.find("block").unwrap().id;
-    let b = SimBackend::new(sim.world, sim.arm.unwrap());
-    let model = sim.model.unwrap();
+    let (b, model) = backend_with(Some(("block_green", BodyKind::Dynamic)));
+    let block = b.world.find("object").unwrap().id;
     let mut exec = SkillExecutor::new(b, &model, SkillConfig::default());
     let (centroid, size) = ([0.4, 0.0, 0.025], [0.05, 0.05, 0.05]);
     exec.approach(centroid, size).unwrap();
@@ -158,10 +150,7 @@ fn the_servo_integral_settles_a_loaded_arm_within_the_skill_tolerance() {
             .send_joint_trajectory(joint_move(&names, &limits, &q0, &target, 0.01))
             .unwrap();
         let r = b.wait_until_reached(m, 0.002, 5.0);
-        let off = stovsg_robot_sim::sim_backend::max_error(
-            &b.current_joint_positions().unwrap(),
-            &target,
-        );
+        let off = max_error(&b.current_joint_positions().unwrap(), &target);
         (r, off)
     };
     let (r, off) = run(0.0);

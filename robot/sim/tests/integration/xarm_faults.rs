@@ -20,6 +20,7 @@ use stovsg_robot::skills::joint_limits;
 use stovsg_robot::trajectory::joint_move;
 use stovsg_robot::xarm::driver::{DriverConfig, XArmDriver};
 use stovsg_robot::{Arm, Gripper, RobotError, RobotModel};
+use stovsg_robot_sim::sim_backend::max_error;
 use stovsg_robot_sim::xarm::Controller;
 use stovsg_robot_sim::xarm::emulator::{Emulator, EmulatorConfig};
 
@@ -80,11 +81,7 @@ fn move_and_check(mut d: XArmDriver, model: &RobotModel, goal: Vec<f64>) -> XArm
     let m = d.send_joint_trajectory(traj).unwrap();
     d.wait_until_reached(m, 0.5f64.to_radians(), 20.0).unwrap();
     let q = d.current_joint_positions().unwrap();
-    let off = q
-        .iter()
-        .zip(&goal)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let off = max_error(&q, &goal);
     assert!(off < 0.5f64.to_radians(), "ended {off} rad from the goal");
     d
 }
@@ -167,13 +164,7 @@ fn fault_mid_move(
         let (_, d) = c.handle(&stovsg_robot::xarm::command::Command::GetCmdnum);
         u16::from_be_bytes([d[0], d[1]]) as usize
     });
-    let dist = |a: &[f64], b: &[f64]| {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max)
-    };
-    let view = (state, queued, dist(&q1, &q2), dist(&q2, &goal));
+    let view = (state, queued, max_error(&q1, &q2), max_error(&q2, &goal));
     println!(
         "result {r:?} {:.2} s after the fault; arm {view:?}",
         after.as_secs_f64()
