@@ -131,8 +131,13 @@ impl Mask {
         let first = *self.pixels.first()?;
         let last = *self.pixels.last()?;
         let (mut u0, mut u1) = (u32::MAX, 0);
-        for k in &self.pixels {
-            let u = k % w;
+        // Sorted row-major: track the row's start instead of dividing every index.
+        let mut row_start = first - first % w;
+        for &k in &self.pixels {
+            if k >= row_start + w {
+                row_start = k - k % w;
+            }
+            let u = k - row_start;
             u0 = u0.min(u);
             u1 = u1.max(u);
         }
@@ -153,8 +158,8 @@ pub struct LiftConfig {
     pub size_trim: f32,
     /// Fewest valid points for a result.
     pub min_points: usize,
-    /// Radius (pixels) of the median filter on depth inside the mask before lifting, as a depth
-    /// camera's spatial filter does (librealsense ships one); 0 = off. Only the mask's own valid
+    /// Radius (pixels) of the median filter on depth inside the mask before lifting,
+    /// as a depth camera's spatial filter does (librealsense ships one); 0 = off. Only the mask's own valid
     /// pixels enter a window, so the filter never mixes in the background.
     #[serde(default = "default_median")]
     pub depth_median: u32,
@@ -257,11 +262,8 @@ fn complete_hidden_side(
     let p = Vec3::new(-d.y, d.x, 0.0);
     let mut along: Vec<f32> = points.iter().map(|q| d.dot(*q)).collect();
     let mut across: Vec<f32> = points.iter().map(|q| p.dot(*q)).collect();
-    let (s_lo, s_hi) = (quantile(&mut along, trim), quantile(&mut along, 1.0 - trim));
-    let (t_lo, t_hi) = (
-        quantile(&mut across, trim),
-        quantile(&mut across, 1.0 - trim),
-    );
+    let (s_lo, s_hi) = quantile_pair(&mut along, trim, 1.0 - trim);
+    let (t_lo, t_hi) = quantile_pair(&mut across, trim, 1.0 - trim);
     let (depth, width) = (s_hi - s_lo, t_hi - t_lo);
     if depth >= width {
         return None;
@@ -368,8 +370,9 @@ pub fn footprint(points: &[Vec3], trim: f32) -> Option<Footprint> {
             a.push(c * p.x + s * p.y);
             b.push(-s * p.x + c * p.y);
         }
-        let ex = quantile(&mut a, 1.0 - trim) - quantile(&mut a, trim);
-        let ey = quantile(&mut b, 1.0 - trim) - quantile(&mut b, trim);
+        let (a_lo, a_hi) = quantile_pair(&mut a, trim, 1.0 - trim);
+        let (b_lo, b_hi) = quantile_pair(&mut b, trim, 1.0 - trim);
+        let (ex, ey) = (a_hi - a_lo, b_hi - b_lo);
         // Yaws are kept in [0, π/2): wrapping by an odd number of quarter turns swaps the axes.
         let quarter = (yaw / std::f32::consts::FRAC_PI_2).floor() as i32;
         Footprint {
@@ -430,10 +433,29 @@ fn median(v: &mut [f32]) -> f32 {
 }
 
 /// The q-quantile (nearest rank) of `v`, reordering it (linear time).
+#[cfg(test)]
 fn quantile(v: &mut [f32], q: f32) -> f32 {
     let i = (((v.len() - 1) as f32 * q).round() as usize).min(v.len() - 1);
     let (_, x, _) = v.select_nth_unstable_by(i, f32::total_cmp);
     *x
+}
+
+/// The `q_lo`- and `q_hi`-quantiles of `v` (nearest rank, as [`quantile`]), reordering it: the
+/// higher rank is selected first and the lower one inside the part below it, which holds the same
+/// element at the same rank.
+fn quantile_pair(v: &mut [f32], q_lo: f32, q_hi: f32) -> (f32, f32) {
+    let last = v.len() - 1;
+    let rank = |q: f32| ((last as f32 * q).round() as usize).min(last);
+    let (i, j) = (rank(q_lo), rank(q_hi));
+    let (a, b) = (i.min(j), i.max(j));
+    let (below, xb, _) = v.select_nth_unstable_by(b, f32::total_cmp);
+    let xb = *xb;
+    let xa = if a == b {
+        xb
+    } else {
+        *below.select_nth_unstable_by(a, f32::total_cmp).1
+    };
+    if i <= j { (xa, xb) } else { (xb, xa) }
 }
 
 /// Pixels of a mask lifted with the depth median, at most (a large mask is sampled evenly; its
@@ -449,44 +471,41 @@ fn mask_points(frame: &RgbdFrame, mask: &Mask, radius: u32) -> (Vec<Vec3>, usize
     let Some([u0, v0, u1, v1]) = mask.bbox() else {
         return (Vec::new(), 0);
     };
-    // The mask's depths on a grid over its box (0 where not in the mask or invalid).
+    // The mask's depths on a grid over its box (0 where not in the mask or invalid), and its
+    // valid pixels in mask order. The pixels are sorted row-major, so the row is tracked, not
+    // divided out of every index.
     let (bw, bh) = ((u1 - u0 + 1) as usize, (v1 - v0 + 1) as usize);
     let mut grid = vec![0.0f32; bw * bh];
+    let mut valid_px: Vec<(u32, u32)> = Vec::with_capacity(mask.pixels.len());
+    let width = k.width.max(1);
+    let (mut v, mut row_start) = (v0, v0 * width);
     for &idx in &mask.pixels {
-        let (u, v) = (idx % k.width, idx / k.width);
+        if idx >= row_start + width {
+            v = idx / width;
+            row_start = v * width;
+        }
+        let u = idx - row_start;
         let z = frame.depth.get(idx as usize).copied().unwrap_or(0.0);
         if valid(z) {
             grid[(v - v0) as usize * bw + (u - u0) as usize] = z;
+            valid_px.push((u, v));
         }
     }
     let r = radius as i64;
     let mut window = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
-    let valid_count = grid.iter().filter(|z| **z > 0.0).count();
+    let valid_count = valid_px.len();
     let stride = valid_count.div_ceil(FILTERED_SAMPLES).max(1);
     let mut out = Vec::with_capacity(valid_count.min(FILTERED_SAMPLES));
-    let mut seen = 0usize;
-    for &idx in &mask.pixels {
-        let (u, v) = (idx % k.width, idx / k.width);
+    for &(u, v) in valid_px.iter().step_by(stride) {
         let (gx, gy) = ((u - u0) as i64, (v - v0) as i64);
-        let z0 = grid[gy as usize * bw + gx as usize];
-        if z0 == 0.0 {
-            continue;
-        }
-        seen += 1;
-        if !(seen - 1).is_multiple_of(stride) {
-            continue;
-        }
         let z = if r == 0 {
-            z0
+            grid[gy as usize * bw + gx as usize]
         } else {
             window.clear();
+            let xs = (gx - r).max(0) as usize..=(gx + r).min(bw as i64 - 1) as usize;
             for y in (gy - r).max(0)..=(gy + r).min(bh as i64 - 1) {
-                for x in (gx - r).max(0)..=(gx + r).min(bw as i64 - 1) {
-                    let z = grid[y as usize * bw + x as usize];
-                    if z > 0.0 {
-                        window.push(z);
-                    }
-                }
+                let row = &grid[y as usize * bw..(y as usize + 1) * bw];
+                window.extend(row[xs.clone()].iter().copied().filter(|z| *z > 0.0));
             }
             median(&mut window)
         };
@@ -539,10 +558,7 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
     let mut box_centre = Vec3::ZERO;
     for a in 0..3 {
         let mut col: Vec<f32> = inliers.iter().map(|p| p[a]).collect();
-        let (hi, lo) = (
-            quantile(&mut col, 1.0 - cfg.size_trim),
-            quantile(&mut col, cfg.size_trim),
-        );
+        let (lo, hi) = quantile_pair(&mut col, cfg.size_trim, 1.0 - cfg.size_trim);
         size[a] = hi - lo;
         box_centre[a] = (hi + lo) / 2.0;
     }
@@ -663,6 +679,48 @@ mod tests {
         );
     }
     use crate::{Intrinsics, Pose};
+
+    #[test]
+    fn a_quantile_pair_is_two_quantiles() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..500 {
+            let n = rng.random_range(1..300);
+            // Few distinct values, so ties are common.
+            let v: Vec<f32> = (0..n)
+                .map(|_| rng.random_range(0..40) as f32 * 0.5)
+                .collect();
+            let (lo, hi) = (rng.random_range(0.0..0.6f32), rng.random_range(0.4..1.0f32));
+            let want = (quantile(&mut v.clone(), lo), quantile(&mut v.clone(), hi));
+            assert_eq!(
+                quantile_pair(&mut v.clone(), lo, hi),
+                want,
+                "{v:?} {lo} {hi}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_bounding_box_is_the_extremes_of_the_pixels() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        for _ in 0..200 {
+            let (w, h) = (rng.random_range(1..40u32), rng.random_range(1..40u32));
+            let bits: Vec<bool> = (0..w * h).map(|_| rng.random_bool(0.05)).collect();
+            let m = Mask::from_bits(w, h, &bits);
+            let us = m.pixels.iter().map(|k| k % w);
+            let vs = m.pixels.iter().map(|k| k / w);
+            let want = (!m.pixels.is_empty()).then(|| {
+                [
+                    us.clone().min().unwrap(),
+                    vs.clone().min().unwrap(),
+                    us.max().unwrap(),
+                    vs.max().unwrap(),
+                ]
+            });
+            assert_eq!(m.bbox(), want);
+        }
+    }
 
     fn frame(depth: Vec<f32>, w: u32, h: u32) -> RgbdFrame {
         RgbdFrame {

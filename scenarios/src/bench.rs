@@ -212,8 +212,11 @@ pub struct GraphBench {
     pub objects: usize,
     /// Median time of one graph update (association + spatial edges) for `objects` detections (ms).
     pub update_ms: f64,
-    /// Median time to lift every mask of a rendered 640×480 tabletop frame (ms).
+    /// Median time to lift every mask of a rendered 640×480 tabletop frame, the depth filter on
+    /// (the default configuration) (ms).
     pub lift_frame_ms: f64,
+    /// The same with the depth filter off (ms): the filter's own cost is the difference.
+    pub lift_frame_unfiltered_ms: f64,
     /// Masks lifted in that frame.
     pub lifted_masks: usize,
     /// Median time of one 100×100 assignment on the stored scipy reference matrices (µs).
@@ -332,15 +335,23 @@ pub fn graph_bench(scene: &Path) -> anyhow::Result<GraphBench> {
     let update_ms = median(times);
     // Lifting: every object mask of the standard scene, ideal render with noise.
     let (frame, masks) = object_masks(scene)?;
-    let mut times = Vec::new();
-    for _ in 0..30 {
-        let t = Instant::now();
-        for m in &masks {
-            let _ = std::hint::black_box(lift(&frame, m, &LiftConfig::default()));
-        }
-        times.push(t.elapsed().as_secs_f64() * 1e3);
-    }
-    let lift_frame_ms = median(times);
+    let lift_ms = |cfg: LiftConfig| {
+        let times = (0..30)
+            .map(|_| {
+                let t = Instant::now();
+                for m in &masks {
+                    let _ = std::hint::black_box(lift(&frame, m, &cfg));
+                }
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        median(times)
+    };
+    let lift_frame_ms = lift_ms(LiftConfig::default());
+    let lift_frame_unfiltered_ms = lift_ms(LiftConfig {
+        depth_median: 0,
+        ..LiftConfig::default()
+    });
     // Assignment on the stored 100×100 reference matrices (the ones `scripts/bench_scipy_lsap.py`
     // times scipy on), built into the binary so the benchmark runs from anywhere.
     let v: serde_json::Value = serde_json::from_str(LSAP_REFERENCE)?;
@@ -363,6 +374,7 @@ pub fn graph_bench(scene: &Path) -> anyhow::Result<GraphBench> {
         objects,
         update_ms,
         lift_frame_ms,
+        lift_frame_unfiltered_ms,
         lifted_masks: masks.len(),
         assignment_100_us: median(times),
     })

@@ -229,11 +229,12 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
                 outln!("{}", serde_json::to_string(&b)?);
             } else {
                 outln!(
-                    "graph update ({} objects): {:.3} ms; lifting a 640x480 frame ({} masks): {:.3} ms; 100x100 assignment: {:.0} µs",
+                    "graph update ({} objects): {:.3} ms; lifting a 640x480 frame ({} masks): {:.3} ms ({:.3} ms without the depth filter); 100x100 assignment: {:.0} µs",
                     b.objects,
                     b.update_ms,
                     b.lifted_masks,
                     b.lift_frame_ms,
+                    b.lift_frame_unfiltered_ms,
                     b.assignment_100_us
                 );
             }
