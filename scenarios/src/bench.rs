@@ -522,11 +522,12 @@ pub struct EpisodeShare {
 }
 
 /// Runs `runs` episodes of `scenario` (seeds from the scenario's, one after another) with the
-/// latency-aware planner.
+/// latency-aware planner; `full_frames` draws every frame in full (no compositing).
 pub fn episode_bench(
     scenario: &Path,
     runs: usize,
     encoders: &stovsg_perception::learned::Encoders,
+    full_frames: bool,
 ) -> anyhow::Result<EpisodeBench> {
     use crate::episode::{EpisodeSpec, PlannerChoice, run_episode};
     let s = std::sync::Arc::new(crate::scenario::Scenario::load(scenario)?);
@@ -546,6 +547,7 @@ pub fn episode_bench(
             detector: Default::default(),
             rerun: None,
             bag: None,
+            full_frames,
         });
         if !o.record.metrics.success {
             tracing::warn!(

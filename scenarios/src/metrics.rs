@@ -474,6 +474,9 @@ pub struct Profile {
     /// Of `perception`: the pipeline's stages (the rest is the graph's evaluation).
     #[serde(default)]
     pub stages: stovsg_perception::pipeline::StageTimes,
+    /// How the renderer drew the frames: in full, redrawing its static background, or over it.
+    #[serde(default)]
+    pub frames: stovsg_sim::CompositeStats,
 }
 
 impl Profile {
@@ -488,6 +491,7 @@ impl Profile {
         self.render += o.render;
         self.noise += o.noise;
         self.stages.add(&o.stages);
+        self.frames.add(&o.frames);
     }
 }
 

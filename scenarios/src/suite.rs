@@ -500,6 +500,7 @@ fn expand(
                             .as_ref()
                             .map(|d| d.join(format!("{}.rrd", out.len()))),
                         bag: None,
+                        full_frames: false,
                     });
                 }
             }

@@ -36,7 +36,7 @@ pub use mesh::TriMesh;
 pub use motion::PoseTrack;
 pub use noise::SensorNoise;
 pub use recording::RecordingWriter;
-pub use render::{RenderOutput, Renderer};
+pub use render::{CompositeStats, RenderOutput, Renderer};
 pub use scene::{BodyKind, PlacedObject, Push, RobotSpec, Scene};
 pub use sensor::RgbdSensor;
 pub use shape::{Shape, ShapeSpec};

@@ -74,6 +74,10 @@ pub enum Command {
         /// Also print where the time goes inside rendering and perception (per frame).
         #[arg(long)]
         profile: bool,
+        /// Draw every frame in full instead of over the cached static background (the baseline
+        /// of the compositing; the frames are the same).
+        #[arg(long)]
+        full_frames: bool,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -151,10 +155,11 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
             scenario,
             runs,
             profile,
+            full_frames,
             json,
         } => {
             let path = or_builtin(scenario, "scenarios/occlusion_after_command.toml")?;
-            let b = bench::episode_bench(&path, runs, &g.encoders()?)?;
+            let b = bench::episode_bench(&path, runs, &g.encoders()?, full_frames)?;
             if json {
                 outln!("{}", serde_json::to_string(&b)?);
                 return Ok(());
@@ -399,6 +404,14 @@ fn print_profile(p: &stovsg_scenarios::metrics::Profile, runs: usize) -> Result<
     outln!(
         "({} perceived frames per episode)",
         (st.frames as f64 / runs).round()
+    );
+    let f = &p.frames;
+    outln!(
+        "(rendered frames per episode: {:.0} drawn whole, {:.0} redrawing the static background, {:.0} over it, reading back {:.1} % of the image on average)",
+        f.full as f64 / runs,
+        f.rebuilt as f64 / runs,
+        f.reused as f64 / runs,
+        100.0 * f.reused_pixels as f64 / f.reused_image_pixels.max(1) as f64
     );
     Ok(())
 }

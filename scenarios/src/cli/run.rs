@@ -49,6 +49,10 @@ pub struct Args {
     /// Print the JSON record instead of a summary.
     #[arg(long)]
     json: bool,
+    /// Draw every frame in full instead of over the renderer's cached static background (the
+    /// frames are the same, pixel for pixel; a check of that, and the timing baseline).
+    #[arg(long)]
+    full_frames: bool,
     /// Where the plan runs after the closed-loop episode: `sim` (only the simulated arm) or
     /// `xarm` (then also on the xArm controller at --xarm-host, real or `stovsg emulator`).
     #[arg(long, value_enum, default_value = "sim")]
@@ -96,6 +100,7 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         detector,
         rerun: a.rerun,
         bag: a.bag,
+        full_frames: a.full_frames,
     })?;
     let out = episode::run_episode(&spec);
     if let Some(cfg) = xarm {

@@ -173,6 +173,9 @@ pub struct EpisodeSpec {
     pub rerun: Option<PathBuf>,
     /// Write the camera's frames and their truth as a ROS 2 bag (MCAP) here.
     pub bag: Option<PathBuf>,
+    /// Draw every frame in full instead of over the renderer's cached static background (the
+    /// frames are the same; this is the check, and the baseline of its timing).
+    pub full_frames: bool,
 }
 
 /// What an episode gives: its record (deterministic) and where the time went (not).

@@ -186,7 +186,8 @@ impl<'a> Episode<'a> {
             SensorNoise::off()
         };
         let sensor = RgbdSensor::new(scene.camera, noise, seed);
-        let renderer = take_renderer(scene.camera.intrinsics)?;
+        let mut renderer = take_renderer(scene.camera.intrinsics)?;
+        renderer.set_compositing(!spec.full_frames);
         let (recorder, step_log) = match &spec.record {
             Some(dir) => {
                 let rec = RecordingWriter::create(dir, &s.source.display().to_string(), &sensor)
@@ -630,6 +631,9 @@ impl<'a> Episode<'a> {
         profile.noise += r.noise;
         profile.perception += r.perception;
         profile.stages.add(&r.pipeline.times);
+        if let Some(renderer) = &r.renderer {
+            profile.frames.add(&renderer.composite_stats());
+        }
         if let Some(rec) = r.recorder.take() {
             rec.finish(world).map_err(|e| e.to_string())?;
         }

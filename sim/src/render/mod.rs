@@ -4,4 +4,4 @@ mod gpu;
 mod renderer;
 
 pub use gpu::{ADAPTER_HINT, AdapterDescription, Gpu};
-pub use renderer::{Lighting, RenderOutput, Renderer};
+pub use renderer::{CompositeStats, Lighting, RenderOutput, Renderer};

@@ -87,6 +87,51 @@ struct DrawItem {
     kind: u32,
     params: [f32; 4],
     half_height: f32,
+    /// Corners (min, max) of a box around what the item draws, in its own frame.
+    bounds: (Vec3, Vec3),
+}
+
+/// A rectangle of pixels: columns `x..x + w`, rows `y..y + h`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Rect {
+    x: u32,
+    y: u32,
+    w: u32,
+    h: u32,
+}
+
+impl Rect {
+    fn is_empty(&self) -> bool {
+        self.w == 0 || self.h == 0
+    }
+
+    /// The smallest rectangle holding both (an empty one holds nothing).
+    fn union(self, o: Rect) -> Rect {
+        if self.is_empty() {
+            return o;
+        }
+        if o.is_empty() {
+            return self;
+        }
+        let (x, y) = (self.x.min(o.x), self.y.min(o.y));
+        let (x1, y1) = (
+            (self.x + self.w).max(o.x + o.w),
+            (self.y + self.h).max(o.y + o.h),
+        );
+        Rect {
+            x,
+            y,
+            w: x1 - x,
+            h: y1 - y,
+        }
+    }
+
+    const EMPTY: Rect = Rect {
+        x: 0,
+        y: 0,
+        w: 0,
+        h: 0,
+    };
 }
 
 struct GpuMesh {
@@ -100,11 +145,60 @@ struct Targets {
     color: wgpu::Texture,
     depth_out: wgpu::Texture,
     ids: wgpu::Texture,
+    depth_texture: wgpu::Texture,
     depth: wgpu::TextureView,
     views: [wgpu::TextureView; 3],
     readback: [wgpu::Buffer; 3],
-    padded_row: u32,
 }
+
+/// The static part of the scene drawn once: colour, linear depth, ids and the depth-test buffer
+/// of the instances that stood still, for one camera pose and lighting.
+struct Background {
+    color: wgpu::Texture,
+    depth_out: wgpu::Texture,
+    ids: wgpu::Texture,
+    depth_texture: wgpu::Texture,
+    views: [wgpu::TextureView; 3],
+    depth: wgpu::TextureView,
+    /// The camera pose, lighting and image size it was drawn for.
+    camera: Pose,
+    lighting: Lighting,
+    intrinsics: Intrinsics,
+    /// Per instance: whether it is in the background, and its pose when it was drawn.
+    drawn: Vec<Option<Pose>>,
+}
+
+/// How the renderer reused its static background, counted since it was created or last cleared
+/// ([`Renderer::clear_geometry`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct CompositeStats {
+    /// Frames drawn in full (compositing off).
+    pub full: u64,
+    /// Frames that (re)drew the background first: the first one, and each one where an instance
+    /// in the background had moved or the camera or lighting had changed.
+    pub rebuilt: u64,
+    /// Frames that reused the background and drew only the moving instances over it.
+    pub reused: u64,
+    /// Pixels those frames read back (the ones that could have changed), summed.
+    pub reused_pixels: u64,
+    /// Pixels of those frames' images, summed (the share read back is the ratio).
+    pub reused_image_pixels: u64,
+}
+
+impl CompositeStats {
+    /// Adds another count.
+    pub fn add(&mut self, o: &CompositeStats) {
+        self.full += o.full;
+        self.rebuilt += o.rebuilt;
+        self.reused += o.reused;
+        self.reused_pixels += o.reused_pixels;
+        self.reused_image_pixels += o.reused_image_pixels;
+    }
+}
+
+/// An instance that has not moved for this many frames goes into the background at its next
+/// redraw (a pause of the arm shorter than this does not make the next move redraw it).
+const STILL_FRAMES: u32 = 10;
 
 /// Draws a [`SimWorld`] from a camera into colour, depth and id images in one render pass.
 ///
@@ -124,6 +218,19 @@ pub struct Renderer {
     targets: Targets,
     lighting: Lighting,
     raw: Vec<InstanceRaw>,
+    /// Whether frames are composited over a cached static background.
+    composite: bool,
+    background: Option<Background>,
+    /// Per instance: its pose in the previous frame and for how many frames it has not moved.
+    history: Vec<(Pose, u32)>,
+    stats: CompositeStats,
+    /// Per item of this frame: the pixels it can cover.
+    item_rects: Vec<Rect>,
+    /// The pixels the instances outside the background covered in the last frame.
+    last_dynamic: Rect,
+    /// The last frame as read back (before the sensor model); a reused background's frame
+    /// reads back only the pixels that can have changed and takes the rest from here.
+    ideal: RenderOutput,
 }
 
 fn mesh_bytes(mesh: &TriMesh) -> (Vec<u8>, Vec<u8>) {
@@ -271,6 +378,13 @@ impl Renderer {
             targets,
             lighting: Lighting::default(),
             raw: Vec::new(),
+            composite: true,
+            background: None,
+            history: Vec::new(),
+            stats: CompositeStats::default(),
+            item_rects: Vec::new(),
+            last_dynamic: Rect::EMPTY,
+            ideal: RenderOutput::default(),
         };
         // Mesh 0: the unit-cube proxy of analytic shapes.
         r.upload_mesh(&TriMesh::cuboid(Vec3::ONE));
@@ -300,14 +414,17 @@ impl Renderer {
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
                 format,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                    | wgpu::TextureUsages::COPY_SRC
+                    | wgpu::TextureUsages::COPY_DST,
                 view_formats: &[],
             })
         };
         let color = tex("color", COLOR_FORMAT);
         let depth_out = tex("linear depth", U32_FORMAT);
         let ids = tex("ids", U32_FORMAT);
-        let depth = tex("depth test", DEPTH_FORMAT).create_view(&Default::default());
+        let depth_texture = tex("depth test", DEPTH_FORMAT);
+        let depth = depth_texture.create_view(&Default::default());
         let views = [&color, &depth_out, &ids].map(|t| t.create_view(&Default::default()));
         let padded_row = (k.width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
             * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
@@ -324,10 +441,33 @@ impl Renderer {
             color,
             depth_out,
             ids,
+            depth_texture,
             depth,
             views,
             readback,
-            padded_row,
+        }
+    }
+
+    fn make_background(
+        device: &wgpu::Device,
+        k: Intrinsics,
+        camera: Pose,
+        lighting: Lighting,
+        drawn: Vec<Option<Pose>>,
+    ) -> Background {
+        // The same four images as a frame's targets, without the readback buffers.
+        let t = Self::make_targets(device, k);
+        Background {
+            color: t.color,
+            depth_out: t.depth_out,
+            ids: t.ids,
+            depth_texture: t.depth_texture,
+            views: t.views,
+            depth: t.depth,
+            camera,
+            lighting,
+            intrinsics: k,
+            drawn,
         }
     }
 
@@ -355,6 +495,22 @@ impl Renderer {
     /// Sets the lighting.
     pub fn set_lighting(&mut self, lighting: Lighting) {
         self.lighting = lighting;
+    }
+
+    /// Turns compositing on (the default) or off. On, the instances that stand still are drawn
+    /// once into a background per camera pose, and each frame copies it and draws only what
+    /// moved since; off, every frame draws everything. Both give the same images, pixel for
+    /// pixel (`tests/tests/e2e/render_truth.rs` compares them over a whole episode).
+    pub fn set_compositing(&mut self, on: bool) {
+        self.composite = on;
+        if !on {
+            self.background = None;
+        }
+    }
+
+    /// How often frames reused the background.
+    pub fn composite_stats(&self) -> CompositeStats {
+        self.stats
     }
 
     fn upload_mesh(&mut self, mesh: &TriMesh) -> usize {
@@ -386,6 +542,9 @@ impl Renderer {
         self.meshes.truncate(1);
         self.items.clear();
         self.synced = 0;
+        self.background = None;
+        self.history.clear();
+        self.stats = CompositeStats::default();
     }
 
     /// Uploads the geometry of instances the renderer has not seen yet (all of them the first
@@ -406,19 +565,28 @@ impl Renderer {
     }
 
     fn push_item(&mut self, instance: usize, local: Option<Pose>, shape: &Shape) {
-        let item = |mesh, kind, params, half_height| DrawItem {
+        let item = |mesh, bounds| DrawItem {
             instance,
             local,
             mesh,
-            kind,
-            params,
-            half_height,
+            kind: 0,
+            params: [0.0; 4],
+            half_height: 0.0,
+            bounds,
         };
         let it = match shape {
             Shape::Cuboid { half } => {
-                item(self.upload_mesh(&TriMesh::cuboid(*half)), 0, [0.0; 4], 0.0)
+                item(self.upload_mesh(&TriMesh::cuboid(*half)), (-*half, *half))
             }
-            Shape::Mesh(m) => item(self.upload_mesh(m), 0, [0.0; 4], 0.0),
+            Shape::Mesh(m) => {
+                let lo = m.positions.iter().copied().fold(Vec3::INFINITY, Vec3::min);
+                let hi = m
+                    .positions
+                    .iter()
+                    .copied()
+                    .fold(Vec3::NEG_INFINITY, Vec3::max);
+                item(self.upload_mesh(m), (lo, hi))
+            }
             Shape::Sphere { radius } => {
                 analytic(instance, local, 1, Vec3::splat(*radius), *radius, 0.0)
             }
@@ -490,20 +658,114 @@ impl Renderer {
         out: &mut RenderOutput,
     ) -> SimResult<()> {
         self.sync(world);
-        self.write_frame(world, world_from_camera);
-        self.encode_and_submit();
-        self.read_back_into(out)
+        let poses: Vec<Pose> = world
+            .instances()
+            .iter()
+            .map(|i| world.pose(i.id).unwrap_or_default())
+            .collect();
+        self.write_frame(world, &poses, world_from_camera);
+        let plan = self.plan_frame(&poses, world_from_camera);
+        let k = self.targets.intrinsics;
+        let region = match plan {
+            Plan::Reuse(r) => r,
+            Plan::Full | Plan::Rebuild => Rect {
+                x: 0,
+                y: 0,
+                w: k.width,
+                h: k.height,
+            },
+        };
+        if !region.is_empty() {
+            self.encode_and_submit(plan, region);
+            self.read_back(region)?;
+        }
+        out.clone_from(&self.ideal);
+        Ok(())
     }
 
-    fn write_frame(&mut self, world: &SimWorld, world_from_camera: &Pose) {
+    /// Updates each instance's stillness and decides how this frame is drawn.
+    fn plan_frame(&mut self, poses: &[Pose], camera: &Pose) -> Plan {
+        self.history.truncate(poses.len());
+        for (i, pose) in poses.iter().enumerate() {
+            match self.history.get_mut(i) {
+                Some((last, still)) if last == pose => *still = still.saturating_add(1),
+                Some(h) => *h = (*pose, 0),
+                // First seen: taken as still, so the first frame draws it into the background.
+                None => self.history.push((*pose, STILL_FRAMES)),
+            }
+        }
+        if !self.composite {
+            self.stats.full += 1;
+            return Plan::Full;
+        }
+        let reusable = self.background.as_ref().is_some_and(|b| {
+            b.camera == *camera
+                && b.lighting == self.lighting
+                && b.intrinsics == self.targets.intrinsics
+                && b.drawn.len() <= poses.len()
+                && b.drawn
+                    .iter()
+                    .zip(poses)
+                    .all(|(d, p)| d.is_none_or(|d| d == *p))
+        });
+        if reusable {
+            self.stats.reused += 1;
+            let now = self.dynamic_rect();
+            let region = now.union(self.last_dynamic);
+            self.last_dynamic = now;
+            self.stats.reused_pixels += region.w as u64 * region.h as u64;
+            let k = self.targets.intrinsics;
+            self.stats.reused_image_pixels += k.width as u64 * k.height as u64;
+            return Plan::Reuse(region);
+        }
+        let drawn = self
+            .history
+            .iter()
+            .map(|(pose, still)| (*still >= STILL_FRAMES).then_some(*pose))
+            .collect();
+        let k = self.targets.intrinsics;
+        match self.background.as_mut() {
+            // Same size: keep the textures, replace what they hold.
+            Some(b) if b.intrinsics == k => {
+                b.camera = *camera;
+                b.lighting = self.lighting;
+                b.drawn = drawn;
+            }
+            _ => {
+                self.background = Some(Self::make_background(
+                    &self.gpu.device,
+                    k,
+                    *camera,
+                    self.lighting,
+                    drawn,
+                ));
+            }
+        }
+        self.stats.rebuilt += 1;
+        self.last_dynamic = self.dynamic_rect();
+        Plan::Rebuild
+    }
+
+    /// The pixels the items outside the background can cover in this frame.
+    fn dynamic_rect(&self) -> Rect {
+        let Some(b) = &self.background else {
+            return Rect::EMPTY;
+        };
+        self.items
+            .iter()
+            .zip(&self.item_rects)
+            .filter(|(item, _)| !b.drawn.get(item.instance).is_some_and(|d| d.is_some()))
+            .fold(Rect::EMPTY, |acc, (_, r)| acc.union(*r))
+    }
+
+    fn write_frame(&mut self, world: &SimWorld, poses: &[Pose], world_from_camera: &Pose) {
         let cam = dpose(world_from_camera);
         let cam_from_world = cam.inverse();
         self.raw.clear();
         let instances = world.instances();
-        let body_poses: Vec<DMat4> = instances
-            .iter()
-            .map(|i| dpose(&world.pose(i.id).unwrap_or_default()))
-            .collect();
+        let body_poses: Vec<DMat4> = poses.iter().map(dpose).collect();
+        self.item_rects.clear();
+        let k = self.targets.intrinsics;
         for item in &self.items {
             let inst = &instances[item.instance];
             let body = body_poses[item.instance];
@@ -512,6 +774,7 @@ impl Renderer {
                 None => body,
             };
             let m = cam_from_world * world_from_part;
+            self.item_rects.push(screen_rect(&k, &m, item.bounds));
             let cam_local = m.inverse().transform_point3(DVec3::ZERO);
             let c = inst.colour;
             self.raw.push(InstanceRaw {
@@ -544,7 +807,89 @@ impl Renderer {
         q.write_buffer(&self.instances, 0, bytemuck::cast_slice(&self.raw));
     }
 
-    fn encode_and_submit(&mut self) {
+    /// One render pass into `views` and `depth` (cleared first, or loaded), drawing the items
+    /// whose instance `draw` accepts: meshes first (early depth test applies), then the analytic
+    /// shapes, each in the order of `items`, as a full frame draws them.
+    fn pass(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        views: [&wgpu::TextureView; 3],
+        depth: &wgpu::TextureView,
+        clear: bool,
+        draw: impl Fn(usize) -> bool,
+    ) {
+        let attachment = |c: wgpu::Color, view| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: if clear {
+                        wgpu::LoadOp::Clear(c)
+                    } else {
+                        wgpu::LoadOp::Load
+                    },
+                    store: wgpu::StoreOp::Store,
+                },
+            })
+        };
+        let bg = wgpu::Color {
+            r: BACKGROUND[0],
+            g: BACKGROUND[1],
+            b: BACKGROUND[2],
+            a: 1.0,
+        };
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("rgbd"),
+            color_attachments: &[
+                attachment(bg, views[0]),
+                attachment(wgpu::Color::TRANSPARENT, views[1]),
+                attachment(wgpu::Color::TRANSPARENT, views[2]),
+            ],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: if clear {
+                        wgpu::LoadOp::Clear(1.0)
+                    } else {
+                        wgpu::LoadOp::Load
+                    },
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        let stride = std::mem::size_of::<InstanceRaw>() as u64;
+        for analytic in [false, true] {
+            pass.set_pipeline(if analytic {
+                &self.analytic_pipeline
+            } else {
+                &self.mesh_pipeline
+            });
+            for (k, item) in self.items.iter().enumerate().take(self.raw.len()) {
+                if (item.kind != 0) != analytic || !draw(item.instance) {
+                    continue;
+                }
+                let mesh = &self.meshes[item.mesh];
+                pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                pass.set_vertex_buffer(
+                    1,
+                    self.instances
+                        .slice(k as u64 * stride..(k as u64 + 1) * stride),
+                );
+                pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..mesh.index_count, 0, 0..1);
+            }
+        }
+    }
+
+    /// Draws the frame as `plan` says and copies `region` of its images to the readback buffers
+    /// (rows `bytes_per_row(region)` apart).
+    fn encode_and_submit(&mut self, plan: Plan, region: Rect) {
         let t = &self.targets;
         let mut enc = self
             .gpu
@@ -552,97 +897,79 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
-        {
-            fn clear(
-                c: wgpu::Color,
-                view: &wgpu::TextureView,
-            ) -> Option<wgpu::RenderPassColorAttachment<'_>> {
-                Some(wgpu::RenderPassColorAttachment {
-                    view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(c),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })
-            }
-            let bg = wgpu::Color {
-                r: BACKGROUND[0],
-                g: BACKGROUND[1],
-                b: BACKGROUND[2],
-                a: 1.0,
-            };
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("rgbd"),
-                color_attachments: &[
-                    clear(bg, &t.views[0]),
-                    clear(wgpu::Color::TRANSPARENT, &t.views[1]),
-                    clear(wgpu::Color::TRANSPARENT, &t.views[2]),
-                ],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &t.depth,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_bind_group(0, &self.bind_group, &[]);
-            let stride = std::mem::size_of::<InstanceRaw>() as u64;
-            // Meshes first (early depth test applies), then the analytic shapes.
-            for analytic in [false, true] {
-                pass.set_pipeline(if analytic {
-                    &self.analytic_pipeline
-                } else {
-                    &self.mesh_pipeline
-                });
-                for (k, item) in self.items.iter().enumerate().take(self.raw.len()) {
-                    if (item.kind != 0) != analytic {
-                        continue;
-                    }
-                    let mesh = &self.meshes[item.mesh];
-                    pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                    pass.set_vertex_buffer(
-                        1,
-                        self.instances
-                            .slice(k as u64 * stride..(k as u64 + 1) * stride),
-                    );
-                    pass.set_index_buffer(mesh.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(0..mesh.index_count, 0, 0..1);
-                }
-            }
-        }
         let size = wgpu::Extent3d {
             width: t.intrinsics.width,
             height: t.intrinsics.height,
             depth_or_array_layers: 1,
         };
+        let frame_views = [&t.views[0], &t.views[1], &t.views[2]];
+        let origin = wgpu::Origin3d {
+            x: region.x,
+            y: region.y,
+            z: 0,
+        };
+        let region_size = wgpu::Extent3d {
+            width: region.w,
+            height: region.h,
+            depth_or_array_layers: 1,
+        };
+        let at = |texture| wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: 0,
+            origin,
+            aspect: wgpu::TextureAspect::All,
+        };
+        match (plan, &self.background) {
+            (Plan::Rebuild | Plan::Reuse(_), Some(b)) => {
+                let in_background = |i: usize| b.drawn.get(i).is_some_and(|d| d.is_some());
+                if plan == Plan::Rebuild {
+                    let views = [&b.views[0], &b.views[1], &b.views[2]];
+                    self.pass(&mut enc, views, &b.depth, true, in_background);
+                }
+                // Outside `region` the targets already hold the background: only the pixels the
+                // moving instances covered last frame or can cover now are restored. Depth
+                // textures are copied whole (a depth copy must be).
+                for (from, to) in [
+                    (&b.color, &t.color),
+                    (&b.depth_out, &t.depth_out),
+                    (&b.ids, &t.ids),
+                ] {
+                    enc.copy_texture_to_texture(at(from), at(to), region_size);
+                }
+                enc.copy_texture_to_texture(
+                    b.depth_texture.as_image_copy(),
+                    t.depth_texture.as_image_copy(),
+                    size,
+                );
+                self.pass(&mut enc, frame_views, &t.depth, false, |i| {
+                    !in_background(i)
+                });
+            }
+            _ => self.pass(&mut enc, frame_views, &t.depth, true, |_| true),
+        }
         for (tex, buf) in [&t.color, &t.depth_out, &t.ids]
             .into_iter()
             .zip(&t.readback)
         {
             enc.copy_texture_to_buffer(
-                tex.as_image_copy(),
+                at(tex),
                 wgpu::TexelCopyBufferInfo {
                     buffer: buf,
                     layout: wgpu::TexelCopyBufferLayout {
                         offset: 0,
-                        bytes_per_row: Some(t.padded_row),
+                        bytes_per_row: Some(bytes_per_row(region)),
                         rows_per_image: None,
                     },
                 },
-                size,
+                region_size,
             );
         }
         self.gpu.queue.submit([enc.finish()]);
     }
 
-    fn read_back_into(&mut self, out: &mut RenderOutput) -> SimResult<()> {
+    /// Maps the readback buffers and writes `region` of them into [`Self::ideal`] (resized to
+    /// the image first).
+    fn read_back(&mut self, region: Rect) -> SimResult<()> {
         let t = &self.targets;
         let (w, h) = (t.intrinsics.width as usize, t.intrinsics.height as usize);
         for buf in &t.readback {
@@ -652,12 +979,14 @@ impl Renderer {
             .device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| SimError::Render(format!("device poll failed: {e}")))?;
+        let out = &mut self.ideal;
         out.width = w as u32;
         out.height = h as u32;
         out.color.resize(w * h * 3, 0);
-        out.depth.clear();
-        out.ids.clear();
-        let row = t.padded_row as usize;
+        out.depth.resize(w * h, 0.0);
+        out.ids.resize(w * h, 0);
+        let row = bytes_per_row(region) as usize;
+        let (x0, rw) = (region.x as usize, region.w as usize);
         {
             let maps: Vec<_> = t
                 .readback
@@ -665,16 +994,18 @@ impl Renderer {
                 .map(|b| b.slice(..).get_mapped_range())
                 .collect::<Result<_, _>>()
                 .map_err(|e| SimError::Render(format!("readback failed: {e}")))?;
-            for (y, dst) in out.color.chunks_exact_mut(w * 3).enumerate() {
-                let src = &maps[0][y * row..y * row + w * 4];
+            for r in 0..region.h as usize {
+                let y = region.y as usize + r;
+                let src = &maps[0][r * row..r * row + rw * 4];
+                let dst = &mut out.color[(y * w + x0) * 3..(y * w + x0 + rw) * 3];
                 for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(4)) {
                     d.copy_from_slice(&s[..3]);
                 }
                 // Depth was written as the bits of an f32 (GL cannot render to float targets).
-                let d: &[f32] = bytemuck::cast_slice(&maps[1][y * row..y * row + w * 4]);
-                out.depth.extend_from_slice(d);
-                let i: &[u32] = bytemuck::cast_slice(&maps[2][y * row..y * row + w * 4]);
-                out.ids.extend_from_slice(i);
+                let d: &[f32] = bytemuck::cast_slice(&maps[1][r * row..r * row + rw * 4]);
+                out.depth[y * w + x0..y * w + x0 + rw].copy_from_slice(d);
+                let i: &[u32] = bytemuck::cast_slice(&maps[2][r * row..r * row + rw * 4]);
+                out.ids[y * w + x0..y * w + x0 + rw].copy_from_slice(i);
             }
         }
         for buf in &t.readback {
@@ -682,6 +1013,81 @@ impl Renderer {
         }
         Ok(())
     }
+}
+
+/// Bytes between rows of `region` in a readback buffer (wgpu's copy alignment).
+fn bytes_per_row(region: Rect) -> u32 {
+    (region.w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+}
+
+/// The pixels an item can cover: the projection of the corners of its box `bounds` (in its own
+/// frame, `cam_from_part` taking it to the optical frame), a pixel wider on every side, clipped
+/// to the image; the whole image when a corner is not in front of the camera. (The projection of
+/// a convex body in front of the camera lies within that of its corners.)
+fn screen_rect(k: &Intrinsics, cam_from_part: &DMat4, (lo, hi): (Vec3, Vec3)) -> Rect {
+    let whole = Rect {
+        x: 0,
+        y: 0,
+        w: k.width,
+        h: k.height,
+    };
+    let (mut u0, mut v0, mut u1, mut v1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for c in 0..8 {
+        let corner = DVec3::new(
+            if c & 1 == 0 { lo.x } else { hi.x } as f64,
+            if c & 2 == 0 { lo.y } else { hi.y } as f64,
+            if c & 4 == 0 { lo.z } else { hi.z } as f64,
+        );
+        let p = cam_from_part.transform_point3(corner);
+        // Also a NaN pose: draw-anywhere.
+        if p.z.partial_cmp(&(CLIP_NEAR as f64)) != Some(std::cmp::Ordering::Greater) {
+            return whole;
+        }
+        let (u, v) = (
+            k.fx as f64 * p.x / p.z + k.cx as f64,
+            k.fy as f64 * p.y / p.z + k.cy as f64,
+        );
+        u0 = u0.min(u);
+        u1 = u1.max(u);
+        v0 = v0.min(v);
+        v1 = v1.max(v);
+    }
+    // Pixel i spans u in [i − ½, i + ½); one more pixel each way for rounding.
+    let clamp = |x: f64, n: u32| x.clamp(0.0, n as f64) as u32;
+    let (x0, x1) = (
+        clamp((u0 - 0.5).floor() - 1.0, k.width),
+        clamp((u1 + 0.5).ceil() + 2.0, k.width),
+    );
+    let (y0, y1) = (
+        clamp((v0 - 0.5).floor() - 1.0, k.height),
+        clamp((v1 + 0.5).ceil() + 2.0, k.height),
+    );
+    if x1 <= x0 || y1 <= y0 {
+        return Rect::EMPTY;
+    }
+    Rect {
+        x: x0,
+        y: y0,
+        w: x1 - x0,
+        h: y1 - y0,
+    }
+}
+
+/// How one frame is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Plan {
+    /// Everything, on cleared targets.
+    Full,
+    /// The still instances into the background first, then as [`Plan::Reuse`].
+    Rebuild,
+    /// The background copied into the targets where the moving instances were or can be (the
+    /// region), the moving instances drawn over it, the region read back.
+    Reuse(Rect),
 }
 
 /// Refuses image sizes the device cannot render to (instead of a wgpu validation panic).
@@ -712,6 +1118,7 @@ fn analytic(
         kind,
         params: [h.x, h.y, h.z, radius],
         half_height,
+        bounds: (-h, h),
     }
 }
 

@@ -27,6 +27,7 @@ fn episode(change: impl Fn(&mut Scenario)) -> EpisodeMetrics {
         detector: Default::default(),
         rerun: None,
         bag: None,
+        full_frames: false,
     });
     out.record.metrics
 }

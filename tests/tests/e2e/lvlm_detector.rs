@@ -307,6 +307,7 @@ fn an_episode_runs_on_the_lvlm_detector_and_records_the_frames_it_failed_on() {
         detector: DetectorChoice::Lvlm(config(url).chat),
         rerun: None,
         bag: None,
+        full_frames: false,
     });
     let m = &out.record.metrics;
     assert_ne!(m.outcome, Outcome::Error, "{:?}", m.outcome_detail);

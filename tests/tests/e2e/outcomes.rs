@@ -46,6 +46,7 @@ fn run_file(p: &std::path::Path, planner: PlannerChoice) -> EpisodeMetrics {
         detector: Default::default(),
         rerun: None,
         bag: None,
+        full_frames: false,
     });
     out.record.metrics
 }

@@ -245,3 +245,62 @@ fn a_renderer_cleared_for_another_world_draws_it_as_a_fresh_one_does() {
     assert_eq!(a.depth, b.depth);
     assert_eq!(a.color, b.color);
 }
+
+/// Compositing over the cached static background gives the frames a full render gives, pixel for
+/// pixel, over a whole episode: the arm moving, the target carried, a board moved in front of it.
+#[test]
+fn composited_frames_equal_full_renders_over_a_whole_episode() {
+    use std::sync::Arc;
+    use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
+    use stovsg_scenarios::scenario::Scenario;
+    let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");
+    let s = Arc::new(Scenario::load(&path).unwrap());
+    let dirs = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+    let run = |full_frames: bool, dir: &std::path::Path| {
+        run_episode(&EpisodeSpec {
+            scenario: s.clone(),
+            planner: PlannerChoice::Grounded,
+            latency: None,
+            seed: None,
+            index: 0,
+            record: Some(dir.to_path_buf()),
+            encoders: stovsg_perception::learned::Encoders::lexical(),
+            detector: Default::default(),
+            rerun: None,
+            bag: None,
+            full_frames,
+        })
+    };
+    let composited = run(false, dirs[0].path());
+    let full = run(true, dirs[1].path());
+    // The composited run did reuse its background, on most frames and reading back part of
+    // the image; the other drew every frame whole.
+    let (c, f) = (composited.profile.frames, full.profile.frames);
+    assert!(c.full == 0 && c.reused > 5 * c.rebuilt, "{c:?}");
+    assert!(c.reused_pixels < c.reused_image_pixels, "{c:?}");
+    assert!(f.full > 100 && f.reused == 0 && f.rebuilt == 0, "{f:?}");
+    assert_eq!(c.rebuilt + c.reused, f.full);
+    // Every file of the recordings (colour PNGs, depth, ids, truth) is the same, byte for byte.
+    let names = |d: &std::path::Path| {
+        let mut v: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        v.sort();
+        v
+    };
+    let files = names(dirs[0].path());
+    assert_eq!(files, names(dirs[1].path()));
+    assert!(files.len() > 100, "{} files", files.len());
+    for name in files {
+        let (a, b) = (dirs[0].path().join(&name), dirs[1].path().join(&name));
+        assert!(
+            std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+            "{name:?} differs"
+        );
+    }
+    assert_eq!(
+        serde_json::to_string(&composited.record).unwrap(),
+        serde_json::to_string(&full.record).unwrap()
+    );
+}

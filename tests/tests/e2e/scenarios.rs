@@ -108,6 +108,7 @@ fn the_built_in_occlusion_scenario_separates_the_planners_and_repeats_byte_for_b
         detector: Default::default(),
         rerun: None,
         bag: None,
+        full_frames: false,
     };
     let aware = run_episode(&spec(PlannerChoice::Grounded));
     let m = &aware.record.metrics;

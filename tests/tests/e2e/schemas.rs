@@ -42,6 +42,7 @@ fn episode_records_and_subgraphs_match_their_schemas() {
         detector: Default::default(),
         rerun: None,
         bag: None,
+        full_frames: false,
     });
     let record = serde_json::to_value(&out.record).unwrap();
     assert!(record["config"]["axis"].is_string() && record["metrics"]["plan"].is_object());
