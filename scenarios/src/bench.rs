@@ -45,6 +45,9 @@ pub fn render_bench(scene: &Path, frames: u32) -> anyhow::Result<RenderBench> {
     let world = SimScene::new(&scene_spec)?.world;
     let cam = scene_spec.camera.world_from_camera;
     let mut renderer = Renderer::new(Intrinsics::default())?;
+    // Every frame drawn whole: the world here stands still, and a composited frame of a still
+    // world reads nothing back (`bench episode` measures the compositing, on a moving scene).
+    renderer.set_compositing(false);
     let mut results = Vec::new();
     for res in Resolution::ALL {
         renderer.set_intrinsics(Intrinsics::d435i(res))?;

@@ -4,24 +4,19 @@
 //! depth noise with RMS `σ(z) = k·z²` is added (k = 0.01 m⁻¹ gives 2 % of distance at 2 m, the
 //! D435i datasheet figure, and 1 % at 1 m), depths outside the camera's range become invalid,
 //! depth is quantised to the z16 unit (1 mm), and mild Gaussian noise is added to each colour
-//! channel.
+//! channel. Every draw comes from a ChaCha8 generator seeded with the episode seed and keyed by the
+//! frame index, so a frame's noise does not depend on which frames were rendered before it.
 //!
-//! **Where the draws come from.** A frame needs over a million Gaussian draws. They are drawn once
-//! per episode into a [`NoiseBank`] (one standard normal per pixel, one whole colour level per
-//! channel, from a ChaCha8 generator seeded with the episode seed) and each frame reads the bank
-//! from its own offset, drawn from the generator's stream numbered by the frame index, so a
-//! frame's noise does not depend on which frames were rendered before it. Within a frame the
-//! draws are independent; from frame to frame a pixel gets another draw (unless two offsets
-//! coincide, one chance in `width·height`), so the noise averages out over frames as white noise
-//! does. What it does not have is a new pattern each frame: a frame's pattern is another frame's
-//! shifted along the pixel order, which nothing downstream (per-pixel filters, per-mask
-//! statistics) can tell apart from fresh noise, and which cuts the model's per-frame cost to the
-//! arithmetic.
+//! A frame needs over a million Gaussian draws; depth draws come from a 65 536-entry inverse-CDF
+//! table indexed by 16 random bits (four draws per 64-bit word), which is several times faster
+//! than a ziggurat per draw. The table holds Φ⁻¹((i + ½) / 65 536), so the draws are a 16-bit
+//! quantile discretisation of N(0, 1): unit variance to 1e-4, tails to ±4.3σ. Colour noise, whole
+//! 8-bit levels, comes from a 256-entry table of rounded quantiles (8 draws per word).
 //!
-//! Depth draws come from a 65 536-entry inverse-CDF table indexed by 16 random bits: the table
-//! holds Φ⁻¹((i + ½) / 65 536), so the draws are a 16-bit quantile discretisation of N(0, 1): unit
-//! variance to 1e-4, tails to ±4.3σ. Colour noise, whole 8-bit levels, comes from a 256-entry
-//! table of rounded quantiles.
+//! The passes are written to vectorise: the discontinuity test over whole rows before any draw,
+//! the colour levels counted as steps of the (monotone) table instead of looked up byte by byte.
+//! The draws and their order are those of the straightforward per-pixel loop
+//! (`tests::reference_apply`, which a test holds this to, frame for frame).
 
 use std::sync::OnceLock;
 
@@ -86,88 +81,90 @@ fn normal_table() -> &'static [f32] {
     })
 }
 
-/// The noise of an episode, drawn once: `2·n` standard normals for the depth of an image of `n`
-/// pixels and `2·3n` whole colour levels (each half equal to the other, so that every frame's
-/// window, from any offset below `n`, is one contiguous slice).
-#[derive(Clone, Debug, PartialEq)]
-pub struct NoiseBank {
-    seed: u64,
-    pixels: usize,
-    color_sigma: f32,
-    depth: Vec<f32>,
-    color: Vec<i8>,
+/// Standard normal draws, four per 64-bit word of `rng`.
+struct Normals<'a> {
+    rng: &'a mut ChaCha8Rng,
+    table: &'static [f32],
+    word: u64,
+    left: u32,
 }
 
-impl NoiseBank {
-    /// Draws the bank of episode `seed` for images of `pixels` pixels and colour noise of
-    /// `color_sigma` 8-bit levels.
-    pub fn new(seed: u64, pixels: usize, color_sigma: f32) -> Self {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let table = normal_table();
-        let mut depth = Vec::with_capacity(2 * pixels);
-        while depth.len() < pixels {
-            let mut word = rng.next_u64();
-            for _ in 0..4 {
-                depth.push(table[(word & 0xffff) as usize]);
-                word >>= 16;
-            }
-        }
-        depth.truncate(pixels);
-        depth.extend_from_within(..);
-        // Colour noise rounds to whole levels, so it is drawn whole: 8 draws per 64-bit word from
-        // a 256-entry table of round(σ·Φ⁻¹((i + ½) / 256)) (tails to ±2.7σ).
-        let levels: Vec<i8> = (0..256)
-            .map(|i| {
-                (color_sigma as f64 * normal_quantile((i as f64 + 0.5) / 256.0))
-                    .round()
-                    .clamp(-127.0, 127.0) as i8
-            })
-            .collect();
-        let channels = 3 * pixels;
-        let mut color = Vec::with_capacity(2 * channels);
-        while color.len() < channels {
-            let mut word = rng.next_u64();
-            for _ in 0..8 {
-                color.push(levels[(word & 0xff) as usize]);
-                word >>= 8;
-            }
-        }
-        color.truncate(channels);
-        color.extend_from_within(..);
+impl<'a> Normals<'a> {
+    fn new(rng: &'a mut ChaCha8Rng) -> Self {
         Self {
-            seed,
-            pixels,
-            color_sigma,
-            depth,
-            color,
+            rng,
+            table: normal_table(),
+            word: 0,
+            left: 0,
         }
     }
 
-    /// Whether this is the bank of `seed` for `pixels` pixels and colour noise `color_sigma`.
-    pub fn is_for(&self, seed: u64, pixels: usize, color_sigma: f32) -> bool {
-        self.seed == seed && self.pixels == pixels && self.color_sigma == color_sigma
-    }
-
-    /// Frame `frame_index`'s standard normals (one per pixel) and colour levels (one per
-    /// channel), from the frame's own offset.
-    pub fn frame(&self, frame_index: u64) -> (&[f32], &[i8]) {
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        rng.set_stream(frame_index);
-        let n = self.pixels.max(1) as u64;
-        let (od, oc) = (
-            (rng.next_u64() % n) as usize,
-            (rng.next_u64() % (3 * n)) as usize,
-        );
-        (
-            &self.depth[od..od + self.pixels],
-            &self.color[oc..oc + 3 * self.pixels],
-        )
+    #[inline]
+    fn next(&mut self) -> f32 {
+        if self.left == 0 {
+            self.word = self.rng.next_u64();
+            self.left = 4;
+        }
+        let i = (self.word & 0xffff) as usize;
+        self.word >>= 16;
+        self.left -= 1;
+        self.table[i]
     }
 }
 
-thread_local! {
-    /// The bank of the episode this thread renders (episodes on other threads keep their own).
-    static BANK: std::cell::RefCell<Option<NoiseBank>> = const { std::cell::RefCell::new(None) };
+/// Colour levels added per 8-bit channel: round(σ·Φ⁻¹((i + ½) / 256)) for a random byte i (tails
+/// to ±2.7σ), as the lowest level plus the count of steps at or below i (the table is monotone).
+struct ColourLevels {
+    table: [i16; 256],
+    lowest: i16,
+    /// Each i where the table rises, once per level it rises by.
+    steps: Vec<u8>,
+}
+
+impl ColourLevels {
+    fn new(sigma: f32) -> Self {
+        let mut table = [0i16; 256];
+        for (i, l) in table.iter_mut().enumerate() {
+            *l = (sigma as f64 * normal_quantile((i as f64 + 0.5) / 256.0)).round() as i16;
+        }
+        let mut steps = Vec::new();
+        for i in 1..256 {
+            for _ in table[i - 1]..table[i] {
+                steps.push(i as u8);
+            }
+        }
+        Self {
+            table,
+            lowest: table[0],
+            steps,
+        }
+    }
+
+    /// Adds the level of each random byte to each channel, saturating at 0 and 255.
+    fn add(&self, color: &mut [u8], random: &[u8]) {
+        const BLOCK: usize = 4096;
+        if self.steps.len() > 32 || self.lowest < -96 {
+            // A wide σ: the plain lookup is cheaper than that many step counts.
+            for (c, b) in color.iter_mut().zip(random) {
+                *c = (*c as i16 + self.table[*b as usize]).clamp(0, 255) as u8;
+            }
+            return;
+        }
+        // Levels fit an i8 here (at least −96, at most 32 steps up): 16 channels per vector op.
+        let mut level = [0i8; BLOCK];
+        for (cs, bs) in color.chunks_mut(BLOCK).zip(random.chunks(BLOCK)) {
+            let level = &mut level[..cs.len()];
+            level.fill(self.lowest as i8);
+            for t in &self.steps {
+                for (l, b) in level.iter_mut().zip(bs) {
+                    *l += (*b >= *t) as i8;
+                }
+            }
+            for (c, l) in cs.iter_mut().zip(level.iter()) {
+                *c = c.saturating_add_signed(*l);
+            }
+        }
+    }
 }
 
 use crate::render::RenderOutput;
@@ -215,47 +212,34 @@ impl SensorNoise {
     }
 
     /// Applies the model in place to a rendered frame. `range` is the camera's valid depth range.
-    /// The episode's [`NoiseBank`] is drawn on the first frame of `seed` this thread sees and kept
-    /// for the frames after it.
     pub fn apply(&self, out: &mut RenderOutput, range: (f32, f32), seed: u64, frame_index: u64) {
-        if !self.enabled {
-            self.finish_depth(&mut out.depth, range);
-            return;
-        }
-        let pixels = out.width as usize * out.height as usize;
-        BANK.with_borrow_mut(|bank| {
-            let bank = match bank {
-                Some(b) if b.is_for(seed, pixels, self.color_sigma) => b,
-                _ => bank.insert(NoiseBank::new(seed, pixels, self.color_sigma)),
-            };
-            self.apply_with(out, range, bank, frame_index);
-        });
-    }
-
-    /// [`Self::apply`] with the draws of an explicit bank (drawn for this image size).
-    pub fn apply_with(
-        &self,
-        out: &mut RenderOutput,
-        range: (f32, f32),
-        bank: &NoiseBank,
-        frame_index: u64,
-    ) {
         let (w, h) = (out.width as usize, out.height as usize);
-        if !self.enabled || bank.pixels != w * h || w == 0 {
+        if !self.enabled || w == 0 || h == 0 || out.depth.len() < w * h {
             self.finish_depth(&mut out.depth, range);
             return;
         }
-        let (normals, levels) = bank.frame(frame_index);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(frame_index);
         let e = self.edge_relative_jump;
         let k = self.depth_rms_per_m2;
         // A neighbour across a jump (or missing: the background) marks a discontinuity. Out of
         // the image a pixel is its own neighbour, which never jumps. `|`, not `||`: no branches.
         let jump = |a: f32, b: f32| (a - b).abs() > e * a.max(b);
+        // Whether a pixel keeps its depth (and takes a draw): drawn (not `z <= 0`, so a NaN does
+        // too, and is dropped by the range check) and not at a discontinuity.
+        let keeps = |z: f32, l: f32, r: f32, a: f32, b: f32| {
+            (z > 0.0 || z.is_nan()) & !(jump(z, l) | jump(z, r) | jump(z, a) | jump(z, b))
+        };
         // In place, row by row: the ideal rows above and at `y` are kept in two row buffers; the
-        // row below is still ideal in the image.
+        // row below is still ideal in the image. First the discontinuity test over the row (no
+        // index arithmetic in the inner loop, so it vectorises), then the draws in pixel order.
         let mut above = vec![0.0f32; w];
         let mut here = vec![0.0f32; w];
+        let mut keep = vec![false; w];
+        let mut draws = vec![0.0f32; w];
+        let mut normal = Normals::new(&mut rng);
         let depth = &mut out.depth[..w * h];
+        let last = w - 1;
         for y in 0..h {
             here.copy_from_slice(&depth[y * w..(y + 1) * w]);
             if y == 0 {
@@ -263,47 +247,45 @@ impl SensorNoise {
             }
             let (row_out, rest) = depth[y * w..].split_at_mut(w);
             let below: &[f32] = if y + 1 < h { &rest[..w] } else { &here };
-            let noise = &normals[y * w..(y + 1) * w];
-            let pixel = |z: f32, l: f32, r: f32, a: f32, b: f32, n: f32| {
-                let edge = jump(z, l) | jump(z, r) | jump(z, a) | jump(z, b);
-                self.finish(if edge { 0.0 } else { z + n * k * z * z }, range)
-            };
-            // The first and last pixels of the row on their own, the rest over zipped slices
-            // (no index arithmetic, no bounds checks: the compiler can vectorise it).
-            let last = w - 1;
-            row_out[0] = pixel(
-                here[0],
-                here[0],
-                here[1.min(last)],
-                above[0],
-                below[0],
-                noise[0],
-            );
+            keep[0] = keeps(here[0], here[0], here[1.min(last)], above[0], below[0]);
             if w > 1 {
-                row_out[last] = pixel(
+                keep[last] = keeps(
                     here[last],
                     here[last - 1],
                     here[last],
                     above[last],
                     below[last],
-                    noise[last],
                 );
             }
             if w > 2 {
-                let inner = row_out[1..last]
+                let inner = keep[1..last]
                     .iter_mut()
                     .zip(here.windows(3))
-                    .zip(above[1..last].iter().zip(&below[1..last]))
-                    .zip(&noise[1..last]);
-                for (((o, lzr), (a, b)), n) in inner {
-                    *o = pixel(lzr[1], lzr[0], lzr[2], *a, *b, *n);
+                    .zip(above[1..last].iter().zip(&below[1..last]));
+                for ((o, lzr), (a, b)) in inner {
+                    *o = keeps(lzr[1], lzr[0], lzr[2], *a, *b);
                 }
+            }
+            // The draws, in pixel order, for the pixels that keep their depth...
+            for (n, kept) in draws.iter_mut().zip(&keep) {
+                *n = if *kept { normal.next() } else { 0.0 };
+            }
+            // ... and the arithmetic, without branches (this vectorises).
+            for (((o, z), kept), n) in row_out.iter_mut().zip(&here).zip(&keep).zip(&draws) {
+                let z = *z;
+                let noisy = z + n * k * z * z;
+                let dropped = if z <= 0.0 { z } else { 0.0 };
+                *o = self.finish(if *kept { noisy } else { dropped }, range);
             }
             std::mem::swap(&mut above, &mut here);
         }
-        for (c, n) in out.color.iter_mut().zip(levels) {
-            *c = c.saturating_add_signed(*n);
+        // Colour: a fresh 64-bit word per 8 channels (its bytes from the lowest up).
+        let rng = normal.rng;
+        let mut random = Vec::with_capacity(out.color.len().next_multiple_of(8));
+        for _ in 0..out.color.len().div_ceil(8) {
+            random.extend_from_slice(&rng.next_u64().to_le_bytes());
         }
+        ColourLevels::new(self.color_sigma).add(&mut out.color, &random);
     }
 
     /// The range check and the z16 quantisation of one depth (0 = invalid).
@@ -400,8 +382,9 @@ mod tests {
             mean.abs() < 1e-6 && (var - 1.0).abs() < 2e-4,
             "{mean} {var}"
         );
-        let bank = NoiseBank::new(5, 400_000, 2.0);
-        let draws: Vec<f64> = bank.frame(0).0.iter().map(|x| *x as f64).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut g = Normals::new(&mut rng);
+        let draws: Vec<f64> = (0..400_000).map(|_| g.next() as f64).collect();
         let share = draws.iter().filter(|x| x.abs() < 1.0).count() as f64 / draws.len() as f64;
         assert!((share - 0.682689).abs() < 0.003, "{share}");
     }
@@ -489,15 +472,113 @@ mod tests {
         );
     }
 
+    /// The model as first written, one pixel at a time (the vectorised passes must draw the same
+    /// numbers in the same order).
+    fn reference_apply(
+        model: &SensorNoise,
+        out: &mut RenderOutput,
+        range: (f32, f32),
+        seed: u64,
+        frame_index: u64,
+    ) {
+        let this = model;
+        let (w, h) = (out.width as usize, out.height as usize);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(frame_index);
+        if this.enabled {
+            let mut normal = Normals::new(&mut rng);
+            let ideal = out.depth.clone();
+            let jump = |a: f32, b: f32| (a - b).abs() > this.edge_relative_jump * a.max(b);
+            // Row by row over slices (the neighbours' bounds checked once per row, not per pixel).
+            for (y, row_out) in out.depth.chunks_exact_mut(w).enumerate().take(h) {
+                let row = &ideal[y * w..(y + 1) * w];
+                let up = (y > 0).then(|| &ideal[(y - 1) * w..y * w]);
+                let down = (y + 1 < h).then(|| &ideal[(y + 1) * w..(y + 2) * w]);
+                for x in 0..w {
+                    let z = row[x];
+                    if z <= 0.0 {
+                        continue;
+                    }
+                    let edge = (x > 0 && jump(z, row[x - 1]))
+                        || (x + 1 < w && jump(z, row[x + 1]))
+                        || up.is_some_and(|r| jump(z, r[x]))
+                        || down.is_some_and(|r| jump(z, r[x]));
+                    row_out[x] = if edge {
+                        0.0
+                    } else {
+                        z + normal.next() * this.depth_rms(z)
+                    };
+                }
+            }
+            // Colour noise rounds to whole levels, so it is drawn whole: 8 draws per 64-bit word
+            // from a 256-entry table of round(σ·Φ⁻¹((i + ½) / 256)) (tails to ±2.7σ).
+            let levels: Vec<i16> = (0..256)
+                .map(|i| {
+                    (this.color_sigma as f64 * normal_quantile((i as f64 + 0.5) / 256.0)).round()
+                        as i16
+                })
+                .collect();
+            let rng = normal.rng;
+            for chunk in out.color.chunks_mut(8) {
+                let mut word = rng.next_u64();
+                for c in chunk {
+                    let n = levels[(word & 0xff) as usize];
+                    word >>= 8;
+                    *c = (*c as i16 + n).clamp(0, 255) as u8;
+                }
+            }
+        }
+        for z in out.depth.iter_mut() {
+            *z = if *z < range.0 || *z > range.1 || !z.is_finite() {
+                0.0
+            } else {
+                // z > 0 here, so adding ½ and truncating is `round` (half away from zero) without
+                // a libm call per pixel.
+                ((*z / this.depth_unit + 0.5) as u32) as f32 * this.depth_unit
+            };
+        }
+    }
+
     #[test]
-    fn an_explicit_bank_gives_the_frames_apply_gives() {
-        let model = SensorNoise::default();
-        let bank = NoiseBank::new(8, 16 * 16, model.color_sigma);
-        for f in [0, 1, 99] {
-            let (mut a, mut b) = (flat(1.5, 16, 16), flat(1.5, 16, 16));
-            model.apply(&mut a, (0.1, 10.0), 8, f);
-            model.apply_with(&mut b, (0.1, 10.0), &bank, f);
-            assert_eq!(a, b);
+    fn the_vectorised_model_gives_the_per_pixel_loops_frames() {
+        use rand::RngExt;
+        let mut rng = ChaCha8Rng::seed_from_u64(77);
+        for case in 0..60 {
+            let (w, h) = (rng.random_range(1..40u32), rng.random_range(1..30u32));
+            let n = (w * h) as usize;
+            // Flat patches, jumps, background, out-of-range and non-finite depths.
+            let depth: Vec<f32> = (0..n)
+                .map(|_| match rng.random_range(0..12) {
+                    0 => 0.0,
+                    1 => f32::NAN,
+                    2 => 12.0,
+                    3 => -1.0,
+                    4 => f32::INFINITY,
+                    5..=7 => 1.0 + rng.random_range(0.0..0.01),
+                    _ => 2.5 + rng.random_range(0.0..0.02),
+                })
+                .collect();
+            let color: Vec<u8> = (0..n * 3).map(|_| rng.random()).collect();
+            let frame = RenderOutput {
+                width: w,
+                height: h,
+                color,
+                depth,
+                ids: vec![1; n],
+            };
+            let sigma = [2.0, 0.0, 7.5, 40.0][case % 4];
+            let model = SensorNoise {
+                color_sigma: sigma,
+                ..SensorNoise::default()
+            };
+            for model in [model, SensorNoise::off()] {
+                let (mut a, mut b) = (frame.clone(), frame.clone());
+                model.apply(&mut a, (0.1, 10.0), case as u64, 3);
+                reference_apply(&model, &mut b, (0.1, 10.0), case as u64, 3);
+                assert_eq!(a.color, b.color, "case {case} ({w}x{h}, σ {sigma})");
+                let bits = |d: &[f32]| d.iter().map(|z| z.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a.depth), bits(&b.depth), "case {case} ({w}x{h})");
+            }
         }
     }
 }

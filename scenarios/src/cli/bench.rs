@@ -127,7 +127,8 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Renderer throughput at 640×480, 848×480 and 1280×720, all three images read back.
+    /// Renderer throughput at 640×480, 848×480 and 1280×720, every frame drawn whole (no
+    /// compositing) and all three images read back.
     Render {
         /// Scene file (TOML; default: the built-in tabletop).
         #[arg(long)]
