@@ -81,7 +81,9 @@ fn normal_table() -> &'static [f32] {
     })
 }
 
-/// Standard normal draws, four per 64-bit word of `rng`.
+/// Standard normal draws, four per 64-bit word of `rng` (the per-pixel reference's; `apply` takes
+/// the same 16-bit parts of the same words in bulk).
+#[cfg(test)]
 struct Normals<'a> {
     rng: &'a mut ChaCha8Rng,
     table: &'static [f32],
@@ -89,6 +91,7 @@ struct Normals<'a> {
     left: u32,
 }
 
+#[cfg(test)]
 impl<'a> Normals<'a> {
     fn new(rng: &'a mut ChaCha8Rng) -> Self {
         Self {
@@ -218,8 +221,8 @@ impl SensorNoise {
             self.finish_depth(&mut out.depth, range);
             return;
         }
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(frame_index);
+        let mut normal = ChaCha8Rng::seed_from_u64(seed);
+        normal.set_stream(frame_index);
         let e = self.edge_relative_jump;
         let k = self.depth_rms_per_m2;
         // A neighbour across a jump (or missing: the background) marks a discontinuity. Out of
@@ -237,7 +240,9 @@ impl SensorNoise {
         let mut here = vec![0.0f32; w];
         let mut keep = vec![false; w];
         let mut draws = vec![0.0f32; w];
-        let mut normal = Normals::new(&mut rng);
+        // Depth draws: the 16-bit parts of the generator's words not used yet (`bits[used..]`).
+        let (mut bits, mut used) = (Vec::<u16>::with_capacity(w + 8), 0usize);
+        let table = normal_table();
         let depth = &mut out.depth[..w * h];
         let last = w - 1;
         for y in 0..h {
@@ -266,21 +271,45 @@ impl SensorNoise {
                     *o = keeps(lzr[1], lzr[0], lzr[2], *a, *b);
                 }
             }
-            // The draws, in pixel order, for the pixels that keep their depth...
-            for (n, kept) in draws.iter_mut().zip(&keep) {
-                *n = if *kept { normal.next() } else { 0.0 };
+            // The draws, in pixel order, for the pixels that keep their depth: 16 bits each of
+            // the generator's words, lowest first...
+            let kept = keep.iter().filter(|k| **k).count();
+            while bits.len() - used < kept {
+                bits.drain(..used);
+                used = 0;
+                let word = normal.next_u64();
+                bits.extend_from_slice(&[
+                    word as u16,
+                    (word >> 16) as u16,
+                    (word >> 32) as u16,
+                    (word >> 48) as u16,
+                ]);
+            }
+            if kept > 0 {
+                // Branch-free: a pixel that does not keep its depth reads the next pixel's draw
+                // (or the last one) and does not advance.
+                let mut j = used;
+                let top = bits.len() - 1;
+                for (n, kept) in draws.iter_mut().zip(&keep) {
+                    *n = table[bits[j.min(top)] as usize];
+                    j += *kept as usize;
+                }
+                used = j;
             }
             // ... and the arithmetic, without branches (this vectorises).
-            for (((o, z), kept), n) in row_out.iter_mut().zip(&here).zip(&keep).zip(&draws) {
-                let z = *z;
-                let noisy = z + n * k * z * z;
+            let n = row_out.len();
+            let (zs, ks, ns) = (&here[..n], &keep[..n], &draws[..n]);
+            for x in 0..n {
+                let z = zs[x];
+                let noisy = z + ns[x] * k * z * z;
                 let dropped = if z <= 0.0 { z } else { 0.0 };
-                *o = self.finish(if *kept { noisy } else { dropped }, range);
+                row_out[x] = self.finish(if ks[x] { noisy } else { dropped }, range);
             }
             std::mem::swap(&mut above, &mut here);
         }
-        // Colour: a fresh 64-bit word per 8 channels (its bytes from the lowest up).
-        let rng = normal.rng;
+        // Colour: a fresh 64-bit word per 8 channels (its bytes from the lowest up); the depth's
+        // last word's unused parts are dropped.
+        let mut rng = normal;
         let mut random = Vec::with_capacity(out.color.len().next_multiple_of(8));
         for _ in 0..out.color.len().div_ceil(8) {
             random.extend_from_slice(&rng.next_u64().to_le_bytes());
@@ -291,13 +320,24 @@ impl SensorNoise {
     /// The range check and the z16 quantisation of one depth (0 = invalid).
     #[inline]
     fn finish(&self, z: f32, range: (f32, f32)) -> f32 {
-        if z < range.0 || z > range.1 || !z.is_finite() {
+        let q = z / self.depth_unit + 0.5;
+        // `(q as u32) as f32` (for z > 0, adding ½ and truncating is `round`, half away from
+        // zero, without a libm call) in operations that vectorise (a saturating float-to-int cast
+        // does not): below 2²³ the floor, from adding and taking away 2²³ (rounding to the
+        // nearest whole number) and stepping down where that went up; above it an f32 is whole
+        // already, and from 2³² on the u32 saturates at 2³² as an f32; at or below 0, 0.
+        const TWO_23: f32 = 8388608.0;
+        let nearest = (q + TWO_23) - TWO_23;
+        let floor = if nearest > q { nearest - 1.0 } else { nearest };
+        let whole = if q <= 0.0 {
             0.0
+        } else if q < TWO_23 {
+            floor
         } else {
-            // z > 0 here, so adding ½ and truncating is `round` (half away from zero) without a
-            // libm call per pixel.
-            ((z / self.depth_unit + 0.5) as u32) as f32 * self.depth_unit
-        }
+            q.min(4294967296.0)
+        };
+        let valid = z >= range.0 && z <= range.1 && z.is_finite();
+        if valid { whole * self.depth_unit } else { 0.0 }
     }
 
     /// The range check and the z16 quantisation of a whole image.
@@ -536,6 +576,36 @@ mod tests {
                 // a libm call per pixel.
                 ((*z / this.depth_unit + 0.5) as u32) as f32 * this.depth_unit
             };
+        }
+    }
+
+    #[test]
+    fn the_quantisation_is_the_u32_rounding_it_replaces() {
+        let model = SensorNoise::default();
+        let range = (-5.0, 1e12);
+        let reference = |z: f32| {
+            if z < range.0 || z > range.1 || !z.is_finite() {
+                0.0
+            } else {
+                ((z / model.depth_unit + 0.5) as u32) as f32 * model.depth_unit
+            }
+        };
+        let mut zs: Vec<f32> = vec![0.0, -0.0, -1e-3, -0.7e-3, -0.2e-3, 1e-40, 4e9, 5e9, 1e11];
+        // Halfway and nearly halfway between millimetres, and the neighbouring floats.
+        for n in (0..20_000).step_by(7) {
+            let z = (n as f32 + 0.5) * model.depth_unit;
+            zs.extend([
+                z,
+                f32::from_bits(z.to_bits() + 1),
+                f32::from_bits(z.to_bits() - 1),
+            ]);
+        }
+        for z in zs {
+            assert_eq!(
+                model.finish(z, range).to_bits(),
+                reference(z).to_bits(),
+                "z = {z:e}"
+            );
         }
     }
 
