@@ -143,19 +143,21 @@ impl ColourLevels {
         }
     }
 
-    /// Adds the level of each random byte to each channel, saturating at 0 and 255.
-    fn add(&self, color: &mut [u8], random: &[u8]) {
+    /// Each channel of `color` with the level of its random byte added, saturating at 0 and 255,
+    /// into `out`.
+    fn add(&self, color: &[u8], random: &[u8], out: &mut [u8]) {
         const BLOCK: usize = 4096;
         if self.steps.len() > 32 || self.lowest < -96 {
             // A wide σ: the plain lookup is cheaper than that many step counts.
-            for (c, b) in color.iter_mut().zip(random) {
-                *c = (*c as i16 + self.table[*b as usize]).clamp(0, 255) as u8;
+            for ((o, c), b) in out.iter_mut().zip(color).zip(random) {
+                *o = (*c as i16 + self.table[*b as usize]).clamp(0, 255) as u8;
             }
             return;
         }
         // Levels fit an i8 here (at least −96, at most 32 steps up): 16 channels per vector op.
         let mut level = [0i8; BLOCK];
-        for (cs, bs) in color.chunks_mut(BLOCK).zip(random.chunks(BLOCK)) {
+        let blocks = out.chunks_mut(BLOCK).zip(color.chunks(BLOCK));
+        for ((os, cs), bs) in blocks.zip(random.chunks(BLOCK)) {
             let level = &mut level[..cs.len()];
             level.fill(self.lowest as i8);
             for t in &self.steps {
@@ -163,8 +165,8 @@ impl ColourLevels {
                     *l += (*b >= *t) as i8;
                 }
             }
-            for (c, l) in cs.iter_mut().zip(level.iter()) {
-                *c = c.saturating_add_signed(*l);
+            for ((o, c), l) in os.iter_mut().zip(cs).zip(level.iter()) {
+                *o = c.saturating_add_signed(*l);
             }
         }
     }
@@ -216,10 +218,34 @@ impl SensorNoise {
 
     /// Applies the model in place to a rendered frame. `range` is the camera's valid depth range.
     pub fn apply(&self, out: &mut RenderOutput, range: (f32, f32), seed: u64, frame_index: u64) {
-        let (w, h) = (out.width as usize, out.height as usize);
-        if !self.enabled || w == 0 || h == 0 || out.depth.len() < w * h {
+        *out = self.noisy(out, range, seed, frame_index);
+    }
+
+    /// The sensor's frame `frame_index` seen through the model: [`Self::apply`] to a copy of
+    /// `ideal`, written in one pass (the ideal render is read, never copied first).
+    pub fn noisy(
+        &self,
+        ideal: &RenderOutput,
+        range: (f32, f32),
+        seed: u64,
+        frame_index: u64,
+    ) -> RenderOutput {
+        let (w, h) = (ideal.width as usize, ideal.height as usize);
+        if !self.enabled || w == 0 || h == 0 || ideal.depth.len() < w * h {
+            let mut out = ideal.clone();
             self.finish_depth(&mut out.depth, range);
-            return;
+            return out;
+        }
+        let mut out = RenderOutput {
+            width: ideal.width,
+            height: ideal.height,
+            color: vec![0; ideal.color.len()],
+            depth: vec![0.0; ideal.depth.len()],
+            ids: ideal.ids.clone(),
+        };
+        // Depth beyond the image's pixels (a malformed render) is only range-checked.
+        for (o, z) in out.depth.iter_mut().zip(&ideal.depth).skip(w * h) {
+            *o = self.finish(*z, range);
         }
         let mut normal = ChaCha8Rng::seed_from_u64(seed);
         normal.set_stream(frame_index);
@@ -233,25 +259,18 @@ impl SensorNoise {
         let keeps = |z: f32, l: f32, r: f32, a: f32, b: f32| {
             (z > 0.0 || z.is_nan()) & !(jump(z, l) | jump(z, r) | jump(z, a) | jump(z, b))
         };
-        // In place, row by row: the ideal rows above and at `y` are kept in two row buffers; the
-        // row below is still ideal in the image. First the discontinuity test over the row (no
-        // index arithmetic in the inner loop, so it vectorises), then the draws in pixel order.
-        let mut above = vec![0.0f32; w];
-        let mut here = vec![0.0f32; w];
+        // Row by row: first the discontinuity test over the row (no index arithmetic in the inner
+        // loop, so it vectorises), then the draws in pixel order, then the arithmetic.
         let mut keep = vec![false; w];
         let mut draws = vec![0.0f32; w];
         // Depth draws: the 16-bit parts of the generator's words not used yet (`bits[used..]`).
         let (mut bits, mut used) = (Vec::<u16>::with_capacity(w + 8), 0usize);
         let table = normal_table();
-        let depth = &mut out.depth[..w * h];
+        let depth = &ideal.depth[..w * h];
         let last = w - 1;
-        for y in 0..h {
-            here.copy_from_slice(&depth[y * w..(y + 1) * w]);
-            if y == 0 {
-                above.copy_from_slice(&here);
-            }
-            let (row_out, rest) = depth[y * w..].split_at_mut(w);
-            let below: &[f32] = if y + 1 < h { &rest[..w] } else { &here };
+        for (y, row_out) in out.depth[..w * h].chunks_exact_mut(w).enumerate() {
+            let row = |y: usize| &depth[y * w..(y + 1) * w];
+            let (here, above, below) = (row(y), row(y.saturating_sub(1)), row((y + 1).min(h - 1)));
             keep[0] = keeps(here[0], here[0], here[1.min(last)], above[0], below[0]);
             if w > 1 {
                 keep[last] = keeps(
@@ -301,20 +320,20 @@ impl SensorNoise {
             let (zs, ks, ns) = (&here[..n], &keep[..n], &draws[..n]);
             for x in 0..n {
                 let z = zs[x];
-                let noisy = z + ns[x] * k * z * z;
+                let noisy = z + ns[x] * (k * z * z);
                 let dropped = if z <= 0.0 { z } else { 0.0 };
                 row_out[x] = self.finish(if ks[x] { noisy } else { dropped }, range);
             }
-            std::mem::swap(&mut above, &mut here);
         }
         // Colour: a fresh 64-bit word per 8 channels (its bytes from the lowest up); the depth's
         // last word's unused parts are dropped.
         let mut rng = normal;
-        let mut random = Vec::with_capacity(out.color.len().next_multiple_of(8));
-        for _ in 0..out.color.len().div_ceil(8) {
+        let mut random = Vec::with_capacity(ideal.color.len().next_multiple_of(8));
+        for _ in 0..ideal.color.len().div_ceil(8) {
             random.extend_from_slice(&rng.next_u64().to_le_bytes());
         }
-        ColourLevels::new(self.color_sigma).add(&mut out.color, &random);
+        ColourLevels::new(self.color_sigma).add(&ideal.color, &random, &mut out.color);
+        out
     }
 
     /// The range check and the z16 quantisation of one depth (0 = invalid).
@@ -641,7 +660,12 @@ mod tests {
                 color_sigma: sigma,
                 ..SensorNoise::default()
             };
-            for model in [model, SensorNoise::off()] {
+            // A fine depth unit too, so that the values before quantisation are compared.
+            let fine = SensorNoise {
+                depth_unit: 1e-9,
+                ..model
+            };
+            for model in [model, fine, SensorNoise::off()] {
                 let (mut a, mut b) = (frame.clone(), frame.clone());
                 model.apply(&mut a, (0.1, 10.0), case as u64, 3);
                 reference_apply(&model, &mut b, (0.1, 10.0), case as u64, 3);

@@ -60,9 +60,14 @@ impl RgbdSensor {
             renderer.set_intrinsics(self.camera.intrinsics)?;
         }
         let t0 = std::time::Instant::now();
-        let mut out = renderer.render(world, &self.camera.world_from_camera)?;
+        let ideal = renderer.render_view(world, &self.camera.world_from_camera)?;
         let t1 = std::time::Instant::now();
-        self.apply(&mut out, index);
+        let out = self.noise.noisy(
+            ideal,
+            (self.camera.depth_min, self.camera.depth_max),
+            self.seed,
+            index,
+        );
         let times = CaptureTimes {
             render: (t1 - t0).as_secs_f64(),
             noise: t1.elapsed().as_secs_f64(),

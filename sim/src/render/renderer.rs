@@ -657,6 +657,18 @@ impl Renderer {
         world_from_camera: &Pose,
         out: &mut RenderOutput,
     ) -> SimResult<()> {
+        out.clone_from(self.render_view(world, world_from_camera)?);
+        Ok(())
+    }
+
+    /// Like [`Renderer::render`], but lends the renderer's own copy of the images (valid until
+    /// the next frame), for a consumer that reads them once (the sensor model) and would
+    /// otherwise copy them.
+    pub fn render_view(
+        &mut self,
+        world: &SimWorld,
+        world_from_camera: &Pose,
+    ) -> SimResult<&RenderOutput> {
         self.sync(world);
         let poses: Vec<Pose> = world
             .instances()
@@ -679,8 +691,7 @@ impl Renderer {
             self.encode_and_submit(plan, region);
             self.read_back(region)?;
         }
-        out.clone_from(&self.ideal);
-        Ok(())
+        Ok(&self.ideal)
     }
 
     /// Updates each instance's stillness and decides how this frame is drawn.
