@@ -657,7 +657,13 @@ impl Renderer {
         world_from_camera: &Pose,
         out: &mut RenderOutput,
     ) -> SimResult<()> {
-        out.clone_from(self.render_view(world, world_from_camera)?);
+        if self.draw(world, world_from_camera)? {
+            out.clone_from(&self.ideal);
+        } else {
+            // Drawn whole and not kept: read straight into `out`.
+            let region = self.whole();
+            Self::read_back(&self.gpu, &self.targets, region, out)?;
+        }
         Ok(())
     }
 
@@ -669,6 +675,28 @@ impl Renderer {
         world: &SimWorld,
         world_from_camera: &Pose,
     ) -> SimResult<&RenderOutput> {
+        if !self.draw(world, world_from_camera)? {
+            let region = self.whole();
+            Self::read_back(&self.gpu, &self.targets, region, &mut self.ideal)?;
+        }
+        Ok(&self.ideal)
+    }
+
+    /// The whole image as a region.
+    fn whole(&self) -> Rect {
+        let k = self.targets.intrinsics;
+        Rect {
+            x: 0,
+            y: 0,
+            w: k.width,
+            h: k.height,
+        }
+    }
+
+    /// Draws a frame. Composited, it also reads back the pixels that can have changed into
+    /// [`Self::ideal`] and returns true; drawn whole (compositing off), it leaves the images in
+    /// the readback buffers for the caller to read and returns false.
+    fn draw(&mut self, world: &SimWorld, world_from_camera: &Pose) -> SimResult<bool> {
         self.sync(world);
         let poses: Vec<Pose> = world
             .instances()
@@ -677,21 +705,19 @@ impl Renderer {
             .collect();
         self.write_frame(world, &poses, world_from_camera);
         let plan = self.plan_frame(&poses, world_from_camera);
-        let k = self.targets.intrinsics;
         let region = match plan {
             Plan::Reuse(r) => r,
-            Plan::Full | Plan::Rebuild => Rect {
-                x: 0,
-                y: 0,
-                w: k.width,
-                h: k.height,
-            },
+            Plan::Full | Plan::Rebuild => self.whole(),
         };
+        if plan == Plan::Full {
+            self.encode_and_submit(plan, region);
+            return Ok(false);
+        }
         if !region.is_empty() {
             self.encode_and_submit(plan, region);
-            self.read_back(region)?;
+            Self::read_back(&self.gpu, &self.targets, region, &mut self.ideal)?;
         }
-        Ok(&self.ideal)
+        Ok(true)
     }
 
     /// Updates each instance's stillness and decides how this frame is drawn.
@@ -818,7 +844,8 @@ impl Renderer {
         q.write_buffer(&self.instances, 0, bytemuck::cast_slice(&self.raw));
     }
 
-    /// One render pass into `views` and `depth` (cleared first, or loaded), drawing the items
+    /// One render pass into `views` and `depth` (cleared first, or loaded; the depth kept after
+    /// the pass only when `store_depth`), drawing the items
     /// whose instance `draw` accepts: meshes first (early depth test applies), then the analytic
     /// shapes, each in the order of `items`, as a full frame draws them.
     fn pass(
@@ -827,6 +854,7 @@ impl Renderer {
         views: [&wgpu::TextureView; 3],
         depth: &wgpu::TextureView,
         clear: bool,
+        store_depth: bool,
         draw: impl Fn(usize) -> bool,
     ) {
         let attachment = |c: wgpu::Color, view| {
@@ -865,7 +893,11 @@ impl Renderer {
                     } else {
                         wgpu::LoadOp::Load
                     },
-                    store: wgpu::StoreOp::Store,
+                    store: if store_depth {
+                        wgpu::StoreOp::Store
+                    } else {
+                        wgpu::StoreOp::Discard
+                    },
                 }),
                 stencil_ops: None,
             }),
@@ -935,7 +967,7 @@ impl Renderer {
                 let in_background = |i: usize| b.drawn.get(i).is_some_and(|d| d.is_some());
                 if plan == Plan::Rebuild {
                     let views = [&b.views[0], &b.views[1], &b.views[2]];
-                    self.pass(&mut enc, views, &b.depth, true, in_background);
+                    self.pass(&mut enc, views, &b.depth, true, true, in_background);
                 }
                 // Outside `region` the targets already hold the background: only the pixels the
                 // moving instances covered last frame or can cover now are restored. Depth
@@ -952,11 +984,11 @@ impl Renderer {
                     t.depth_texture.as_image_copy(),
                     size,
                 );
-                self.pass(&mut enc, frame_views, &t.depth, false, |i| {
+                self.pass(&mut enc, frame_views, &t.depth, false, false, |i| {
                     !in_background(i)
                 });
             }
-            _ => self.pass(&mut enc, frame_views, &t.depth, true, |_| true),
+            _ => self.pass(&mut enc, frame_views, &t.depth, true, false, |_| true),
         }
         for (tex, buf) in [&t.color, &t.depth_out, &t.ids]
             .into_iter()
@@ -978,19 +1010,16 @@ impl Renderer {
         self.gpu.queue.submit([enc.finish()]);
     }
 
-    /// Maps the readback buffers and writes `region` of them into [`Self::ideal`] (resized to
-    /// the image first).
-    fn read_back(&mut self, region: Rect) -> SimResult<()> {
-        let t = &self.targets;
+    /// Maps the readback buffers of `t` and writes `region` of them into `out` (resized to the
+    /// image first; outside `region` it keeps what it held).
+    fn read_back(gpu: &Gpu, t: &Targets, region: Rect, out: &mut RenderOutput) -> SimResult<()> {
         let (w, h) = (t.intrinsics.width as usize, t.intrinsics.height as usize);
         for buf in &t.readback {
             buf.slice(..).map_async(wgpu::MapMode::Read, |_| {});
         }
-        self.gpu
-            .device
+        gpu.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| SimError::Render(format!("device poll failed: {e}")))?;
-        let out = &mut self.ideal;
         out.width = w as u32;
         out.height = h as u32;
         out.color.resize(w * h * 3, 0);
