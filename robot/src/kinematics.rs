@@ -155,6 +155,27 @@ impl Kinematics {
             .collect())
     }
 
+    /// [`Self::fk_links`] with other joints of the tree (the fingers) at the given values; they go
+    /// back to zero after.
+    pub fn fk_links_with(
+        &self,
+        q: &[f64],
+        others: &[(&str, f64)],
+    ) -> Result<Vec<(String, Isometry)>, KinematicsError> {
+        for (name, v) in others {
+            if let Some(node) = self.chain.find(name) {
+                node.set_joint_position_clamped(*v);
+            }
+        }
+        let links = self.fk_links(q);
+        for (name, _) in others {
+            if let Some(node) = self.chain.find(name) {
+                node.set_joint_position_clamped(0.0);
+            }
+        }
+        links
+    }
+
     /// Levenberg–Marquardt from one seed; returns where it ended (converged or not).
     fn solve_from(&self, target: &Isometry, seed: &[f64]) -> Vec<f64> {
         let c = self.config;

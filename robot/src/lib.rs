@@ -3,13 +3,16 @@
 //! The robot side of stovsg that runs next to a real arm: the xArm 6 description (URDF loaded with
 //! `urdf-rs`), kinematics on `k` (openrr's kinematics crate: FK of every link, Jacobian IK with
 //! seeded restarts), joint limits and trajectories, the arm and gripper traits, a limits wrapper, the skill executor,
-//! and the xArm's native TCP protocol and driver.
+//! collision checking of its motions against a scene model (`clearance`, on `parry3d`, the
+//! geometry library under Rapier, without Rapier itself), and the xArm's native TCP protocol and
+//! driver.
 //!
 //! It depends on no physics engine, renderer or learned model (`cargo tree -p stovsg-robot` shows
 //! it; the test command checks it): the simulated arm, the controller emulator and the pick
 //! benchmark are in `stovsg-robot-sim` (`robot/sim`).
 
 pub mod arm;
+pub mod clearance;
 pub mod error;
 pub mod gripper;
 pub mod kinematics;
