@@ -237,6 +237,7 @@ impl<'a> Checker<'a> {
 
     /// The first contact of configuration `q` (fingers at `half_width`, an object maybe
     /// carried) with `scene`, leaving out the obstacle named `ignore` (the one being grasped).
+    /// The carried object is checked against the obstacles, not the table.
     pub fn check(
         &self,
         scene: &SceneModel,
@@ -282,10 +283,9 @@ impl<'a> Checker<'a> {
                 c.centre_in_tool[2] as f32,
             ));
             let shape = Cuboid::new(Vec3::from_array(c.half_extents.map(|v| v as f32)));
+            // Against the obstacles only: lifting it off the table and putting it down on it
+            // are the skills' own business.
             let pose = tool * local;
-            if touches(&pose, &shape, &tp, &*table) {
-                return Err(hit("carried object", "table"));
-            }
             for (o, (op, os)) in &obstacles {
                 if touches(&pose, &shape, op, &**os) {
                     return Err(hit("carried object", &o.name));

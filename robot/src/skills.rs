@@ -8,6 +8,7 @@
 use k::nalgebra as na;
 
 use crate::arm::Arm;
+use crate::clearance::{ArmGeometry, Carried, Checker, SceneModel};
 use crate::error::KinematicsError;
 use crate::error::RobotError;
 use crate::gripper::Gripper;
@@ -139,6 +140,15 @@ pub enum SkillError {
         detail: String,
     },
     /// Nothing is held, but the skill needs an object.
+    /// The move, checked against the scene model before it was sent, would touch something: the
+    /// arm did not move (an abstention: "cannot reach without collision").
+    #[error("cannot reach without collision: {what}: {detail}")]
+    WouldCollide {
+        /// Which move.
+        what: &'static str,
+        /// What would touch what.
+        detail: String,
+    },
     #[error("{0} needs a grasped object")]
     NotHolding(&'static str),
     /// The backend failed.
@@ -176,6 +186,16 @@ pub struct SkillExecutor<B: Arm + Gripper> {
     yaw: f64,
     held: Option<Held>,
     placed_top: Option<f64>,
+    /// What the robot believes is on the table; when set, every move is checked against it
+    /// before it is sent ([`Self::set_scene`]).
+    scene: Option<SceneModel>,
+    geometry: ArmGeometry,
+    /// Half the commanded finger opening (m).
+    opening: f64,
+    /// The object approached (centroid, size) and whether it is in the fingers.
+    focus: Option<([f64; 3], [f64; 3], bool)>,
+    /// Where the held object is being put, from transport to the end of the retreat.
+    destination: Option<[f64; 3]>,
 }
 
 /// The xArm limits a model's joints get: the URDF position limits, speed ≤ `speed`, acceleration `accel`.
@@ -219,7 +239,72 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             yaw: 0.0,
             held: None,
             placed_top: None,
+            scene: None,
+            geometry: ArmGeometry::new(model),
+            opening: model.gripper.as_ref().map(|g| g.joint.upper).unwrap_or(0.0),
+            focus: None,
+            destination: None,
         }
+    }
+
+    /// Sets the scene model every move is checked against (`None`: moves are not checked).
+    /// In episodes it comes from the scene graph's nodes at execution time, never from the
+    /// simulator's truth. A move that would touch an obstacle, the table, or (while carrying)
+    /// make the carried object touch an obstacle is refused before it is sent
+    /// ([`SkillError::WouldCollide`]). The object being picked is left out of the check, and so,
+    /// while placing, is whatever stands under the destination (the bowl it goes into).
+    pub fn set_scene(&mut self, scene: Option<SceneModel>) {
+        self.scene = scene;
+    }
+
+    /// The scene model in use.
+    pub fn scene(&self) -> Option<&SceneModel> {
+        self.scene.as_ref()
+    }
+
+    /// Checks `traj` against the scene model, as the executor is about to send it.
+    fn check_motion(&self, what: &'static str, traj: &JointTrajectory) -> Result<(), SkillError> {
+        let Some(scene) = &self.scene else {
+            return Ok(());
+        };
+        let horizontal =
+            |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        let mut effective = SceneModel {
+            table_z: scene.table_z,
+            obstacles: Vec::new(),
+        };
+        for o in &scene.obstacles {
+            let is_focus = self.focus.is_some_and(|(c, size, _)| {
+                horizontal(o.centre, c) < 0.5 * size[0].max(size[1]).max(0.01)
+            });
+            let under_destination = self.destination.is_some_and(|d| {
+                let (dx, dy) = (d[0] - o.centre[0], d[1] - o.centre[1]);
+                let (s, c) = o.yaw.sin_cos();
+                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+                u.abs() <= o.half_extents[0] && v.abs() <= o.half_extents[1]
+            });
+            if !is_focus && !under_destination {
+                effective.obstacles.push(o.clone());
+            }
+        }
+        let carried = match (self.focus, self.held) {
+            (Some((_, size, true)), Some(h)) => {
+                // The object hangs below the tool point: its bottom `tcp_above_bottom` below.
+                let half = 0.5 * size[0].max(size[1]);
+                Some(Carried {
+                    centre_in_tool: [0.0, 0.0, h.tcp_above_bottom - 0.5 * size[2]],
+                    half_extents: [half, half, 0.5 * size[2]],
+                })
+            }
+            _ => None,
+        };
+        let checker = Checker::new(&self.kin, &self.geometry, scene.table_z, &self.config.home);
+        checker
+            .check_trajectory(&effective, traj, self.opening, None, carried.as_ref())
+            .map_err(|hit| SkillError::WouldCollide {
+                what,
+                detail: hit.to_string(),
+            })
     }
 
     /// The kinematics used.
@@ -250,6 +335,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
 
     /// Sends `traj` and waits for it; a blocked arm is [`SkillError::Collision`] naming `what`.
     fn follow(&mut self, what: &'static str, traj: JointTrajectory) -> Result<(), SkillError> {
+        self.check_motion(what, &traj)?;
         let timeout = self.timeout(traj.duration());
         let motion = self.backend.send_joint_trajectory(traj)?;
         match self
@@ -390,6 +476,8 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         self.yaw = best.map(|b| b.0).unwrap_or(base);
         let open = (width + self.config.open_margin).min(self.max_width);
         let fingers = self.backend.gripper_move(open, self.config.grasp_force)?;
+        self.opening = open / 2.0;
+        self.focus = Some((centroid, [size[0], size[1], size[2]], false));
         // Travel high, then come straight down to the pre-grasp pose.
         let travel = tcp_for_tips(&self.config, self.config.travel_height).max(pre[2]);
         self.rise_to(travel)?;
@@ -413,8 +501,12 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// Closes the fingers; fails when they close on nothing.
     pub fn grasp(&mut self) -> Result<(), SkillError> {
         let s = self.backend.gripper_close(self.config.grasp_force, 2.0)?;
+        self.opening = s.width / 2.0;
         if !s.holding {
             return Err(SkillError::GraspMissed { width: s.width });
+        }
+        if let Some(f) = &mut self.focus {
+            f.2 = true;
         }
         // Release opens wider than the object really is, not than it was estimated to be.
         if let Some(h) = &mut self.held {
@@ -472,6 +564,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// centre is to go).
     pub fn transport(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
         let held = self.held.ok_or(SkillError::NotHolding("transport"))?;
+        self.destination = Some(destination);
         let p = self.tool_position()?;
         let wanted = (destination[2] + held.tcp_above_bottom + self.config.lift_height).max(p.z);
         let z = self.reachable_height(
@@ -509,14 +602,28 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     pub fn release(&mut self) -> Result<(), SkillError> {
         let open = self.held.map(|h| h.open_width).unwrap_or(self.max_width);
         let fingers = self.backend.gripper_move(open, self.config.grasp_force)?;
+        self.opening = open / 2.0;
         self.backend.gripper_wait(fingers, 2.0)?;
         self.held = None;
+        // The object is no longer where the scene model had it: drop that entry.
+        if let (Some((c, size, _)), Some(scene)) = (self.focus.take(), &mut self.scene) {
+            let r = 0.5 * size[0].max(size[1]).max(0.01);
+            scene.obstacles.retain(|o| {
+                ((o.centre[0] - c[0]).powi(2) + (o.centre[1] - c[1]).powi(2)).sqrt() >= r
+            });
+        }
         Ok(())
     }
 
     /// Backs straight up to the travel height, clear of what was just placed.
     pub fn retreat(&mut self) -> Result<(), SkillError> {
         self.placed_top = None;
+        let r = self.retreat_up();
+        self.destination = None;
+        r
+    }
+
+    fn retreat_up(&mut self) -> Result<(), SkillError> {
         let p = self.tool_position()?;
         let wanted = tcp_for_tips(&self.config, self.config.travel_height)
             .max(p.z + self.config.lift_height);

@@ -1,0 +1,126 @@
+//! The skill executor with a scene model (`SkillExecutor::set_scene`): every move is checked
+//! against what the robot believes stands on the table before it is sent; a move that would
+//! touch something is refused with the arm where it was. The walls here exist only in the
+//! belief, so a refusal is the checker's doing, not a contact in physics.
+
+use std::path::{Path, PathBuf};
+
+use stovsg_robot::clearance::{Obstacle, SceneModel};
+use stovsg_robot::{Arm, SkillConfig, SkillError, SkillExecutor};
+use stovsg_robot_sim::sim_backend::max_error;
+use stovsg_robot_sim::{SimBackend, SimScene};
+use stovsg_sim::Scene;
+use stovsg_sim::scene::{BodyKind, NewObject};
+
+fn assets() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets")
+}
+
+/// The standard tabletop's arm with one 5 cm block at (0.4, 0), an executor for it, and the
+/// block's centre and size as the scene graph would ground them.
+fn executor() -> (SkillExecutor<SimBackend>, [f64; 3], [f64; 3]) {
+    let file = assets().join("scenes/tabletop.toml");
+    let mut scene = Scene::load(&file).unwrap();
+    scene.objects.clear();
+    let o = NewObject {
+        name: "block",
+        kind: "block_green",
+        position: &[0.4, 0.0],
+        rpy: [0.0; 3],
+        body: BodyKind::Dynamic,
+    };
+    scene
+        .objects
+        .push(scene.place_object(&file, "test", &o).unwrap());
+    let mut sim = SimScene::new(&scene).unwrap();
+    sim.step_until(0.3);
+    let model = sim.model.take().unwrap();
+    let backend = SimBackend::new(sim.world, sim.arm.unwrap());
+    let exec = SkillExecutor::new(backend, &model, SkillConfig::default());
+    (exec, [0.4, 0.0, 0.025], [0.05, 0.05, 0.05])
+}
+
+/// The block, and a wall `height` tall across the way from it to the destination at y = 0.25.
+fn scene_with_wall(height: f64) -> SceneModel {
+    SceneModel {
+        table_z: 0.0,
+        obstacles: vec![
+            Obstacle::from_box("block", [0.4, 0.0, 0.025], [0.05; 3], 0.0),
+            Obstacle::from_box("wall", [0.4, 0.125, 0.5 * height], [0.4, 0.02, height], 0.0),
+        ],
+    }
+}
+
+#[test]
+fn a_pick_and_place_over_a_low_wall_passes_every_check() {
+    let (mut exec, c, size) = executor();
+    exec.set_scene(Some(scene_with_wall(0.12)));
+    exec.pick_and_place(c, size, [0.4, 0.25, 0.0])
+        .expect("every move clears the believed wall");
+    // The block was put down where asked (it is no longer in the scene model's old place).
+    assert!(
+        exec.scene()
+            .unwrap()
+            .obstacles
+            .iter()
+            .all(|o| o.name != "block")
+    );
+    exec.home().expect("home clears it too");
+}
+
+#[test]
+fn a_transport_through_a_wall_taller_than_the_travel_height_is_refused_before_it_moves() {
+    let (mut exec, c, size) = executor();
+    exec.set_scene(Some(scene_with_wall(0.45)));
+    exec.approach(c, size).unwrap();
+    exec.descend(c, size).unwrap();
+    exec.grasp().unwrap();
+    exec.lift().unwrap();
+    let before = exec.backend.current_joint_positions().unwrap();
+    let err = exec.transport([0.4, 0.25, 0.0]).unwrap_err();
+    assert!(
+        matches!(&err, SkillError::WouldCollide { what: "transport", detail } if detail.contains("wall")),
+        "{err}"
+    );
+    assert!(
+        err.to_string()
+            .starts_with("cannot reach without collision"),
+        "{err}"
+    );
+    let after = exec.backend.current_joint_positions().unwrap();
+    assert!(max_error(&before, &after) < 0.003, "the arm moved");
+    // Without the scene model the same transport goes through (the wall is not in physics).
+    exec.set_scene(None);
+    exec.transport([0.4, 0.25, 0.0]).unwrap();
+}
+
+#[test]
+fn a_descent_between_walls_closer_than_the_open_fingers_is_refused() {
+    let (mut exec, c, size) = executor();
+    let mut scene = SceneModel {
+        table_z: 0.0,
+        obstacles: vec![Obstacle::from_box("block", c, size, 0.0)],
+    };
+    // Walls 2 cm beyond the block on all four sides, 6 cm tall.
+    for (dx, dy, sx, sy) in [
+        (0.055, 0.0, 0.01, 0.13),
+        (-0.055, 0.0, 0.01, 0.13),
+        (0.0, 0.055, 0.13, 0.01),
+        (0.0, -0.055, 0.13, 0.01),
+    ] {
+        scene.obstacles.push(Obstacle::from_box(
+            "wall",
+            [0.4 + dx, dy, 0.03],
+            [sx, sy, 0.06],
+            0.0,
+        ));
+    }
+    exec.set_scene(Some(scene));
+    exec.approach(c, size)
+        .expect("the pre-grasp pose is above the walls");
+    let err = exec.descend(c, size).unwrap_err();
+    assert!(
+        matches!(&err, SkillError::WouldCollide { what: "descend", detail } if detail.contains("finger")),
+        "{err}"
+    );
+}
