@@ -196,6 +196,8 @@ pub struct SkillExecutor<B: Arm + Gripper> {
     focus: Option<([f64; 3], [f64; 3], bool)>,
     /// Where the held object is being put, from transport to the end of the retreat.
     destination: Option<[f64; 3]>,
+    /// Wall seconds of every check of a move against the scene model.
+    check_times: Vec<f64>,
 }
 
 /// The xArm limits a model's joints get: the URDF position limits, speed ≤ `speed`, acceleration `accel`.
@@ -244,7 +246,13 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             opening: model.gripper.as_ref().map(|g| g.joint.upper).unwrap_or(0.0),
             focus: None,
             destination: None,
+            check_times: Vec::new(),
         }
+    }
+
+    /// Wall seconds each check of a move against the scene model took, in order.
+    pub fn check_times(&self) -> &[f64] {
+        &self.check_times
     }
 
     /// Sets the scene model every move is checked against (`None`: moves are not checked).
@@ -263,7 +271,24 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     }
 
     /// Checks `traj` against the scene model, as the executor is about to send it.
-    fn check_motion(&self, what: &'static str, traj: &JointTrajectory) -> Result<(), SkillError> {
+    fn check_motion(
+        &mut self,
+        what: &'static str,
+        traj: &JointTrajectory,
+    ) -> Result<(), SkillError> {
+        let t0 = std::time::Instant::now();
+        let r = self.check_against_scene(what, traj);
+        if self.scene.is_some() {
+            self.check_times.push(t0.elapsed().as_secs_f64());
+        }
+        r
+    }
+
+    fn check_against_scene(
+        &self,
+        what: &'static str,
+        traj: &JointTrajectory,
+    ) -> Result<(), SkillError> {
         let Some(scene) = &self.scene else {
             return Ok(());
         };
@@ -289,11 +314,16 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         }
         let carried = match (self.focus, self.held) {
             (Some((_, size, true)), Some(h)) => {
-                // The object hangs below the tool point: its bottom `tcp_above_bottom` below.
-                let half = 0.5 * size[0].max(size[1]);
+                // The object hangs below the tool point, its bottom `tcp_above_bottom` below; the
+                // fingers close across its narrower side (the tool's y), so its longer side lies
+                // along the tool's x.
                 Some(Carried {
                     centre_in_tool: [0.0, 0.0, h.tcp_above_bottom - 0.5 * size[2]],
-                    half_extents: [half, half, 0.5 * size[2]],
+                    half_extents: [
+                        0.5 * size[0].max(size[1]),
+                        0.5 * size[0].min(size[1]),
+                        0.5 * size[2],
+                    ],
                 })
             }
             _ => None,

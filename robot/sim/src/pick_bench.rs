@@ -56,6 +56,35 @@ pub struct TrialResult {
     pub sim_time: f64,
     /// The object's extent across its narrower footprint side, where the gripper closes (m).
     pub width: f64,
+    /// Whether the executor refused a move that its scene model said would collide (and so
+    /// stopped before it).
+    #[serde(default)]
+    pub abstained: bool,
+    /// Wall seconds of each check of a move against the scene model (empty without one).
+    #[serde(default)]
+    pub check_times: Vec<f64>,
+}
+
+/// How cluttered a trial's table is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Clutter {
+    /// Up to 3 distractors, each at least 0.2 m from the target and the destination.
+    #[default]
+    Sparse,
+    /// Up to 6 distractors 3–10 cm (edge to edge, by their bounding circles) from the target or
+    /// the destination, and a tall one (a bottle or a box) on the way between them.
+    Dense,
+}
+
+/// Options of the pick benchmark.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct PickOptions {
+    /// The table's clutter.
+    pub clutter: Clutter,
+    /// Give the executor a scene model (every object's box, from the simulator's truth) to check
+    /// its moves against (`SkillExecutor::set_scene`).
+    pub scene_model: bool,
 }
 
 /// Width (m) from which an object counts as wide-ish: within 25 mm of the xArm gripper's 85 mm
@@ -88,6 +117,16 @@ pub struct PickReport {
     pub by_object: BTreeMap<String, Tally>,
     /// By grasp width: `narrow` (below [`WIDE_FROM`]) and `wide-ish`.
     pub by_width: BTreeMap<String, Tally>,
+    /// The options the trials ran with.
+    pub options: PickOptions,
+    /// Trials the executor stopped before a move its scene model said would collide.
+    pub abstentions: usize,
+    /// Trials that acted (did not abstain) and disturbed another object by more than 1 cm.
+    pub collateral: usize,
+    /// Median and 95th percentile of the wall time of one move's check (s).
+    pub check_time_median: f64,
+    /// See [`Self::check_time_median`].
+    pub check_time_p95: f64,
     /// Every trial.
     pub results: Vec<TrialResult>,
 }
@@ -126,7 +165,18 @@ pub fn run(
     seed: u64,
     progress: impl FnMut(usize),
 ) -> Result<PickReport, ModelError> {
-    run_with(assets, trials, seed, progress, |trial, model| {
+    run_options(assets, trials, seed, PickOptions::default(), progress)
+}
+
+/// [`run`] with options: the clutter, and whether the executor checks its moves.
+pub fn run_options(
+    assets: &Path,
+    trials: usize,
+    seed: u64,
+    options: PickOptions,
+    progress: impl FnMut(usize),
+) -> Result<PickReport, ModelError> {
+    run_with_options(assets, trials, seed, options, progress, |trial, model| {
         Ok(trial.run_on_sim(model))
     })
 }
@@ -137,6 +187,25 @@ pub fn run_with(
     assets: &Path,
     trials: usize,
     seed: u64,
+    progress: impl FnMut(usize),
+    execute: impl FnMut(PreparedTrial, &RobotModel) -> Result<TrialResult, ModelError>,
+) -> Result<PickReport, ModelError> {
+    run_with_options(
+        assets,
+        trials,
+        seed,
+        PickOptions::default(),
+        progress,
+        execute,
+    )
+}
+
+/// [`run_with`] with options.
+pub fn run_with_options(
+    assets: &Path,
+    trials: usize,
+    seed: u64,
+    options: PickOptions,
     mut progress: impl FnMut(usize),
     mut execute: impl FnMut(PreparedTrial, &RobotModel) -> Result<TrialResult, ModelError>,
 ) -> Result<PickReport, ModelError> {
@@ -151,7 +220,7 @@ pub fn run_with(
     for trial in 0..trials {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(trial as u64);
-        let prepared = prepare(&model, &library, trial, &mut rng)?;
+        let prepared = prepare(&model, &library, trial, options, &mut rng)?;
         results.push(execute(prepared, &model)?);
         progress(trial + 1);
     }
@@ -184,6 +253,21 @@ pub fn run_with(
         .filter(|r| r.placement_error < 0.05)
         .map(|r| r.slip)
         .fold(0.0, f64::max);
+    let abstentions = results.iter().filter(|r| r.abstained).count();
+    let collateral = results
+        .iter()
+        .filter(|r| !r.abstained && r.disturbance > 0.01)
+        .count();
+    let mut times: Vec<f64> = results
+        .iter()
+        .flat_map(|r| r.check_times.iter().copied())
+        .collect();
+    times.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        (!times.is_empty())
+            .then(|| times[((times.len() - 1) as f64 * q).round() as usize])
+            .unwrap_or(0.0)
+    };
     Ok(PickReport {
         trials,
         successes,
@@ -192,6 +276,11 @@ pub fn run_with(
         max_slip,
         by_object,
         by_width,
+        options,
+        abstentions,
+        collateral,
+        check_time_median: at(0.5),
+        check_time_p95: at(0.95),
         results,
     })
 }
@@ -242,12 +331,16 @@ pub struct PreparedTrial {
     pub destination: [f64; 3],
     /// The skill settings.
     pub config: SkillConfig,
+    /// The scene model the executor checks its moves against (every object's box, from the
+    /// simulator's truth), when the options ask for one.
+    pub scene_model: Option<stovsg_robot::clearance::SceneModel>,
 }
 
 fn prepare(
     model: &RobotModel,
     library: &ObjectLibrary,
     trial: usize,
+    options: PickOptions,
     rng: &mut ChaCha8Rng,
 ) -> Result<PreparedTrial, ModelError> {
     let kind_name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
@@ -279,40 +372,13 @@ fn prepare(
         motion: None,
         pushes: Vec::new(),
     }];
-    // Distractors keep 0.2 m from the target and the destination (the gripper body is 0.13 m
-    // long and no collision-aware planning is done), 0.15 m from each other.
-    let mut n_distractors = 0;
-    for k in 0..3 {
-        let far_from_task = |p: Vec3| {
-            taken[..2]
-                .iter()
-                .all(|t| t.truncate().distance(p.truncate()) > 0.2)
-        };
-        let Some(p) = (0..20)
-            .filter_map(|_| sample_xy(rng, &taken, 0.15))
-            .find(|p| far_from_task(*p))
-        else {
-            break;
-        };
-        taken.push(p);
-        n_distractors += 1;
-        let name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
-        let kind = library.get(name).ok_or_else(|| missing(name))?.clone();
-        let lying = matches!(name, "lemon" | "banana" | "screwdriver");
-        let rpy = if lying {
-            [0.0, std::f32::consts::FRAC_PI_2, 0.3]
-        } else {
-            [0.0, 0.0, 0.3]
-        };
-        objects.push(PlacedObject {
-            name: format!("distractor_{k}"),
-            pose: rest_pose(&kind, p, rpy),
-            kind,
-            body: BodyKind::Dynamic,
-            motion: None,
-            pushes: Vec::new(),
-        });
-    }
+    let n_distractors = match options.clutter {
+        Clutter::Sparse => sparse_distractors(library, rng, &mut taken, &mut objects)?,
+        Clutter::Dense => {
+            let target_r = bounding_radius(&target_kind);
+            dense_distractors(library, rng, start, target_r, dest, &mut objects)?
+        }
+    };
     let scene = Scene {
         name: format!("pick_{trial}"),
         seed: trial as u64,
@@ -370,6 +436,24 @@ fn prepare(
         truth.aabb_max.z - truth.aabb_min.z,
     );
     let destination = [dest.x as f64, dest.y as f64, config.table_z];
+    let scene_model = options
+        .scene_model
+        .then(|| stovsg_robot::clearance::SceneModel {
+            table_z: config.table_z,
+            obstacles: ids
+                .iter()
+                .filter_map(|id| backend.world.state(*id).ok())
+                .map(|st| {
+                    let (lo, hi) = (st.aabb_min.as_dvec3(), st.aabb_max.as_dvec3());
+                    stovsg_robot::clearance::Obstacle::from_box(
+                        &st.name,
+                        ((lo + hi) / 2.0).to_array(),
+                        (hi - lo).to_array(),
+                        0.0,
+                    )
+                })
+                .collect(),
+        });
     Ok(PreparedTrial {
         backend,
         trial,
@@ -382,6 +466,7 @@ fn prepare(
         yaw: footprint_yaw,
         destination,
         config,
+        scene_model,
     })
 }
 
@@ -441,9 +526,11 @@ impl PreparedTrial {
         let kin = Kinematics::new(model);
         let target = self.ids[0];
         let plan = self.plan();
+        let scene_model = self.scene_model.clone();
         let (backend, judge) = self.split();
         let t0 = backend.world.time();
         let mut exec = SkillExecutor::new(backend, model, judge.config.clone());
+        exec.set_scene(scene_model);
         let mut tool_rel = |exec: &mut SkillExecutor<SimBackend>| -> Option<Vec3> {
             let q = exec.backend.current_joint_positions().ok()?;
             let tcp = stovsg_robot::model::to_pose(&kin.fk(&q).ok()?);
@@ -451,7 +538,15 @@ impl PreparedTrial {
             Some(tcp.inverse().transform_point(obj.translation))
         };
         let (outcome, slip) = execute(&mut exec, &plan, &mut tool_rel);
-        judge.judge(exec.backend.into_inner(), outcome, slip, t0)
+        let abstained = matches!(
+            outcome,
+            Err(stovsg_robot::skills::SkillError::WouldCollide { .. })
+        );
+        let check_times = exec.check_times().to_vec();
+        let mut result = judge.judge(exec.backend.into_inner(), outcome, slip, t0);
+        result.abstained = abstained;
+        result.check_times = check_times;
+        result
     }
 
     /// The world, and what judging the trial afterwards needs.
@@ -551,8 +646,146 @@ impl TrialJudge {
             slip,
             sim_time: backend.world.time() - t0,
             width,
+            abstained: false,
+            check_times: Vec::new(),
         }
     }
+}
+
+/// The sparse table: up to 3 distractors at least 0.2 m from the target and the destination
+/// (the gripper body is 0.13 m long), 0.15 m from each other. Returns how many were placed.
+fn sparse_distractors(
+    library: &ObjectLibrary,
+    rng: &mut ChaCha8Rng,
+    taken: &mut Vec<Vec3>,
+    objects: &mut Vec<PlacedObject>,
+) -> Result<usize, ModelError> {
+    let mut n_distractors = 0;
+    for k in 0..3 {
+        let far_from_task = |p: Vec3| {
+            taken[..2]
+                .iter()
+                .all(|t| t.truncate().distance(p.truncate()) > 0.2)
+        };
+        let Some(p) = (0..20)
+            .filter_map(|_| sample_xy(rng, taken, 0.15))
+            .find(|p| far_from_task(*p))
+        else {
+            break;
+        };
+        taken.push(p);
+        n_distractors += 1;
+        let name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
+        let kind = library.get(name).ok_or_else(|| missing_kind(name))?.clone();
+        let lying = matches!(name, "lemon" | "banana" | "screwdriver");
+        let rpy = if lying {
+            [0.0, std::f32::consts::FRAC_PI_2, 0.3]
+        } else {
+            [0.0, 0.0, 0.3]
+        };
+        objects.push(PlacedObject {
+            name: format!("distractor_{k}"),
+            pose: rest_pose(&kind, p, rpy),
+            kind,
+            body: BodyKind::Dynamic,
+            motion: None,
+            pushes: Vec::new(),
+        });
+    }
+    Ok(n_distractors)
+}
+
+fn missing_kind(name: &str) -> ModelError {
+    ModelError::Invalid {
+        file: "assets/objects/everyday.toml".into(),
+        message: format!("the pick benchmark needs object `{name}`, which the library lacks"),
+    }
+}
+
+/// The radius of an object's footprint's bounding circle, standing (m).
+fn bounding_radius(kind: &stovsg_sim::ObjectKind) -> f32 {
+    let h = kind.shape.half_extents();
+    (h.x * h.x + h.y * h.y).sqrt()
+}
+
+/// The dense table: up to 4 distractors 3–10 cm (edge to edge, by bounding circles) around the
+/// target, up to 2 around the destination, and a tall one (a water bottle or a cracker box) near
+/// the middle of the way between them; none overlapping another or outside the workspace.
+/// Returns how many were placed.
+fn dense_distractors(
+    library: &ObjectLibrary,
+    rng: &mut ChaCha8Rng,
+    target: Vec3,
+    target_r: f32,
+    dest: Vec3,
+    objects: &mut Vec<PlacedObject>,
+) -> Result<usize, ModelError> {
+    // (centre, bounding radius) of what is placed; the destination keeps a 5 cm circle free.
+    let mut placed: Vec<(Vec3, f32)> = vec![(target, target_r), (dest, 0.05)];
+    let mut n = 0;
+    let mut place = |objects: &mut Vec<PlacedObject>,
+                     rng: &mut ChaCha8Rng,
+                     kind_name: &str,
+                     around: Option<(Vec3, f32)>|
+     -> Result<(), ModelError> {
+        let kind = library
+            .get(kind_name)
+            .ok_or_else(|| missing_kind(kind_name))?
+            .clone();
+        let r = bounding_radius(&kind);
+        for _ in 0..40 {
+            let p = match around {
+                Some((c, rc)) => {
+                    let a = rng.random_range(0.0..std::f32::consts::TAU);
+                    let d = rc + r + rng.random_range(0.03..0.10);
+                    c + Vec3::new(a.cos(), a.sin(), 0.0) * d
+                }
+                None => {
+                    let s = rng.random_range(0.35..0.65);
+                    let side = Vec3::new(-(dest - target).y, (dest - target).x, 0.0)
+                        .normalize_or_zero()
+                        * rng.random_range(-0.04..0.04);
+                    target + (dest - target) * s + side
+                }
+            };
+            let free = placed
+                .iter()
+                .all(|(q, rq)| q.truncate().distance(p.truncate()) > rq + r + 0.01);
+            if in_workspace(p) && p.x > 0.22 && free {
+                let lying = matches!(kind_name, "lemon" | "banana" | "screwdriver");
+                let yaw = rng.random_range(-1.5f32..1.5);
+                let rpy = if lying {
+                    [0.0, std::f32::consts::FRAC_PI_2, yaw]
+                } else {
+                    [0.0, 0.0, yaw]
+                };
+                objects.push(PlacedObject {
+                    name: format!("distractor_{n}"),
+                    pose: rest_pose(&kind, p, rpy),
+                    kind,
+                    body: BodyKind::Dynamic,
+                    motion: None,
+                    pushes: Vec::new(),
+                });
+                placed.push((p, r));
+                n += 1;
+                return Ok(());
+            }
+        }
+        Ok(())
+    };
+    let tall = ["water_bottle", "cracker_box"][rng.random_range(0..2)];
+    place(objects, rng, tall, None)?;
+    for k in 0..6 {
+        let around = if k < 4 {
+            (target, target_r)
+        } else {
+            (dest, 0.05)
+        };
+        let name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
+        place(objects, rng, name, Some(around))?;
+    }
+    Ok(n)
 }
 
 fn rest_pose(kind: &stovsg_sim::ObjectKind, at: Vec3, rpy: [f32; 3]) -> Pose {

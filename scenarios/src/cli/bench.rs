@@ -90,6 +90,14 @@ pub enum Command {
         /// Seed of the trial generator.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// The table: `sparse` (distractors 0.2 m away) or `dense` (up to 6 within 3-10 cm of
+        /// the target and the destination, a tall one on the way).
+        #[arg(long, value_enum, default_value = "sparse")]
+        clutter: ClutterArg,
+        /// The scene model the executor checks its moves against: `none`, or `truth` (every
+        /// object's box from the simulator).
+        #[arg(long, value_enum, default_value = "none")]
+        scene_model: SceneModelArg,
         /// Print one JSON object instead of a summary.
         #[arg(long)]
         json: bool,
@@ -144,6 +152,24 @@ pub enum Command {
 
 const TABLETOP: &str = "scenes/tabletop.toml";
 
+/// `bench pick --clutter`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum ClutterArg {
+    /// Distractors at least 0.2 m from the target and the destination.
+    Sparse,
+    /// Distractors 3-10 cm from them, and a tall one between.
+    Dense,
+}
+
+/// `bench pick --scene-model`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum SceneModelArg {
+    /// Moves are not checked.
+    None,
+    /// Every object's box from the simulator's truth.
+    Truth,
+}
+
 /// Runs a benchmark and prints its figures.
 pub fn run(c: Command, g: &Globals) -> Result<()> {
     match c {
@@ -189,7 +215,23 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
             }
             Ok(())
         }
-        Command::Pick { trials, seed, json } => pick(trials, seed, json),
+        Command::Pick {
+            trials,
+            seed,
+            clutter,
+            scene_model,
+            json,
+        } => {
+            use stovsg_robot_sim::pick_bench::{Clutter, PickOptions};
+            let options = PickOptions {
+                clutter: match clutter {
+                    ClutterArg::Sparse => Clutter::Sparse,
+                    ClutterArg::Dense => Clutter::Dense,
+                },
+                scene_model: matches!(scene_model, SceneModelArg::Truth),
+            };
+            pick(trials, seed, options, json)
+        }
         Command::Physics { scene, steps, json } => {
             let b = bench::physics_bench(&or_builtin(scene, TABLETOP)?, steps.max(1))?;
             if json {
@@ -293,7 +335,12 @@ fn render(scene: PathBuf, frames: u32, json: bool) -> Result<()> {
     Ok(())
 }
 
-fn pick(trials: usize, seed: u64, json: bool) -> Result<()> {
+fn pick(
+    trials: usize,
+    seed: u64,
+    options: stovsg_robot_sim::pick_bench::PickOptions,
+    json: bool,
+) -> Result<()> {
     if trials == 0 {
         bail!("--trials must be at least 1");
     }
@@ -301,9 +348,10 @@ fn pick(trials: usize, seed: u64, json: bool) -> Result<()> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}")
             .context("progress bar template")?,
     );
-    let r = stovsg_robot_sim::pick_bench::run(&assets_root()?, trials, seed, |n| {
-        bar.set_position(n as u64)
-    })?;
+    let r =
+        stovsg_robot_sim::pick_bench::run_options(&assets_root()?, trials, seed, options, |n| {
+            bar.set_position(n as u64)
+        })?;
     bar.finish_and_clear();
     if json {
         outln!("{}", serde_json::to_string(&r)?);
@@ -318,6 +366,20 @@ fn pick(trials: usize, seed: u64, json: bool) -> Result<()> {
     );
     for (cause, n) in &r.failures {
         outln!("  {n:>4} × {cause}");
+    }
+    if options.scene_model {
+        outln!(
+            "scene model checks: {} trials abstained before a move that would collide; {} that acted disturbed another object > 1 cm; one move's check {:.2} ms median, {:.2} ms 95th percentile",
+            r.abstentions,
+            r.collateral,
+            1e3 * r.check_time_median,
+            1e3 * r.check_time_p95
+        );
+    } else {
+        outln!(
+            "{} trials that acted disturbed another object > 1 cm",
+            r.collateral
+        );
     }
     let pct = |t: &stovsg_robot_sim::pick_bench::Tally| {
         format!(
