@@ -264,9 +264,11 @@ pub fn run_with_options(
         .collect();
     times.sort_by(f64::total_cmp);
     let at = |q: f64| {
-        (!times.is_empty())
-            .then(|| times[((times.len() - 1) as f64 * q).round() as usize])
-            .unwrap_or(0.0)
+        if times.is_empty() {
+            0.0
+        } else {
+            times[((times.len() - 1) as f64 * q).round() as usize]
+        }
     };
     Ok(PickReport {
         trials,
