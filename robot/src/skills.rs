@@ -284,14 +284,10 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         r
     }
 
-    fn check_against_scene(
-        &self,
-        what: &'static str,
-        traj: &JointTrajectory,
-    ) -> Result<(), SkillError> {
-        let Some(scene) = &self.scene else {
-            return Ok(());
-        };
+    /// The scene model as the next move sees it: without the object being picked (and, while
+    /// placing, what stands under the destination), and the carried object, if one is held.
+    fn effective_scene(&self) -> Option<(SceneModel, Option<Carried>)> {
+        let scene = self.scene.as_ref()?;
         let horizontal =
             |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
         let mut effective = SceneModel {
@@ -313,23 +309,60 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             }
         }
         let carried = match (self.focus, self.held) {
-            (Some((_, size, true)), Some(h)) => {
-                // The object hangs below the tool point, its bottom `tcp_above_bottom` below; the
-                // fingers close across its narrower side (the tool's y), so its longer side lies
-                // along the tool's x.
-                Some(Carried {
-                    centre_in_tool: [0.0, 0.0, h.tcp_above_bottom - 0.5 * size[2]],
-                    half_extents: [
-                        0.5 * size[0].max(size[1]),
-                        0.5 * size[0].min(size[1]),
-                        0.5 * size[2],
-                    ],
-                })
-            }
+            // The object hangs below the tool point, its bottom `tcp_above_bottom` below; the
+            // focus size is along the tool's x and y (the fingers close along y).
+            (Some((_, size, true)), Some(h)) => Some(Carried {
+                centre_in_tool: [0.0, 0.0, h.tcp_above_bottom - 0.5 * size[2]],
+                half_extents: size.map(|v| 0.5 * v),
+            }),
             _ => None,
         };
-        let checker = Checker::new(&self.kin, &self.geometry, scene.table_z, &self.config.home);
-        checker
+        Some((effective, carried))
+    }
+
+    /// [`Self::effective_scene`] as it will be once the object at `centroid` (of `size` along
+    /// the tool's x and y) is the one approached.
+    fn effective_scene_for(
+        &self,
+        centroid: [f64; 3],
+        size: [f64; 3],
+    ) -> Option<(SceneModel, Option<Carried>)> {
+        self.scene.as_ref()?;
+        let mut probe = SceneModel {
+            table_z: 0.0,
+            obstacles: Vec::new(),
+        };
+        let horizontal =
+            |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        let scene = self.scene.as_ref()?;
+        probe.table_z = scene.table_z;
+        probe.obstacles = scene
+            .obstacles
+            .iter()
+            .filter(|o| horizontal(o.centre, centroid) >= 0.5 * size[0].max(size[1]).max(0.01))
+            .cloned()
+            .collect();
+        Some((probe, None))
+    }
+
+    fn checker(&self) -> Checker<'_> {
+        let table_z = self
+            .scene
+            .as_ref()
+            .map(|s| s.table_z)
+            .unwrap_or(self.config.table_z);
+        Checker::new(&self.kin, &self.geometry, table_z, &self.config.home)
+    }
+
+    fn check_against_scene(
+        &self,
+        what: &'static str,
+        traj: &JointTrajectory,
+    ) -> Result<(), SkillError> {
+        let Some((effective, carried)) = self.effective_scene() else {
+            return Ok(());
+        };
+        self.checker()
             .check_trajectory(&effective, traj, self.opening, None, carried.as_ref())
             .map_err(|hit| SkillError::WouldCollide {
                 what,
@@ -480,34 +513,76 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         }
         // Closing axis is the tool's y, which points along world (sin ψ, −cos ψ) when pointing down.
         let q0 = self.backend.current_joint_positions()?;
+        let narrow_first = size[0] <= size[1];
         let base = yaw
-            + if size[0] <= size[1] {
+            + if narrow_first {
                 std::f64::consts::FRAC_PI_2
             } else {
                 0.0
             };
         let top = centroid[2] + size[2] / 2.0;
         let pre = [centroid[0], centroid[1], top + self.config.approach_height];
-        // ψ and ψ + π grip alike; take the one with the smaller wrist turn.
-        let mut best: Option<(f64, f64)> = None;
-        for yaw in [
-            base,
-            base - std::f64::consts::PI,
-            base + std::f64::consts::PI,
-        ] {
-            self.yaw = yaw;
-            if let Ok(q) = self.solve("approach", pre, &q0) {
+        let long = size[0].max(size[1]);
+        // Grasps to consider: across the narrower side, and, with a scene model, across the
+        // longer one when it fits the fingers (a square or round object grips either way).
+        // Each as (yaw, width across the fingers, extent along the tool's x).
+        let mut grasps = vec![(base, width, long)];
+        if self.scene.is_some() && long + GRASP_MARGIN <= self.max_width {
+            grasps.push((base + std::f64::consts::FRAC_PI_2, long, width));
+        }
+        let grasp_z = self.grasp_z(centroid, size);
+        // ψ and ψ + π grip alike; take the one with the smaller wrist turn, among the grasps
+        // whose pre-grasp and grasp poses, fingers open, clear the scene model.
+        let mut best: Option<(f64, f64, f64, f64)> = None;
+        let mut blocked: Option<String> = None;
+        for &(g, across, along) in &grasps {
+            let open = (across + self.config.open_margin).min(self.max_width);
+            for yaw in [g, g - std::f64::consts::PI, g + std::f64::consts::PI] {
+                self.yaw = yaw;
+                let Ok(q) = self.solve("approach", pre, &q0) else {
+                    continue;
+                };
+                if let Some((scene, _)) =
+                    self.effective_scene_for(centroid, [along, across, size[2]])
+                {
+                    let at_grasp = self.solve("descend", [centroid[0], centroid[1], grasp_z], &q);
+                    let clear = [Some(q.clone()), at_grasp.ok()].into_iter().all(|c| {
+                        c.is_some_and(|c| {
+                            match self.checker().check(&scene, &c, open / 2.0, None, None) {
+                                Ok(()) => true,
+                                Err(hit) => {
+                                    blocked.get_or_insert(hit.to_string());
+                                    false
+                                }
+                            }
+                        })
+                    });
+                    if !clear {
+                        continue;
+                    }
+                }
                 let cost: f64 = q.iter().zip(&q0).map(|(a, b)| (a - b).abs()).sum();
-                if best.is_none_or(|(_, c)| cost < c) {
-                    best = Some((yaw, cost));
+                if best.is_none_or(|(_, c, _, _)| cost < c) {
+                    best = Some((yaw, cost, across, along));
                 }
             }
         }
+        if self.scene.is_some() && best.is_none() {
+            return Err(SkillError::WouldCollide {
+                what: "approach",
+                detail: format!(
+                    "no grasp yaw clears the neighbours ({})",
+                    blocked.unwrap_or_else(|| "none reachable".into())
+                ),
+            });
+        }
+        let (across, along) = best.map(|b| (b.2, b.3)).unwrap_or((width, long));
+        let width = across;
         self.yaw = best.map(|b| b.0).unwrap_or(base);
         let open = (width + self.config.open_margin).min(self.max_width);
         let fingers = self.backend.gripper_move(open, self.config.grasp_force)?;
         self.opening = open / 2.0;
-        self.focus = Some((centroid, [size[0], size[1], size[2]], false));
+        self.focus = Some((centroid, [along, across, size[2]], false));
         // Travel high, then come straight down to the pre-grasp pose.
         let travel = tcp_for_tips(&self.config, self.config.travel_height).max(pre[2]);
         self.rise_to(travel)?;

@@ -381,6 +381,7 @@ fn prepare(
             dense_distractors(library, rng, start, target_r, dest, &mut objects)?
         }
     };
+    let kinds: Vec<stovsg_sim::ObjectKind> = objects.iter().map(|o| o.kind.clone()).collect();
     let scene = Scene {
         name: format!("pick_{trial}"),
         seed: trial as u64,
@@ -438,20 +439,25 @@ fn prepare(
         truth.aabb_max.z - truth.aabb_min.z,
     );
     let destination = [dest.x as f64, dest.y as f64, config.table_z];
+    // Every object as its footprint (yaw and extents on its own axes) and height, centred on
+    // its box, as a perfect perception would ground it.
     let scene_model = options
         .scene_model
         .then(|| stovsg_robot::clearance::SceneModel {
             table_z: config.table_z,
             obstacles: ids
                 .iter()
-                .filter_map(|id| backend.world.state(*id).ok())
-                .map(|st| {
+                .zip(&kinds)
+                .filter_map(|(id, kind)| Some((backend.world.state(*id).ok()?, kind)))
+                .map(|(st, kind)| {
                     let (lo, hi) = (st.aabb_min.as_dvec3(), st.aabb_max.as_dvec3());
+                    let height = st.aabb_max.z - st.aabb_min.z;
+                    let (yaw, extents) = footprint(&kind.shape, &st.pose, height);
                     stovsg_robot::clearance::Obstacle::from_box(
                         &st.name,
                         ((lo + hi) / 2.0).to_array(),
-                        (hi - lo).to_array(),
-                        0.0,
+                        extents,
+                        yaw,
                     )
                 })
                 .collect(),

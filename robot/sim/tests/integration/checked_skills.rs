@@ -94,20 +94,21 @@ fn a_transport_through_a_wall_taller_than_the_travel_height_is_refused_before_it
     exec.transport([0.4, 0.25, 0.0]).unwrap();
 }
 
-#[test]
-fn a_descent_between_walls_closer_than_the_open_fingers_is_refused() {
-    let (mut exec, c, size) = executor();
+/// The block, and 6 cm walls 2 cm beyond its faces: `sides` of them, the two at ±x first.
+fn boxed_in(c: [f64; 3], size: [f64; 3], sides: usize) -> SceneModel {
     let mut scene = SceneModel {
         table_z: 0.0,
         obstacles: vec![Obstacle::from_box("block", c, size, 0.0)],
     };
-    // Walls 2 cm beyond the block on all four sides, 6 cm tall.
     for (dx, dy, sx, sy) in [
         (0.055, 0.0, 0.01, 0.13),
         (-0.055, 0.0, 0.01, 0.13),
         (0.0, 0.055, 0.13, 0.01),
         (0.0, -0.055, 0.13, 0.01),
-    ] {
+    ]
+    .into_iter()
+    .take(sides)
+    {
         scene.obstacles.push(Obstacle::from_box(
             "wall",
             [0.4 + dx, dy, 0.03],
@@ -115,12 +116,32 @@ fn a_descent_between_walls_closer_than_the_open_fingers_is_refused() {
             0.0,
         ));
     }
-    exec.set_scene(Some(scene));
-    exec.approach(c, size)
-        .expect("the pre-grasp pose is above the walls");
-    let err = exec.descend(c, size).unwrap_err();
+    scene
+}
+
+#[test]
+fn a_block_walled_in_on_all_sides_is_refused_before_the_approach_moves() {
+    let (mut exec, c, size) = executor();
+    exec.set_scene(Some(boxed_in(c, size, 4)));
+    let before = exec.backend.current_joint_positions().unwrap();
+    let err = exec.approach(c, size).unwrap_err();
     assert!(
-        matches!(&err, SkillError::WouldCollide { what: "descend", detail } if detail.contains("finger")),
+        matches!(&err, SkillError::WouldCollide { what: "approach", detail } if detail.contains("no grasp yaw")),
         "{err}"
     );
+    let after = exec.backend.current_joint_positions().unwrap();
+    assert!(max_error(&before, &after) < 0.003, "the arm moved");
+}
+
+#[test]
+fn walls_across_one_axis_turn_the_grasp_to_the_other_and_the_pick_goes_on() {
+    let (mut exec, c, size) = executor();
+    // Walls at ±x: the first choice for a square block at yaw 0 closes along world x, which
+    // would put the open fingers into them; the grasp turned a quarter, closing along y, clears.
+    exec.set_scene(Some(boxed_in(c, size, 2)));
+    exec.approach(c, size)
+        .expect("a grasp closing along y clears the walls");
+    exec.descend(c, size).expect("and so does its descent");
+    exec.grasp().expect("the block is held");
+    exec.lift().unwrap();
 }
