@@ -139,7 +139,6 @@ pub enum SkillError {
         /// What the arm reported.
         detail: String,
     },
-    /// Nothing is held, but the skill needs an object.
     /// The move, checked against the scene model before it was sent, would touch something: the
     /// arm did not move (an abstention: "cannot reach without collision").
     #[error("cannot reach without collision: {what}: {detail}")]
@@ -149,6 +148,7 @@ pub enum SkillError {
         /// What would touch what.
         detail: String,
     },
+    /// Nothing is held, but the skill needs an object.
     #[error("{0} needs a grasped object")]
     NotHolding(&'static str),
     /// The backend failed.
@@ -287,27 +287,8 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// The scene model as the next move sees it: without the object being picked (and, while
     /// placing, what stands under the destination), and the carried object, if one is held.
     fn effective_scene(&self) -> Option<(SceneModel, Option<Carried>)> {
-        let scene = self.scene.as_ref()?;
-        let horizontal =
-            |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
-        let mut effective = SceneModel {
-            table_z: scene.table_z,
-            obstacles: Vec::new(),
-        };
-        for o in &scene.obstacles {
-            let is_focus = self.focus.is_some_and(|(c, size, _)| {
-                horizontal(o.centre, c) < 0.5 * size[0].max(size[1]).max(0.01)
-            });
-            let under_destination = self.destination.is_some_and(|d| {
-                let (dx, dy) = (d[0] - o.centre[0], d[1] - o.centre[1]);
-                let (s, c) = o.yaw.sin_cos();
-                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
-                u.abs() <= o.half_extents[0] && v.abs() <= o.half_extents[1]
-            });
-            if !is_focus && !under_destination {
-                effective.obstacles.push(o.clone());
-            }
-        }
+        let focus = self.focus.map(|(c, size, _)| (c, size));
+        let scene = self.scene_without(focus, self.destination)?;
         let carried = match (self.focus, self.held) {
             // The object hangs below the tool point, its bottom `tcp_above_bottom` below; the
             // focus size is along the tool's x and y (the fingers close along y).
@@ -317,32 +298,36 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             }),
             _ => None,
         };
-        Some((effective, carried))
+        Some((scene, carried))
     }
 
-    /// [`Self::effective_scene`] as it will be once the object at `centroid` (of `size` along
-    /// the tool's x and y) is the one approached.
-    fn effective_scene_for(
+    /// The scene model without the obstacle at `focus` (a centroid and a size: the one whose
+    /// centre is within half its longer side of the centroid) and those standing under
+    /// `destination`; `None` without a scene model.
+    fn scene_without(
         &self,
-        centroid: [f64; 3],
-        size: [f64; 3],
-    ) -> Option<(SceneModel, Option<Carried>)> {
-        self.scene.as_ref()?;
-        let mut probe = SceneModel {
-            table_z: 0.0,
-            obstacles: Vec::new(),
-        };
+        focus: Option<([f64; 3], [f64; 3])>,
+        destination: Option<[f64; 3]>,
+    ) -> Option<SceneModel> {
+        let scene = self.scene.as_ref()?;
         let horizontal =
             |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
-        let scene = self.scene.as_ref()?;
-        probe.table_z = scene.table_z;
-        probe.obstacles = scene
-            .obstacles
-            .iter()
-            .filter(|o| horizontal(o.centre, centroid) >= 0.5 * size[0].max(size[1]).max(0.01))
-            .cloned()
-            .collect();
-        Some((probe, None))
+        let keep = |o: &&crate::clearance::Obstacle| {
+            let is_focus = focus.is_some_and(|(c, size)| {
+                horizontal(o.centre, c) < 0.5 * size[0].max(size[1]).max(0.01)
+            });
+            let under_destination = destination.is_some_and(|d| {
+                let (dx, dy) = (d[0] - o.centre[0], d[1] - o.centre[1]);
+                let (s, c) = o.yaw.sin_cos();
+                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+                u.abs() <= o.half_extents[0] && v.abs() <= o.half_extents[1]
+            });
+            !is_focus && !under_destination
+        };
+        Some(SceneModel {
+            table_z: scene.table_z,
+            obstacles: scene.obstacles.iter().filter(keep).cloned().collect(),
+        })
     }
 
     fn checker(&self) -> Checker<'_> {
@@ -542,8 +527,8 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
                 let Ok(q) = self.solve("approach", pre, &q0) else {
                     continue;
                 };
-                if let Some((scene, _)) =
-                    self.effective_scene_for(centroid, [along, across, size[2]])
+                if let Some(scene) =
+                    self.scene_without(Some((centroid, [along, across, size[2]])), None)
                 {
                     let at_grasp = self.solve("descend", [centroid[0], centroid[1], grasp_z], &q);
                     let clear = [Some(q.clone()), at_grasp.ok()].into_iter().all(|c| {
