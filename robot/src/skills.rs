@@ -169,6 +169,10 @@ struct Held {
 pub const GRASP_MARGIN: f64 = 0.005;
 
 /// The tool height (m) at which the fingertips are `h` above the table.
+/// How far above the tallest obstacle a carried object's bottom passes on a transport that goes
+/// over the obstacles (m).
+const VIA_CLEARANCE: f64 = 0.03;
+
 fn tcp_for_tips(c: &SkillConfig, h: f64) -> f64 {
     c.table_z + h + c.fingertip_below_tcp
 }
@@ -395,6 +399,18 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         }
     }
 
+    /// The joint limits while carrying an object (slower).
+    fn carry_limits(&self) -> Vec<JointLimit> {
+        self.limits
+            .iter()
+            .map(|l| JointLimit {
+                velocity: l.velocity.min(self.config.carry_joint_speed),
+                acceleration: l.acceleration.min(self.config.carry_joint_accel),
+                ..*l
+            })
+            .collect()
+    }
+
     /// A joint-space move of the tool to `p` (slower while carrying).
     fn move_to(
         &mut self,
@@ -404,15 +420,8 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     ) -> Result<(), SkillError> {
         let q0 = self.backend.current_joint_positions()?;
         let q1 = self.solve(what, p, &q0)?;
-        let limits: Vec<JointLimit> = if carrying {
-            self.limits
-                .iter()
-                .map(|l| JointLimit {
-                    velocity: l.velocity.min(self.config.carry_joint_speed),
-                    acceleration: l.acceleration.min(self.config.carry_joint_accel),
-                    ..*l
-                })
-                .collect()
+        let limits = if carrying {
+            self.carry_limits()
         } else {
             self.limits.clone()
         };
@@ -663,7 +672,39 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             wanted,
             destination[2] + held.tcp_above_bottom + self.config.lift_height,
         );
-        self.move_to("transport", [destination[0], destination[1], z], true)?;
+        match self.move_to("transport", [destination[0], destination[1], z], true) {
+            // Over the obstacles in between: straight up to a height that clears the tallest
+            // of them with the held object, across, and straight down.
+            Err(SkillError::WouldCollide { .. }) if self.scene.is_some() => {
+                let tallest = self
+                    .effective_scene()
+                    .map(|(scene, _)| {
+                        scene
+                            .obstacles
+                            .iter()
+                            .map(|o| o.centre[2] + o.half_extents[2])
+                            .fold(scene.table_z, f64::max)
+                    })
+                    .unwrap_or(self.config.table_z);
+                let via = (tallest + held.tcp_above_bottom + VIA_CLEARANCE).max(z);
+                // The move across, checked before anything moves: from as high as the arm
+                // reaches above here to as high above the destination.
+                let top = self.reachable_height(p.x, p.y, via, p.z);
+                let over = self.reachable_height(destination[0], destination[1], top, z);
+                let q_now = self.backend.current_joint_positions()?;
+                let q_top = self.solve("transport", [p.x, p.y, top], &q_now)?;
+                let q_over =
+                    self.solve("transport", [destination[0], destination[1], over], &q_top)?;
+                let across = joint_move(&self.names, &self.carry_limits(), &q_top, &q_over, 0.01);
+                self.check_motion("transport", &across)?;
+                self.rise_to(top)?;
+                self.move_to("transport", [destination[0], destination[1], over], true)?;
+                if over > z + 1e-3 {
+                    self.line_to("transport", [destination[0], destination[1], z])?;
+                }
+            }
+            r => r?,
+        }
         self.check_holding("transport")
     }
 

@@ -68,14 +68,33 @@ fn a_pick_and_place_over_a_low_wall_passes_every_check() {
     exec.home().expect("home clears it too");
 }
 
-#[test]
-fn a_transport_through_a_wall_taller_than_the_travel_height_is_refused_before_it_moves() {
+/// The block picked and lifted by an executor that believes in `scene`.
+fn lifted(scene: SceneModel) -> (SkillExecutor<SimBackend>, [f64; 3]) {
     let (mut exec, c, size) = executor();
-    exec.set_scene(Some(scene_with_wall(0.45)));
+    exec.set_scene(Some(scene));
     exec.approach(c, size).unwrap();
     exec.descend(c, size).unwrap();
     exec.grasp().unwrap();
     exec.lift().unwrap();
+    (exec, c)
+}
+
+#[test]
+fn a_transport_blocked_at_the_travel_height_goes_over_the_wall() {
+    // 30 cm: the carried block's bottom would pass at the travel height (22 cm); the transport
+    // rises over the wall and comes down. (At 45 cm the upper arm meets the wall on the
+    // descent to the far side, and the place is refused.)
+    let (mut exec, _) = lifted(scene_with_wall(0.30));
+    exec.transport([0.4, 0.25, 0.0]).expect("over the wall");
+    exec.place([0.4, 0.25, 0.0]).unwrap();
+    exec.release().unwrap();
+    exec.retreat().unwrap();
+}
+
+#[test]
+fn a_transport_through_a_wall_beyond_reach_is_refused_before_it_moves() {
+    // 1.2 m: higher than the arm reaches with the tool down.
+    let (mut exec, _) = lifted(scene_with_wall(1.2));
     let before = exec.backend.current_joint_positions().unwrap();
     let err = exec.transport([0.4, 0.25, 0.0]).unwrap_err();
     assert!(
