@@ -346,34 +346,23 @@ fn prepare(
     rng: &mut ChaCha8Rng,
 ) -> Result<PreparedTrial, ModelError> {
     let kind_name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
-    let missing = |name: &str| ModelError::Invalid {
-        file: "assets/objects/everyday.toml".into(),
-        message: format!("the pick benchmark needs object `{name}`, which the library lacks"),
-    };
     let target_kind = library
         .get(kind_name)
-        .ok_or_else(|| missing(kind_name))?
+        .ok_or_else(|| missing_kind(kind_name))?
         .clone();
     let mut taken: Vec<Vec3> = Vec::new();
     let start = sample_xy(rng, &taken, 0.0).unwrap_or(Vec3::new(0.4, -0.1, 0.0));
     taken.push(start);
     let dest = sample_xy(rng, &taken, 0.18).unwrap_or(Vec3::new(0.4, 0.15, 0.0));
     taken.push(dest);
-    let lying = matches!(kind_name, "lemon" | "banana" | "screwdriver");
     let yaw = rng.random_range(-1.5f32..1.5);
-    let rpy = if lying {
-        [0.0, std::f32::consts::FRAC_PI_2, yaw]
-    } else {
-        [0.0, 0.0, yaw]
-    };
-    let mut objects = vec![PlacedObject {
-        name: "target".into(),
-        kind: target_kind.clone(),
-        pose: rest_pose(&target_kind, start, rpy),
-        body: BodyKind::Dynamic,
-        motion: None,
-        pushes: Vec::new(),
-    }];
+    let mut objects = vec![resting(
+        "target".into(),
+        kind_name,
+        target_kind.clone(),
+        start,
+        yaw,
+    )];
     let n_distractors = match options.clutter {
         Clutter::Sparse => sparse_distractors(library, rng, &mut taken, &mut objects)?,
         Clutter::Dense => {
@@ -685,22 +674,34 @@ fn sparse_distractors(
         n_distractors += 1;
         let name = GRASPABLE[rng.random_range(0..GRASPABLE.len())];
         let kind = library.get(name).ok_or_else(|| missing_kind(name))?.clone();
-        let lying = matches!(name, "lemon" | "banana" | "screwdriver");
-        let rpy = if lying {
-            [0.0, std::f32::consts::FRAC_PI_2, 0.3]
-        } else {
-            [0.0, 0.0, 0.3]
-        };
-        objects.push(PlacedObject {
-            name: format!("distractor_{k}"),
-            pose: rest_pose(&kind, p, rpy),
-            kind,
-            body: BodyKind::Dynamic,
-            motion: None,
-            pushes: Vec::new(),
-        });
+        objects.push(resting(format!("distractor_{k}"), name, kind, p, 0.3));
     }
     Ok(n_distractors)
+}
+
+/// A dynamic object of library kind `kind_name` resting on the table at `at`, turned by `yaw`;
+/// the lemon, the banana and the screwdriver lie on their side.
+fn resting(
+    name: String,
+    kind_name: &str,
+    kind: stovsg_sim::ObjectKind,
+    at: Vec3,
+    yaw: f32,
+) -> PlacedObject {
+    let lying = matches!(kind_name, "lemon" | "banana" | "screwdriver");
+    let rpy = if lying {
+        [0.0, std::f32::consts::FRAC_PI_2, yaw]
+    } else {
+        [0.0, 0.0, yaw]
+    };
+    PlacedObject {
+        name,
+        pose: rest_pose(&kind, at, rpy),
+        kind,
+        body: BodyKind::Dynamic,
+        motion: None,
+        pushes: Vec::new(),
+    }
 }
 
 fn missing_kind(name: &str) -> ModelError {
@@ -760,21 +761,8 @@ fn dense_distractors(
                 .iter()
                 .all(|(q, rq)| q.truncate().distance(p.truncate()) > rq + r + 0.01);
             if in_workspace(p) && p.x > 0.22 && free {
-                let lying = matches!(kind_name, "lemon" | "banana" | "screwdriver");
                 let yaw = rng.random_range(-1.5f32..1.5);
-                let rpy = if lying {
-                    [0.0, std::f32::consts::FRAC_PI_2, yaw]
-                } else {
-                    [0.0, 0.0, yaw]
-                };
-                objects.push(PlacedObject {
-                    name: format!("distractor_{n}"),
-                    pose: rest_pose(&kind, p, rpy),
-                    kind,
-                    body: BodyKind::Dynamic,
-                    motion: None,
-                    pushes: Vec::new(),
-                });
+                objects.push(resting(format!("distractor_{n}"), kind_name, kind, p, yaw));
                 placed.push((p, r));
                 n += 1;
                 return Ok(());
