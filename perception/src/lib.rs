@@ -21,6 +21,7 @@ pub mod graph;
 #[cfg(feature = "learned")]
 pub mod learned;
 pub mod lifting;
+pub mod median;
 pub mod pipeline;
 pub mod segment;
 pub mod spatial;

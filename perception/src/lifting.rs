@@ -59,24 +59,31 @@ impl Mask {
         let mut slots: std::collections::HashMap<u32, Option<usize>> =
             std::collections::HashMap::new();
         let mut by_id: Vec<(u32, Vec<u32>)> = Vec::new();
-        let mut current: Option<(u32, Option<usize>)> = None;
-        for (k, v) in ids.iter().enumerate() {
-            let slot = match current {
-                Some((id, slot)) if id == *v => slot,
-                _ => {
-                    let slot = *slots.entry(*v).or_insert_with(|| {
-                        wanted(*v).then(|| {
-                            by_id.push((*v, Vec::new()));
-                            by_id.len() - 1
-                        })
-                    });
-                    current = Some((*v, slot));
-                    slot
+        // Run by run: a run's end is found 16 pixels at a time (a comparison that vectorises),
+        // then its pixels are appended at once.
+        let mut k = 0;
+        while k < ids.len() {
+            let v = ids[k];
+            let mut end = k + 1;
+            while let Some(next) = ids.get(end..end + 16) {
+                if !next.iter().fold(true, |same, x| same & (*x == v)) {
+                    break;
                 }
-            };
-            if let Some(slot) = slot {
-                by_id[slot].1.push(k as u32);
+                end += 16;
             }
+            while end < ids.len() && ids[end] == v {
+                end += 1;
+            }
+            let slot = *slots.entry(v).or_insert_with(|| {
+                wanted(v).then(|| {
+                    by_id.push((v, Vec::new()));
+                    by_id.len() - 1
+                })
+            });
+            if let Some(slot) = slot {
+                by_id[slot].1.extend(k as u32..end as u32);
+            }
+            k = end;
         }
         by_id.sort_by_key(|(id, _)| *id);
         by_id
@@ -427,9 +434,7 @@ pub struct Lifted {
 }
 
 fn median(v: &mut [f32]) -> f32 {
-    let n = v.len();
-    let (_, m, _) = v.select_nth_unstable_by(n / 2, f32::total_cmp);
-    *m
+    crate::median::select_median(v)
 }
 
 /// The q-quantile (nearest rank) of `v`, reordering it (linear time).
@@ -492,26 +497,33 @@ fn mask_points(frame: &RgbdFrame, mask: &Mask, radius: u32) -> (Vec<Vec3>, usize
         }
     }
     let r = radius as i64;
-    let mut window = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
     let valid_count = valid_px.len();
     let stride = valid_count.div_ceil(FILTERED_SAMPLES).max(1);
-    let mut out = Vec::with_capacity(valid_count.min(FILTERED_SAMPLES));
-    for &(u, v) in valid_px.iter().step_by(stride) {
-        let (gx, gy) = ((u - u0) as i64, (v - v0) as i64);
-        let z = if r == 0 {
-            grid[gy as usize * bw + gx as usize]
-        } else {
-            window.clear();
+    let samples: Vec<(u32, u32)> = valid_px.iter().step_by(stride).copied().collect();
+    let depths = if r == 0 {
+        let at = |&(u, v): &(u32, u32)| grid[(v - v0) as usize * bw + (u - u0) as usize];
+        samples.iter().map(at).collect()
+    } else {
+        // Every sample's window (its valid neighbours), then all their medians at once.
+        let side = (2 * r + 1) as usize;
+        let mut windows = Vec::with_capacity(samples.len() * side * side);
+        let mut ends = Vec::with_capacity(samples.len());
+        for &(u, v) in &samples {
+            let (gx, gy) = ((u - u0) as i64, (v - v0) as i64);
             let xs = (gx - r).max(0) as usize..=(gx + r).min(bw as i64 - 1) as usize;
             for y in (gy - r).max(0)..=(gy + r).min(bh as i64 - 1) {
                 let row = &grid[y as usize * bw..(y as usize + 1) * bw];
-                window.extend(row[xs.clone()].iter().copied().filter(|z| *z > 0.0));
+                windows.extend(row[xs.clone()].iter().copied().filter(|z| *z > 0.0));
             }
-            median(&mut window)
-        };
+            ends.push(windows.len());
+        }
+        crate::median::window_medians(&windows, &ends)
+    };
+    let lift = |(&(u, v), z): (&(u32, u32), f32)| {
         let p = k.deproject(u as f32, v as f32, z);
-        out.push(frame.world_from_camera.transform_point(p));
-    }
+        frame.world_from_camera.transform_point(p)
+    };
+    let out = samples.iter().zip(depths).map(lift).collect();
     (out, valid_count)
 }
 
@@ -851,6 +863,41 @@ mod tests {
             .filter(|(id, _)| *id == 3 || *id == 9)
             .collect();
         assert_eq!(some, expected);
+    }
+
+    #[test]
+    fn masks_from_long_runs_are_the_pixels_of_each_id() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        for _ in 0..100 {
+            // Runs of every length around the 16-pixel step, from a few ids.
+            let mut ids = Vec::new();
+            while ids.len() < 700 {
+                let id = rng.random_range(0..5u32);
+                let run = rng.random_range(1..50usize);
+                ids.extend(std::iter::repeat_n(id, run));
+            }
+            let (w, h) = (35u32, (ids.len() as u32).div_ceil(35));
+            ids.resize((w * h) as usize, 0);
+            let got = Mask::from_ids_where(&ids, w, h, |id| id != 2);
+            let mut want: Vec<(u32, Mask)> = Vec::new();
+            for id in [0, 1, 3, 4] {
+                let pixels: Vec<u32> = (0..ids.len() as u32)
+                    .filter(|k| ids[*k as usize] == id)
+                    .collect();
+                if !pixels.is_empty() {
+                    want.push((
+                        id,
+                        Mask {
+                            width: w,
+                            height: h,
+                            pixels,
+                        },
+                    ));
+                }
+            }
+            assert_eq!(got, want);
+        }
     }
 
     #[test]

@@ -145,6 +145,7 @@ impl ColourLevels {
 
     /// Each channel of `color` with the level of its random byte added, saturating at 0 and 255,
     /// into `out`.
+    #[inline(always)]
     fn add(&self, color: &[u8], random: &[u8], out: &mut [u8]) {
         const BLOCK: usize = 4096;
         if self.steps.len() > 32 || self.lowest < -96 {
@@ -230,6 +231,37 @@ impl SensorNoise {
         seed: u64,
         frame_index: u64,
     ) -> RenderOutput {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.noisy_avx2(ideal, range, seed, frame_index) };
+        }
+        self.noisy_portable(ideal, range, seed, frame_index)
+    }
+
+    /// [`Self::noisy`] compiled for AVX2: the same operations on wider vectors (no FMA, which
+    /// would round differently), so the same frames.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn noisy_avx2(
+        &self,
+        ideal: &RenderOutput,
+        range: (f32, f32),
+        seed: u64,
+        frame_index: u64,
+    ) -> RenderOutput {
+        self.noisy_portable(ideal, range, seed, frame_index)
+    }
+
+    /// The model's passes, inlined into each of [`Self::noisy`]'s builds.
+    #[inline(always)]
+    fn noisy_portable(
+        &self,
+        ideal: &RenderOutput,
+        range: (f32, f32),
+        seed: u64,
+        frame_index: u64,
+    ) -> RenderOutput {
         let (w, h) = (ideal.width as usize, ideal.height as usize);
         if !self.enabled || w == 0 || h == 0 || ideal.depth.len() < w * h {
             let mut out = ideal.clone();
@@ -305,13 +337,24 @@ impl SensorNoise {
                 ]);
             }
             if kept > 0 {
-                // Branch-free: a pixel that does not keep its depth reads the next pixel's draw
-                // (or the last one) and does not advance.
+                // 32 pixels at a time: where all keep their depth, the next 32 draws in a row
+                // (table lookups that vectorise); elsewhere branch-free, a pixel that does not
+                // keep its depth reading the next pixel's draw (or the last one) and not
+                // advancing. A draw of a pixel that does not keep its depth is never used.
                 let mut j = used;
                 let top = bits.len() - 1;
-                for (n, kept) in draws.iter_mut().zip(&keep) {
-                    *n = table[bits[j.min(top)] as usize];
-                    j += *kept as usize;
+                for (ns, ks) in draws.chunks_mut(32).zip(keep.chunks(32)) {
+                    if ks.iter().all(|k| *k) {
+                        for (n, b) in ns.iter_mut().zip(&bits[j..j + ks.len()]) {
+                            *n = table[*b as usize];
+                        }
+                        j += ks.len();
+                    } else {
+                        for (n, kept) in ns.iter_mut().zip(ks) {
+                            *n = table[bits[j.min(top)] as usize];
+                            j += *kept as usize;
+                        }
+                    }
                 }
                 used = j;
             }
@@ -328,16 +371,15 @@ impl SensorNoise {
         // Colour: a fresh 64-bit word per 8 channels (its bytes from the lowest up); the depth's
         // last word's unused parts are dropped.
         let mut rng = normal;
-        let mut random = Vec::with_capacity(ideal.color.len().next_multiple_of(8));
-        for _ in 0..ideal.color.len().div_ceil(8) {
-            random.extend_from_slice(&rng.next_u64().to_le_bytes());
-        }
+        // (`fill_bytes` gives the bytes of those words, in that order, in bulk.)
+        let mut random = vec![0u8; ideal.color.len().next_multiple_of(8)];
+        rng.fill_bytes(&mut random);
         ColourLevels::new(self.color_sigma).add(&ideal.color, &random, &mut out.color);
         out
     }
 
     /// The range check and the z16 quantisation of one depth (0 = invalid).
-    #[inline]
+    #[inline(always)]
     fn finish(&self, z: f32, range: (f32, f32)) -> f32 {
         let q = z / self.depth_unit + 0.5;
         // `(q as u32) as f32` (for z > 0, adding ½ and truncating is `round`, half away from
@@ -672,6 +714,10 @@ mod tests {
                 assert_eq!(a.color, b.color, "case {case} ({w}x{h}, σ {sigma})");
                 let bits = |d: &[f32]| d.iter().map(|z| z.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&a.depth), bits(&b.depth), "case {case} ({w}x{h})");
+                // The build for any CPU (`apply` takes the AVX2 one where there is AVX2).
+                let c = model.noisy_portable(&frame, (0.1, 10.0), case as u64, 3);
+                assert_eq!(c.color, b.color, "portable, case {case}");
+                assert_eq!(bits(&c.depth), bits(&b.depth), "portable, case {case}");
             }
         }
     }
