@@ -246,26 +246,75 @@ impl<'a> Checker<'a> {
         ignore: Option<&str>,
         carried: Option<&Carried>,
     ) -> Result<(), Hit> {
+        self.first_contact(scene, q, half_width, ignore, carried, &[])
+    }
+
+    /// [`Self::check`], except that the pairs in `tolerated` (with their depths of
+    /// penetration at the start of a motion) may stay in contact as long as they get no deeper.
+    fn first_contact(
+        &self,
+        scene: &SceneModel,
+        q: &[f64],
+        half_width: f64,
+        ignore: Option<&str>,
+        carried: Option<&Carried>,
+        tolerated: &[(Pair, f32)],
+    ) -> Result<(), Hit> {
+        self.for_each_contact(
+            scene,
+            q,
+            half_width,
+            ignore,
+            carried,
+            |pair, depth, link, obstacle| {
+                let allowed = tolerated
+                    .iter()
+                    .any(|(p, d)| *p == pair && d.is_finite() && depth() <= d + DEEPER_TOLERANCE);
+                if allowed {
+                    Ok(())
+                } else {
+                    Err(Hit {
+                        link: link.to_string(),
+                        obstacle: obstacle.to_string(),
+                        q: q.to_vec(),
+                    })
+                }
+            },
+        )
+    }
+
+    /// Calls `f` on every pair in contact at `q` (the arm's parts with the table, where not
+    /// allowed, and with the obstacles other than `ignore`; the carried object with the
+    /// obstacles), with a function giving its depth of penetration (m, 0 when only touching)
+    /// and the names of both; stops at the first error `f` returns.
+    fn for_each_contact(
+        &self,
+        scene: &SceneModel,
+        q: &[f64],
+        half_width: f64,
+        ignore: Option<&str>,
+        carried: Option<&Carried>,
+        mut f: impl FnMut(Pair, &dyn Fn() -> f32, &str, &str) -> Result<(), Hit>,
+    ) -> Result<(), Hit> {
         let poses = self.part_poses(q, half_width)?;
-        let hit = |link: &str, obstacle: &str| Hit {
-            link: link.to_string(),
-            obstacle: obstacle.to_string(),
-            q: q.to_vec(),
-        };
         let (tp, table) = table_shape(scene.table_z, self.margin);
-        let obstacles: Vec<(&Obstacle, (Pose, SharedShape))> = scene
+        let obstacles: Vec<(usize, &Obstacle, (Pose, SharedShape))> = scene
             .obstacles
             .iter()
-            .filter(|o| Some(o.name.as_str()) != ignore)
-            .map(|o| (o, o.shape(self.margin)))
+            .enumerate()
+            .filter(|(_, o)| Some(o.name.as_str()) != ignore)
+            .map(|(k, o)| (k, o, o.shape(self.margin)))
             .collect();
-        for ((pose, part), allowed) in poses.iter().zip(&self.arm.parts).zip(&self.allowed_table) {
+        let parts = poses.iter().zip(&self.arm.parts).zip(&self.allowed_table);
+        for (i, ((pose, part), allowed)) in parts.enumerate() {
             if !allowed && touches(pose, &*part.shape, &tp, &*table) {
-                return Err(hit(&part.link, "table"));
+                let depth = || penetration(pose, &*part.shape, &tp, &*table);
+                f((i, TABLE), &depth, &part.link, "table")?;
             }
-            for (o, (op, os)) in &obstacles {
+            for (k, o, (op, os)) in &obstacles {
                 if touches(pose, &*part.shape, op, &**os) {
-                    return Err(hit(&part.link, &o.name));
+                    let depth = || penetration(pose, &*part.shape, op, &**os);
+                    f((i, *k), &depth, &part.link, &o.name)?;
                 }
             }
         }
@@ -286,13 +335,38 @@ impl<'a> Checker<'a> {
             // Against the obstacles only: lifting it off the table and putting it down on it
             // are the skills' own business.
             let pose = tool * local;
-            for (o, (op, os)) in &obstacles {
+            for (k, o, (op, os)) in &obstacles {
                 if touches(&pose, &shape, op, &**os) {
-                    return Err(hit("carried object", &o.name));
+                    let depth = || penetration(&pose, &shape, op, &**os);
+                    f((CARRIED, *k), &depth, "carried object", &o.name)?;
                 }
             }
         }
         Ok(())
+    }
+
+    /// The pairs in contact at `q`, with their depths of penetration.
+    fn contacts(
+        &self,
+        scene: &SceneModel,
+        q: &[f64],
+        half_width: f64,
+        ignore: Option<&str>,
+        carried: Option<&Carried>,
+    ) -> Result<Vec<(Pair, f32)>, Hit> {
+        let mut found = Vec::new();
+        self.for_each_contact(
+            scene,
+            q,
+            half_width,
+            ignore,
+            carried,
+            |pair, depth, _, _| {
+                found.push((pair, depth()));
+                Ok(())
+            },
+        )?;
+        Ok(found)
     }
 
     /// Of the grasp yaws `yaws` (rad about world z, tool pointing down), those at which the arm
@@ -338,7 +412,10 @@ impl<'a> Checker<'a> {
         let Some(first) = pts.first() else {
             return Ok(());
         };
-        self.check(scene, &first.positions, half_width, ignore, carried)?;
+        // Where the arm is now it already is: what the model has it touching there (a box
+        // drawn round a held object next to a neighbour, an estimate a little too large) may
+        // stay in contact, as long as the motion takes it no deeper.
+        let tolerated = self.contacts(scene, &first.positions, half_width, ignore, carried)?;
         for w in pts.windows(2) {
             let (a, b) = (&w[0], &w[1]);
             let span = a
@@ -352,7 +429,7 @@ impl<'a> Checker<'a> {
                 let t = a.time_from_start
                     + (b.time_from_start - a.time_from_start) * i as f64 / n as f64;
                 let (q, _) = traj.sample(t);
-                self.check(scene, &q, half_width, ignore, carried)?;
+                self.first_contact(scene, &q, half_width, ignore, carried, &tolerated)?;
             }
         }
         Ok(())
@@ -365,6 +442,35 @@ fn table_shape(table_z: f64, grow: f64) -> (Pose, SharedShape) {
         Pose::from_translation(Vec3::new(0.0, 0.0, (table_z - 0.5 + grow) as f32)),
         SharedShape::new(Cuboid::new(Vec3::new(10.0, 10.0, 0.5))),
     )
+}
+
+/// A pair that may touch: a part of the arm (its index) or [`CARRIED`], and an obstacle (its
+/// index in the scene model) or [`TABLE`].
+type Pair = (usize, usize);
+
+/// The carried object, in a [`Pair`].
+const CARRIED: usize = usize::MAX;
+
+/// The table, in a [`Pair`].
+const TABLE: usize = usize::MAX;
+
+/// How much deeper (m) a contact present at the start of a motion may get along it before it
+/// counts as a collision (the depth of sampled configurations wavers by less).
+const DEEPER_TOLERANCE: f32 = 0.001;
+
+/// How deep two touching shapes interpenetrate (m, ≥ 0); infinite when parry cannot say (such
+/// a contact is never tolerated).
+fn penetration(
+    p1: &Pose,
+    s1: &dyn parry3d::shape::Shape,
+    p2: &Pose,
+    s2: &dyn parry3d::shape::Shape,
+) -> f32 {
+    match parry3d::query::contact(p1, s1, p2, s2, 0.0) {
+        Ok(Some(c)) => (-c.dist).max(0.0),
+        Ok(None) => 0.0,
+        Err(_) => f32::INFINITY,
+    }
 }
 
 fn touches(
@@ -510,6 +616,56 @@ mod tests {
         assert_eq!(
             (hit.link.as_str(), hit.obstacle.as_str()),
             ("carried object", "box")
+        );
+    }
+
+    #[test]
+    fn a_contact_where_the_motion_starts_may_stay_but_not_deepen() {
+        use crate::skills::joint_limits;
+        use crate::trajectory::joint_move;
+        let model = xarm();
+        let (kin, arm) = (Kinematics::new(&model), ArmGeometry::new(&model));
+        let c = Checker::new(&kin, &arm, 0.0, &SkillConfig::default().home);
+        let limits = joint_limits(&model, 1.0, 4.0);
+        let names = model.joint_names();
+        // A held 4 cm cube just lifted off the table at (0.4, 0), its box believed to overlap a
+        // 4 cm tall neighbour by 1 cm (with the margin): as a box drawn round a round object
+        // would. The fingers beside the cube overlap it too.
+        let held = Carried {
+            centre_in_tool: [0.0, 0.0, 0.02],
+            half_extents: [0.02; 3],
+        };
+        let neighbour = Obstacle::from_box("neighbour", [0.4, 0.065, 0.02], [0.1, 0.1, 0.04], 0.0);
+        let scene = SceneModel {
+            table_z: 0.0,
+            obstacles: vec![neighbour],
+        };
+        let start = down_at(&kin, [0.4, 0.0, 0.045]);
+        let hit = c
+            .check(&scene, &start, 0.02, None, Some(&held))
+            .unwrap_err();
+        assert_eq!(hit.obstacle, "neighbour");
+        // Straight up: the overlap stays as it was until the cube clears the neighbour's top.
+        let up = down_at(&kin, [0.4, 0.0, 0.25]);
+        let lift = joint_move(&names, &limits, &start, &up, 0.01);
+        assert_eq!(
+            c.check_trajectory(&scene, &lift, 0.02, None, Some(&held)),
+            Ok(())
+        );
+        // Sideways into the neighbour: deeper, a collision.
+        let into = down_at(&kin, [0.4, 0.03, 0.045]);
+        let push = joint_move(&names, &limits, &start, &into, 0.01);
+        let hit = c
+            .check_trajectory(&scene, &push, 0.02, None, Some(&held))
+            .unwrap_err();
+        assert_eq!(hit.obstacle, "neighbour", "{hit}");
+        // A contact that was not there at the start is one, however shallow.
+        let clear = down_at(&kin, [0.4, -0.05, 0.045]);
+        assert_eq!(c.check(&scene, &clear, 0.02, None, Some(&held)), Ok(()));
+        let back = joint_move(&names, &limits, &clear, &start, 0.01);
+        assert!(
+            c.check_trajectory(&scene, &back, 0.02, None, Some(&held))
+                .is_err()
         );
     }
 

@@ -57,6 +57,9 @@ pub struct SkillConfig {
     /// released: the estimate of where its bottom is errs by up to a centimetre, and an object
     /// lowered onto the surface early stops the arm short of its target (a real arm reports it).
     pub place_clearance: f64,
+    /// With a scene model, how far from the destination (m) a held object may be put down
+    /// when the destination itself has no room for it (the wrist is turned first).
+    pub place_search_radius: f64,
     /// Joint tolerance for arrival (rad).
     pub tolerance: f64,
     /// Home joint positions.
@@ -82,6 +85,7 @@ impl Default for SkillConfig {
             fingertip_below_tcp: 0.02,
             palm_above_tcp: 0.052,
             place_clearance: 0.01,
+            place_search_radius: 0.02,
             tolerance: 0.002,
             home: vec![0.0, -0.6, -1.0, 0.0, 1.6, 0.0],
         }
@@ -162,6 +166,42 @@ struct Held {
     tcp_above_bottom: f64,
     /// Opening before the grasp (m).
     open_width: f64,
+    /// The object's centre from the tool point in the tool frame's x and y (m): zero for a
+    /// grasp at the centroid.
+    centre_in_tool: [f64; 2],
+}
+
+impl Held {
+    /// Where the tool point goes (x, y; `p`'s z kept) for the object's centre to be over `p`
+    /// with the tool turned to `yaw`.
+    fn tool_over(&self, p: [f64; 3], yaw: f64) -> [f64; 3] {
+        // The tool frame's x and y in the world, pointing down: (cos ψ, sin ψ) and
+        // (sin ψ, −cos ψ).
+        let [ox, oy] = self.centre_in_tool;
+        let (s, c) = yaw.sin_cos();
+        [p[0] - (c * ox + s * oy), p[1] - (s * ox - c * oy), p[2]]
+    }
+}
+
+/// Spacing (m) of the rings of spots around a destination that has no room.
+const PLACE_RING: f64 = 0.005;
+
+/// A grasp the approach settled on.
+#[derive(Clone, Copy, Debug)]
+struct GraspChoice {
+    /// Tool yaw (rad).
+    yaw: f64,
+    /// The object's extent across the fingers (m).
+    across: f64,
+    /// Its extent along the tool's x (m).
+    along: f64,
+    /// The grasp point's offset from the centroid (world x, y; m).
+    offset: [f64; 2],
+    /// Opening beyond the width across the fingers (m).
+    open_margin: f64,
+    /// Whether it is another grasp than the executor's first choice, taken because that one
+    /// would collide.
+    avoided: bool,
 }
 
 /// Room the open fingers need beyond an object's width (m): an object wider than the stroke less
@@ -200,8 +240,27 @@ pub struct SkillExecutor<B: Arm + Gripper> {
     focus: Option<([f64; 3], [f64; 3], bool)>,
     /// Where the held object is being put, from transport to the end of the retreat.
     destination: Option<[f64; 3]>,
+    /// Where it goes down, with a scene model: the destination, or the free spot next to it
+    /// that [`Self::transport`] chose.
+    spot: Option<[f64; 3]>,
     /// Wall seconds of every check of a move against the scene model.
     check_times: Vec<f64>,
+    /// Wall seconds of each search and check with the scene model, by skill.
+    planning_times: Vec<(&'static str, f64)>,
+    /// Where the grasp point is from the centroid of the object approached (world x, y; m).
+    grasp_offset: [f64; 2],
+    /// The skills that took another way than their first because the scene model said the
+    /// first would collide, in order.
+    avoided: Vec<&'static str>,
+    /// The skill being carried out, for the planning times.
+    skill: &'static str,
+}
+
+/// The tool pose for a tool point at `p` pointing down, turned by `yaw` about world z.
+fn tool_pose_at(p: [f64; 3], yaw: f64) -> Isometry {
+    let r = na::UnitQuaternion::from_axis_angle(&na::Vector3::z_axis(), yaw)
+        * na::UnitQuaternion::from_axis_angle(&na::Vector3::x_axis(), std::f64::consts::PI);
+    Isometry::from_parts(na::Translation3::new(p[0], p[1], p[2]), r)
 }
 
 /// The xArm limits a model's joints get: the URDF position limits, speed ≤ `speed`, acceleration `accel`.
@@ -250,6 +309,11 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             opening: model.gripper.as_ref().map(|g| g.joint.upper).unwrap_or(0.0),
             focus: None,
             destination: None,
+            spot: None,
+            planning_times: Vec::new(),
+            grasp_offset: [0.0, 0.0],
+            avoided: Vec::new(),
+            skill: "",
             check_times: Vec::new(),
         }
     }
@@ -257,6 +321,21 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// Wall seconds each check of a move against the scene model took, in order.
     pub fn check_times(&self) -> &[f64] {
         &self.check_times
+    }
+
+    /// Wall seconds of planning with the scene model, in order, each with the skill it was for
+    /// (the one carried out: `transport` also for its search of a free spot to put the object
+    /// down): the checks of [`Self::check_times`] and the searches.
+    pub fn planning_times(&self) -> &[(&'static str, f64)] {
+        &self.planning_times
+    }
+
+    /// The collisions the scene model avoided, in order: each skill that took another way
+    /// than its first because the first would have collided (`approach`: another grasp yaw,
+    /// point or opening; `transport`: over the obstacles; `place`: another spot, wrist turn or
+    /// release opening).
+    pub fn avoided(&self) -> &[&'static str] {
+        &self.avoided
     }
 
     /// Sets the scene model every move is checked against (`None`: moves are not checked).
@@ -283,7 +362,9 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         let t0 = std::time::Instant::now();
         let r = self.check_against_scene(what, traj);
         if self.scene.is_some() {
-            self.check_times.push(t0.elapsed().as_secs_f64());
+            let dt = t0.elapsed().as_secs_f64();
+            self.check_times.push(dt);
+            self.planning_times.push((self.skill, dt));
         }
         r
     }
@@ -297,7 +378,11 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             // The object hangs below the tool point, its bottom `tcp_above_bottom` below; the
             // focus size is along the tool's x and y (the fingers close along y).
             (Some((_, size, true)), Some(h)) => Some(Carried {
-                centre_in_tool: [0.0, 0.0, h.tcp_above_bottom - 0.5 * size[2]],
+                centre_in_tool: [
+                    h.centre_in_tool[0],
+                    h.centre_in_tool[1],
+                    h.tcp_above_bottom - 0.5 * size[2],
+                ],
                 half_extents: size.map(|v| 0.5 * v),
             }),
             _ => None,
@@ -366,9 +451,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
 
     /// The tool pose for a tool point at `p` pointing down with the executor's yaw.
     fn tool_pose(&self, p: [f64; 3]) -> Isometry {
-        let r = na::UnitQuaternion::from_axis_angle(&na::Vector3::z_axis(), self.yaw)
-            * na::UnitQuaternion::from_axis_angle(&na::Vector3::x_axis(), std::f64::consts::PI);
-        Isometry::from_parts(na::Translation3::new(p[0], p[1], p[2]), r)
+        tool_pose_at(p, self.yaw)
     }
 
     fn solve(&self, what: &'static str, p: [f64; 3], seed: &[f64]) -> Result<Vec<f64>, SkillError> {
@@ -498,6 +581,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         size: [f64; 3],
         yaw: f64,
     ) -> Result<(), SkillError> {
+        self.skill = "approach";
         let width = size[0].min(size[1]);
         if width + GRASP_MARGIN > self.max_width {
             return Err(SkillError::TooWide {
@@ -515,68 +599,53 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
                 0.0
             };
         let top = centroid[2] + size[2] / 2.0;
-        let pre = [centroid[0], centroid[1], top + self.config.approach_height];
+        let pre_z = top + self.config.approach_height;
         let long = size[0].max(size[1]);
-        // Grasps to consider: across the narrower side, and, with a scene model, across the
-        // longer one when it fits the fingers (a square or round object grips either way).
-        // Each as (yaw, width across the fingers, extent along the tool's x).
-        let mut grasps = vec![(base, width, long)];
-        if self.scene.is_some() && long + GRASP_MARGIN <= self.max_width {
-            grasps.push((base + std::f64::consts::FRAC_PI_2, long, width));
-        }
         let grasp_z = self.grasp_z(centroid, size);
-        // ψ and ψ + π grip alike; take the one with the smaller wrist turn, among the grasps
-        // whose pre-grasp and grasp poses, fingers open, clear the scene model.
-        let mut best: Option<(f64, f64, f64, f64)> = None;
-        let mut blocked: Option<String> = None;
-        for &(g, across, along) in &grasps {
-            let open = (across + self.config.open_margin).min(self.max_width);
-            for yaw in [g, g - std::f64::consts::PI, g + std::f64::consts::PI] {
-                self.yaw = yaw;
-                let Ok(q) = self.solve("approach", pre, &q0) else {
-                    continue;
-                };
-                if let Some(scene) =
-                    self.scene_without(Some((centroid, [along, across, size[2]])), None)
-                {
-                    let at_grasp = self.solve("descend", [centroid[0], centroid[1], grasp_z], &q);
-                    let clear = [Some(q.clone()), at_grasp.ok()].into_iter().all(|c| {
-                        c.is_some_and(|c| {
-                            match self.checker().check(&scene, &c, open / 2.0, None, None) {
-                                Ok(()) => true,
-                                Err(hit) => {
-                                    blocked.get_or_insert(hit.to_string());
-                                    false
-                                }
-                            }
-                        })
-                    });
-                    if !clear {
-                        continue;
-                    }
-                }
-                let cost: f64 = q.iter().zip(&q0).map(|(a, b)| (a - b).abs()).sum();
-                if best.is_none_or(|(_, c, _, _)| cost < c) {
-                    best = Some((yaw, cost, across, along));
-                }
+        // The direction of the footprint's longer side (world xy).
+        let long_axis = if narrow_first {
+            [-yaw.sin(), yaw.cos()]
+        } else {
+            [yaw.cos(), yaw.sin()]
+        };
+        let choice = match self.scene.is_some() {
+            // ψ and ψ + π grip alike: the one with the smaller wrist turn.
+            false => GraspChoice {
+                yaw: self.smallest_turn(base, [centroid[0], centroid[1], pre_z], &q0),
+                across: width,
+                along: long,
+                offset: [0.0, 0.0],
+                open_margin: self.config.open_margin,
+                avoided: false,
+            },
+            true => {
+                let t0 = std::time::Instant::now();
+                let found =
+                    self.clear_grasp(centroid, size, base, width, long, long_axis, grasp_z, &q0);
+                self.planning_times
+                    .push((self.skill, t0.elapsed().as_secs_f64()));
+                found?
             }
+        };
+        let GraspChoice {
+            yaw: grasp_yaw,
+            across,
+            along,
+            offset,
+            open_margin,
+            avoided,
+        } = choice;
+        if avoided {
+            self.avoided.push("approach");
         }
-        if self.scene.is_some() && best.is_none() {
-            return Err(SkillError::WouldCollide {
-                what: "approach",
-                detail: format!(
-                    "no grasp yaw clears the neighbours ({})",
-                    blocked.unwrap_or_else(|| "none reachable".into())
-                ),
-            });
-        }
-        let (across, along) = best.map(|b| (b.2, b.3)).unwrap_or((width, long));
-        let width = across;
-        self.yaw = best.map(|b| b.0).unwrap_or(base);
-        let open = (width + self.config.open_margin).min(self.max_width);
+        self.yaw = grasp_yaw;
+        let at = [centroid[0] + offset[0], centroid[1] + offset[1]];
+        let pre = [at[0], at[1], pre_z];
+        let open = (across + open_margin).min(self.max_width);
         let fingers = self.backend.gripper_move(open, self.config.grasp_force)?;
         self.opening = open / 2.0;
         self.focus = Some((centroid, [along, across, size[2]], false));
+        self.grasp_offset = offset;
         // Travel high, then come straight down to the pre-grasp pose.
         let travel = tcp_for_tips(&self.config, self.config.travel_height).max(pre[2]);
         self.rise_to(travel)?;
@@ -584,21 +653,166 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         self.move_to("approach", [pre[0], pre[1], travel], false)?;
         self.line_to("approach", pre)?;
         self.backend.gripper_wait(fingers, 2.0)?;
+        // The object's centre seen from the tool point, in the tool frame (x along the tool's
+        // x, y along its closing axis; the tool's z points down, so y is mirrored).
+        let (sn, cs) = grasp_yaw.sin_cos();
+        let (dx, dy) = (-offset[0], -offset[1]);
         self.held = Some(Held {
             tcp_above_bottom: self.grasp_z(centroid, size) - (centroid[2] - size[2] / 2.0),
             open_width: open,
+            centre_in_tool: [cs * dx + sn * dy, -(-sn * dx + cs * dy)],
         });
         Ok(())
     }
 
+    /// Of the tool yaws `yaw`, `yaw − π` and `yaw + π`, the one whose IK solution at `at`
+    /// (seeded at `q0`) turns the joints least from `q0`; `yaw` when none is reachable.
+    fn smallest_turn(&self, yaw: f64, at: [f64; 3], q0: &[f64]) -> f64 {
+        let mut best: Option<(f64, f64)> = None;
+        for y in [yaw, yaw - std::f64::consts::PI, yaw + std::f64::consts::PI] {
+            let Ok(q) = self.kin.ik(&tool_pose_at(at, y), q0) else {
+                continue;
+            };
+            let cost: f64 = q.iter().zip(q0).map(|(a, b)| (a - b).abs()).sum();
+            if best.is_none_or(|(_, c)| cost < c) {
+                best = Some((y, cost));
+            }
+        }
+        best.map(|b| b.0).unwrap_or(yaw)
+    }
+
+    /// With a scene model: the grasp whose pre-grasp and grasp poses, fingers open, clear the
+    /// neighbours. In order of preference: the full finger opening before a narrower one (1 cm
+    /// each side); the centroid before points along the longer side (1.5 cm steps, the fingers
+    /// kept 2.5 cm inside its ends); the grasps the executor chooses from without a scene model
+    /// (across the narrower side, or across the longer one where it fits) before the turns
+    /// between them, in steps of 15° (where the box's extent across the fingers fits them); and
+    /// among those the smallest wrist turn.
+    #[allow(clippy::too_many_arguments)]
+    fn clear_grasp(
+        &self,
+        centroid: [f64; 3],
+        size: [f64; 3],
+        base: f64,
+        width: f64,
+        long: f64,
+        long_axis: [f64; 2],
+        grasp_z: f64,
+        q0: &[f64],
+    ) -> Result<GraspChoice, SkillError> {
+        let top = centroid[2] + size[2] / 2.0;
+        let reach = (0.5 * long - 0.025).max(0.0);
+        let mut offsets = vec![0.0];
+        for k in 1..=2 {
+            let s = 0.015 * k as f64;
+            if s <= reach {
+                offsets.extend([s, -s]);
+            }
+        }
+        let checker = self.checker();
+        let mut blocked: Option<String> = None;
+        // The smallest wrist turn among the blocked grasps that the executor would have chosen
+        // from without a scene model (the first tier at the centroid, fingers fully open).
+        let mut first_blocked: Option<f64> = None;
+        for margin in [
+            self.config.open_margin,
+            0.02_f64.min(self.config.open_margin),
+        ] {
+            for s in &offsets {
+                let offset = [s * long_axis[0], s * long_axis[1]];
+                let at = [centroid[0] + offset[0], centroid[1] + offset[1]];
+                let scene = self.scene_without(Some((centroid, [long, width, size[2]])), None);
+                let Some(scene) = scene else {
+                    continue;
+                };
+                // The grasps across the narrower side and, where it fits, across the longer
+                // one, as without a scene model; then the turns between.
+                for (t, tier) in [&[0usize, 6][..], &[1, 2, 3, 4, 5, 7, 8, 9, 10, 11]]
+                    .into_iter()
+                    .enumerate()
+                {
+                    let first = t == 0 && *s == 0.0 && margin == self.config.open_margin;
+                    let mut best: Option<(f64, GraspChoice)> = None;
+                    for &k in tier {
+                        // θ from the grasp across the narrower side; the box's extents across
+                        // and along the fingers at that turn.
+                        let theta = k as f64 * std::f64::consts::PI / 12.0;
+                        let (st, ct) = (theta.sin().abs(), theta.cos().abs());
+                        let across = width * ct + long * st;
+                        let along = width * st + long * ct;
+                        if across + GRASP_MARGIN > self.max_width {
+                            continue;
+                        }
+                        let open = (across + margin).min(self.max_width);
+                        let g = base + theta;
+                        for yaw in [g, g - std::f64::consts::PI, g + std::f64::consts::PI] {
+                            let ik = |p: [f64; 3], seed: &[f64]| {
+                                self.kin.ik(&tool_pose_at(p, yaw), seed)
+                            };
+                            let Ok(q) = ik([at[0], at[1], top + self.config.approach_height], q0)
+                            else {
+                                continue;
+                            };
+                            let Ok(q_grasp) = ik([at[0], at[1], grasp_z], &q) else {
+                                continue;
+                            };
+                            // The wrist turn.
+                            let cost: f64 = q.iter().zip(q0).map(|(a, b)| (a - b).abs()).sum();
+                            let hit = [&q, &q_grasp].into_iter().find_map(|c| {
+                                checker.check(&scene, c, open / 2.0, None, None).err()
+                            });
+                            if let Some(hit) = hit {
+                                if first && first_blocked.is_none_or(|c| cost < c) {
+                                    first_blocked = Some(cost);
+                                }
+                                blocked.get_or_insert(hit.to_string());
+                                continue;
+                            }
+                            if best.as_ref().is_none_or(|(c, _)| cost < *c) {
+                                let choice = GraspChoice {
+                                    yaw,
+                                    across,
+                                    along,
+                                    offset,
+                                    open_margin: margin,
+                                    avoided: false,
+                                };
+                                best = Some((cost, choice));
+                            }
+                        }
+                    }
+                    if let Some((cost, mut choice)) = best {
+                        // Another way than the first: a later tier, point or opening, or a
+                        // blocked grasp with a smaller wrist turn.
+                        choice.avoided = !first || first_blocked.is_some_and(|c| c < cost);
+                        return Ok(choice);
+                    }
+                }
+            }
+        }
+        Err(SkillError::WouldCollide {
+            what: "approach",
+            detail: format!(
+                "no grasp clears the neighbours ({})",
+                blocked.unwrap_or_else(|| "none reachable".into())
+            ),
+        })
+    }
+
     /// Goes straight down to the grasp height for the object approached.
     pub fn descend(&mut self, centroid: [f64; 3], size: [f64; 3]) -> Result<(), SkillError> {
+        self.skill = "descend";
         let z = self.grasp_z(centroid, size);
-        self.line_to("descend", [centroid[0], centroid[1], z])
+        let o = match self.focus {
+            Some((c, _, _)) if c == centroid => self.grasp_offset,
+            _ => [0.0, 0.0],
+        };
+        self.line_to("descend", [centroid[0] + o[0], centroid[1] + o[1], z])
     }
 
     /// Closes the fingers; fails when they close on nothing.
     pub fn grasp(&mut self) -> Result<(), SkillError> {
+        self.skill = "grasp";
         let s = self.backend.gripper_close(self.config.grasp_force, 2.0)?;
         self.opening = s.width / 2.0;
         if !s.holding {
@@ -650,6 +864,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
 
     /// Lifts the held object straight up until its bottom is at the travel height.
     pub fn lift(&mut self) -> Result<(), SkillError> {
+        self.skill = "lift";
         let held = self.held.ok_or(SkillError::NotHolding("lift"))?;
         let p = self.tool_position()?;
         let wanted = (p.z + self.config.lift_height)
@@ -662,8 +877,30 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// Carries the held object at the travel height to above `destination` (where its bottom
     /// centre is to go).
     pub fn transport(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
+        self.skill = "transport";
         let held = self.held.ok_or(SkillError::NotHolding("transport"))?;
         self.destination = Some(destination);
+        self.spot = None;
+        let destination = if self.scene.is_some() {
+            let t0 = std::time::Instant::now();
+            let found = self.free_placement(destination, held);
+            self.planning_times
+                .push((self.skill, t0.elapsed().as_secs_f64()));
+            let (spot, yaw, release) = found?;
+            if spot != destination || yaw != self.yaw || release < held.open_width {
+                self.avoided.push("place");
+            }
+            self.yaw = yaw;
+            self.spot = Some(spot);
+            if let Some(h) = &mut self.held {
+                h.open_width = release;
+            }
+            spot
+        } else {
+            destination
+        };
+        // The tool goes where the object's centre ends up over the spot.
+        let destination = held.tool_over(destination, self.yaw);
         let p = self.tool_position()?;
         let wanted = (destination[2] + held.tcp_above_bottom + self.config.lift_height).max(p.z);
         let z = self.reachable_height(
@@ -676,6 +913,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             // Over the obstacles in between: straight up to a height that clears the tallest
             // of them with the held object, across, and straight down.
             Err(SkillError::WouldCollide { .. }) if self.scene.is_some() => {
+                self.avoided.push("transport");
                 let tallest = self
                     .effective_scene()
                     .map(|(scene, _)| {
@@ -715,7 +953,14 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// contact, so the fault is cleared ([`Arm::clear_fault`]) and the object is placed where it
     /// stands. A stop on any other move is a failure.
     pub fn place(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
+        self.skill = "place";
         let held = self.held.ok_or(SkillError::NotHolding("place"))?;
+        // The spot transport chose for this destination, if it chose one.
+        let destination = match (self.destination, self.spot) {
+            (Some(d), Some(spot)) if d == destination => spot,
+            _ => destination,
+        };
+        let destination = held.tool_over(destination, self.yaw);
         let z = destination[2] + held.tcp_above_bottom + self.config.place_clearance;
         match self.line_to("place", [destination[0], destination[1], z]) {
             Ok(()) => self.placed_top = Some(z),
@@ -729,8 +974,86 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         Ok(())
     }
 
+    /// The spot within [`SkillConfig::place_search_radius`] of `destination`, the wrist yaw
+    /// and the release opening at which the held object, checked against the scene model, goes
+    /// down from the travel height and is let go (the fingers opening) clear of the neighbours:
+    /// the destination itself at the current yaw if it is free, else the nearest spot (rings
+    /// 5 mm apart), each with the smallest wrist turn (steps of 15°, up to 90° either way), and the
+    /// usual opening before a narrower one. None free: [`SkillError::WouldCollide`] ("place"),
+    /// before anything moves.
+    fn free_placement(
+        &mut self,
+        destination: [f64; 3],
+        held: Held,
+    ) -> Result<([f64; 3], f64, f64), SkillError> {
+        let Some((scene, carried)) = self.effective_scene() else {
+            return Ok((destination, self.yaw, held.open_width));
+        };
+        let q0 = self.backend.current_joint_positions()?;
+        let yaw0 = self.yaw;
+        let place_z = destination[2] + held.tcp_above_bottom + self.config.place_clearance;
+        let above_z = place_z.max(tcp_for_tips(&self.config, self.config.travel_height));
+        let mut spots = vec![destination];
+        let rings = (self.config.place_search_radius / PLACE_RING).floor() as usize;
+        for ring in 1..=rings {
+            let r = PLACE_RING * ring as f64;
+            let n = 8 * ring;
+            for k in 0..n {
+                let a = std::f64::consts::TAU * k as f64 / n as f64;
+                spots.push([
+                    destination[0] + r * a.cos(),
+                    destination[1] + r * a.sin(),
+                    destination[2],
+                ]);
+            }
+        }
+        let turns = std::iter::once(0).chain((1..=6).flat_map(|k| [k, -k]));
+        let turns: Vec<f64> = turns
+            .map(|k| yaw0 + k as f64 * std::f64::consts::PI / 12.0)
+            .collect();
+        let checker = self.checker();
+        let mut blocked = None;
+        for spot in &spots {
+            for &yaw in &turns {
+                let tool = held.tool_over(*spot, yaw);
+                let ik = |z: f64| self.kin.ik(&tool_pose_at([tool[0], tool[1], z], yaw), &q0);
+                let (Ok(q_place), Ok(q_above)) = (ik(place_z), ik(above_z)) else {
+                    continue;
+                };
+                let carrying = [
+                    checker.check(&scene, &q_above, self.opening, None, carried.as_ref()),
+                    checker.check(&scene, &q_place, self.opening, None, carried.as_ref()),
+                ];
+                if let Some(hit) = carrying.into_iter().find_map(Result::err) {
+                    blocked.get_or_insert(hit.to_string());
+                    continue;
+                }
+                // Let go with the fingers opened as usual, or, with neighbours close, 1 cm
+                // each side beyond the grip.
+                let narrow = (2.0 * self.opening + 0.02).min(held.open_width);
+                for open in [held.open_width, narrow] {
+                    match checker.check(&scene, &q_place, open / 2.0, None, None) {
+                        Ok(()) => return Ok((*spot, yaw, open)),
+                        Err(hit) => {
+                            blocked.get_or_insert(hit.to_string());
+                        }
+                    }
+                }
+            }
+        }
+        Err(SkillError::WouldCollide {
+            what: "place",
+            detail: format!(
+                "no free spot within {:.0} mm of the destination ({})",
+                self.config.place_search_radius * 1e3,
+                blocked.unwrap_or_else(|| "none reachable".into())
+            ),
+        })
+    }
+
     /// Opens the fingers.
     pub fn release(&mut self) -> Result<(), SkillError> {
+        self.skill = "release";
         let open = self.held.map(|h| h.open_width).unwrap_or(self.max_width);
         let fingers = self.backend.gripper_move(open, self.config.grasp_force)?;
         self.opening = open / 2.0;
@@ -748,9 +1071,11 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
 
     /// Backs straight up to the travel height, clear of what was just placed.
     pub fn retreat(&mut self) -> Result<(), SkillError> {
+        self.skill = "retreat";
         self.placed_top = None;
         let r = self.retreat_up();
         self.destination = None;
+        self.spot = None;
         r
     }
 
@@ -764,6 +1089,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
 
     /// Joint move to the home configuration, after rising to the travel height.
     pub fn home(&mut self) -> Result<(), SkillError> {
+        self.skill = "home";
         self.rise_to(tcp_for_tips(&self.config, self.config.travel_height))?;
         let q0 = self.backend.current_joint_positions()?;
         let traj = joint_move(&self.names, &self.limits, &q0, &self.config.home, 0.01);

@@ -63,6 +63,44 @@ pub struct TrialResult {
     /// Wall seconds of each check of a move against the scene model (empty without one).
     #[serde(default)]
     pub check_times: Vec<f64>,
+    /// Wall seconds of planning with the scene model per skill of the trial (its checks and
+    /// searches summed; `SkillExecutor::planning_times`).
+    #[serde(default)]
+    pub planning: BTreeMap<String, f64>,
+    /// The skills that took another way because the first would have collided
+    /// (`SkillExecutor::avoided`).
+    #[serde(default)]
+    pub avoided: Vec<String>,
+}
+
+/// Median and 95th percentile of a time over trials.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct Percentiles {
+    /// Trials it was measured in.
+    pub count: usize,
+    /// Median (s).
+    pub median: f64,
+    /// 95th percentile (s).
+    pub p95: f64,
+}
+
+impl Percentiles {
+    /// Of the values `v` (nearest rank).
+    pub fn of(mut v: Vec<f64>) -> Self {
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| {
+            if v.is_empty() {
+                0.0
+            } else {
+                v[((v.len() - 1) as f64 * q).round() as usize]
+            }
+        };
+        Self {
+            count: v.len(),
+            median: at(0.5),
+            p95: at(0.95),
+        }
+    }
 }
 
 /// How cluttered a trial's table is.
@@ -127,6 +165,10 @@ pub struct PickReport {
     pub check_time_median: f64,
     /// See [`Self::check_time_median`].
     pub check_time_p95: f64,
+    /// Planning time with the scene model per skill and trial (its checks and searches).
+    pub planning: BTreeMap<String, Percentiles>,
+    /// Trials in which each skill avoided a collision by another way than its first.
+    pub avoided: BTreeMap<String, usize>,
     /// Every trial.
     pub results: Vec<TrialResult>,
 }
@@ -258,18 +300,28 @@ pub fn run_with_options(
         .iter()
         .filter(|r| !r.abstained && r.disturbance > 0.01)
         .count();
-    let mut times: Vec<f64> = results
-        .iter()
-        .flat_map(|r| r.check_times.iter().copied())
-        .collect();
-    times.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        if times.is_empty() {
-            0.0
-        } else {
-            times[((times.len() - 1) as f64 * q).round() as usize]
+    let checks = Percentiles::of(
+        results
+            .iter()
+            .flat_map(|r| r.check_times.iter().copied())
+            .collect(),
+    );
+    let mut by_skill: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut avoided: BTreeMap<String, usize> = BTreeMap::new();
+    for r in &results {
+        for (skill, t) in &r.planning {
+            by_skill.entry(skill.clone()).or_default().push(*t);
         }
-    };
+        let mut skills = r.avoided.clone();
+        skills.dedup();
+        for skill in skills {
+            *avoided.entry(skill).or_default() += 1;
+        }
+    }
+    let planning = by_skill
+        .into_iter()
+        .map(|(k, v)| (k, Percentiles::of(v)))
+        .collect();
     Ok(PickReport {
         trials,
         successes,
@@ -281,8 +333,10 @@ pub fn run_with_options(
         options,
         abstentions,
         collateral,
-        check_time_median: at(0.5),
-        check_time_p95: at(0.95),
+        check_time_median: checks.median,
+        check_time_p95: checks.p95,
+        planning,
+        avoided,
         results,
     })
 }
@@ -414,6 +468,7 @@ fn prepare(
                 .id
         })
         .collect();
+    settle(&mut backend, &ids);
     let before: Vec<Pose> = ids
         .iter()
         .map(|id| backend.world.pose(*id).expect("pose"))
@@ -465,6 +520,43 @@ fn prepare(
         config,
         scene_model,
     })
+}
+
+/// Lets the objects `ids` come to rest before a trial: up to 1.5 s of physics until none
+/// moves faster than 2 mm/s or turns faster than 0.05 rad/s; then whatever still moves (a
+/// cylinder lying on its side rolls on a level table for ever once nudged, by its neighbour
+/// or its own drop) is stopped where it is, as a hand would hold it still, and the world runs
+/// another 0.3 s; three rounds at most. What moves during the trial afterwards was moved by
+/// the arm.
+fn settle(backend: &mut SimBackend, ids: &[InstanceId]) {
+    let moving = |backend: &SimBackend| -> Vec<InstanceId> {
+        ids.iter()
+            .copied()
+            .filter(|id| {
+                backend.world.state(*id).is_ok_and(|s| {
+                    !s.sleeping && (s.linvel.length() > 0.002 || s.angvel.length() > 0.05)
+                })
+            })
+            .collect()
+    };
+    // Three rounds: an object stopped against a neighbour may be nudged again by it.
+    for _ in 0..3 {
+        for _ in 0..15 {
+            if moving(backend).is_empty() {
+                return;
+            }
+            backend.run_for(0.1);
+        }
+        for id in moving(backend) {
+            if let Some(h) = backend.world.body_handle(id)
+                && let Some(b) = backend.world.physics_mut().bodies.get_mut(h)
+            {
+                b.set_linvel(glam::Vec3::ZERO, true);
+                b.set_angvel(glam::Vec3::ZERO, true);
+            }
+        }
+        backend.run_for(0.3);
+    }
 }
 
 /// The skill sequence of a trial on any backend; `object_in_tool` gives the target's position
@@ -540,9 +632,16 @@ impl PreparedTrial {
             Err(stovsg_robot::skills::SkillError::WouldCollide { .. })
         );
         let check_times = exec.check_times().to_vec();
+        let mut planning = BTreeMap::new();
+        for (skill, t) in exec.planning_times() {
+            *planning.entry(skill.to_string()).or_insert(0.0) += t;
+        }
+        let avoided = exec.avoided().iter().map(|s| s.to_string()).collect();
         let mut result = judge.judge(exec.backend.into_inner(), outcome, slip, t0);
         result.abstained = abstained;
         result.check_times = check_times;
+        result.planning = planning;
+        result.avoided = avoided;
         result
     }
 
@@ -645,6 +744,8 @@ impl TrialJudge {
             width,
             abstained: false,
             check_times: Vec::new(),
+            planning: BTreeMap::new(),
+            avoided: Vec::new(),
         }
     }
 }

@@ -375,6 +375,30 @@ fn pick(
             1e3 * r.check_time_median,
             1e3 * r.check_time_p95
         );
+        let avoided: Vec<String> = r
+            .avoided
+            .iter()
+            .map(|(skill, n)| format!("{skill} in {n}"))
+            .collect();
+        outln!(
+            "collisions avoided by another way (trials): {}",
+            if avoided.is_empty() {
+                "none".to_string()
+            } else {
+                avoided.join(", ")
+            }
+        );
+        outln!(
+            "planning time per skill and trial (checks and searches), median / 95th percentile:"
+        );
+        for (skill, p) in &r.planning {
+            outln!(
+                "  {skill:<10} {:>7.2} ms / {:>7.2} ms ({} trials)",
+                1e3 * p.median,
+                1e3 * p.p95,
+                p.count
+            );
+        }
     } else {
         outln!(
             "{} trials that acted disturbed another object > 1 cm",

@@ -19,12 +19,19 @@ fn assets() -> PathBuf {
 /// The standard tabletop's arm with one 5 cm block at (0.4, 0), an executor for it, and the
 /// block's centre and size as the scene graph would ground them.
 fn executor() -> (SkillExecutor<SimBackend>, [f64; 3], [f64; 3]) {
+    let (exec, size) = executor_with("block_green");
+    (exec, [0.4, 0.0, 0.5 * size[2]], size)
+}
+
+/// The standard tabletop's arm with one object of the library's box-shaped `kind` at
+/// (0.4, 0), unturned (its first extent along x), named `block`; the executor and its size.
+fn executor_with(kind: &str) -> (SkillExecutor<SimBackend>, [f64; 3]) {
     let file = assets().join("scenes/tabletop.toml");
     let mut scene = Scene::load(&file).unwrap();
     scene.objects.clear();
     let o = NewObject {
         name: "block",
-        kind: "block_green",
+        kind,
         position: &[0.4, 0.0],
         rpy: [0.0; 3],
         body: BodyKind::Dynamic,
@@ -32,12 +39,113 @@ fn executor() -> (SkillExecutor<SimBackend>, [f64; 3], [f64; 3]) {
     scene
         .objects
         .push(scene.place_object(&file, "test", &o).unwrap());
+    let size = match scene.library.get(kind).map(|k| &k.shape) {
+        Some(stovsg_sim::Shape::Cuboid { half }) => (2.0 * *half).as_dvec3().to_array(),
+        other => panic!("{kind} is not a box: {other:?}"),
+    };
     let mut sim = SimScene::new(&scene).unwrap();
     sim.step_until(0.3);
     let model = sim.model.take().unwrap();
     let backend = SimBackend::new(sim.world, sim.arm.unwrap());
     let exec = SkillExecutor::new(backend, &model, SkillConfig::default());
-    (exec, [0.4, 0.0, 0.025], [0.05, 0.05, 0.05])
+    (exec, size)
+}
+
+/// Where the object named `block` rests: its box's bottom centre (m).
+fn resting_at(exec: &SkillExecutor<SimBackend>) -> [f64; 3] {
+    let id = exec.backend.world.find("block").unwrap().id;
+    let st = exec.backend.world.state(id).unwrap();
+    let c = (st.aabb_min + st.aabb_max) / 2.0;
+    [c.x as f64, c.y as f64, st.aabb_min.z as f64]
+}
+
+#[test]
+fn a_destination_crowded_by_a_neighbour_takes_the_free_spot_beside_it() {
+    // A believed neighbour reaching 5 mm into where the block would stand at (0.4, 0.25): the
+    // block goes down beside it instead, as near the destination as the neighbour leaves room
+    // (5 mm rings), and within the 2 cm a placement is judged by.
+    let (mut exec, c, size) = executor();
+    let dest = [0.4, 0.25, 0.0];
+    let near_face = dest[0] + 0.5 * size[0] - 0.005;
+    let scene = SceneModel {
+        table_z: 0.0,
+        obstacles: vec![
+            Obstacle::from_box("block", c, size, 0.0),
+            Obstacle::from_box("neighbour", [near_face + 0.05, 0.25, 0.05], [0.1; 3], 0.0),
+        ],
+    };
+    exec.set_scene(Some(scene));
+    exec.pick_and_place(c, size, dest)
+        .expect("a free spot next to the destination");
+    let crowded = resting_at(&exec);
+    let off = (crowded[0] - dest[0]).hypot(crowded[1] - dest[1]);
+    assert!(
+        off < 0.02,
+        "the block rests {off:.3} m from the destination"
+    );
+    // The same pick and place with no neighbour believed (where the block lands 1 cm beyond
+    // the spot, measured: the carried block sways) puts it at least 1 cm further along +x.
+    let (mut exec, c, size) = executor();
+    exec.set_scene(Some(SceneModel {
+        table_z: 0.0,
+        obstacles: vec![Obstacle::from_box("block", c, size, 0.0)],
+    }));
+    exec.pick_and_place(c, size, dest).unwrap();
+    let free = resting_at(&exec);
+    assert!(
+        crowded[0] < free[0] - 0.01,
+        "crowded, the block rests at {crowded:?}; not, at {free:?}"
+    );
+}
+
+#[test]
+fn a_post_beside_a_long_objects_middle_moves_the_grasp_along_it() {
+    // A sponge 9 cm along x, 6 cm across, and a believed 20 cm post beside it, 4 cm to −x of
+    // its middle, where the gripper's body (13 cm across the fingers, 6 cm along x) would come
+    // down: no turn of the wrist fits the fingers round the sponge's longer side, so the grasp
+    // moves 1.5 cm along it, away from the post.
+    // The placement then allows for the grasp point: the sponge lands on the destination.
+    let post = Obstacle::from_box("post", [0.36, 0.07, 0.1], [0.02, 0.02, 0.2], 0.0);
+    let dest = [0.4, 0.25, 0.0];
+    let mut rests = Vec::new();
+    for with_post in [true, false] {
+        let (mut exec, size) = executor_with("sponge");
+        let c = [0.4, 0.0, 0.5 * size[2]];
+        let mut scene = SceneModel {
+            table_z: 0.0,
+            obstacles: vec![Obstacle::from_box("block", c, size, 0.0)],
+        };
+        if with_post {
+            scene.obstacles.push(post.clone());
+        }
+        exec.set_scene(Some(scene));
+        exec.approach(c, size).expect("a grasp along the sponge");
+        exec.descend(c, size).unwrap();
+        let q = exec.backend.current_joint_positions().unwrap();
+        let tool = exec.kinematics().fk(&q).unwrap().translation.vector;
+        let x = if with_post { 0.415 } else { 0.4 };
+        assert!(
+            (tool.x - x).abs() < 0.003 && tool.y.abs() < 0.003,
+            "the grasp point is {tool:?}"
+        );
+        exec.grasp().unwrap();
+        exec.lift().unwrap();
+        exec.transport(dest).unwrap();
+        exec.place(dest).unwrap();
+        rests.push(resting_at(&exec));
+        exec.release().unwrap();
+        exec.retreat().unwrap();
+    }
+    // Where the sponge is put down does not depend on where it was held: 8 mm apart, measured
+    // (held off its middle it tilts a little in the fingers); a placement that forgot the grasp
+    // point would be 1.5 cm further off along x. (Let go, the sponge held off its middle, one
+    // end pressed into the table, springs 1–2 cm aside, measured; that is physics after the
+    // skills are done.)
+    let (a, b) = (rests[0], rests[1]);
+    assert!(
+        (a[0] - b[0]).hypot(a[1] - b[1]) < 0.01,
+        "held off its middle the sponge goes down at {a:?}, held at it at {b:?}"
+    );
 }
 
 /// The block, and a wall `height` tall across the way from it to the destination at y = 0.25.
@@ -97,8 +205,10 @@ fn a_transport_through_a_wall_beyond_reach_is_refused_before_it_moves() {
     let (mut exec, _) = lifted(scene_with_wall(1.2));
     let before = exec.backend.current_joint_positions().unwrap();
     let err = exec.transport([0.4, 0.25, 0.0]).unwrap_err();
+    // Standing over the destination at all puts the elbow in the wall: the search for a free
+    // spot to put the block down, transport's first step, finds that before anything moves.
     assert!(
-        matches!(&err, SkillError::WouldCollide { what: "transport", detail } if detail.contains("wall")),
+        matches!(&err, SkillError::WouldCollide { what: "place", detail } if detail.contains("would touch wall")),
         "{err}"
     );
     assert!(
@@ -145,7 +255,7 @@ fn a_block_walled_in_on_all_sides_is_refused_before_the_approach_moves() {
     let before = exec.backend.current_joint_positions().unwrap();
     let err = exec.approach(c, size).unwrap_err();
     assert!(
-        matches!(&err, SkillError::WouldCollide { what: "approach", detail } if detail.contains("no grasp yaw")),
+        matches!(&err, SkillError::WouldCollide { what: "approach", detail } if detail.contains("no grasp clears")),
         "{err}"
     );
     let after = exec.backend.current_joint_positions().unwrap();
