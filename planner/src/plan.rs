@@ -116,6 +116,9 @@ pub enum AbstainReason {
     Ambiguous,
     /// The referent is there but the robot cannot grasp it (too wide, out of reach).
     CannotGrasp,
+    /// The skills found no way to carry the plan out without touching something else (their
+    /// collision checks refused before the arm moved).
+    CannotReach,
 }
 
 impl AbstainReason {
@@ -125,6 +128,7 @@ impl AbstainReason {
             AbstainReason::NotFound => "not_found",
             AbstainReason::Ambiguous => "ambiguous",
             AbstainReason::CannotGrasp => "cannot_grasp",
+            AbstainReason::CannotReach => "cannot_reach",
         }
     }
 }

@@ -32,6 +32,9 @@ pub struct Obstacle {
     pub half_extents: [f64; 3],
     /// Rotation of its axes about world z (rad).
     pub yaw: f64,
+    /// The vertices of a convex hull that stands for it instead of the box, relative to
+    /// `centre` (m, world axes); empty: the box.
+    pub hull: Vec<[f32; 3]>,
 }
 
 impl Obstacle {
@@ -42,20 +45,51 @@ impl Obstacle {
             centre,
             half_extents: size.map(|s| 0.5 * s.max(0.0)),
             yaw,
+            hull: Vec::new(),
         }
     }
 
+    /// The box of [`Self::from_box`], standing for the convex hull of `points` (world, m) and
+    /// of their shadows straight down on the table at `table_z` instead (an object stands on
+    /// what is under it): tighter than the box round a diagonal or a round object. Fewer than
+    /// four points, or points all in a plane, keep the box.
+    pub fn with_hull_of(mut self, points: &[[f64; 3]], table_z: f64) -> Self {
+        let c = self.centre;
+        let local = |p: [f64; 3], z: f64| {
+            Vec3::new(
+                (p[0] - c[0]) as f32,
+                (p[1] - c[1]) as f32,
+                (z - c[2]) as f32,
+            )
+        };
+        let all: Vec<Vec3> = points
+            .iter()
+            .flat_map(|p| [local(*p, p[2]), local(*p, table_z)])
+            .collect();
+        if all.len() >= 8
+            && let Some(h) = parry3d::shape::ConvexPolyhedron::from_convex_hull(&all)
+        {
+            self.hull = h.points().iter().map(|v| v.to_array()).collect();
+        }
+        self
+    }
+
+    /// Its shape grown by `grow` (m), posed in the world.
     fn shape(&self, grow: f64) -> (Pose, SharedShape) {
+        let at = Vec3::new(
+            self.centre[0] as f32,
+            self.centre[1] as f32,
+            self.centre[2] as f32,
+        );
+        if !self.hull.is_empty() {
+            let pts: Vec<Vec3> = self.hull.iter().map(|v| Vec3::from_array(*v)).collect();
+            if let Some(s) = SharedShape::round_convex_hull(&pts, grow as f32) {
+                return (Pose::from_translation(at), s);
+            }
+        }
         let h = self.half_extents.map(|v| (v + grow) as f32);
         (
-            Pose::from_parts(
-                Vec3::new(
-                    self.centre[0] as f32,
-                    self.centre[1] as f32,
-                    self.centre[2] as f32,
-                ),
-                Quat::from_rotation_z(self.yaw as f32),
-            ),
+            Pose::from_parts(at, Quat::from_rotation_z(self.yaw as f32)),
             SharedShape::new(Cuboid::new(Vec3::from_array(h))),
         )
     }
@@ -246,17 +280,35 @@ impl<'a> Checker<'a> {
         ignore: Option<&str>,
         carried: Option<&Carried>,
     ) -> Result<(), Hit> {
-        self.first_contact(scene, q, half_width, ignore, carried, &[])
+        let prepared = self.prepare(scene, ignore);
+        self.first_contact(&prepared, q, half_width, carried, &[])
+    }
+
+    /// The scene's shapes, grown by the margin, without the obstacle named `ignore`: built once
+    /// for all the configurations checked against them.
+    fn prepare<'s>(&self, scene: &'s SceneModel, ignore: Option<&str>) -> Prepared<'s> {
+        Prepared {
+            table: table_shape(scene.table_z, self.margin),
+            obstacles: scene
+                .obstacles
+                .iter()
+                .enumerate()
+                .filter(|(_, o)| Some(o.name.as_str()) != ignore)
+                .map(|(k, o)| {
+                    let (pose, shape) = o.shape(self.margin);
+                    (k, o, pose, shape)
+                })
+                .collect(),
+        }
     }
 
     /// [`Self::check`], except that the pairs in `tolerated` (with their depths of
     /// penetration at the start of a motion) may stay in contact as long as they get no deeper.
     fn first_contact(
         &self,
-        scene: &SceneModel,
+        scene: &Prepared,
         q: &[f64],
         half_width: f64,
-        ignore: Option<&str>,
         carried: Option<&Carried>,
         tolerated: &[(Pair, f32)],
     ) -> Result<(), Hit> {
@@ -264,7 +316,6 @@ impl<'a> Checker<'a> {
             scene,
             q,
             half_width,
-            ignore,
             carried,
             |pair, depth, link, obstacle| {
                 let allowed = tolerated
@@ -289,29 +340,22 @@ impl<'a> Checker<'a> {
     /// and the names of both; stops at the first error `f` returns.
     fn for_each_contact(
         &self,
-        scene: &SceneModel,
+        scene: &Prepared,
         q: &[f64],
         half_width: f64,
-        ignore: Option<&str>,
         carried: Option<&Carried>,
         mut f: impl FnMut(Pair, &dyn Fn() -> f32, &str, &str) -> Result<(), Hit>,
     ) -> Result<(), Hit> {
         let poses = self.part_poses(q, half_width)?;
-        let (tp, table) = table_shape(scene.table_z, self.margin);
-        let obstacles: Vec<(usize, &Obstacle, (Pose, SharedShape))> = scene
-            .obstacles
-            .iter()
-            .enumerate()
-            .filter(|(_, o)| Some(o.name.as_str()) != ignore)
-            .map(|(k, o)| (k, o, o.shape(self.margin)))
-            .collect();
+        let (tp, table) = &scene.table;
+        let obstacles = &scene.obstacles;
         let parts = poses.iter().zip(&self.arm.parts).zip(&self.allowed_table);
         for (i, ((pose, part), allowed)) in parts.enumerate() {
-            if !allowed && touches(pose, &*part.shape, &tp, &*table) {
-                let depth = || penetration(pose, &*part.shape, &tp, &*table);
+            if !allowed && touches(pose, &*part.shape, tp, &**table) {
+                let depth = || penetration(pose, &*part.shape, tp, &**table);
                 f((i, TABLE), &depth, &part.link, "table")?;
             }
-            for (k, o, (op, os)) in &obstacles {
+            for (k, o, op, os) in obstacles {
                 if touches(pose, &*part.shape, op, &**os) {
                     let depth = || penetration(pose, &*part.shape, op, &**os);
                     f((i, *k), &depth, &part.link, &o.name)?;
@@ -335,7 +379,7 @@ impl<'a> Checker<'a> {
             // Against the obstacles only: lifting it off the table and putting it down on it
             // are the skills' own business.
             let pose = tool * local;
-            for (k, o, (op, os)) in &obstacles {
+            for (k, o, op, os) in obstacles {
                 if touches(&pose, &shape, op, &**os) {
                     let depth = || penetration(&pose, &shape, op, &**os);
                     f((CARRIED, *k), &depth, "carried object", &o.name)?;
@@ -348,24 +392,16 @@ impl<'a> Checker<'a> {
     /// The pairs in contact at `q`, with their depths of penetration.
     fn contacts(
         &self,
-        scene: &SceneModel,
+        scene: &Prepared,
         q: &[f64],
         half_width: f64,
-        ignore: Option<&str>,
         carried: Option<&Carried>,
     ) -> Result<Vec<(Pair, f32)>, Hit> {
         let mut found = Vec::new();
-        self.for_each_contact(
-            scene,
-            q,
-            half_width,
-            ignore,
-            carried,
-            |pair, depth, _, _| {
-                found.push((pair, depth()));
-                Ok(())
-            },
-        )?;
+        self.for_each_contact(scene, q, half_width, carried, |pair, depth, _, _| {
+            found.push((pair, depth()));
+            Ok(())
+        })?;
         Ok(found)
     }
 
@@ -415,7 +451,8 @@ impl<'a> Checker<'a> {
         // Where the arm is now it already is: what the model has it touching there (a box
         // drawn round a held object next to a neighbour, an estimate a little too large) may
         // stay in contact, as long as the motion takes it no deeper.
-        let tolerated = self.contacts(scene, &first.positions, half_width, ignore, carried)?;
+        let scene = self.prepare(scene, ignore);
+        let tolerated = self.contacts(&scene, &first.positions, half_width, carried)?;
         for w in pts.windows(2) {
             let (a, b) = (&w[0], &w[1]);
             let span = a
@@ -429,7 +466,7 @@ impl<'a> Checker<'a> {
                 let t = a.time_from_start
                     + (b.time_from_start - a.time_from_start) * i as f64 / n as f64;
                 let (q, _) = traj.sample(t);
-                self.first_contact(scene, &q, half_width, ignore, carried, &tolerated)?;
+                self.first_contact(&scene, &q, half_width, carried, &tolerated)?;
             }
         }
         Ok(())
@@ -442,6 +479,14 @@ fn table_shape(table_z: f64, grow: f64) -> (Pose, SharedShape) {
         Pose::from_translation(Vec3::new(0.0, 0.0, (table_z - 0.5 + grow) as f32)),
         SharedShape::new(Cuboid::new(Vec3::new(10.0, 10.0, 0.5))),
     )
+}
+
+/// A scene model's shapes, posed and grown, ready to check configurations against.
+struct Prepared<'s> {
+    /// The table slab.
+    table: (Pose, SharedShape),
+    /// The obstacles checked, each with its index in the scene model.
+    obstacles: Vec<(usize, &'s Obstacle, Pose, SharedShape)>,
 }
 
 /// A pair that may touch: a part of the arm (its index) or [`CARRIED`], and an obstacle (its

@@ -22,6 +22,7 @@ pub mod raster;
 pub mod render;
 pub mod rerun_log;
 pub mod scenario;
+pub mod scene_model;
 pub mod serve;
 pub mod soak;
 pub mod suite;

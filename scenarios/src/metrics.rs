@@ -506,6 +506,14 @@ pub enum ExecStop {
     GraspMissed(String),
     /// The held object fell out.
     Dropped(String),
+    /// The skills' collision checks refused a move (`cannot reach without collision`).
+    CannotReach {
+        /// The executor's sentence.
+        detail: String,
+        /// Whether the arm had moved for the plan before (otherwise the refusal is an
+        /// abstention: nothing was done).
+        moved: bool,
+    },
 }
 
 /// What the planner did, for [`decide`].
@@ -583,6 +591,9 @@ pub fn decide(
     }
     match stop {
         Some(ExecStop::Skill(d)) => return (Outcome::SkillFailed, d.clone()),
+        Some(ExecStop::CannotReach { detail, .. }) => {
+            return (Outcome::SkillFailed, detail.clone());
+        }
         Some(ExecStop::Timeout(d)) => return (Outcome::Timeout, d.clone()),
         Some(ExecStop::GraspMissed(d)) => return (Outcome::GraspMissed, d.clone()),
         _ => {}

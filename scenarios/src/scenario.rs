@@ -49,6 +49,9 @@
 //! drift_ppm = 0.0
 //! sync = "ntp"                      # ntp (four-timestamp probes over the link) | none
 //!
+//! [skills]                          # optional
+//! scene_model = "perceived"         # check every move against the robot's scene graph | none
+//!
 //! [success]
 //! grounding = 0.03                  # m, planned vs true centroid at execution start
 //! ```
@@ -394,6 +397,36 @@ pub struct ScenarioFile {
     /// The operator's and the robot's clocks, and how the offset is estimated.
     #[serde(default, skip_serializing_if = "ClockSpec::is_default")]
     pub clocks: ClockSpec,
+    /// How the skills see the scene.
+    #[serde(default, skip_serializing_if = "SkillsSpec::is_default")]
+    pub skills: SkillsSpec,
+}
+
+/// `[skills]` of a scenario.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SkillsSpec {
+    /// What the skill executor checks its moves against.
+    #[serde(default)]
+    pub scene_model: SceneModelSource,
+}
+
+impl SkillsSpec {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// Where the skills' collision model of the scene comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SceneModelSource {
+    /// The robot's scene graph at execution start (`scene_model::from_graph`): a move that would
+    /// touch a perceived object is refused before it is sent, or replaced by one that clears it.
+    Perceived,
+    /// No model: the moves are not checked.
+    #[default]
+    None,
 }
 
 /// A loaded, validated scenario.

@@ -208,6 +208,9 @@ pub struct Overrides {
     pub detector: Option<crate::episode::DetectorChoice>,
     /// Write a Rerun recording of every episode into this folder (`<index>.rrd`).
     pub rerun_dir: Option<PathBuf>,
+    /// What the skills check their moves against in every episode, instead of each scenario's
+    /// `[skills] scene_model`.
+    pub scene_model: Option<crate::scenario::SceneModelSource>,
 }
 
 /// A suite expanded into episodes.
@@ -464,13 +467,19 @@ fn axes(cells: Cells, o: &Overrides, file: &Path) -> Result<Cells, SuiteError> {
         let c = clocks(v, &|c| c.drift_ppm = d);
         with_settings(v, None, Some(c), file)
     })?;
-    vary(cells, o.link_jitters.as_ref(), |v, j| {
+    let mut cells = vary(cells, o.link_jitters.as_ref(), |v, j| {
         if !(j.is_finite() && j >= 0.0) {
             return Err(err(file, format!("link jitter {j} s must be ≥ 0")));
         }
         v.file.link.jitter = j;
         Ok(())
-    })
+    })?;
+    if let Some(source) = o.scene_model {
+        for (s, _) in &mut cells {
+            Arc::make_mut(s).file.skills.scene_model = source;
+        }
+    }
+    Ok(cells)
 }
 
 fn expand(

@@ -6,9 +6,19 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use stovsg_scenarios::journal::Journal;
+use stovsg_scenarios::scenario::SceneModelSource;
 use stovsg_scenarios::{suite, sweep};
 
 use super::Globals;
+
+/// `sweep --scene-model`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum SceneModelArg {
+    /// The robot's scene graph at execution start.
+    Perceived,
+    /// Moves are not checked.
+    None,
+}
 
 /// How the robot estimates the clocks' offset.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -80,6 +90,11 @@ pub struct Args {
     lvlm_model: Option<String>,
     #[command(flatten)]
     detector: super::common::DetectorOpts,
+    /// What the skills check their moves against, in every episode: `perceived` (the robot's
+    /// scene graph at execution start) or `none` (default: each scenario's `[skills]
+    /// scene_model`).
+    #[arg(long, value_enum)]
+    pub scene_model: Option<SceneModelArg>,
     /// Write Rerun recordings (`<index>.rrd`, the index of `episodes.jsonl`) into this folder.
     #[arg(long)]
     rerun_dir: Option<PathBuf>,
@@ -204,6 +219,10 @@ fn execute_in(a: &Args, g: &Globals, resuming: bool) -> Result<Swept> {
         link_jitters: a.link_jitters.clone(),
         detector: Some(a.detector.choice()?),
         rerun_dir: a.rerun_dir.clone(),
+        scene_model: a.scene_model.map(|m| match m {
+            SceneModelArg::Perceived => SceneModelSource::Perceived,
+            SceneModelArg::None => SceneModelSource::None,
+        }),
     };
     if let Some(d) = &a.rerun_dir {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;

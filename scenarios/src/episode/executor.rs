@@ -14,6 +14,7 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 
 use stovsg_planner::Plan;
 use stovsg_robot::arm::{Arm, Motion};
+use stovsg_robot::clearance::SceneModel;
 use stovsg_robot::error::RobotError;
 use stovsg_robot::gripper::{FingerMotion, Gripper, GripperState};
 use stovsg_robot::trajectory::JointTrajectory;
@@ -203,8 +204,9 @@ impl From<SkillError> for Stop {
 
 /// The executor's side: runs `plan` skill by skill (asking after each whether to go on), reports
 /// the result, and goes home when told.
-fn run(plan: &Plan, arm: LoopArm, model: &RobotModel) {
+fn run(plan: &Plan, arm: LoopArm, model: &RobotModel, scene: Option<SceneModel>) {
     let mut exec = SkillExecutor::new(arm, model, SkillConfig::default());
+    exec.set_scene(scene);
     let result = execute_with(plan, &mut exec, |skill, exec, result| {
         match exec.backend.skill_done(skill, result.is_ok()) {
             Some(why) if result.is_ok() => Err(Stop::Timeout(why)),
@@ -233,13 +235,14 @@ pub(super) struct Worker {
 
 impl Worker {
     /// Starts the executor for `plan` on the arm of `model` (joint `names`, gripper stroke
-    /// `max_width`) on a thread of `scope`.
+    /// `max_width`) on a thread of `scope`, checking its moves against `scene` if given.
     pub(super) fn start<'scope, 'env>(
         scope: &'scope std::thread::Scope<'scope, 'env>,
         plan: &'env Plan,
         model: &'env RobotModel,
         names: Vec<String>,
         max_width: f64,
+        scene: Option<SceneModel>,
     ) -> Self {
         let (to_loop, from_worker) = channel();
         let (to_worker, from_loop) = channel();
@@ -249,7 +252,7 @@ impl Worker {
             to_loop,
             from_loop,
         };
-        scope.spawn(move || run(plan, arm, model));
+        scope.spawn(move || run(plan, arm, model, scene));
         Self {
             to_worker,
             from_worker,

@@ -186,6 +186,11 @@ pub(super) fn skill_stop(e: &SkillError) -> ExecStop {
     match e {
         SkillError::GraspMissed { .. } => ExecStop::GraspMissed(e.to_string()),
         SkillError::ObjectDropped { .. } => ExecStop::Dropped(e.to_string()),
+        // Whether the arm moved before is known to the loop, which fills it in.
+        SkillError::WouldCollide { .. } => ExecStop::CannotReach {
+            detail: e.to_string(),
+            moved: true,
+        },
         _ => ExecStop::Skill(e.to_string()),
     }
 }

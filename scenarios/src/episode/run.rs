@@ -31,6 +31,7 @@ use crate::link::{Channel, LatencyModel};
 use crate::metrics::{
     ClockRecord, ComputeRecord, EpisodeMetrics, ExecStop, GraphScores, GraspStage, Planned, Profile,
 };
+use crate::scenario::SceneModelSource;
 
 /// What the planner answered: a decision, or why it could not plan.
 type PlannerAnswer = Result<Decision, String>;
@@ -512,6 +513,14 @@ impl<'a> Episode<'a> {
     ) -> Result<(), ExecStop> {
         let names = self.backend.joint_names();
         let max_width = self.backend.gripper_max_width();
+        // What the robot perceives now, never the simulator's truth.
+        let scene = match self.spec.scenario.file.skills.scene_model {
+            SceneModelSource::Perceived => Some(crate::scene_model::from_graph(
+                &self.remote.pipeline.scene_graph(),
+                self.backend.world.table_top() as f64,
+            )),
+            SceneModelSource::None => None,
+        };
         let Episode {
             backend,
             remote,
@@ -519,15 +528,22 @@ impl<'a> Episode<'a> {
             ..
         } = self;
         let mut result = Err(ExecStop::Skill("the skill executor stopped".into()));
+        // Whether any trajectory was sent: a refusal before that is an abstention.
+        let mut moved = false;
         std::thread::scope(|scope| {
-            let worker = Worker::start(scope, plan, model, names, max_width);
+            let worker = Worker::start(scope, plan, model, names, max_width, scene);
             while let Some(request) = worker.next() {
                 let reply = match request {
                     Request::PlanDone(r) => {
                         m.timings.execution_end = Some(backend.world.time());
                         remote.phase = "settle";
                         let home = r.is_ok();
-                        result = r;
+                        result = r.map_err(|e| match e {
+                            ExecStop::CannotReach { detail, .. } => {
+                                ExecStop::CannotReach { detail, moved }
+                            }
+                            other => other,
+                        });
                         Reply::Home(home)
                     }
                     Request::SkillDone { skill, ok } => {
@@ -538,7 +554,10 @@ impl<'a> Episode<'a> {
                             )
                         }))
                     }
-                    Request::Arm(a) => answer(backend, remote, a),
+                    Request::Arm(a) => {
+                        moved |= matches!(a, ArmRequest::Send(_));
+                        answer(backend, remote, a)
+                    }
                 };
                 worker.answer(reply);
             }
@@ -567,14 +586,30 @@ impl<'a> Episode<'a> {
         let stop = outcome.err();
         let target_lost =
             world.lost().contains(&self.target) && !before.lost.contains(&self.target);
-        (m.outcome, m.outcome_detail) = verdict(
-            m,
-            Planned::Acted {
+        // The skills refused before the arm moved, on a plan that was to act: the robot
+        // abstained (`cannot_reach`). Where the scenario expects abstention the planner's plan
+        // to act is what is judged.
+        let refused = match &stop {
+            Some(ExecStop::CannotReach {
+                detail,
+                moved: false,
+            }) if m.expect == crate::metrics::Expect::Act => Some(detail.clone()),
+            _ => None,
+        };
+        let planned = match refused {
+            Some(detail) => {
+                m.abstained = Some(stovsg_planner::Abstention {
+                    reason: stovsg_planner::AbstainReason::CannotReach,
+                    detail,
+                });
+                Planned::Abstained
+            }
+            None => Planned::Acted {
                 stop: stop.as_ref(),
                 target_lost,
             },
-            &tol,
-        );
+        };
+        (m.outcome, m.outcome_detail) = verdict(m, planned, &tol);
         m.success = m.outcome.is_success();
     }
 

@@ -284,3 +284,38 @@ velocity = [0.0, -8.0, 2.0]
     );
     assert_eq!(m.outcome, Outcome::Success, "{m:#?}");
 }
+
+#[test]
+fn a_target_walled_in_by_tall_boxes_is_refused_before_the_arm_moves_with_a_perceived_scene_model() {
+    // The apple stands between three cracker boxes (21 cm tall) 3 cm from it, on the sides and
+    // behind it (the camera's side open, so it is seen): the gripper's body, 13 cm across the
+    // fingers and 6 cm along them, comes down at no turn between them. With the scene model
+    // perceived (the robot's scene graph at execution start) the executor refuses before any
+    // trajectory is sent: an abstention, `cannot_reach`, nothing moved or held.
+    let walls: String = [
+        (0.48, -0.023, 1.57),
+        (0.48, -0.217, 1.57),
+        (0.363, -0.12, 0.0),
+    ]
+        .iter()
+        .enumerate()
+        .map(|(k, (x, y, yaw))| {
+            format!(
+                "\n[[object]]\nname = \"wall_{k}\"\nkind = \"cracker_box\"\nposition = [{x}, {y}]\nrpy = [0.0, 0.0, {yaw}]\n"
+            )
+        })
+        .collect();
+    let body =
+        format!("{BLOCK_AND_BOWL}{walls}\n[skills]\nscene_model = \"perceived\"\n{APPLE_TO_BOWL}");
+    let m = run(&body, PlannerChoice::Grounded);
+    assert_eq!(m.outcome, Outcome::AbstainedWrongly, "{m:#?}");
+    let a = m.abstained.as_ref().unwrap();
+    assert_eq!(a.reason, stovsg_planner::AbstainReason::CannotReach);
+    assert!(
+        a.detail
+            .starts_with("cannot reach without collision: approach"),
+        "{}",
+        a.detail
+    );
+    assert!(!m.grasp.held && m.collateral.is_empty(), "{m:#?}");
+}
