@@ -684,10 +684,10 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// With a scene model: the grasp whose pre-grasp and grasp poses, fingers open, clear the
     /// neighbours. In order of preference: the full finger opening before a narrower one (1 cm
     /// each side); the centroid before points along the longer side (1.5 cm steps, the fingers
-    /// kept 2.5 cm inside its ends); the grasp the executor takes without a scene model (across
-    /// the narrower side), then across the longer side where it fits, then the turns between, in
-    /// steps of 15° (where the box's extent across the fingers fits them); and among those the
-    /// smallest wrist turn. With nothing in the way this is the grasp taken without a model.
+    /// kept 2.5 cm inside its ends); the grasps the executor chooses from without a scene model
+    /// (across the narrower side, or across the longer one where it fits) before the turns
+    /// between them, in steps of 15° (where the box's extent across the fingers fits them); and
+    /// among those the smallest wrist turn.
     #[allow(clippy::too_many_arguments)]
     fn clear_grasp(
         &self,
@@ -725,10 +725,12 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
                 let Some(scene) = scene else {
                     continue;
                 };
-                // The grasp across the narrower side, as without a scene model; then across
-                // the longer one where it fits; then the turns between.
-                let tiers: [&[usize]; 3] = [&[0], &[6], &[1, 2, 3, 4, 5, 7, 8, 9, 10, 11]];
-                for (t, tier) in tiers.into_iter().enumerate() {
+                // The grasps across the narrower side and, where it fits, across the longer
+                // one, as without a scene model; then the turns between.
+                for (t, tier) in [&[0usize, 6][..], &[1, 2, 3, 4, 5, 7, 8, 9, 10, 11]]
+                    .into_iter()
+                    .enumerate()
+                {
                     let first = t == 0 && *s == 0.0 && margin == self.config.open_margin;
                     let mut best: Option<(f64, GraspChoice)> = None;
                     for &k in tier {
