@@ -284,9 +284,20 @@ impl<'a> Checker<'a> {
         self.first_contact(&prepared, q, half_width, carried, &[])
     }
 
+    /// [`Self::check`] against shapes prepared once ([`Self::prepare`]) for many configurations.
+    pub fn check_prepared(
+        &self,
+        scene: &Prepared,
+        q: &[f64],
+        half_width: f64,
+        carried: Option<&Carried>,
+    ) -> Result<(), Hit> {
+        self.first_contact(scene, q, half_width, carried, &[])
+    }
+
     /// The scene's shapes, grown by the margin, without the obstacle named `ignore`: built once
     /// for all the configurations checked against them.
-    fn prepare<'s>(&self, scene: &'s SceneModel, ignore: Option<&str>) -> Prepared<'s> {
+    pub fn prepare<'s>(&self, scene: &'s SceneModel, ignore: Option<&str>) -> Prepared<'s> {
         Prepared {
             table: table_shape(scene.table_z, self.margin),
             obstacles: scene
@@ -481,8 +492,9 @@ fn table_shape(table_z: f64, grow: f64) -> (Pose, SharedShape) {
     )
 }
 
-/// A scene model's shapes, posed and grown, ready to check configurations against.
-struct Prepared<'s> {
+/// A scene model's shapes, posed and grown, ready to check configurations against
+/// ([`Checker::prepare`]).
+pub struct Prepared<'s> {
     /// The table slab.
     table: (Pose, SharedShape),
     /// The obstacles checked, each with its index in the scene model.

@@ -256,6 +256,17 @@ pub struct SkillExecutor<B: Arm + Gripper> {
     skill: &'static str,
 }
 
+/// The tool yaws that grip as `yaw` does (the fingers are symmetric): it, and half a turn
+/// either way.
+fn same_grip(yaw: f64) -> [f64; 3] {
+    [yaw, yaw - std::f64::consts::PI, yaw + std::f64::consts::PI]
+}
+
+/// How far the joints turn from `q0` to `q` (rad, summed).
+fn joint_turn(q: &[f64], q0: &[f64]) -> f64 {
+    q.iter().zip(q0).map(|(a, b)| (a - b).abs()).sum()
+}
+
 /// The tool pose for a tool point at `p` pointing down, turned by `yaw` about world z.
 fn tool_pose_at(p: [f64; 3], yaw: f64) -> Isometry {
     let r = na::UnitQuaternion::from_axis_angle(&na::Vector3::z_axis(), yaw)
@@ -669,11 +680,11 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// (seeded at `q0`) turns the joints least from `q0`; `yaw` when none is reachable.
     fn smallest_turn(&self, yaw: f64, at: [f64; 3], q0: &[f64]) -> f64 {
         let mut best: Option<(f64, f64)> = None;
-        for y in [yaw, yaw - std::f64::consts::PI, yaw + std::f64::consts::PI] {
+        for y in same_grip(yaw) {
             let Ok(q) = self.kin.ik(&tool_pose_at(at, y), q0) else {
                 continue;
             };
-            let cost: f64 = q.iter().zip(q0).map(|(a, b)| (a - b).abs()).sum();
+            let cost = joint_turn(&q, q0);
             if best.is_none_or(|(_, c)| cost < c) {
                 best = Some((y, cost));
             }
@@ -710,6 +721,13 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             }
         }
         let checker = self.checker();
+        let Some(model) = self.scene_without(Some((centroid, [long, width, size[2]])), None) else {
+            return Err(SkillError::WouldCollide {
+                what: "approach",
+                detail: "no grasp clears the neighbours (none reachable)".into(),
+            });
+        };
+        let scene = checker.prepare(&model, None);
         let mut blocked: Option<String> = None;
         // The smallest wrist turn among the blocked grasps that the executor would have chosen
         // from without a scene model (the first tier at the centroid, fingers fully open).
@@ -721,10 +739,6 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             for s in &offsets {
                 let offset = [s * long_axis[0], s * long_axis[1]];
                 let at = [centroid[0] + offset[0], centroid[1] + offset[1]];
-                let scene = self.scene_without(Some((centroid, [long, width, size[2]])), None);
-                let Some(scene) = scene else {
-                    continue;
-                };
                 // The grasps across the narrower side and, where it fits, across the longer
                 // one, as without a scene model; then the turns between.
                 for (t, tier) in [&[0usize, 6][..], &[1, 2, 3, 4, 5, 7, 8, 9, 10, 11]]
@@ -745,7 +759,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
                         }
                         let open = (across + margin).min(self.max_width);
                         let g = base + theta;
-                        for yaw in [g, g - std::f64::consts::PI, g + std::f64::consts::PI] {
+                        for yaw in same_grip(g) {
                             let ik = |p: [f64; 3], seed: &[f64]| {
                                 self.kin.ik(&tool_pose_at(p, yaw), seed)
                             };
@@ -757,9 +771,9 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
                                 continue;
                             };
                             // The wrist turn.
-                            let cost: f64 = q.iter().zip(q0).map(|(a, b)| (a - b).abs()).sum();
+                            let cost = joint_turn(&q, q0);
                             let hit = [&q, &q_grasp].into_iter().find_map(|c| {
-                                checker.check(&scene, c, open / 2.0, None, None).err()
+                                checker.check_prepared(&scene, c, open / 2.0, None).err()
                             });
                             if let Some(hit) = hit {
                                 if first && first_blocked.is_none_or(|c| cost < c) {
@@ -1012,6 +1026,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             .map(|k| yaw0 + k as f64 * std::f64::consts::PI / 12.0)
             .collect();
         let checker = self.checker();
+        let scene = checker.prepare(&scene, None);
         let mut blocked = None;
         for spot in &spots {
             for &yaw in &turns {
@@ -1021,8 +1036,8 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
                     continue;
                 };
                 let carrying = [
-                    checker.check(&scene, &q_above, self.opening, None, carried.as_ref()),
-                    checker.check(&scene, &q_place, self.opening, None, carried.as_ref()),
+                    checker.check_prepared(&scene, &q_above, self.opening, carried.as_ref()),
+                    checker.check_prepared(&scene, &q_place, self.opening, carried.as_ref()),
                 ];
                 if let Some(hit) = carrying.into_iter().find_map(Result::err) {
                     blocked.get_or_insert(hit.to_string());
@@ -1032,7 +1047,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
                 // each side beyond the grip.
                 let narrow = (2.0 * self.opening + 0.02).min(held.open_width);
                 for open in [held.open_width, narrow] {
-                    match checker.check(&scene, &q_place, open / 2.0, None, None) {
+                    match checker.check_prepared(&scene, &q_place, open / 2.0, None) {
                         Ok(()) => return Ok((*spot, yaw, open)),
                         Err(hit) => {
                             blocked.get_or_insert(hit.to_string());
