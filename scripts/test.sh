@@ -20,6 +20,9 @@ cargo clippy --release --workspace --all-targets -- -D warnings
 # The crate graph's promises: no physics, GPU or learned-model stack where the README says none.
 scripts/check_deps.sh
 cargo test --release --workspace
+# The renderer's tests again on wgpu's other software backend (OpenGL on llvmpipe; Vulkan is the
+# one picked above when both are present): users' machines may have only it.
+WGPU_BACKEND=gl cargo test --release -q -p stovsg-tests --test e2e render_truth
 # UFACTORY's official Python SDK (PyPI xarm-python-sdk, in .venv) drives `stovsg emulator`.
 scripts/xarm_sdk_check.sh
 # The LVLM planner over HTTP against `stovsg serve-planner` (the subgraph planner as a stand-in

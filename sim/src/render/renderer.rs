@@ -364,6 +364,13 @@ impl Renderer {
         let analytic_pipeline = make("fs_analytic", Some(wgpu::Face::Back));
         let instances = Self::instance_buffer(device, 64);
         let targets = Self::make_targets(device, intrinsics);
+        let composite = composites(&gpu.adapter);
+        if !composite {
+            tracing::info!(
+                backend = %gpu.adapter.backend,
+                "renderer draws every frame whole: this backend cannot copy a depth texture"
+            );
+        }
         let mut r = Renderer {
             gpu,
             mesh_pipeline,
@@ -378,7 +385,7 @@ impl Renderer {
             targets,
             lighting: Lighting::default(),
             raw: Vec::new(),
-            composite: true,
+            composite,
             background: None,
             history: Vec::new(),
             stats: CompositeStats::default(),
@@ -500,12 +507,19 @@ impl Renderer {
     /// Turns compositing on (the default) or off. On, the instances that stand still are drawn
     /// once into a background per camera pose, and each frame copies it and draws only what
     /// moved since; off, every frame draws everything. Both give the same images, pixel for
-    /// pixel (`tests/tests/e2e/render_truth.rs` compares them over a whole episode).
+    /// pixel (`tests/tests/e2e/render_truth.rs` compares them over a whole episode). On a
+    /// backend that cannot copy a depth texture (see [`composites`]) it stays off.
     pub fn set_compositing(&mut self, on: bool) {
-        self.composite = on;
+        self.composite = on && composites(&self.gpu.adapter);
         if !on {
             self.background = None;
         }
+    }
+
+    /// Whether frames are composited (on unless turned off or the backend cannot, see
+    /// [`composites`]).
+    pub fn composites(&self) -> bool {
+        self.composite
     }
 
     /// How often frames reused the background.
@@ -1053,6 +1067,15 @@ impl Renderer {
         }
         Ok(())
     }
+}
+
+/// Whether frames can be composited on `adapter`: compositing copies the background's
+/// depth-test buffer into the frame's, and wgpu's OpenGL backend (30.0) copies textures by
+/// attaching the source as a colour attachment, which a depth texture cannot be. Composited
+/// frames on it came out wrong (Mesa llvmpipe: the standing instances missing), so there every
+/// frame is drawn whole. Vulkan, Metal and DX12 copy depth textures as WebGPU specifies.
+pub fn composites(adapter: &AdapterDescription) -> bool {
+    !adapter.backend.eq_ignore_ascii_case("gl")
 }
 
 /// Bytes between rows of `region` in a readback buffer (wgpu's copy alignment).

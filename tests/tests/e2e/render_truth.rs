@@ -274,12 +274,18 @@ fn composited_frames_equal_full_renders_over_a_whole_episode() {
     let composited = run(false, dirs[0].path());
     let full = run(true, dirs[1].path());
     // The composited run did reuse its background, on most frames and reading back part of
-    // the image; the other drew every frame whole.
+    // the image, where the adapter composites at all (not on OpenGL: there both runs draw every
+    // frame whole); the other drew every frame whole.
     let (c, f) = (composited.profile.frames, full.profile.frames);
-    assert!(c.full == 0 && c.reused > 5 * c.rebuilt, "{c:?}");
-    assert!(c.reused_pixels < c.reused_image_pixels, "{c:?}");
+    let k = stovsg_core::Intrinsics::d435i_like(64, 48).unwrap();
+    if Renderer::new(k).unwrap().composites() {
+        assert!(c.full == 0 && c.reused > 5 * c.rebuilt, "{c:?}");
+        assert!(c.reused_pixels < c.reused_image_pixels, "{c:?}");
+        assert_eq!(c.rebuilt + c.reused, f.full);
+    } else {
+        assert!(c.full == f.full && c.reused == 0, "{c:?}");
+    }
     assert!(f.full > 100 && f.reused == 0 && f.rebuilt == 0, "{f:?}");
-    assert_eq!(c.rebuilt + c.reused, f.full);
     // Every file of the recordings (colour PNGs, depth, ids, truth) is the same, byte for byte.
     let names = |d: &std::path::Path| {
         let mut v: Vec<_> = std::fs::read_dir(d)
