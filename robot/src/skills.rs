@@ -184,7 +184,7 @@ impl Held {
 }
 
 /// Spacing (m) of the rings of spots around a destination that has no room.
-const PLACE_RING: f64 = 0.005;
+const PLACE_RING: f64 = 0.0025;
 
 /// A grasp the approach settled on.
 #[derive(Clone, Copy, Debug)]
@@ -526,7 +526,20 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// A straight-line move of the tool from where it is to `p`.
     fn line_to(&mut self, what: &'static str, p: [f64; 3]) -> Result<(), SkillError> {
         let q0 = self.backend.current_joint_positions()?;
-        let start = self.kin.fk(&q0).map_err(|source| SkillError::Unreachable {
+        let traj = self.line_path(what, &q0, p, self.yaw)?;
+        self.follow(what, traj)
+    }
+
+    /// The trajectory of a straight-line move of the tool from where it is at `q0` to `p`,
+    /// pointing down at `yaw` (what [`Self::line_to`] sends): waypoints 1 cm apart, timed.
+    fn line_path(
+        &self,
+        what: &'static str,
+        q0: &[f64],
+        p: [f64; 3],
+        yaw: f64,
+    ) -> Result<JointTrajectory, SkillError> {
+        let start = self.kin.fk(q0).map_err(|source| SkillError::Unreachable {
             what,
             at: p,
             source,
@@ -535,24 +548,33 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         let b = na::Vector3::new(p[0], p[1], p[2]);
         let length = (b - a).norm();
         let n = ((length / 0.01).ceil() as usize).max(1);
-        let mut waypoints = vec![q0.clone()];
+        let mut waypoints = vec![q0.to_vec()];
         let mut distances = vec![0.0];
         for i in 1..=n {
             let s = i as f64 / n as f64;
             let x = a + (b - a) * s;
-            let q = self.solve(what, [x.x, x.y, x.z], waypoints.last().expect("seeded"))?;
+            let q = self
+                .kin
+                .ik(
+                    &tool_pose_at([x.x, x.y, x.z], yaw),
+                    waypoints.last().expect("seeded"),
+                )
+                .map_err(|source| SkillError::Unreachable {
+                    what,
+                    at: p,
+                    source,
+                })?;
             waypoints.push(q);
             distances.push(length * s);
         }
-        let traj = timed_path(
+        Ok(timed_path(
             &self.names,
             &self.limits,
             &waypoints,
             &distances,
             self.config.cartesian_speed,
             self.config.cartesian_accel,
-        );
-        self.follow(what, traj)
+        ))
     }
 
     fn tool_position(&mut self) -> Result<na::Vector3<f64>, SkillError> {
@@ -695,10 +717,10 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// With a scene model: the grasp whose pre-grasp and grasp poses, fingers open, clear the
     /// neighbours. In order of preference: the full finger opening before a narrower one (1 cm
     /// each side); the centroid before points along the longer side (1.5 cm steps, the fingers
-    /// kept 2.5 cm inside its ends); the grasps the executor chooses from without a scene model
-    /// (across the narrower side, or across the longer one where it fits) before the turns
-    /// between them, in steps of 15° (where the box's extent across the fingers fits them); and
-    /// among those the smallest wrist turn.
+    /// kept 2.5 cm inside its ends); the grasp the executor takes without a scene model (across
+    /// the narrower side), then across the longer side where it fits, then the turns between, in
+    /// steps of 15° (where the box's extent across the fingers fits them); and among those the
+    /// smallest wrist turn. With nothing in the way this is the grasp taken without a model.
     #[allow(clippy::too_many_arguments)]
     fn clear_grasp(
         &self,
@@ -739,12 +761,10 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             for s in &offsets {
                 let offset = [s * long_axis[0], s * long_axis[1]];
                 let at = [centroid[0] + offset[0], centroid[1] + offset[1]];
-                // The grasps across the narrower side and, where it fits, across the longer
-                // one, as without a scene model; then the turns between.
-                for (t, tier) in [&[0usize, 6][..], &[1, 2, 3, 4, 5, 7, 8, 9, 10, 11]]
-                    .into_iter()
-                    .enumerate()
-                {
+                // The grasp across the narrower side, as without a scene model; then across
+                // the longer one where it fits; then the turns between.
+                let tiers: [&[usize]; 3] = [&[0], &[6], &[1, 2, 3, 4, 5, 7, 8, 9, 10, 11]];
+                for (t, tier) in tiers.into_iter().enumerate() {
                     let first = t == 0 && *s == 0.0 && margin == self.config.open_margin;
                     let mut best: Option<(f64, GraspChoice)> = None;
                     for &k in tier {
@@ -855,10 +875,15 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// The highest tool height up to `wanted` (and not below `floor`) that the arm reaches above
     /// (x, y): near the edge of the workspace the arm cannot travel as high as it would like.
     fn reachable_height(&self, x: f64, y: f64, wanted: f64, floor: f64) -> f64 {
+        self.reachable_height_at(x, y, wanted, floor, self.yaw)
+    }
+
+    /// [`Self::reachable_height`] with the tool turned to `yaw`.
+    fn reachable_height_at(&self, x: f64, y: f64, wanted: f64, floor: f64, yaw: f64) -> f64 {
         let seed = self.config.home.clone();
         let mut z = wanted;
         while z > floor {
-            if self.kin.ik(&self.tool_pose([x, y, z]), &seed).is_ok() {
+            if self.kin.ik(&tool_pose_at([x, y, z], yaw), &seed).is_ok() {
                 return z;
             }
             z -= 0.02;
@@ -916,13 +941,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         // The tool goes where the object's centre ends up over the spot.
         let destination = held.tool_over(destination, self.yaw);
         let p = self.tool_position()?;
-        let wanted = (destination[2] + held.tcp_above_bottom + self.config.lift_height).max(p.z);
-        let z = self.reachable_height(
-            destination[0],
-            destination[1],
-            wanted,
-            destination[2] + held.tcp_above_bottom + self.config.lift_height,
-        );
+        let z = self.descent_top(destination, &held, p.z, self.yaw);
         match self.move_to("transport", [destination[0], destination[1], z], true) {
             // Over the obstacles in between: straight up to a height that clears the tallest
             // of them with the held object, across, and straight down.
@@ -960,6 +979,14 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         self.check_holding("transport")
     }
 
+    /// The tool height from which the held object goes down to a spot with the tool over it at
+    /// `tool` (turned to `yaw`): the lift height above the spot, or the height the tool is at
+    /// (`now_z`) if that is higher, as far as the arm reaches.
+    fn descent_top(&self, tool: [f64; 3], held: &Held, now_z: f64, yaw: f64) -> f64 {
+        let floor = tool[2] + held.tcp_above_bottom + self.config.lift_height;
+        self.reachable_height_at(tool[0], tool[1], floor.max(now_z), floor, yaw)
+    }
+
     /// Lowers the held object straight down until its bottom is at `destination`'s height, or
     /// until it touches down first: a guarded move. The object's bottom can be lower than the
     /// grasp estimated (a size misjudged, a slip in the fingers), and then the descent presses it
@@ -990,9 +1017,11 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
 
     /// The spot within [`SkillConfig::place_search_radius`] of `destination`, the wrist yaw
     /// and the release opening at which the held object, checked against the scene model, goes
-    /// down from the travel height and is let go (the fingers opening) clear of the neighbours:
+    /// down from where [`Self::transport`] leaves it (along the very path [`Self::place`] will
+    /// send), is let go (the fingers opening) and the open fingers back up, clear of the
+    /// neighbours:
     /// the destination itself at the current yaw if it is free, else the nearest spot (rings
-    /// 5 mm apart), each with the smallest wrist turn (steps of 15°, up to 90° either way), and the
+    /// 2.5 mm apart), each with the smallest wrist turn (steps of 15°, up to 90° either way), and the
     /// usual opening before a narrower one. None free: [`SkillError::WouldCollide`] ("place"),
     /// before anything moves.
     fn free_placement(
@@ -1004,9 +1033,9 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             return Ok((destination, self.yaw, held.open_width));
         };
         let q0 = self.backend.current_joint_positions()?;
+        let now_z = self.tool_position()?.z;
         let yaw0 = self.yaw;
         let place_z = destination[2] + held.tcp_above_bottom + self.config.place_clearance;
-        let above_z = place_z.max(tcp_for_tips(&self.config, self.config.travel_height));
         let mut spots = vec![destination];
         let rings = (self.config.place_search_radius / PLACE_RING).floor() as usize;
         for ring in 1..=rings {
@@ -1026,28 +1055,48 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             .map(|k| yaw0 + k as f64 * std::f64::consts::PI / 12.0)
             .collect();
         let checker = self.checker();
-        let scene = checker.prepare(&scene, None);
+        let prepared = checker.prepare(&scene, None);
         let mut blocked = None;
         for spot in &spots {
             for &yaw in &turns {
                 let tool = held.tool_over(*spot, yaw);
+                let top_z = self.descent_top(tool, &held, now_z, yaw);
                 let ik = |z: f64| self.kin.ik(&tool_pose_at([tool[0], tool[1], z], yaw), &q0);
-                let (Ok(q_place), Ok(q_above)) = (ik(place_z), ik(above_z)) else {
+                let (Ok(q_place), Ok(q_top)) = (ik(place_z), ik(top_z)) else {
                     continue;
                 };
-                let carrying = [
-                    checker.check_prepared(&scene, &q_above, self.opening, carried.as_ref()),
-                    checker.check_prepared(&scene, &q_place, self.opening, carried.as_ref()),
+                // The ends first (cheap), then the way down as the place will send it.
+                let ends = [
+                    checker.check_prepared(&prepared, &q_top, self.opening, carried.as_ref()),
+                    checker.check_prepared(&prepared, &q_place, self.opening, carried.as_ref()),
                 ];
-                if let Some(hit) = carrying.into_iter().find_map(Result::err) {
+                if let Some(hit) = ends.into_iter().find_map(Result::err) {
                     blocked.get_or_insert(hit.to_string());
                     continue;
                 }
+                let Ok(down) = self.line_path("place", &q_top, [tool[0], tool[1], place_z], yaw)
+                else {
+                    continue;
+                };
+                if let Err(hit) =
+                    checker.check_trajectory(&scene, &down, self.opening, None, carried.as_ref())
+                {
+                    blocked.get_or_insert(hit.to_string());
+                    continue;
+                }
+                let q_down = down.points.last().map_or(q_place, |p| p.positions.clone());
                 // Let go with the fingers opened as usual, or, with neighbours close, 1 cm
-                // each side beyond the grip.
+                // each side beyond the grip; and back up from there with them open.
                 let narrow = (2.0 * self.opening + 0.02).min(held.open_width);
                 for open in [held.open_width, narrow] {
-                    match checker.check_prepared(&scene, &q_place, open / 2.0, None) {
+                    let release = checker.check_prepared(&prepared, &q_down, open / 2.0, None);
+                    let up = release.and_then(|()| {
+                        match self.line_path("retreat", &q_down, [tool[0], tool[1], top_z], yaw) {
+                            Ok(up) => checker.check_trajectory(&scene, &up, open / 2.0, None, None),
+                            Err(_) => Ok(()),
+                        }
+                    });
+                    match up {
                         Ok(()) => return Ok((*spot, yaw, open)),
                         Err(hit) => {
                             blocked.get_or_insert(hit.to_string());

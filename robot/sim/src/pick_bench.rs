@@ -71,6 +71,9 @@ pub struct TrialResult {
     /// (`SkillExecutor::avoided`).
     #[serde(default)]
     pub avoided: Vec<String>,
+    /// How many other objects stood on the table.
+    #[serde(default)]
+    pub distractors: usize,
 }
 
 /// Median and 95th percentile of a time over trials.
@@ -169,6 +172,8 @@ pub struct PickReport {
     pub planning: BTreeMap<String, Percentiles>,
     /// Trials in which each skill avoided a collision by another way than its first.
     pub avoided: BTreeMap<String, usize>,
+    /// Mean number of other objects on the table per trial.
+    pub mean_distractors: f64,
     /// Every trial.
     pub results: Vec<TrialResult>,
 }
@@ -337,6 +342,8 @@ pub fn run_with_options(
         check_time_p95: checks.p95,
         planning,
         avoided,
+        mean_distractors: results.iter().map(|r| r.distractors as f64).sum::<f64>()
+            / trials.max(1) as f64,
         results,
     })
 }
@@ -420,7 +427,7 @@ fn prepare(
     let n_distractors = match options.clutter {
         Clutter::Sparse => sparse_distractors(library, rng, &mut taken, &mut objects)?,
         Clutter::Dense => {
-            let target_r = bounding_radius(&target_kind);
+            let target_r = bounding_radius(kind_name, &target_kind);
             dense_distractors(library, rng, start, target_r, dest, &mut objects)?
         }
     };
@@ -746,6 +753,7 @@ impl TrialJudge {
             check_times: Vec::new(),
             planning: BTreeMap::new(),
             avoided: Vec::new(),
+            distractors: ids.len() - 1,
         }
     }
 }
@@ -789,8 +797,7 @@ fn resting(
     at: Vec3,
     yaw: f32,
 ) -> PlacedObject {
-    let lying = matches!(kind_name, "lemon" | "banana" | "screwdriver");
-    let rpy = if lying {
+    let rpy = if lies(kind_name) {
         [0.0, std::f32::consts::FRAC_PI_2, yaw]
     } else {
         [0.0, 0.0, yaw]
@@ -812,10 +819,18 @@ fn missing_kind(name: &str) -> ModelError {
     }
 }
 
-/// The radius of an object's footprint's bounding circle, standing (m).
-fn bounding_radius(kind: &stovsg_sim::ObjectKind) -> f32 {
+/// Whether objects of `kind_name` are put down lying on their side (their own z axis
+/// horizontal), as [`resting`] does.
+fn lies(kind_name: &str) -> bool {
+    matches!(kind_name, "lemon" | "banana" | "screwdriver")
+}
+
+/// The radius of the circle round an object's footprint as it rests ([`resting`]): a lying
+/// object's own z axis is horizontal.
+fn bounding_radius(kind_name: &str, kind: &stovsg_sim::ObjectKind) -> f32 {
     let h = kind.shape.half_extents();
-    (h.x * h.x + h.y * h.y).sqrt()
+    let along = if lies(kind_name) { h.z } else { h.x };
+    along.hypot(h.y)
 }
 
 /// The dense table: up to 4 distractors 3–10 cm (edge to edge, by bounding circles) around the
@@ -842,7 +857,7 @@ fn dense_distractors(
             .get(kind_name)
             .ok_or_else(|| missing_kind(kind_name))?
             .clone();
-        let r = bounding_radius(&kind);
+        let r = bounding_radius(kind_name, &kind);
         for _ in 0..40 {
             let p = match around {
                 Some((c, rc)) => {
@@ -891,4 +906,54 @@ fn rest_pose(kind: &stovsg_sim::ObjectKind, at: Vec3, rpy: [f32; 3]) -> Pose {
     let m = glam::Mat3::from_quat(rot);
     let half_z = m.row(2).abs().dot(h);
     Pose::new(Vec3::new(at.x, at.y, half_z), rot)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The corners of a placed object's box, projected on the table (m).
+    fn footprint(o: &PlacedObject) -> Vec<glam::Vec2> {
+        let h = o.kind.shape.half_extents();
+        let mut corners = Vec::new();
+        for sx in [-1.0, 1.0] {
+            for sy in [-1.0, 1.0] {
+                for sz in [-1.0, 1.0] {
+                    let local = Vec3::new(sx * h.x, sy * h.y, sz * h.z);
+                    let p = o.pose.translation + o.pose.rotation * local;
+                    corners.push(p.truncate());
+                }
+            }
+        }
+        corners
+    }
+
+    #[test]
+    fn dense_distractors_keep_out_of_the_destinations_free_circle_lying_ones_too() {
+        let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
+        let mut library = ObjectLibrary::new();
+        library.load(&assets.join("objects/everyday.toml")).unwrap();
+        let (target, dest) = (Vec3::new(0.4, -0.15, 0.0), Vec3::new(0.4, 0.15, 0.0));
+        let mut lying = 0;
+        for seed in 0..200 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let mut objects = Vec::new();
+            dense_distractors(&library, &mut rng, target, 0.03, dest, &mut objects).unwrap();
+            for o in &objects {
+                lying += usize::from(lies(&o.kind.name));
+                // The bounding circles are 1 cm apart at least, so every corner of the box
+                // stays outside the destination's 5 cm circle by as much.
+                let nearest = footprint(o)
+                    .iter()
+                    .map(|c| c.distance(dest.truncate()))
+                    .fold(f32::INFINITY, f32::min);
+                assert!(
+                    nearest > 0.06 - 1e-4,
+                    "seed {seed}: {} at {nearest:.3} m",
+                    o.name
+                );
+            }
+        }
+        assert!(lying > 50, "only {lying} lying distractors drawn");
+    }
 }

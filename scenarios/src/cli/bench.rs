@@ -358,11 +358,12 @@ fn pick(
         return Ok(());
     }
     outln!(
-        "pick-and-place: {}/{} succeeded ({:.1} %), largest slip in transport {:.1} mm",
+        "pick-and-place: {}/{} succeeded ({:.1} %), largest slip in transport {:.1} mm, {:.1} other objects on the table per trial",
         r.successes,
         r.trials,
         100.0 * r.success_rate,
-        1e3 * r.max_slip
+        1e3 * r.max_slip,
+        r.mean_distractors
     );
     for (cause, n) in &r.failures {
         outln!("  {n:>4} × {cause}");

@@ -63,7 +63,7 @@ fn resting_at(exec: &SkillExecutor<SimBackend>) -> [f64; 3] {
 fn a_destination_crowded_by_a_neighbour_takes_the_free_spot_beside_it() {
     // A believed neighbour reaching 5 mm into where the block would stand at (0.4, 0.25): the
     // block goes down beside it instead, as near the destination as the neighbour leaves room
-    // (5 mm rings), and within the 2 cm a placement is judged by.
+    // (2.5 mm rings), and within the 2 cm a placement is judged by.
     let (mut exec, c, size) = executor();
     let dest = [0.4, 0.25, 0.0];
     let near_face = dest[0] + 0.5 * size[0] - 0.005;
