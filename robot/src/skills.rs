@@ -683,7 +683,17 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         let travel = tcp_for_tips(&self.config, self.config.travel_height).max(pre[2]);
         self.rise_to(travel)?;
         let travel = self.reachable_height(pre[0], pre[1], travel, pre[2]);
-        self.move_to("approach", [pre[0], pre[1], travel], false)?;
+        match self.move_to("approach", [pre[0], pre[1], travel], false) {
+            // Over what stands in the way at the travel height, the fingertips clear of it.
+            Err(SkillError::WouldCollide { .. }) if self.scene.is_some() => {
+                if !avoided {
+                    self.avoided.push("approach");
+                }
+                let tips = self.config.fingertip_below_tcp;
+                self.over_the_obstacles("approach", [pre[0], pre[1], travel], travel, tips, false)?;
+            }
+            r => r?,
+        }
         self.line_to("approach", pre)?;
         self.backend.gripper_wait(fingers, 2.0)?;
         // The object's centre seen from the tool point, in the tool frame (x along the tool's
@@ -947,32 +957,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             // of them with the held object, across, and straight down.
             Err(SkillError::WouldCollide { .. }) if self.scene.is_some() => {
                 self.avoided.push("transport");
-                let tallest = self
-                    .effective_scene()
-                    .map(|(scene, _)| {
-                        scene
-                            .obstacles
-                            .iter()
-                            .map(|o| o.centre[2] + o.half_extents[2])
-                            .fold(scene.table_z, f64::max)
-                    })
-                    .unwrap_or(self.config.table_z);
-                let via = (tallest + held.tcp_above_bottom + VIA_CLEARANCE).max(z);
-                // The move across, checked before anything moves: from as high as the arm
-                // reaches above here to as high above the destination.
-                let top = self.reachable_height(p.x, p.y, via, p.z);
-                let over = self.reachable_height(destination[0], destination[1], top, z);
-                let q_now = self.backend.current_joint_positions()?;
-                let q_top = self.solve("transport", [p.x, p.y, top], &q_now)?;
-                let q_over =
-                    self.solve("transport", [destination[0], destination[1], over], &q_top)?;
-                let across = joint_move(&self.names, &self.carry_limits(), &q_top, &q_over, 0.01);
-                self.check_motion("transport", &across)?;
-                self.rise_to(top)?;
-                self.move_to("transport", [destination[0], destination[1], over], true)?;
-                if over > z + 1e-3 {
-                    self.line_to("transport", [destination[0], destination[1], z])?;
-                }
+                self.over_the_obstacles("transport", destination, z, held.tcp_above_bottom, true)?;
             }
             r => r?,
         }
@@ -985,6 +970,52 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     fn descent_top(&self, tool: [f64; 3], held: &Held, now_z: f64, yaw: f64) -> f64 {
         let floor = tool[2] + held.tcp_above_bottom + self.config.lift_height;
         self.reachable_height_at(tool[0], tool[1], floor.max(now_z), floor, yaw)
+    }
+
+    /// A move of the tool from where it is to above `to` (x, y) at height `z` that goes over
+    /// the scene model's obstacles instead of through them: straight up to a height that clears
+    /// the tallest of them by [`VIA_CLEARANCE`] with whatever hangs `hang` below the tool point
+    /// (the fingertips, or a held object's bottom), across, and straight down. The move across
+    /// is checked before anything moves.
+    fn over_the_obstacles(
+        &mut self,
+        what: &'static str,
+        to: [f64; 3],
+        z: f64,
+        hang: f64,
+        carrying: bool,
+    ) -> Result<(), SkillError> {
+        let tallest = self
+            .effective_scene()
+            .map(|(scene, _)| {
+                scene
+                    .obstacles
+                    .iter()
+                    .map(|o| o.centre[2] + o.half_extents[2])
+                    .fold(scene.table_z, f64::max)
+            })
+            .unwrap_or(self.config.table_z);
+        let p = self.tool_position()?;
+        let via = (tallest + hang + VIA_CLEARANCE).max(z);
+        // From as high as the arm reaches above here to as high above `to`.
+        let top = self.reachable_height(p.x, p.y, via, p.z);
+        let over = self.reachable_height(to[0], to[1], top, z);
+        let q_now = self.backend.current_joint_positions()?;
+        let q_top = self.solve(what, [p.x, p.y, top], &q_now)?;
+        let q_over = self.solve(what, [to[0], to[1], over], &q_top)?;
+        let limits = if carrying {
+            self.carry_limits()
+        } else {
+            self.limits.clone()
+        };
+        let across = joint_move(&self.names, &limits, &q_top, &q_over, 0.01);
+        self.check_motion(what, &across)?;
+        self.rise_to(top)?;
+        self.move_to(what, [to[0], to[1], over], carrying)?;
+        if over > z + 1e-3 {
+            self.line_to(what, [to[0], to[1], z])?;
+        }
+        Ok(())
     }
 
     /// Lowers the held object straight down until its bottom is at `destination`'s height, or

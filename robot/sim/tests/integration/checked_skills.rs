@@ -200,6 +200,30 @@ fn a_transport_blocked_at_the_travel_height_goes_over_the_wall() {
 }
 
 #[test]
+fn an_approach_blocked_at_the_travel_height_goes_over_the_wall() {
+    // The tool above (0.4, 0.25) at the travel height (an approach there and back up, no model),
+    // then a believed wall 30 cm tall between it and the block: at the travel height (fingertips
+    // 22 cm up) the fingers would go through it; the approach rises over it, comes down on the
+    // block's side and the pick goes on.
+    let (mut exec, c, size) = executor();
+    exec.approach([0.4, 0.25, 0.025], [0.05; 3]).unwrap();
+    exec.retreat().unwrap();
+    exec.set_scene(Some(scene_with_wall(0.30)));
+    exec.approach(c, size).expect("over the wall");
+    assert!(exec.avoided().contains(&"approach"), "{:?}", exec.avoided());
+    exec.descend(c, size).unwrap();
+    exec.grasp().unwrap();
+    exec.lift().unwrap();
+    // Without the way over, the same approach is refused: the wall beyond reach.
+    let (mut exec, c, size) = executor();
+    exec.approach([0.4, 0.25, 0.025], [0.05; 3]).unwrap();
+    exec.retreat().unwrap();
+    exec.set_scene(Some(scene_with_wall(1.2)));
+    let err = exec.approach(c, size).unwrap_err();
+    assert!(matches!(err, SkillError::WouldCollide { .. }), "{err}");
+}
+
+#[test]
 fn a_transport_through_a_wall_beyond_reach_is_refused_before_it_moves() {
     // 1.2 m: higher than the arm reaches with the tool down.
     let (mut exec, _) = lifted(scene_with_wall(1.2));
