@@ -243,6 +243,9 @@ pub struct SkillExecutor<B: Arm + Gripper> {
     /// Where it goes down, with a scene model: the destination, or the free spot next to it
     /// that [`Self::transport`] chose.
     spot: Option<[f64; 3]>,
+    /// The box (centre, full size; world axes) of the object the held one goes into or onto,
+    /// as the plan has it, while a transport or place to it runs.
+    destination_object: Option<([f64; 3], [f64; 3])>,
     /// Wall seconds of every check of a move against the scene model.
     check_times: Vec<f64>,
     /// Wall seconds of each search and check with the scene model, by skill.
@@ -321,6 +324,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             focus: None,
             destination: None,
             spot: None,
+            destination_object: None,
             planning_times: Vec::new(),
             grasp_offset: [0.0, 0.0],
             avoided: Vec::new(),
@@ -384,7 +388,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// placing, what stands under the destination), and the carried object, if one is held.
     fn effective_scene(&self) -> Option<(SceneModel, Option<Carried>)> {
         let focus = self.focus.map(|(c, size, _)| (c, size));
-        let scene = self.scene_without(focus, self.destination)?;
+        let scene = self.scene_without(focus, self.destination, self.destination_object)?;
         let carried = match (self.focus, self.held) {
             // The object hangs below the tool point, its bottom `tcp_above_bottom` below; the
             // focus size is along the tool's x and y (the fingers close along y).
@@ -402,31 +406,35 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     }
 
     /// The scene model without the obstacle at `focus` (a centroid and a size: the one whose
-    /// centre is within half its longer side of the centroid) and those standing under
-    /// `destination`; `None` without a scene model.
+    /// centre is within half its longer side of the centroid) and what the object goes into or
+    /// onto at `destination` or is the destination `object` ([`under_destination`]); `None`
+    /// without a scene model.
     fn scene_without(
         &self,
         focus: Option<([f64; 3], [f64; 3])>,
         destination: Option<[f64; 3]>,
+        object: Option<([f64; 3], [f64; 3])>,
     ) -> Option<SceneModel> {
         let scene = self.scene.as_ref()?;
         let horizontal =
             |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
-        let keep = |o: &&crate::clearance::Obstacle| {
-            let is_focus = focus.is_some_and(|(c, size)| {
-                horizontal(o.centre, c) < 0.5 * size[0].max(size[1]).max(0.01)
-            });
-            let under_destination = destination.is_some_and(|d| {
-                let (dx, dy) = (d[0] - o.centre[0], d[1] - o.centre[1]);
-                let (s, c) = o.yaw.sin_cos();
-                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
-                u.abs() <= o.half_extents[0] && v.abs() <= o.half_extents[1]
-            });
-            !is_focus && !under_destination
-        };
+        let under = destination.map(|d| under_destination(&scene.obstacles, d, object));
+        let obstacles = scene
+            .obstacles
+            .iter()
+            .enumerate()
+            .filter(|(k, o)| {
+                let is_focus = focus.is_some_and(|(c, size)| {
+                    horizontal(o.centre, c) < 0.5 * size[0].max(size[1]).max(0.01)
+                });
+                let is_destination = under.as_ref().is_some_and(|u| u[*k]);
+                !is_focus && !is_destination
+            })
+            .map(|(_, o)| o.clone())
+            .collect();
         Some(SceneModel {
             table_z: scene.table_z,
-            obstacles: scene.obstacles.iter().filter(keep).cloned().collect(),
+            obstacles,
         })
     }
 
@@ -753,7 +761,8 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             }
         }
         let checker = self.checker();
-        let Some(model) = self.scene_without(Some((centroid, [long, width, size[2]])), None) else {
+        let Some(model) = self.scene_without(Some((centroid, [long, width, size[2]])), None, None)
+        else {
             return Err(SkillError::WouldCollide {
                 what: "approach",
                 detail: "no grasp clears the neighbours (none reachable)".into(),
@@ -926,7 +935,19 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
     /// Carries the held object at the travel height to above `destination` (where its bottom
     /// centre is to go).
     pub fn transport(&mut self, destination: [f64; 3]) -> Result<(), SkillError> {
+        self.transport_into(destination, None)
+    }
+
+    /// As [`SkillExecutor::transport`], into or onto `object` (its box as the plan has it:
+    /// centre and full size, world axes), which the held object and the fingers may then touch
+    /// however much of it the scene model saw.
+    pub fn transport_into(
+        &mut self,
+        destination: [f64; 3],
+        object: Option<([f64; 3], [f64; 3])>,
+    ) -> Result<(), SkillError> {
         self.skill = "transport";
+        self.destination_object = object;
         let held = self.held.ok_or(SkillError::NotHolding("transport"))?;
         self.destination = Some(destination);
         self.spot = None;
@@ -1170,6 +1191,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         self.placed_top = None;
         let r = self.retreat_up();
         self.destination = None;
+        self.destination_object = None;
         self.spot = None;
         r
     }
@@ -1206,5 +1228,65 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         self.place(destination)?;
         self.release()?;
         self.retreat()
+    }
+}
+
+/// Which of `obstacles` the object placed at `destination` (its bottom centre, world frame)
+/// goes into or onto, and so may touch: every one whose footprint holds the point's xy, and, with
+/// the destination `object`'s box from the plan (centre, full size, world axes), every one whose
+/// centre lies in that box's footprint. The second rule is for a destination the scene model saw
+/// only in part (its far side hidden, or cut by the arm in the newest frame): its footprint can
+/// stop short of the point the plan chose from a fuller view, and the place then steered clear
+/// of the very bowl it was to put the object in.
+pub fn under_destination(
+    obstacles: &[crate::clearance::Obstacle],
+    destination: [f64; 3],
+    object: Option<([f64; 3], [f64; 3])>,
+) -> Vec<bool> {
+    obstacles
+        .iter()
+        .map(|o| {
+            let (dx, dy) = (destination[0] - o.centre[0], destination[1] - o.centre[1]);
+            let (s, c) = o.yaw.sin_cos();
+            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+            let holds = u.abs() <= o.half_extents[0] && v.abs() <= o.half_extents[1];
+            let is_object = object.is_some_and(|(oc, size)| {
+                (o.centre[0] - oc[0]).abs() <= 0.5 * size[0]
+                    && (o.centre[1] - oc[1]).abs() <= 0.5 * size[1]
+            });
+            holds || is_object
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clearance::Obstacle;
+
+    #[test]
+    fn a_destination_seen_in_part_is_still_the_destination_and_its_neighbours_stay() {
+        // A bowl 16 cm wide seen only on its near side (as in the standard episode's newest
+        // frame): its box ends short of the centre the plan chose from a fuller view. A block
+        // stands 9 cm from that centre, a cup beside the bowl.
+        let bowl = Obstacle::from_box("bowl#4", [0.296, 0.058, 0.028], [0.16, 0.066, 0.057], 0.0);
+        let block = Obstacle::from_box("block#2", [0.30, -0.09, 0.03], [0.05, 0.05, 0.06], 0.0);
+        let cup = Obstacle::from_box("cup#7", [0.40, 0.02, 0.03], [0.08, 0.08, 0.06], 0.0);
+        let dest = [0.302, 0.023, 0.004];
+        let all = [block.clone(), bowl, cup];
+        // The plan's bowl: centre and size from the view it was grounded in.
+        let planned = Some(([0.302, 0.023, 0.027], [0.165, 0.154, 0.057]));
+        assert_eq!(
+            under_destination(&all, dest, planned),
+            vec![false, true, false]
+        );
+        // Without the plan's box only what holds the point counts: the partial bowl does not.
+        assert_eq!(
+            under_destination(&all, dest, None),
+            vec![false, false, false]
+        );
+        // A table spot with a neighbour right beside it: the neighbour stays an obstacle.
+        let beside = Obstacle::from_box("block#3", [0.34, 0.023, 0.03], [0.05, 0.05, 0.06], 0.0);
+        assert_eq!(under_destination(&[beside], dest, None), vec![false]);
     }
 }

@@ -93,7 +93,8 @@ pub struct PhysicsBench {
     pub timestep: f64,
     /// Steps timed.
     pub steps: u32,
-    /// Steps per second with Rapier's sleeping on (resting objects sleep; the arm never does).
+    /// Steps per second with Rapier's sleeping on (resting objects sleep; the arm, moving all along
+    /// here, never does).
     pub steps_per_s: f64,
     /// Steps per second with sleeping off for every body.
     pub steps_per_s_no_sleep: f64,

@@ -92,7 +92,17 @@ where
             }
             Action::Place { destination } => {
                 let p = destination_point(destination, held, exec.config.table_z);
-                run("transport", exec, &|e| e.transport(p))?;
+                // Into or onto an object: the skills may touch it, however much of it they saw.
+                let object = match destination {
+                    Destination::Object {
+                        centroid,
+                        size,
+                        relation: PlaceRelation::In | PlaceRelation::On,
+                        ..
+                    } => Some((centroid.as_dvec3().to_array(), size.as_dvec3().to_array())),
+                    _ => None,
+                };
+                run("transport", exec, &|e| e.transport_into(p, object))?;
                 run("place", exec, &|e| e.place(p))?;
                 run("release", exec, &|e| e.release())?;
                 run("retreat", exec, &|e| e.retreat())?;

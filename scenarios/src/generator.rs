@@ -1220,10 +1220,6 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
             ""
         }
     ));
-    if tags.iter().any(|t| t == "clutter") {
-        // On a cluttered table the skills check their moves against the robot's scene graph.
-        text.push_str("\n[skills]\nscene_model = \"perceived\"\n");
-    }
     Ok(text)
 }
 

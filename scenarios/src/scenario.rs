@@ -50,7 +50,7 @@
 //! sync = "ntp"                      # ntp (four-timestamp probes over the link) | none
 //!
 //! [skills]                          # optional
-//! scene_model = "perceived"         # check every move against the robot's scene graph | none
+//! scene_model = "perceived"         # check every move against the robot's scene graph (default) | none
 //!
 //! [success]
 //! grounding = 0.03                  # m, planned vs true centroid at execution start
@@ -423,9 +423,10 @@ impl SkillsSpec {
 pub enum SceneModelSource {
     /// The robot's scene graph at execution start (`scene_model::from_graph`): a move that would
     /// touch a perceived object is refused before it is sent, or replaced by one that clears it.
+    /// The default: an executor that knows what it sees does not drive a finger into it.
+    #[default]
     Perceived,
     /// No model: the moves are not checked.
-    #[default]
     None,
 }
 

@@ -5,6 +5,15 @@
 //! The real xArm controller compensates gravity; here the arm links have gravity switched off
 //! (gravity scale 0), which models perfect compensation. Fingers are in their own collision group
 //! (they touch the table and objects); the other links touch objects only.
+//!
+//! The arm sleeps like any resting body: once it has held still on its hold position (within
+//! [`SLEEP_TOLERANCE`]) for Rapier's sleep time (0.5 s below the sleep velocities), its
+//! multibody leaves the solver, which is most of a physics
+//! step's cost (its mass matrix and LU factors are rebuilt every substep while awake). A
+//! trajectory or a gripper command wakes it on its first step, as does contact with a body that
+//! moves (Rapier's island wake-up) or a scripted body coming into reach ([`SimWorld::step`]).
+//! Asleep, the controller does nothing: the motor targets stay as they were and the servo's
+//! integral offsets are frozen, so a knock that wakes it finds the servo as it left it.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -23,6 +32,10 @@ use stovsg_robot::trajectory::JointTrajectory;
 /// Joint errors (rad) below which the servo's integral action works: the sag of a loaded joint
 /// (up to about 0.008 rad), not the error of a blocked or lagging one.
 pub const INTEGRAL_BAND: f64 = 0.012;
+
+/// The arm may sleep only with every joint this close to where it holds (rad): the skills'
+/// waits ask for 2 mrad, the xArm controller's settle check 0.5°.
+pub const SLEEP_TOLERANCE: f64 = 1e-3;
 
 /// Motor gains of the simulated arm.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -80,7 +93,10 @@ pub struct SimArm {
     /// The servo's integral offsets (rad), one per arm joint.
     offsets: Vec<f64>,
     finger_goal: f64,
+    /// The fingers' position setpoint (half opening, m), ramping towards the goal.
     finger_command: f64,
+    /// A gripper command not yet started: its ramp begins where the fingers are.
+    finger_restart: bool,
     finger_force: f32,
     finger_max: f64,
     /// Motor gains.
@@ -297,7 +313,6 @@ impl SimArm {
             } else {
                 RigidBodyBuilder::dynamic()
                     .gravity_scale(0.0)
-                    .can_sleep(false)
                     .additional_mass_properties(mprops)
             }
             .pose(rpose(&pose));
@@ -490,6 +505,7 @@ impl SimArm {
             offsets: vec![0.0; q0.len()],
             finger_goal: finger_max,
             finger_command: finger_max,
+            finger_restart: false,
             finger_force: 40.0,
             finger_max,
             gains: ArmGains::default(),
@@ -628,6 +644,7 @@ impl SimArm {
     /// Commands an opening `width` (m, clamped to the stroke) with at most `force` newtons per finger.
     pub fn command_gripper(&mut self, width: f64, force: f64) {
         self.finger_goal = (width / 2.0).clamp(0.0, self.finger_max);
+        self.finger_restart = true;
         self.finger_force = force.max(0.0) as f32;
     }
 
@@ -664,6 +681,28 @@ impl SimArm {
     /// Sets the motor targets for the step about to be taken (see [`Self::step`]).
     fn pre_step(&mut self, world: &mut SimWorld) {
         let dt = world.timestep();
+        if std::mem::take(&mut self.finger_restart) {
+            // A position-controlled gripper moves from where its fingers are, not from its last
+            // setpoint: closed on an object, that setpoint lies past the object, and an opening
+            // ramped from it would leave the fingers gripping for most of a second (the wait
+            // for the opening saw them stalled and the retreat carried the object away).
+            self.finger_command = (self.gripper_width(world) / 2.0).clamp(0.0, self.finger_max);
+        }
+        // Commanded or still short of where it holds, the arm is kept awake (Rapier would put a
+        // servo creeping the last fraction of a degree to sleep, and the move would never end);
+        // holding there, it may sleep, and asleep it needs no targets.
+        let commanded = self.trajectory.is_some()
+            || (self.finger_goal - self.finger_command).abs() > 1e-9
+            || self
+                .joint_positions(world)
+                .iter()
+                .zip(&self.hold)
+                .any(|(q, h)| (q - h).abs() > SLEEP_TOLERANCE);
+        if commanded {
+            self.wake(world);
+        } else if self.asleep(world) {
+            return;
+        }
         let t = world.time() + dt;
         let (pos, vel) = match &self.trajectory {
             Some((traj, start)) => {
@@ -737,6 +776,29 @@ impl SimArm {
                 l.joint
                     .data
                     .set_motor_max_force(JointAxis::LinX, self.finger_force);
+            }
+        }
+    }
+
+    /// Whether the arm's multibody sleeps (held still long enough, nothing moving near it; the
+    /// links sleep and wake together, as one island).
+    pub fn asleep(&self, world: &SimWorld) -> bool {
+        self.links.iter().skip(1).any(|(_, id)| {
+            world
+                .body_handle(*id)
+                .and_then(|h| world.physics().bodies.get(h))
+                .is_some_and(|b| b.is_dynamic() && b.is_sleeping())
+        })
+    }
+
+    /// Wakes every link and restarts their sleep timers (called each step while commanded, so a
+    /// slow move is never taken for rest).
+    fn wake(&self, world: &mut SimWorld) {
+        for (_, id) in &self.links {
+            if let Some(h) = world.body_handle(*id) {
+                if let Some(b) = world.physics_mut().bodies.get_mut(h) {
+                    b.wake_up(true);
+                }
             }
         }
     }

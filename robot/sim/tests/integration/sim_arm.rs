@@ -78,6 +78,105 @@ fn the_simulated_arm_follows_trajectories_to_where_fk_says() {
     assert!(b.gripper_move(0.2, 20.0).is_err());
 }
 
+/// Steps `arm` in `w` for `seconds`; true when it slept at the end of them.
+fn run_for(arm: &mut SimArm, w: &mut SimWorld, seconds: f64) -> bool {
+    let end = w.time() + seconds;
+    while w.time() < end - 1e-9 {
+        arm.step(w);
+    }
+    arm.asleep(w)
+}
+
+#[test]
+fn the_arm_sleeps_while_it_holds_still_and_wakes_to_move_grip_or_be_touched() {
+    use stovsg_sim::{BodyKind, BodyRole, InstanceSpec, Shape};
+    let model = RobotModel::xarm6(&assets()).unwrap();
+    let mut w = world();
+    let home = SkillConfig::default().home;
+    let mut arm = SimArm::spawn(&mut w, &model, Pose::IDENTITY, &home).unwrap();
+    assert!(!arm.asleep(&w), "a new arm starts awake");
+    assert!(
+        run_for(&mut arm, &mut w, 1.0),
+        "holding home, it sleeps within a second"
+    );
+    let slept_at = arm.joint_positions(&w);
+    // Asleep, it holds exactly where it stopped: no servo work, no drift.
+    assert!(run_for(&mut arm, &mut w, 0.5));
+    assert_eq!(arm.joint_positions(&w), slept_at);
+
+    // A trajectory wakes it on its first step, and it still ends on its goal.
+    let limits = joint_limits(&model, std::f64::consts::PI, 20.0);
+    let goal = vec![0.4, 0.0, -1.0, 0.2, 1.2, -0.5];
+    let traj = joint_move(&model.joint_names(), &limits, &home, &goal, 0.01);
+    let d = traj.duration();
+    arm.follow(&w, traj);
+    assert!(
+        !run_for(&mut arm, &mut w, 1.0 / 240.0),
+        "a trajectory wakes it"
+    );
+    assert!(
+        !run_for(&mut arm, &mut w, d),
+        "it stays awake while the move runs"
+    );
+    assert!(
+        run_for(&mut arm, &mut w, 1.5),
+        "and sleeps once it holds the goal"
+    );
+    for (q, g) in arm.joint_positions(&w).iter().zip(&goal) {
+        assert!((q - g).abs() < 1e-3, "joint at {q}, goal {g}");
+    }
+
+    // A gripper command wakes it, and the fingers close.
+    arm.command_gripper(0.0, 20.0);
+    assert!(
+        !run_for(&mut arm, &mut w, 1.0 / 240.0),
+        "a gripper command wakes it"
+    );
+    run_for(&mut arm, &mut w, 2.0);
+    assert!(
+        arm.gripper_width(&w) < 1e-3,
+        "closed: {}",
+        arm.gripper_width(&w)
+    );
+    assert!(run_for(&mut arm, &mut w, 1.0));
+
+    // A box dropped on the sleeping wrist wakes it; the servo holds the pose under the knock and
+    // the arm goes back to sleep once all is still.
+    let wrist = arm.link_pose(&w, "link6").unwrap().translation;
+    let spec = InstanceSpec {
+        name: "dropped".into(),
+        label: "box".into(),
+        synonyms: vec![],
+        shape: Shape::Cuboid {
+            half: glam::Vec3::splat(0.02),
+        },
+        colour: [0.5; 3],
+        mass: 0.1,
+        friction: 0.5,
+        body_kind: BodyKind::Dynamic,
+        role: BodyRole::Object,
+        interior: None,
+    };
+    let at = Pose::new(
+        wrist + glam::Vec3::new(0.0, 0.0, 0.12),
+        glam::Quat::IDENTITY,
+    );
+    w.add_body(spec, at, None).unwrap();
+    let mut woke = false;
+    for _ in 0..240 {
+        arm.step(&mut w);
+        woke |= !arm.asleep(&w);
+    }
+    assert!(woke, "the falling box woke the arm");
+    assert!(run_for(&mut arm, &mut w, 3.0), "asleep again once still");
+    for (q, g) in arm.joint_positions(&w).iter().zip(&goal) {
+        assert!(
+            (q - g).abs() < 2e-3,
+            "joint at {q} after the knock, goal {g}"
+        );
+    }
+}
+
 #[test]
 fn bench_pick_succeeds_at_least_95_percent_with_little_slip() {
     let r = pick_bench::run(&assets(), 100, 7, |_| {}).unwrap();
