@@ -93,10 +93,7 @@ pub struct SimArm {
     /// The servo's integral offsets (rad), one per arm joint.
     offsets: Vec<f64>,
     finger_goal: f64,
-    /// The fingers' position setpoint (half opening, m), ramping towards the goal.
     finger_command: f64,
-    /// A gripper command not yet started: its ramp begins where the fingers are.
-    finger_restart: bool,
     finger_force: f32,
     finger_max: f64,
     /// Motor gains.
@@ -505,7 +502,6 @@ impl SimArm {
             offsets: vec![0.0; q0.len()],
             finger_goal: finger_max,
             finger_command: finger_max,
-            finger_restart: false,
             finger_force: 40.0,
             finger_max,
             gains: ArmGains::default(),
@@ -644,7 +640,6 @@ impl SimArm {
     /// Commands an opening `width` (m, clamped to the stroke) with at most `force` newtons per finger.
     pub fn command_gripper(&mut self, width: f64, force: f64) {
         self.finger_goal = (width / 2.0).clamp(0.0, self.finger_max);
-        self.finger_restart = true;
         self.finger_force = force.max(0.0) as f32;
     }
 
@@ -681,13 +676,6 @@ impl SimArm {
     /// Sets the motor targets for the step about to be taken (see [`Self::step`]).
     fn pre_step(&mut self, world: &mut SimWorld) {
         let dt = world.timestep();
-        if std::mem::take(&mut self.finger_restart) {
-            // A position-controlled gripper moves from where its fingers are, not from its last
-            // setpoint: closed on an object, that setpoint lies past the object, and an opening
-            // ramped from it would leave the fingers gripping for most of a second (the wait
-            // for the opening saw them stalled and the retreat carried the object away).
-            self.finger_command = (self.gripper_width(world) / 2.0).clamp(0.0, self.finger_max);
-        }
         // Commanded or still short of where it holds, the arm is kept awake (Rapier would put a
         // servo creeping the last fraction of a degree to sleep, and the move would never end);
         // holding there, it may sleep, and asleep it needs no targets.
@@ -795,10 +783,10 @@ impl SimArm {
     /// slow move is never taken for rest).
     fn wake(&self, world: &mut SimWorld) {
         for (_, id) in &self.links {
-            if let Some(h) = world.body_handle(*id) {
-                if let Some(b) = world.physics_mut().bodies.get_mut(h) {
-                    b.wake_up(true);
-                }
+            if let Some(h) = world.body_handle(*id)
+                && let Some(b) = world.physics_mut().bodies.get_mut(h)
+            {
+                b.wake_up(true);
             }
         }
     }

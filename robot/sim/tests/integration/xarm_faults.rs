@@ -66,11 +66,17 @@ fn guarded<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static
         .unwrap_or_else(|_| panic!("{what}: no return within 30 s"))
 }
 
-/// Home turned by 10°, 10°, 20° and 30° on four joints: free of the table and the objects.
+/// Home turned by 10°, 10°, 20° and 30° on four joints, up and away: free of the table and the
+/// objects (link6 at 0.66 m). These used to be the absolute joint values, a pose that drove the
+/// gripper into the standard scene's soda can; whether the arm then pushed through or was held
+/// short of the goal (C31) came down to the contact's details.
 fn free_target() -> Vec<f64> {
+    let home = stovsg_robot::SkillConfig::default().home;
     [10.0f64, -10.0, -20.0, 0.0, 30.0, 0.0]
-        .map(f64::to_radians)
-        .to_vec()
+        .iter()
+        .zip(&home)
+        .map(|(d, h)| h + d.to_radians())
+        .collect()
 }
 
 /// A move that ends within 0.5° of its goal.
