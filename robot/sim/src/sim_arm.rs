@@ -8,10 +8,10 @@
 //!
 //! The arm sleeps like any resting body: once it has held still on its hold position (within
 //! [`SLEEP_TOLERANCE`]) for Rapier's sleep time (0.5 s below the sleep velocities), its
-//! multibody leaves the solver, which is most of a physics
-//! step's cost (its mass matrix and LU factors are rebuilt every substep while awake). A
-//! trajectory or a gripper command wakes it on its first step, as does contact with a body that
-//! moves (Rapier's island wake-up) or a scripted body coming into reach ([`SimWorld::step`]).
+//! multibody leaves the solver, which is most of a physics step's cost (its mass matrix and LU
+//! factors are rebuilt every substep while awake). A trajectory or a gripper command wakes it on
+//! its first step, as does contact with a body that moves (Rapier's island wake-up) or a
+//! scripted body coming into reach ([`SimWorld::step`]).
 //! Asleep, the controller does nothing: the motor targets stay as they were and the servo's
 //! integral offsets are frozen, so a knock that wakes it finds the servo as it left it.
 
@@ -679,13 +679,17 @@ impl SimArm {
         // Commanded or still short of where it holds, the arm is kept awake (Rapier would put a
         // servo creeping the last fraction of a degree to sleep, and the move would never end);
         // holding there, it may sleep, and asleep it needs no targets.
-        let commanded = self.trajectory.is_some()
-            || (self.finger_goal - self.finger_command).abs() > 1e-9
-            || self
-                .joint_positions(world)
-                .iter()
-                .zip(&self.hold)
-                .any(|(q, h)| (q - h).abs() > SLEEP_TOLERANCE);
+        // The joints, read once: holding (no trajectory), both checks below need them.
+        let q = self
+            .trajectory
+            .is_none()
+            .then(|| self.joint_positions(world));
+        let commanded = (self.finger_goal - self.finger_command).abs() > 1e-9
+            || q.as_ref().is_none_or(|q| {
+                q.iter()
+                    .zip(&self.hold)
+                    .any(|(q, h)| (q - h).abs() > SLEEP_TOLERANCE)
+            });
         if commanded {
             self.wake(world);
         } else if self.asleep(world) {
@@ -702,7 +706,7 @@ impl SimArm {
             }
             None => {
                 // Holding: integral action on the error from the held position.
-                let q = self.joint_positions(world);
+                let q = q.unwrap_or_else(|| self.joint_positions(world));
                 let (ki, lim) = (self.gains.integral, self.gains.integral_limit);
                 for ((o, want), now) in self.offsets.iter_mut().zip(&self.hold).zip(&q) {
                     // Winding up only on sag-sized errors (a larger one is a blocked or
