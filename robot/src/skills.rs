@@ -1185,6 +1185,13 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         Ok(())
     }
 
+    /// Where the held object goes down (m, its bottom centre), as [`Self::transport`] chose it
+    /// with a scene model: the destination, or the free spot beside it. None without a scene
+    /// model (it goes down at the destination itself), before a transport and after the retreat.
+    pub fn placement_spot(&self) -> Option<[f64; 3]> {
+        self.spot
+    }
+
     /// Backs straight up to the travel height, clear of what was just placed.
     pub fn retreat(&mut self) -> Result<(), SkillError> {
         self.skill = "retreat";

@@ -93,7 +93,12 @@ pub struct SimArm {
     /// The servo's integral offsets (rad), one per arm joint.
     offsets: Vec<f64>,
     finger_goal: f64,
+    /// The fingers' position setpoint (half-opening, m): it ramps towards `finger_goal` at the
+    /// finger speed.
     finger_command: f64,
+    /// Whether the setpoint restarts from the fingers' actual position on the next step (a new
+    /// goal was commanded).
+    finger_restart: bool,
     finger_force: f32,
     finger_max: f64,
     /// Motor gains.
@@ -502,6 +507,7 @@ impl SimArm {
             offsets: vec![0.0; q0.len()],
             finger_goal: finger_max,
             finger_command: finger_max,
+            finger_restart: false,
             finger_force: 40.0,
             finger_max,
             gains: ArmGains::default(),
@@ -638,8 +644,17 @@ impl SimArm {
     }
 
     /// Commands an opening `width` (m, clamped to the stroke) with at most `force` newtons per finger.
+    ///
+    /// A new opening moves the fingers from where they are, as a real gripper's position servo
+    /// does: closed on an object, the setpoint has run on past the fingers (to the goal), and
+    /// ramping back from there would keep squeezing the object for as long as the ramp takes to
+    /// pass them.
     pub fn command_gripper(&mut self, width: f64, force: f64) {
-        self.finger_goal = (width / 2.0).clamp(0.0, self.finger_max);
+        let goal = (width / 2.0).clamp(0.0, self.finger_max);
+        if goal != self.finger_goal {
+            self.finger_restart = true;
+        }
+        self.finger_goal = goal;
         self.finger_force = force.max(0.0) as f32;
     }
 
@@ -684,6 +699,9 @@ impl SimArm {
             .trajectory
             .is_none()
             .then(|| self.joint_positions(world));
+        if std::mem::take(&mut self.finger_restart) {
+            self.finger_command = (0.5 * self.gripper_width(world)).clamp(0.0, self.finger_max);
+        }
         let commanded = (self.finger_goal - self.finger_command).abs() > 1e-9
             || q.as_ref().is_none_or(|q| {
                 q.iter()

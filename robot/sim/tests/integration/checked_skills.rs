@@ -18,7 +18,7 @@ fn assets() -> PathBuf {
 
 /// The standard tabletop's arm with one 5 cm block at (0.4, 0), an executor for it, and the
 /// block's centre and size as the scene graph would ground them.
-fn executor() -> (SkillExecutor<SimBackend>, [f64; 3], [f64; 3]) {
+pub(crate) fn executor() -> (SkillExecutor<SimBackend>, [f64; 3], [f64; 3]) {
     let (exec, size) = executor_with("block_green");
     (exec, [0.4, 0.0, 0.5 * size[2]], size)
 }
@@ -62,8 +62,10 @@ fn resting_at(exec: &SkillExecutor<SimBackend>) -> [f64; 3] {
 #[test]
 fn a_destination_crowded_by_a_neighbour_takes_the_free_spot_beside_it() {
     // A believed neighbour reaching 5 mm into where the block would stand at (0.4, 0.25): the
-    // block goes down beside it instead, as near the destination as the neighbour leaves room
-    // (2.5 mm rings), and within the 2 cm a placement is judged by.
+    // block goes down beside it instead, at the nearest spot (2.5 mm rings) where the block,
+    // the fingers and the gripper's body clear it, within the search radius. Physics then lands
+    // the block within a few millimetres of that spot (3.7 mm, measured: it is let go 1 cm above
+    // the table and the opening fingers brush it).
     let (mut exec, c, size) = executor();
     let dest = [0.4, 0.25, 0.0];
     let near_face = dest[0] + 0.5 * size[0] - 0.005;
@@ -75,16 +77,30 @@ fn a_destination_crowded_by_a_neighbour_takes_the_free_spot_beside_it() {
         ],
     };
     exec.set_scene(Some(scene));
-    exec.pick_and_place(c, size, dest)
+    exec.approach(c, size).unwrap();
+    exec.descend(c, size).unwrap();
+    exec.grasp().unwrap();
+    exec.lift().unwrap();
+    exec.transport(dest)
         .expect("a free spot next to the destination");
-    let crowded = resting_at(&exec);
-    let off = (crowded[0] - dest[0]).hypot(crowded[1] - dest[1]);
+    let spot = exec.placement_spot().expect("a spot, with a scene model");
+    let aside = (spot[0] - dest[0]).hypot(spot[1] - dest[1]);
+    let radius = SkillConfig::default().place_search_radius;
     assert!(
-        off < 0.02,
-        "the block rests {off:.3} m from the destination"
+        aside > 0.0 && aside <= radius + 1e-9 && spot[0] < dest[0],
+        "the spot {spot:?} is not beside the destination, away from the neighbour"
     );
-    // The same pick and place with no neighbour believed (where the block lands 1 cm beyond
-    // the spot, measured: the carried block sways) puts it at least 1 cm further along +x.
+    exec.place(dest).unwrap();
+    exec.release().unwrap();
+    exec.retreat().unwrap();
+    let crowded = resting_at(&exec);
+    let landed = (crowded[0] - spot[0]).hypot(crowded[1] - spot[1]);
+    assert!(
+        landed < 0.006,
+        "the block rests at {crowded:?}, {landed:.4} m from its spot {spot:?}"
+    );
+    // The same pick and place with no neighbour believed goes down at the destination itself
+    // (and lands 8 mm from it, measured), at least 1 cm further along +x.
     let (mut exec, c, size) = executor();
     exec.set_scene(Some(SceneModel {
         table_z: 0.0,

@@ -178,6 +178,35 @@ fn the_arm_sleeps_while_it_holds_still_and_wakes_to_move_grip_or_be_touched() {
 }
 
 #[test]
+fn a_gripper_closed_on_a_block_lets_go_as_soon_as_it_is_told_to_open() {
+    // Closed on the 5 cm block, the fingers stop at its faces while their setpoint runs on to
+    // the closed position. Told to open, they move out from where they are (a real gripper's
+    // servo starts from its measured position), not from the setpoint, which would keep
+    // squeezing the block until the ramp (8 cm/s per finger) came back past them: 0.3 s here.
+    let (mut exec, c, size) = crate::checked_skills::executor();
+    exec.approach(c, size).unwrap();
+    exec.descend(c, size).unwrap();
+    exec.grasp().unwrap();
+    let SimBackend { world, arm, .. } = &mut *exec.backend;
+    let held = arm.gripper_width(world);
+    assert!(
+        (held - size[1]).abs() < 0.003,
+        "closed on the block at {held} m"
+    );
+    assert!(arm.grasped(world).is_some(), "both fingers touch it");
+    arm.command_gripper(arm.gripper_max_width(), 20.0);
+    for _ in 0..12 {
+        arm.step(world);
+    }
+    // 0.05 s: the setpoint has moved 4 mm per finger.
+    let w = arm.gripper_width(world);
+    assert!(
+        w > held + 0.005,
+        "0.05 s after the command the fingers open {w} m, from {held} m"
+    );
+}
+
+#[test]
 fn bench_pick_succeeds_at_least_95_percent_with_little_slip() {
     let r = pick_bench::run(&assets(), 100, 7, |_| {}).unwrap();
     let fails: Vec<_> = r
