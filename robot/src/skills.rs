@@ -183,6 +183,10 @@ impl Held {
     }
 }
 
+/// How far below the object's own top, and at most how far above its seen bottom, an obstacle's
+/// top must be to count as what the object rests on (m).
+const SUPPORT_MARGIN: f64 = 0.01;
+
 /// Spacing (m) of the rings of spots around a destination that has no room.
 const PLACE_RING: f64 = 0.0025;
 
@@ -608,6 +612,30 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             .max(lowest)
     }
 
+    /// Where the bottom of the object at `centroid` (full `size`) is (m): on what it rests, with
+    /// a scene model (the table, or the highest obstacle top under its centroid that is below
+    /// the object's own top), however much of its bottom the camera saw (a box of only its top
+    /// half puts its bottom in mid-air); without one, the bottom of its box.
+    fn resting_bottom(&self, centroid: [f64; 3], size: [f64; 3]) -> f64 {
+        let seen = centroid[2] - size[2] / 2.0;
+        let Some(scene) = &self.scene else {
+            return seen;
+        };
+        let top = centroid[2] + size[2] / 2.0;
+        scene
+            .obstacles
+            .iter()
+            .filter(|o| {
+                let (s, c) = o.yaw.sin_cos();
+                let (dx, dy) = (centroid[0] - o.centre[0], centroid[1] - o.centre[1]);
+                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+                u.abs() <= o.half_extents[0] && v.abs() <= o.half_extents[1]
+            })
+            .map(|o| o.centre[2] + o.half_extents[2])
+            .filter(|t| *t < top - SUPPORT_MARGIN && *t <= seen + SUPPORT_MARGIN)
+            .fold(scene.table_z, f64::max)
+    }
+
     /// Moves above the object (centroid and full size in metres, world frame, axis-aligned), opens
     /// the gripper across its narrower horizontal side.
     pub fn approach(&mut self, centroid: [f64; 3], size: [f64; 3]) -> Result<(), SkillError> {
@@ -709,7 +737,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         let (sn, cs) = grasp_yaw.sin_cos();
         let (dx, dy) = (-offset[0], -offset[1]);
         self.held = Some(Held {
-            tcp_above_bottom: self.grasp_z(centroid, size) - (centroid[2] - size[2] / 2.0),
+            tcp_above_bottom: self.grasp_z(centroid, size) - self.resting_bottom(centroid, size),
             open_width: open,
             centre_in_tool: [cs * dx + sn * dy, -(-sn * dx + cs * dy)],
         });

@@ -314,3 +314,38 @@ fn walls_across_one_axis_turn_the_grasp_to_the_other_and_the_pick_goes_on() {
     exec.grasp().expect("the block is held");
     exec.lift().unwrap();
 }
+
+/// A box of only the block's top (its lower part unseen, as behind a low occluder) puts its
+/// bottom in mid-air. The block rests on the table all the same, so the place lowers it to the
+/// place clearance above the destination instead of pressing it into the table.
+#[test]
+fn a_block_seen_only_by_its_top_is_set_down_from_above_the_table() {
+    let (mut exec, c, size) = executor();
+    let (seen_c, seen_size) = ([c[0], c[1], 0.04], [size[0], size[1], 0.02]);
+    exec.set_scene(Some(SceneModel {
+        table_z: 0.0,
+        obstacles: vec![Obstacle::from_box("block", seen_c, seen_size, 0.0)],
+    }));
+    exec.approach(seen_c, seen_size).unwrap();
+    exec.descend(seen_c, seen_size).unwrap();
+    exec.grasp().unwrap();
+    exec.lift().unwrap();
+    let destination = [0.4, 0.25, 0.0];
+    exec.transport(destination).unwrap();
+    exec.place(destination).unwrap();
+    let err = exec.backend.tracking_error();
+    assert!(
+        err < 0.02,
+        "the place pressed the block into the table (tracking error {err} rad)"
+    );
+    let bottom = resting_at(&exec)[2];
+    assert!(
+        (0.002..0.015).contains(&bottom),
+        "held {bottom} m above the table at the end of the place"
+    );
+    exec.release().unwrap();
+    exec.retreat().unwrap();
+    let r = resting_at(&exec);
+    let off = ((r[0] - destination[0]).powi(2) + (r[1] - destination[1]).powi(2)).sqrt();
+    assert!(off < 0.01, "the block rests {off} m from the destination");
+}
