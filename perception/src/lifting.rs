@@ -59,21 +59,8 @@ impl Mask {
         let mut slots: std::collections::HashMap<u32, Option<usize>> =
             std::collections::HashMap::new();
         let mut by_id: Vec<(u32, Vec<u32>)> = Vec::new();
-        // Run by run: a run's end is found 16 pixels at a time (a comparison that vectorises),
-        // then its pixels are appended at once.
-        let mut k = 0;
-        while k < ids.len() {
-            let v = ids[k];
-            let mut end = k + 1;
-            while let Some(next) = ids.get(end..end + 16) {
-                if !next.iter().fold(true, |same, x| same & (*x == v)) {
-                    break;
-                }
-                end += 16;
-            }
-            while end < ids.len() && ids[end] == v {
-                end += 1;
-            }
+        // Run by run: a run's pixels are appended at once.
+        for (v, run) in stovsg_core::id_runs(ids) {
             let slot = *slots.entry(v).or_insert_with(|| {
                 wanted(v).then(|| {
                     by_id.push((v, Vec::new()));
@@ -81,9 +68,8 @@ impl Mask {
                 })
             });
             if let Some(slot) = slot {
-                by_id[slot].1.extend(k as u32..end as u32);
+                by_id[slot].1.extend(run.start as u32..run.end as u32);
             }
-            k = end;
         }
         by_id.sort_by_key(|(id, _)| *id);
         by_id

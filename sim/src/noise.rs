@@ -18,6 +18,7 @@
 //! The draws and their order are those of the straightforward per-pixel loop
 //! (`tests::reference_apply`, which a test holds this to, frame for frame).
 
+use std::mem::MaybeUninit;
 use std::sync::OnceLock;
 
 use rand::{Rng, SeedableRng};
@@ -143,31 +144,37 @@ impl ColourLevels {
         }
     }
 
-    /// Each channel of `color` with the level of its random byte added, saturating at 0 and 255,
-    /// into `out`.
+    /// Each channel of `color` with the level of a random byte added, saturating at 0 and 255,
+    /// written into `out` (every element of it when it is as long as `color`). The random bytes
+    /// are `rng`'s, as one `fill_bytes` of `color`'s length rounded up to whole 64-bit words
+    /// would give them: taken block by block (whole words each), so they stay in the cache.
     #[inline(always)]
-    fn add(&self, color: &[u8], random: &[u8], out: &mut [u8]) {
+    fn add(&self, color: &[u8], rng: &mut ChaCha8Rng, out: &mut [MaybeUninit<u8>]) {
         const BLOCK: usize = 4096;
-        if self.steps.len() > 32 || self.lowest < -96 {
-            // A wide σ: the plain lookup is cheaper than that many step counts.
-            for ((o, c), b) in out.iter_mut().zip(color).zip(random) {
-                *o = (*c as i16 + self.table[*b as usize]).clamp(0, 255) as u8;
-            }
-            return;
-        }
-        // Levels fit an i8 here (at least −96, at most 32 steps up): 16 channels per vector op.
+        // A wide σ: the plain lookup is cheaper than that many step counts.
+        let wide = self.steps.len() > 32 || self.lowest < -96;
+        let mut random = [0u8; BLOCK];
         let mut level = [0i8; BLOCK];
-        let blocks = out.chunks_mut(BLOCK).zip(color.chunks(BLOCK));
-        for ((os, cs), bs) in blocks.zip(random.chunks(BLOCK)) {
+        for (os, cs) in out.chunks_mut(BLOCK).zip(color.chunks(BLOCK)) {
+            let random = &mut random[..cs.len().next_multiple_of(8)];
+            rng.fill_bytes(random);
+            if wide {
+                for ((o, c), b) in os.iter_mut().zip(cs).zip(random.iter()) {
+                    o.write((*c as i16 + self.table[*b as usize]).clamp(0, 255) as u8);
+                }
+                continue;
+            }
+            // Levels fit an i8 here (at least −96, at most 32 steps up): 16 channels per vector
+            // op.
             let level = &mut level[..cs.len()];
             level.fill(self.lowest as i8);
             for t in &self.steps {
-                for (l, b) in level.iter_mut().zip(bs) {
+                for (l, b) in level.iter_mut().zip(random.iter()) {
                     *l += (*b >= *t) as i8;
                 }
             }
             for ((o, c), l) in os.iter_mut().zip(cs).zip(level.iter()) {
-                *o = c.saturating_add_signed(*l);
+                o.write(c.saturating_add_signed(*l));
             }
         }
     }
@@ -268,16 +275,13 @@ impl SensorNoise {
             self.finish_depth(&mut out.depth, range);
             return out;
         }
-        let mut out = RenderOutput {
-            width: ideal.width,
-            height: ideal.height,
-            color: vec![0; ideal.color.len()],
-            depth: vec![0.0; ideal.depth.len()],
-            ids: ideal.ids.clone(),
-        };
+        // The output is written element by element into uninitialised buffers (zeroing them
+        // first was a tenth of this model's time).
+        let mut depth_out: Vec<f32> = Vec::with_capacity(ideal.depth.len());
+        let depth_spare = &mut depth_out.spare_capacity_mut()[..ideal.depth.len()];
         // Depth beyond the image's pixels (a malformed render) is only range-checked.
-        for (o, z) in out.depth.iter_mut().zip(&ideal.depth).skip(w * h) {
-            *o = self.finish(*z, range);
+        for (o, z) in depth_spare[w * h..].iter_mut().zip(&ideal.depth[w * h..]) {
+            o.write(self.finish(*z, range));
         }
         let mut normal = ChaCha8Rng::seed_from_u64(seed);
         normal.set_stream(frame_index);
@@ -300,7 +304,7 @@ impl SensorNoise {
         let table = normal_table();
         let depth = &ideal.depth[..w * h];
         let last = w - 1;
-        for (y, row_out) in out.depth[..w * h].chunks_exact_mut(w).enumerate() {
+        for (y, row_out) in depth_spare[..w * h].chunks_exact_mut(w).enumerate() {
             let row = |y: usize| &depth[y * w..(y + 1) * w];
             let (here, above, below) = (row(y), row(y.saturating_sub(1)), row((y + 1).min(h - 1)));
             keep[0] = keeps(here[0], here[0], here[1.min(last)], above[0], below[0]);
@@ -365,17 +369,33 @@ impl SensorNoise {
                 let z = zs[x];
                 let noisy = z + ns[x] * (k * z * z);
                 let dropped = if z <= 0.0 { z } else { 0.0 };
-                row_out[x] = self.finish(if ks[x] { noisy } else { dropped }, range);
+                row_out[x].write(self.finish(if ks[x] { noisy } else { dropped }, range));
             }
         }
         // Colour: a fresh 64-bit word per 8 channels (its bytes from the lowest up); the depth's
-        // last word's unused parts are dropped.
+        // last word's unused parts are dropped. (`fill_bytes` gives the bytes of those words, in
+        // that order, in bulk; `add` takes them a block at a time.)
         let mut rng = normal;
-        // (`fill_bytes` gives the bytes of those words, in that order, in bulk.)
-        let mut random = vec![0u8; ideal.color.len().next_multiple_of(8)];
-        rng.fill_bytes(&mut random);
-        ColourLevels::new(self.color_sigma).add(&ideal.color, &random, &mut out.color);
-        out
+        let n = ideal.color.len();
+        let mut color_out: Vec<u8> = Vec::with_capacity(n);
+        ColourLevels::new(self.color_sigma).add(
+            &ideal.color,
+            &mut rng,
+            &mut color_out.spare_capacity_mut()[..n],
+        );
+        // SAFETY: every element below each length was written: the depth's rows cover its first
+        // w·h elements and the loop before them the rest; `add` writes all of the colour's `n`.
+        unsafe {
+            depth_out.set_len(ideal.depth.len());
+            color_out.set_len(n);
+        }
+        RenderOutput {
+            width: ideal.width,
+            height: ideal.height,
+            color: color_out,
+            depth: depth_out,
+            ids: ideal.ids.clone(),
+        }
     }
 
     /// The range check and the z16 quantisation of one depth (0 = invalid).
@@ -675,7 +695,8 @@ mod tests {
         use rand::RngExt;
         let mut rng = ChaCha8Rng::seed_from_u64(77);
         for case in 0..60 {
-            let (w, h) = (rng.random_range(1..40u32), rng.random_range(1..30u32));
+            // Up to 3 × 129 × 59 colour bytes: several of the colour's blocks of random bytes.
+            let (w, h) = (rng.random_range(1..130u32), rng.random_range(1..60u32));
             let n = (w * h) as usize;
             // Flat patches, jumps, background, out-of-range and non-finite depths.
             let depth: Vec<f32> = (0..n)

@@ -31,21 +31,9 @@ pub const ON_CONTACT_TOL: f32 = 0.015;
 pub fn true_frame(world: &SimWorld, frame: &RgbdFrame) -> TrueFrame {
     let mut visible: std::collections::HashMap<u32, usize> = std::collections::HashMap::new();
     if let Some(ids) = &frame.ids {
-        // Count runs of equal ids (neighbouring pixels mostly share one).
-        let mut run: Option<(u32, usize)> = None;
-        for i in ids {
-            match &mut run {
-                Some((id, n)) if id == i => *n += 1,
-                _ => {
-                    if let Some((id, n)) = run {
-                        *visible.entry(id).or_default() += n;
-                    }
-                    run = Some((*i, 1));
-                }
-            }
-        }
-        if let Some((id, n)) = run {
-            *visible.entry(id).or_default() += n;
+        // Run by run (neighbouring pixels mostly share an id).
+        for (id, run) in stovsg_core::id_runs(ids) {
+            *visible.entry(id).or_default() += run.len();
         }
     }
     let states: Vec<crate::ObjectState> = world

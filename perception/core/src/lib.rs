@@ -11,6 +11,7 @@
 
 pub mod camera;
 pub mod frame;
+pub mod id_runs;
 pub mod instance;
 pub mod pose;
 pub mod recording;
@@ -18,6 +19,7 @@ pub mod truth;
 
 pub use camera::{CameraError, Intrinsics, Resolution};
 pub use frame::RgbdFrame;
+pub use id_runs::id_runs;
 pub use instance::{BodyRole, InstanceId};
 pub use pose::Pose;
 pub use truth::{TrueFrame, TrueInstance};
