@@ -74,6 +74,14 @@ impl Obstacle {
         self
     }
 
+    /// Whether its footprint (the box seen from above) holds the point `x`, `y` (m, world).
+    pub fn footprint_holds(&self, x: f64, y: f64) -> bool {
+        let (dx, dy) = (x - self.centre[0], y - self.centre[1]);
+        let (s, c) = self.yaw.sin_cos();
+        let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+        u.abs() <= self.half_extents[0] && v.abs() <= self.half_extents[1]
+    }
+
     /// Its shape grown by `grow` (m), posed in the world.
     fn shape(&self, grow: f64) -> (Pose, SharedShape) {
         let at = Vec3::new(

@@ -625,12 +625,7 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
         scene
             .obstacles
             .iter()
-            .filter(|o| {
-                let (s, c) = o.yaw.sin_cos();
-                let (dx, dy) = (centroid[0] - o.centre[0], centroid[1] - o.centre[1]);
-                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
-                u.abs() <= o.half_extents[0] && v.abs() <= o.half_extents[1]
-            })
+            .filter(|o| o.footprint_holds(centroid[0], centroid[1]))
             .map(|o| o.centre[2] + o.half_extents[2])
             .filter(|t| *t < top - SUPPORT_MARGIN && *t <= seen + SUPPORT_MARGIN)
             .fold(scene.table_z, f64::max)
@@ -1281,10 +1276,7 @@ pub fn under_destination(
     obstacles
         .iter()
         .map(|o| {
-            let (dx, dy) = (destination[0] - o.centre[0], destination[1] - o.centre[1]);
-            let (s, c) = o.yaw.sin_cos();
-            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
-            let holds = u.abs() <= o.half_extents[0] && v.abs() <= o.half_extents[1];
+            let holds = o.footprint_holds(destination[0], destination[1]);
             let is_object = object.is_some_and(|(oc, size)| {
                 (o.centre[0] - oc[0]).abs() <= 0.5 * size[0]
                     && (o.centre[1] - oc[1]).abs() <= 0.5 * size[1]
