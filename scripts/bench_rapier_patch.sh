@@ -32,7 +32,6 @@ cp Cargo.lock target/Cargo.lock.before-rapier-patch
 trap 'cp target/Cargo.lock.before-rapier-patch Cargo.lock' EXIT
 CARGO_TARGET_DIR=target/rapier-patched cargo build --release -q \
   --config "patch.crates-io.rapier3d.path=\"$(realpath "$src")\""
-cp target/Cargo.lock.before-rapier-patch Cargo.lock
 
 base=target/release/stovsg
 patched=target/rapier-patched/release/stovsg
