@@ -37,8 +37,8 @@ base=target/release/stovsg
 patched=target/rapier-patched/release/stovsg
 echo "== bench physics --steps 20000, alternating ($rounds rounds)"
 for _ in $(seq "$rounds"); do
-  echo "rapier as built:  $("$base" bench physics --steps 20000 | tail -1)"
-  echo "rapier patched:   $("$patched" bench physics --steps 20000 | tail -1)"
+  echo "rapier as built:"; "$base" bench physics --steps 20000 | tail -n +2
+  echo "rapier patched:"; "$patched" bench physics --steps 20000 | tail -n +2
 done
 echo "== the standard episode's recording, both builds"
 rec="$(mktemp -d)"

@@ -82,6 +82,40 @@ pub fn render_bench(scene: &Path, frames: u32) -> anyhow::Result<RenderBench> {
     })
 }
 
+/// Which of the physics benchmark's two runs to take.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SleepRuns {
+    /// Sleeping on, then sleeping off.
+    Both,
+    /// Only with Rapier's sleeping on (e.g. to profile that run alone).
+    On,
+    /// Only with sleeping off for every body.
+    Off,
+}
+
+/// What is still awake at the end of a physics run: what the next step pays for.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Awake {
+    /// Dynamic bodies in the world.
+    pub dynamic_bodies: usize,
+    /// Dynamic bodies awake.
+    pub awake_bodies: usize,
+    /// Of the awake bodies, the links of the arm's multibody.
+    pub awake_arm_links: usize,
+    /// Contact pairs touching now (an active contact) with at least one body awake: the ones
+    /// the contact solver works on.
+    pub awake_contact_pairs: usize,
+}
+
+/// One timed run of the physics benchmark.
+#[derive(Clone, Debug, Serialize)]
+pub struct PhysicsRun {
+    /// Steps per second.
+    pub steps_per_s: f64,
+    /// What was awake at the end of the run.
+    pub awake_at_end: Awake,
+}
+
 /// Physics throughput.
 #[derive(Clone, Debug, Serialize)]
 pub struct PhysicsBench {
@@ -91,20 +125,67 @@ pub struct PhysicsBench {
     pub bodies: usize,
     /// Fixed step (s).
     pub timestep: f64,
-    /// Steps timed.
+    /// Steps timed in each run.
     pub steps: u32,
-    /// Steps per second with Rapier's sleeping on (resting objects sleep; the arm, moving all along
-    /// here, never does).
-    pub steps_per_s: f64,
-    /// Steps per second with sleeping off for every body.
-    pub steps_per_s_no_sleep: f64,
+    /// With Rapier's sleeping on (resting objects sleep; the arm, moving all along here, never
+    /// does); `None` when that run was not taken.
+    pub sleeping: Option<PhysicsRun>,
+    /// With sleeping off for every body; `None` when that run was not taken.
+    pub no_sleep: Option<PhysicsRun>,
 }
 
-/// Steps the standard scene with the arm moving back and forth between two poses.
-pub fn physics_bench(scene: &Path, steps: u32) -> anyhow::Result<PhysicsBench> {
+/// Counts what is awake in `sim` now.
+pub fn awake(sim: &SimScene) -> Awake {
+    let physics = sim.world.physics();
+    let is_awake = |h| {
+        physics
+            .bodies
+            .get(h)
+            .is_some_and(|b| b.is_dynamic() && !b.is_sleeping())
+    };
+    let awake_bodies: Vec<_> = physics
+        .bodies
+        .iter()
+        .filter(|(h, _)| is_awake(*h))
+        .map(|(h, _)| h)
+        .collect();
+    let awake_contact_pairs = physics
+        .narrow_phase
+        .contact_pairs()
+        .filter(|pair| pair.has_any_active_contact())
+        .filter(|pair| {
+            [pair.collider1, pair.collider2].iter().any(|c| {
+                physics
+                    .colliders
+                    .get(*c)
+                    .and_then(|c| c.parent())
+                    .is_some_and(is_awake)
+            })
+        })
+        .count();
+    Awake {
+        dynamic_bodies: physics
+            .bodies
+            .iter()
+            .filter(|(_, b)| b.is_dynamic())
+            .count(),
+        awake_bodies: awake_bodies.len(),
+        awake_arm_links: awake_bodies
+            .iter()
+            .filter(|h| physics.multibody_joints.rigid_body_link(**h).is_some())
+            .count(),
+        awake_contact_pairs,
+    }
+}
+
+/// Steps the standard scene with the arm moving back and forth between two poses, with
+/// sleeping on, off, or both (`runs`).
+pub fn physics_bench(scene: &Path, steps: u32, runs: SleepRuns) -> anyhow::Result<PhysicsBench> {
     use stovsg_robot::trajectory::joint_move;
     let spec = Scene::load(scene)?;
-    let run = |sleep: bool| -> anyhow::Result<(f64, usize, f64)> {
+    let mut bodies = 0;
+    let mut timestep = 0.0;
+    let mut run = |sleep: bool| -> anyhow::Result<PhysicsRun> {
         let mut sim = SimScene::new(&spec)?;
         let model = sim.model.as_ref().ok_or_else(|| {
             anyhow::anyhow!(
@@ -124,8 +205,8 @@ pub fn physics_bench(scene: &Path, steps: u32) -> anyhow::Result<PhysicsBench> {
         let b = vec![0.6, 0.1, -1.3, 0.4, 1.1, 0.8];
         let there = joint_move(&names, &limits, &a, &b, 0.01);
         let back = joint_move(&names, &limits, &b, &a, 0.01);
-        let bodies = sim.world.physics().bodies.len();
-        let dt = sim.world.timestep();
+        bodies = sim.world.physics().bodies.len();
+        timestep = sim.world.timestep();
         // Let objects settle first, then time `steps` steps with the arm moving all along.
         sim.step_until(0.5);
         let mut leg = 0;
@@ -146,17 +227,26 @@ pub fn physics_bench(scene: &Path, steps: u32) -> anyhow::Result<PhysicsBench> {
             }
             sim.step();
         }
-        Ok((steps as f64 / start.elapsed().as_secs_f64(), bodies, dt))
+        Ok(PhysicsRun {
+            steps_per_s: steps as f64 / start.elapsed().as_secs_f64(),
+            awake_at_end: awake(&sim),
+        })
     };
-    let (with_sleep, bodies, dt) = run(true)?;
-    let (no_sleep, _, _) = run(false)?;
+    let sleeping = match runs {
+        SleepRuns::Both | SleepRuns::On => Some(run(true)?),
+        SleepRuns::Off => None,
+    };
+    let no_sleep = match runs {
+        SleepRuns::Both | SleepRuns::Off => Some(run(false)?),
+        SleepRuns::On => None,
+    };
     Ok(PhysicsBench {
         scene: spec.name,
         bodies,
-        timestep: dt,
+        timestep,
         steps,
-        steps_per_s: with_sleep,
-        steps_per_s_no_sleep: no_sleep,
+        sleeping,
+        no_sleep,
     })
 }
 
@@ -580,4 +670,40 @@ pub fn episode_bench(
         },
         profile: total,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tabletop() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/scenes/tabletop.toml")
+    }
+
+    /// With sleeping on, what the benchmark's steps pay for at the end is the moving arm alone:
+    /// every resting object asleep, no contact left to solve, every arm link awake.
+    #[test]
+    fn with_sleeping_on_only_the_moving_arm_is_awake() {
+        let b = physics_bench(&tabletop(), 1500, SleepRuns::On).unwrap();
+        assert!(b.no_sleep.is_none());
+        let run = b.sleeping.unwrap();
+        assert!(run.steps_per_s > 0.0);
+        let a = run.awake_at_end;
+        assert_eq!(a.awake_arm_links, 9, "{a:?}");
+        assert_eq!(a.awake_bodies, a.awake_arm_links, "{a:?}");
+        assert_eq!(a.awake_contact_pairs, 0, "{a:?}");
+        assert!(a.dynamic_bodies >= a.awake_bodies + 20, "{a:?}");
+    }
+
+    /// With sleeping off every dynamic body stays awake, and the resting objects' contacts
+    /// with the table stay in the solver.
+    #[test]
+    fn with_sleeping_off_every_body_stays_awake() {
+        let b = physics_bench(&tabletop(), 1500, SleepRuns::Off).unwrap();
+        assert!(b.sleeping.is_none());
+        let a = b.no_sleep.unwrap().awake_at_end;
+        assert_eq!(a.awake_bodies, a.dynamic_bodies, "{a:?}");
+        assert_eq!(a.awake_arm_links, 9, "{a:?}");
+        assert!(a.awake_contact_pairs >= 20, "{a:?}");
+    }
 }

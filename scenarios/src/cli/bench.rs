@@ -110,6 +110,9 @@ pub enum Command {
         /// Steps timed.
         #[arg(long, default_value_t = 5000)]
         steps: u32,
+        /// Which runs to take: sleeping `on`, `off`, or `both` (one alone, e.g. to profile it).
+        #[arg(long, value_enum, default_value = "both")]
+        sleeping: SleepingArg,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -159,6 +162,17 @@ pub enum ClutterArg {
     Sparse,
     /// Distractors 3-10 cm from them, and a tall one between.
     Dense,
+}
+
+/// `bench physics --sleeping`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum SleepingArg {
+    /// Sleeping on, then off.
+    Both,
+    /// Only with Rapier's sleeping on.
+    On,
+    /// Only with sleeping off for every body.
+    Off,
 }
 
 /// `bench pick --scene-model`.
@@ -232,19 +246,41 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
             };
             pick(trials, seed, options, json)
         }
-        Command::Physics { scene, steps, json } => {
-            let b = bench::physics_bench(&or_builtin(scene, TABLETOP)?, steps.max(1))?;
+        Command::Physics {
+            scene,
+            steps,
+            sleeping,
+            json,
+        } => {
+            let runs = match sleeping {
+                SleepingArg::Both => bench::SleepRuns::Both,
+                SleepingArg::On => bench::SleepRuns::On,
+                SleepingArg::Off => bench::SleepRuns::Off,
+            };
+            let b = bench::physics_bench(&or_builtin(scene, TABLETOP)?, steps.max(1), runs)?;
             if json {
                 outln!("{}", serde_json::to_string(&b)?);
             } else {
                 outln!(
-                    "physics: scene `{}`, {} bodies, dt {:.5} s, arm moving: {:.0} steps/s (sleeping on), {:.0} steps/s (sleeping off)",
+                    "physics: scene `{}`, {} bodies, dt {:.5} s, {} steps with the arm moving",
                     b.scene,
                     b.bodies,
                     b.timestep,
-                    b.steps_per_s,
-                    b.steps_per_s_no_sleep
+                    b.steps
                 );
+                for (name, run) in [("sleeping on", &b.sleeping), ("sleeping off", &b.no_sleep)] {
+                    if let Some(r) = run {
+                        let a = &r.awake_at_end;
+                        outln!(
+                            "  {name}: {:.0} steps/s; awake at the end: {} of {} dynamic bodies ({} of them the arm's links), {} touching contact pairs with a body awake",
+                            r.steps_per_s,
+                            a.awake_bodies,
+                            a.dynamic_bodies,
+                            a.awake_arm_links,
+                            a.awake_contact_pairs
+                        );
+                    }
+                }
             }
             Ok(())
         }
