@@ -541,8 +541,9 @@ impl Builder<'_> {
     }
 }
 
-/// Generates variant `index` of `family` from `seed`. `scene` is the base scene file (the work
-/// cell); `source` names the variant in records and errors.
+/// Generates variant `index` of `family` from `seed`. `scene_file` is the base scene file (the
+/// work cell; a relative path is taken from the current directory); `source` names the variant in
+/// records and errors.
 pub fn generate(
     family: &str,
     seed: u64,
@@ -557,6 +558,10 @@ pub fn generate(
         field: "generator".into(),
         message: m,
     };
+    // The variant's text names its scene, and a variant has no file of its own that a relative
+    // path could be resolved against: name the scene by its absolute path.
+    let scene_file = &std::path::absolute(scene_file)
+        .map_err(|e| fail(format!("scene {}: {e}", scene_file.display())))?;
     let family_id = FAMILIES.iter().position(|f| *f == family).ok_or_else(|| {
         fail(format!(
             "unknown family `{family}` (known: {})",
@@ -1254,6 +1259,21 @@ mod tests {
             assert_eq!(texts.len(), 6, "{family}: variants repeat");
         }
         assert!(generate("nope", 1, 0, &workcell()).is_err());
+    }
+
+    /// A scene given by a relative path (a suite file named relative to the current directory)
+    /// gives the same variant as the same scene given by its absolute path.
+    #[test]
+    fn a_relative_scene_path_gives_the_same_variant() {
+        // Unit tests run in the crate's folder.
+        let relative = Path::new("../assets/scenes/workcell.toml");
+        assert!(relative.is_relative() && relative.is_file());
+        let absolute = std::path::absolute(relative).unwrap();
+        for family in FAMILIES {
+            let r = generate(family, 5, 1, relative).unwrap_or_else(|e| panic!("{family}: {e}"));
+            let a = generate(family, 5, 1, &absolute).unwrap();
+            assert_eq!(r.text, a.text, "{family}");
+        }
     }
 
     #[test]

@@ -133,6 +133,27 @@ fn the_built_in_occlusion_scenario_separates_the_planners_and_repeats_byte_for_b
     );
 }
 
+/// A suite file named by a relative path (as a user types `stovsg sweep --suite my.toml`) finds
+/// the scene its generated variants are built on, and gives the episodes the same file named by
+/// its absolute path gives.
+#[test]
+fn a_suite_named_by_a_relative_path_gives_the_same_episodes() {
+    // Integration tests run in the `tests` crate's folder.
+    let relative = "../assets/scenarios/smoke.toml";
+    assert!(Path::new(relative).is_file());
+    let absolute = std::path::absolute(relative).unwrap();
+    let load = |suite: &str| {
+        suite::load(suite, &Overrides::default(), &Encoders::lexical())
+            .unwrap_or_else(|e| panic!("{suite}: {e}"))
+    };
+    let (r, a) = (load(relative), load(&absolute.display().to_string()));
+    assert!(r.episodes.len() >= 20, "{}", r.episodes.len());
+    assert_eq!(r.episodes.len(), a.episodes.len());
+    for (x, y) in r.episodes.iter().zip(&a.episodes) {
+        assert_eq!(x.scenario.text, y.scenario.text, "episode {}", x.index);
+    }
+}
+
 #[test]
 fn a_failure_inside_one_episode_is_recorded_and_the_sweep_goes_on() {
     let dir = tempfile::tempdir().unwrap();
