@@ -146,7 +146,7 @@ pub fn awake(sim: &SimScene) -> Awake {
     let awake_bodies: Vec<_> = physics
         .bodies
         .iter()
-        .filter(|(h, _)| is_awake(*h))
+        .filter(|(_, b)| b.is_dynamic() && !b.is_sleeping())
         .map(|(h, _)| h)
         .collect();
     let awake_contact_pairs = physics
