@@ -127,6 +127,10 @@ pub struct PhysicsBench {
     pub timestep: f64,
     /// Steps timed in each run.
     pub steps: u32,
+    /// Rapier's substeps per step for bodies in contact (the scene's `solver_iterations`).
+    pub solver_iterations: usize,
+    /// Substeps per step for the arm's multibody while none of its links touches anything.
+    pub free_chain_iterations: usize,
     /// With Rapier's sleeping on (resting objects sleep; the arm, moving all along here, never
     /// does); `None` when that run was not taken.
     pub sleeping: Option<PhysicsRun>,
@@ -179,10 +183,24 @@ pub fn awake(sim: &SimScene) -> Awake {
 }
 
 /// Steps the standard scene with the arm moving back and forth between two poses, with
-/// sleeping on, off, or both (`runs`).
-pub fn physics_bench(scene: &Path, steps: u32, runs: SleepRuns) -> anyhow::Result<PhysicsBench> {
+/// sleeping on, off, or both (`runs`); `free_chain_iterations`, when given, replaces the scene's.
+pub fn physics_bench(
+    scene: &Path,
+    steps: u32,
+    runs: SleepRuns,
+    free_chain_iterations: Option<usize>,
+) -> anyhow::Result<PhysicsBench> {
     use stovsg_robot::trajectory::joint_move;
-    let spec = Scene::load(scene)?;
+    let mut spec = Scene::load(scene)?;
+    if let Some(n) = free_chain_iterations {
+        let p = &spec.physics;
+        anyhow::ensure!(
+            (1..=p.solver_iterations).contains(&n),
+            "--free-chain-iterations must be in 1..={} (the scene's solver_iterations), got {n}",
+            p.solver_iterations
+        );
+        spec.physics.free_chain_iterations = n;
+    }
     let mut bodies = 0;
     let mut timestep = 0.0;
     let mut run = |sleep: bool| -> anyhow::Result<PhysicsRun> {
@@ -241,6 +259,8 @@ pub fn physics_bench(scene: &Path, steps: u32, runs: SleepRuns) -> anyhow::Resul
         SleepRuns::On => None,
     };
     Ok(PhysicsBench {
+        solver_iterations: spec.physics.solver_iterations,
+        free_chain_iterations: spec.physics.free_chain_iterations,
         scene: spec.name,
         bodies,
         timestep,
@@ -684,7 +704,12 @@ mod tests {
     /// every resting object asleep, no contact left to solve, every arm link awake.
     #[test]
     fn with_sleeping_on_only_the_moving_arm_is_awake() {
-        let b = physics_bench(&tabletop(), 1500, SleepRuns::On).unwrap();
+        let b = physics_bench(&tabletop(), 1500, SleepRuns::On, None).unwrap();
+        assert_eq!(
+            (b.solver_iterations, b.free_chain_iterations),
+            (4, 2),
+            "the defaults"
+        );
         assert!(b.no_sleep.is_none());
         let run = b.sleeping.unwrap();
         assert!(run.steps_per_s > 0.0);
@@ -699,11 +724,25 @@ mod tests {
     /// with the table stay in the solver.
     #[test]
     fn with_sleeping_off_every_body_stays_awake() {
-        let b = physics_bench(&tabletop(), 1500, SleepRuns::Off).unwrap();
+        let b = physics_bench(&tabletop(), 1500, SleepRuns::Off, Some(4)).unwrap();
+        assert_eq!(b.free_chain_iterations, 4);
         assert!(b.sleeping.is_none());
         let a = b.no_sleep.unwrap().awake_at_end;
         assert_eq!(a.awake_bodies, a.dynamic_bodies, "{a:?}");
         assert_eq!(a.awake_arm_links, 9, "{a:?}");
         assert!(a.awake_contact_pairs >= 20, "{a:?}");
+    }
+
+    #[test]
+    fn a_free_chain_count_outside_the_scenes_solver_iterations_is_refused() {
+        for n in [0, 5] {
+            let err = physics_bench(&tabletop(), 10, SleepRuns::On, Some(n))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("--free-chain-iterations must be in 1..=4"),
+                "{err}"
+            );
+        }
     }
 }

@@ -83,13 +83,26 @@ pub struct PhysicsSpec {
     /// Gravity (m/s²), default (0, 0, −9.81).
     #[serde(default = "default_gravity")]
     pub gravity: [f32; 3],
-    /// Velocity-solver iterations per step (default 4, as Rapier's).
+    /// Velocity-solver iterations per step (default 4, as Rapier's): Rapier's substeps, each
+    /// 1/`solver_iterations` of the step. Every body in contact (or in a chain of contacts and
+    /// joints with one that is) gets this many.
     #[serde(default = "default_iterations")]
     pub solver_iterations: usize,
+    /// Substeps for an articulated chain (the arm's multibody) while none of its links touches or
+    /// nearly touches anything (default 2). The moment a link has a contact point (touching, or
+    /// within Rapier's prediction distance), the chain gets `solver_iterations` again; other
+    /// bodies always get `solver_iterations`. `free_chain_iterations = solver_iterations` gives
+    /// every body the same count. Must be in `1..=solver_iterations`.
+    #[serde(default = "default_free_chain_iterations")]
+    pub free_chain_iterations: usize,
 }
 
 fn default_iterations() -> usize {
     4
+}
+
+fn default_free_chain_iterations() -> usize {
+    2
 }
 
 fn default_dt() -> f64 {
@@ -105,6 +118,7 @@ impl Default for PhysicsSpec {
             timestep: default_dt(),
             gravity: default_gravity(),
             solver_iterations: default_iterations(),
+            free_chain_iterations: default_free_chain_iterations(),
         }
     }
 }
@@ -296,6 +310,15 @@ impl Scene {
             return Err(inv(
                 "physics.solver_iterations",
                 format!("must be in 1..=100, got {}", p.solver_iterations),
+            ));
+        }
+        if !(1..=p.solver_iterations).contains(&p.free_chain_iterations) {
+            return Err(inv(
+                "physics.free_chain_iterations",
+                format!(
+                    "must be in 1..=solver_iterations ({}), got {}",
+                    p.solver_iterations, p.free_chain_iterations
+                ),
             ));
         }
         if !p.gravity.iter().all(|g| g.is_finite()) {
@@ -639,6 +662,14 @@ motion = [{ t = 1.0, position = [0.3, 0.2] }]
             (
                 "[[object]]\nname = \"b\"\nkind = \"ball\"\nposition = [0, 0]\nbody = \"floating\"\n",
                 "floating",
+            ),
+            (
+                "[physics]\nfree_chain_iterations = 0\n",
+                "physics.free_chain_iterations",
+            ),
+            (
+                "[physics]\nsolver_iterations = 2\nfree_chain_iterations = 3\n",
+                "physics.free_chain_iterations",
             ),
         ];
         for (objects, needle) in cases {

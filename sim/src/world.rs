@@ -14,6 +14,10 @@ use crate::shape::Shape;
 /// Angular damping of dynamic objects (1/s), standing in for rolling resistance.
 pub const ROLLING_DAMPING: f32 = 1.5;
 
+/// How long (s) an articulated chain keeps the full substep count after a link's last contact
+/// point: a chain pushed against something can bounce clear of it for a step and back.
+pub const CHAIN_CONTACT_HOLD: f64 = 0.1;
+
 /// How far below the table top (m) a falling body is taken as lost: it is frozen there and
 /// reported by [`SimWorld::lost`] instead of falling forever.
 pub const LOST_DEPTH: f32 = 0.5;
@@ -42,6 +46,12 @@ pub struct SimWorld {
     lost: Vec<InstanceId>,
     /// Pushes still to come, in time order.
     pushes: Vec<(InstanceId, crate::scene::Push)>,
+    /// Substeps added to Rapier's base count (the free chains' count) for a body in contact:
+    /// `solver_iterations − free_chain_iterations` (see [`SimWorld::update_substeps`]).
+    contact_extra: usize,
+    /// When each articulated chain's link last had a contact point (s), for
+    /// [`CHAIN_CONTACT_HOLD`].
+    chain_contact: Vec<(RigidBodyHandle, f64)>,
 }
 
 impl SimWorld {
@@ -50,7 +60,10 @@ impl SimWorld {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vec3::from(scene.physics.gravity);
         physics.integration_parameters.dt = scene.physics.timestep as f32;
-        physics.integration_parameters.num_solver_iterations = scene.physics.solver_iterations;
+        // Rapier's base count is the free chains' one; every other body asks for the rest
+        // (`contact_extra`), and a chain asks for it while it touches something.
+        let free = scene.physics.free_chain_iterations;
+        physics.integration_parameters.num_solver_iterations = free;
         // Rapier 0.36 predicts contacts 2 cm ahead by default; at tabletop scale that reports
         // (and lets the solver act on) pairs a finger's width apart. 2 mm is plenty at 1/240 s.
         physics
@@ -74,6 +87,8 @@ impl SimWorld {
             table_top: 0.0,
             lost: Vec::new(),
             pushes: Vec::new(),
+            contact_extra: scene.physics.solver_iterations.saturating_sub(free),
+            chain_contact: Vec::new(),
         };
         let t = &scene.table;
         let half = Vec3::from(t.size) / 2.0;
@@ -248,10 +263,68 @@ impl SimWorld {
         }
         self.wake_in_reach(&movers);
         self.apply_pushes(t_next);
+        self.update_substeps();
         self.physics.step();
         self.steps += 1;
         self.time = t_next;
         self.freeze_fallen();
+    }
+
+    /// Gives every dynamic body its substeps for the step about to be taken: an articulated
+    /// chain's link (the arm's multibody) `free_chain_iterations` unless it had a contact point
+    /// (touching, or within the prediction distance) at a collision detection in the last
+    /// [`CHAIN_CONTACT_HOLD`], every other dynamic body the full `solver_iterations`.
+    ///
+    /// Substeps are for contacts: they let stiff contacts and grasps converge. A chain moving in
+    /// free space only follows its joint motors, which Rapier solves implicitly, and its
+    /// per-substep cost (the multibody's mass matrix and its factorisation) is most of a step.
+    /// Rapier solves all awake bodies of a scene with a multibody on the largest count any of
+    /// them asks for, so the chain gets the full count whenever anything else is awake; the last
+    /// detection's points add its contacts with fixed, kinematic and sleeping bodies. Kinematic
+    /// and fixed bodies ask for nothing (a scripted body asks once it is released).
+    fn update_substeps(&mut self) {
+        if self.contact_extra == 0 {
+            return;
+        }
+        let p = &mut self.physics;
+        let now = self.time;
+        for pair in p.narrow_phase.contact_pairs() {
+            if pair.manifolds().iter().all(|m| m.points.is_empty()) {
+                continue;
+            }
+            for c in [pair.collider1, pair.collider2] {
+                if let Some(b) = p.colliders.get(c).and_then(|c| c.parent())
+                    && p.multibody_joints.rigid_body_link(b).is_some()
+                {
+                    match self.chain_contact.iter_mut().find(|(h, _)| *h == b) {
+                        Some((_, t)) => *t = now,
+                        None => self.chain_contact.push((b, now)),
+                    }
+                }
+            }
+        }
+        let touching = |h: RigidBodyHandle| {
+            self.chain_contact
+                .iter()
+                .any(|(b, t)| *b == h && now - t <= CHAIN_CONTACT_HOLD)
+        };
+        // Only the bodies whose count changes are touched: a mutable borrow marks a body modified.
+        let changes: Vec<(RigidBodyHandle, usize)> = p
+            .bodies
+            .iter()
+            .filter_map(|(h, body)| {
+                let free_chain = p.multibody_joints.rigid_body_link(h).is_some() && !touching(h);
+                let extra = if body.is_dynamic() && !free_chain {
+                    self.contact_extra
+                } else {
+                    0
+                };
+                (body.additional_solver_iterations() != extra).then_some((h, extra))
+            })
+            .collect();
+        for (h, extra) in changes {
+            p.bodies[h].set_additional_solver_iterations(extra);
+        }
     }
 
     /// Gives every push due by the end of the step about to be taken its velocity change (a

@@ -113,6 +113,11 @@ pub enum Command {
         /// Which runs to take: sleeping `on`, `off`, or `both` (one alone, e.g. to profile it).
         #[arg(long, value_enum, default_value = "both")]
         sleeping: SleepingArg,
+        /// Substeps for the arm while none of its links touches anything (default: the scene's
+        /// `free_chain_iterations`); e.g. the scene's `solver_iterations` to time every step
+        /// on the full count.
+        #[arg(long)]
+        free_chain_iterations: Option<usize>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -250,6 +255,7 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
             scene,
             steps,
             sleeping,
+            free_chain_iterations,
             json,
         } => {
             let runs = match sleeping {
@@ -257,16 +263,23 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
                 SleepingArg::On => bench::SleepRuns::On,
                 SleepingArg::Off => bench::SleepRuns::Off,
             };
-            let b = bench::physics_bench(&or_builtin(scene, TABLETOP)?, steps.max(1), runs)?;
+            let b = bench::physics_bench(
+                &or_builtin(scene, TABLETOP)?,
+                steps.max(1),
+                runs,
+                free_chain_iterations,
+            )?;
             if json {
                 outln!("{}", serde_json::to_string(&b)?);
             } else {
                 outln!(
-                    "physics: scene `{}`, {} bodies, dt {:.5} s, {} steps with the arm moving",
+                    "physics: scene `{}`, {} bodies, dt {:.5} s, {} steps with the arm moving, {} substeps in contact, {} for the arm touching nothing",
                     b.scene,
                     b.bodies,
                     b.timestep,
-                    b.steps
+                    b.steps,
+                    b.solver_iterations,
+                    b.free_chain_iterations
                 );
                 for (name, run) in [("sleeping on", &b.sleeping), ("sleeping off", &b.no_sleep)] {
                     if let Some(r) = run {

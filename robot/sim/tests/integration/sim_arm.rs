@@ -232,3 +232,186 @@ fn bench_pick_succeeds_at_least_95_percent_with_little_slip() {
         );
     }
 }
+
+/// One step of a free move: the joints, the tool point, and how far each lags its command.
+struct FreeStep {
+    q: Vec<f64>,
+    tcp: glam::Vec3,
+    /// Largest joint's distance from the trajectory's command (rad).
+    lag: f64,
+    /// The tool point's distance from where FK puts it at the command (m).
+    tcp_lag: f32,
+}
+
+/// Every step of a free move (home to a goal and back at the xArm's full joint speed, nothing
+/// near the arm once the objects sleep), on a world whose chains touching nothing take `free`
+/// substeps; and the most substeps an arm link asked for beyond Rapier's base count.
+fn free_move(free: usize) -> (Vec<FreeStep>, usize) {
+    let model = RobotModel::xarm6(&assets()).unwrap();
+    let kin = Kinematics::new(&model);
+    let mut scene = Scene::load(&assets().join("scenes/tabletop.toml")).unwrap();
+    scene.robot = None;
+    scene.physics.free_chain_iterations = free;
+    let mut w = SimWorld::from_scene(&scene).unwrap();
+    let home = SkillConfig::default().home;
+    let mut arm = SimArm::spawn(&mut w, &model, Pose::IDENTITY, &home).unwrap();
+    // The objects settle and sleep first: while any of them is awake, Rapier solves every awake
+    // body together on the most substeps any asks for.
+    run_for(&mut arm, &mut w, 1.5);
+    let limits = joint_limits(&model, std::f64::consts::PI, 20.0);
+    let goal = vec![0.5, 0.1, -1.2, 0.3, 1.1, -0.7];
+    let mut path = Vec::new();
+    let mut asked = 0;
+    for (from, to) in [(&home, &goal), (&goal, &home)] {
+        let traj = joint_move(&model.joint_names(), &limits, from, to, 0.01);
+        let steps = ((traj.duration() + 0.5) * 240.0).round() as usize;
+        arm.follow(&w, traj);
+        for _ in 0..steps {
+            arm.step(&mut w);
+            let command = match arm.trajectory() {
+                Some((t, start)) => t.sample(w.time() - start).0,
+                None => to.clone(),
+            };
+            let q = arm.joint_positions(&w);
+            // The tool point: 17.2 cm out along the gripper body's z (the URDF's `tcp_joint`).
+            let g = arm.link_pose(&w, "gripper_base").unwrap();
+            let tcp = g.translation + g.rotation * glam::Vec3::new(0.0, 0.0, 0.172);
+            let want = stovsg_robot::model::to_pose(&kin.fk(&command).unwrap()).translation;
+            path.push(FreeStep {
+                lag: max_abs(&q, &command),
+                q,
+                tcp,
+                tcp_lag: (tcp - want).length(),
+            });
+            for (_, id) in arm.links() {
+                let b = &w.physics().bodies[w.body_handle(*id).unwrap()];
+                if b.is_dynamic() {
+                    asked = asked.max(b.additional_solver_iterations());
+                }
+            }
+        }
+    }
+    (path, asked)
+}
+
+#[test]
+fn a_free_arm_on_two_substeps_stays_close_to_its_path_on_four_and_stops_where_it_does() {
+    // Substeps are for contacts. Through free space the arm only follows its joint motors, which
+    // Rapier solves implicitly: on two substeps (the default) instead of four the servo lags its
+    // command a little differently while it moves (measured: up to 1.8 mrad and 0.8 mm apart at
+    // the xArm's full joint speed, where the servo lags up to 8.2 mrad and 4.4 mm; on one
+    // substep 5.6 mrad and 2.7 mm), and it comes to rest on the same pose.
+    let default = stovsg_sim::scene::PhysicsSpec::default().free_chain_iterations;
+    assert_eq!(default, 2);
+    let (full, asked_full) = free_move(4);
+    let (one, asked_one) = free_move(default);
+    assert_eq!(full.len(), one.len());
+    assert_eq!(
+        asked_full, 0,
+        "with every body on 4 substeps nothing asks for more"
+    );
+    assert_eq!(
+        asked_one, 0,
+        "no link touches anything on the way: two substeps"
+    );
+    let peak = |f: &dyn Fn(&FreeStep, &FreeStep) -> f64| {
+        full.iter()
+            .zip(&one)
+            .map(|(a, b)| f(a, b))
+            .fold(0.0, f64::max)
+    };
+    let joint = peak(&|a, b| max_abs(&a.q, &b.q));
+    let tcp = peak(&|a, b| (a.tcp - b.tcp).length() as f64);
+    let lag = peak(&|a, _| a.lag);
+    let tcp_lag = peak(&|a, _| a.tcp_lag as f64);
+    eprintln!(
+        "two substeps against four: joints up to {joint:.5} rad apart (the servo lags up to \
+         {lag:.4} rad), the tool point up to {tcp:.5} m (lagging up to {tcp_lag:.4} m)"
+    );
+    // While moving: under a third of how far the servo is from its command.
+    assert!(joint < lag / 3.0, "joints {joint} rad apart, lag {lag} rad");
+    assert!(
+        tcp < tcp_lag / 3.0,
+        "tool point {tcp} m apart, lag {tcp_lag} m"
+    );
+    // At rest after each move (the last step of each): the same pose, to 10 µm and 10 µrad.
+    let half = full.len() / 2;
+    for k in [half - 1, full.len() - 1] {
+        let (a, b) = (&full[k], &one[k]);
+        assert!(
+            max_abs(&a.q, &b.q) < 1e-5,
+            "at rest {} rad apart",
+            max_abs(&a.q, &b.q)
+        );
+        assert!(
+            (a.tcp - b.tcp).length() < 1e-5,
+            "at rest {} m apart",
+            (a.tcp - b.tcp).length()
+        );
+    }
+}
+
+fn max_abs(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn an_arm_link_that_touches_the_table_gets_every_substep_back() {
+    // Rapier gives a component of contacts and joints the most substeps any of its bodies asks
+    // for, and leaves fixed bodies out of components: so a link touching the table asks itself.
+    let model = RobotModel::xarm6(&assets()).unwrap();
+    let mut scene = Scene::load(&assets().join("scenes/tabletop.toml")).unwrap();
+    scene.robot = None;
+    scene.objects.clear();
+    assert_eq!(scene.physics.free_chain_iterations, 2, "the default");
+    let mut w = SimWorld::from_scene(&scene).unwrap();
+    let home = SkillConfig::default().home;
+    let mut arm = SimArm::spawn(&mut w, &model, Pose::IDENTITY, &home).unwrap();
+    let limits = joint_limits(&model, 1.0, 10.0);
+    // Link6 3 cm below the table top: the gripper meets the table on the way.
+    let into_table = [0.0, 0.866003, -0.851783, -0.000514, -0.01422, 0.000417];
+    arm.follow(
+        &w,
+        joint_move(&model.joint_names(), &limits, &home, &into_table, 0.01),
+    );
+    let links: Vec<_> = arm.links().iter().map(|(_, id)| *id).collect();
+    let asked = |w: &SimWorld| {
+        links
+            .iter()
+            .filter_map(|id| w.physics().bodies.get(w.body_handle(*id)?))
+            .filter(|b| b.is_dynamic())
+            .map(|b| b.additional_solver_iterations())
+            .max()
+            .unwrap()
+    };
+    let table = w.table();
+    let mut first_touch = None;
+    let mut free_steps = 0;
+    for k in 0..240 * 6 {
+        arm.step(&mut w);
+        let touching = links.iter().any(|id| w.contacts(*id).contains(&table));
+        if touching && first_touch.is_none() {
+            first_touch = Some(k);
+        }
+        if first_touch.is_some_and(|f| k > f) {
+            // From the step after the first touch on, the chain asks for the other 2.
+            assert_eq!(
+                asked(&w),
+                2,
+                "step {k}: touching the table on fewer substeps"
+            );
+        } else if first_touch.is_none() && asked(&w) == 0 {
+            free_steps += 1;
+        }
+    }
+    let first_touch = first_touch.expect("the gripper never met the table");
+    // Up to the last steps before the touch (a point within the prediction distance counts),
+    // the chain was on two substeps.
+    assert!(
+        free_steps + 3 >= first_touch,
+        "one substep on only {free_steps} of the {first_touch} steps before the touch"
+    );
+}
