@@ -8,6 +8,10 @@
 //! A frame flows: [`Scene::load`] → [`SimWorld::from_scene`] → [`SimWorld::step`] … →
 //! [`RgbdSensor::capture`] (render + noise) → [`stovsg_core::RgbdFrame`].
 //!
+//! Each step solves bodies in contact on the scene's `solver_iterations` substeps, and the arm's
+//! multibody on `free_chain_iterations` while none of its links touches anything and nothing
+//! else is awake ([`scene::PhysicsSpec`]).
+//!
 //! Crates chosen: `rapier3d` for physics (deterministic, fixed step, multibodies for the arm),
 //! `wgpu` pinned at 30.0.2 for rendering (runs on GPUs, Vulkan lavapipe and GL/EGL llvmpipe),
 //! `stl_io` and `tobj` for meshes, `png` for images, `rand_chacha` for seeded noise.
