@@ -199,7 +199,7 @@ pub fn physics_bench(
             "--free-chain-iterations must be in 1..={} (the scene's solver_iterations), got {n}",
             p.solver_iterations
         );
-        spec.physics.free_chain_iterations = n;
+        spec.physics.free_chain_iterations = Some(n);
     }
     let mut bodies = 0;
     let mut timestep = 0.0;
@@ -260,7 +260,7 @@ pub fn physics_bench(
     };
     Ok(PhysicsBench {
         solver_iterations: spec.physics.solver_iterations,
-        free_chain_iterations: spec.physics.free_chain_iterations,
+        free_chain_iterations: spec.physics.free_chain_substeps(),
         scene: spec.name,
         bodies,
         timestep,

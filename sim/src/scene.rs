@@ -89,20 +89,31 @@ pub struct PhysicsSpec {
     #[serde(default = "default_iterations")]
     pub solver_iterations: usize,
     /// Substeps for an articulated chain (the arm's multibody) while none of its links touches or
-    /// nearly touches anything (default 2). The moment a link has a contact point (touching, or
+    /// nearly touches anything (default [`DEFAULT_FREE_CHAIN_ITERATIONS`], at most
+    /// `solver_iterations`; see [`PhysicsSpec::free_chain_substeps`]). The moment a link has a contact point (touching, or
     /// within Rapier's prediction distance), the chain gets `solver_iterations` again; other
     /// bodies always get `solver_iterations`. `free_chain_iterations = solver_iterations` gives
     /// every body the same count. Must be in `1..=solver_iterations`.
-    #[serde(default = "default_free_chain_iterations")]
-    pub free_chain_iterations: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free_chain_iterations: Option<usize>,
+}
+
+/// Substeps of an articulated chain touching nothing when a scene does not say (capped at its
+/// `solver_iterations`): fewer drift the arm's free path from the one on 4 (issue 19's tenth
+/// pass in BENCHMARKS.md).
+pub const DEFAULT_FREE_CHAIN_ITERATIONS: usize = 2;
+
+impl PhysicsSpec {
+    /// Substeps of an articulated chain touching nothing: `free_chain_iterations`, or
+    /// [`DEFAULT_FREE_CHAIN_ITERATIONS`] capped at `solver_iterations` when unset.
+    pub fn free_chain_substeps(&self) -> usize {
+        self.free_chain_iterations
+            .unwrap_or(DEFAULT_FREE_CHAIN_ITERATIONS.min(self.solver_iterations))
+    }
 }
 
 fn default_iterations() -> usize {
     4
-}
-
-fn default_free_chain_iterations() -> usize {
-    2
 }
 
 fn default_dt() -> f64 {
@@ -118,7 +129,7 @@ impl Default for PhysicsSpec {
             timestep: default_dt(),
             gravity: default_gravity(),
             solver_iterations: default_iterations(),
-            free_chain_iterations: default_free_chain_iterations(),
+            free_chain_iterations: None,
         }
     }
 }
@@ -312,12 +323,14 @@ impl Scene {
                 format!("must be in 1..=100, got {}", p.solver_iterations),
             ));
         }
-        if !(1..=p.solver_iterations).contains(&p.free_chain_iterations) {
+        if let Some(n) = p.free_chain_iterations
+            && !(1..=p.solver_iterations).contains(&n)
+        {
             return Err(inv(
                 "physics.free_chain_iterations",
                 format!(
-                    "must be in 1..=solver_iterations ({}), got {}",
-                    p.solver_iterations, p.free_chain_iterations
+                    "must be in 1..=solver_iterations ({}), got {n}",
+                    p.solver_iterations
                 ),
             ));
         }
@@ -677,6 +690,19 @@ motion = [{ t = 1.0, position = [0.3, 0.2] }]
             assert!(err.contains("scene.toml"), "{err}");
             assert!(err.contains(needle), "expected `{needle}` in: {err}");
         }
+    }
+
+    #[test]
+    fn the_free_chain_default_is_capped_at_the_scenes_substeps() {
+        let s = load("").unwrap();
+        assert_eq!(
+            s.physics.free_chain_substeps(),
+            DEFAULT_FREE_CHAIN_ITERATIONS
+        );
+        let s = load("[physics]\nsolver_iterations = 1\n").unwrap();
+        assert_eq!(s.physics.free_chain_substeps(), 1);
+        let s = load("[physics]\nfree_chain_iterations = 4\n").unwrap();
+        assert_eq!(s.physics.free_chain_substeps(), 4);
     }
 
     #[test]

@@ -62,7 +62,7 @@ impl SimWorld {
         physics.integration_parameters.dt = scene.physics.timestep as f32;
         // Rapier's base count is the free chains' one; every other body asks for the rest
         // (`contact_extra`), and a chain asks for it while it touches something.
-        let free = scene.physics.free_chain_iterations;
+        let free = scene.physics.free_chain_substeps();
         physics.integration_parameters.num_solver_iterations = free;
         // Rapier 0.36 predicts contacts 2 cm ahead by default; at tabletop scale that reports
         // (and lets the solver act on) pairs a finger's width apart. 2 mm is plenty at 1/240 s.
@@ -303,7 +303,7 @@ impl SimWorld {
                 }
             }
         }
-        let touching = |h: RigidBodyHandle| {
+        let in_contact = |h: RigidBodyHandle| {
             self.chain_contact
                 .iter()
                 .any(|(b, t)| *b == h && now - t <= CHAIN_CONTACT_HOLD)
@@ -313,7 +313,7 @@ impl SimWorld {
             .bodies
             .iter()
             .filter_map(|(h, body)| {
-                let free_chain = p.multibody_joints.rigid_body_link(h).is_some() && !touching(h);
+                let free_chain = p.multibody_joints.rigid_body_link(h).is_some() && !in_contact(h);
                 let extra = if body.is_dynamic() && !free_chain {
                     self.contact_extra
                 } else {

@@ -251,7 +251,7 @@ fn free_move(free: usize) -> (Vec<FreeStep>, usize) {
     let kin = Kinematics::new(&model);
     let mut scene = Scene::load(&assets().join("scenes/tabletop.toml")).unwrap();
     scene.robot = None;
-    scene.physics.free_chain_iterations = free;
+    scene.physics.free_chain_iterations = Some(free);
     let mut w = SimWorld::from_scene(&scene).unwrap();
     let home = SkillConfig::default().home;
     let mut arm = SimArm::spawn(&mut w, &model, Pose::IDENTITY, &home).unwrap();
@@ -301,7 +301,7 @@ fn a_free_arm_on_two_substeps_stays_close_to_its_path_on_four_and_stops_where_it
     // command a little differently while it moves (measured: up to 1.8 mrad and 0.8 mm apart at
     // the xArm's full joint speed, where the servo lags up to 8.2 mrad and 4.4 mm; on one
     // substep 5.6 mrad and 2.7 mm), and it comes to rest on the same pose.
-    let default = stovsg_sim::scene::PhysicsSpec::default().free_chain_iterations;
+    let default = stovsg_sim::scene::PhysicsSpec::default().free_chain_substeps();
     assert_eq!(default, 2);
     let (full, asked_full) = free_move(4);
     let (one, asked_one) = free_move(default);
@@ -366,7 +366,7 @@ fn an_arm_link_that_touches_the_table_gets_every_substep_back() {
     let mut scene = Scene::load(&assets().join("scenes/tabletop.toml")).unwrap();
     scene.robot = None;
     scene.objects.clear();
-    assert_eq!(scene.physics.free_chain_iterations, 2, "the default");
+    assert_eq!(scene.physics.free_chain_substeps(), 2, "the default");
     let mut w = SimWorld::from_scene(&scene).unwrap();
     let home = SkillConfig::default().home;
     let mut arm = SimArm::spawn(&mut w, &model, Pose::IDENTITY, &home).unwrap();
