@@ -90,9 +90,9 @@ pub struct PhysicsSpec {
     pub solver_iterations: usize,
     /// Substeps for an articulated chain (the arm's multibody) while none of its links touches or
     /// nearly touches anything (default [`DEFAULT_FREE_CHAIN_ITERATIONS`], at most
-    /// `solver_iterations`; see [`PhysicsSpec::free_chain_substeps`]). The moment a link has a contact point (touching, or
-    /// within Rapier's prediction distance), the chain gets `solver_iterations` again; other
-    /// bodies always get `solver_iterations`. `free_chain_iterations = solver_iterations` gives
+    /// `solver_iterations`; see [`PhysicsSpec::free_chain_substeps`]). The moment a link has a
+    /// contact point (touching, or within Rapier's prediction distance), the chain gets
+    /// `solver_iterations` again; other bodies always get `solver_iterations`. `free_chain_iterations = solver_iterations` gives
     /// every body the same count. Must be in `1..=solver_iterations`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub free_chain_iterations: Option<usize>,

@@ -233,6 +233,17 @@ fn bench_pick_succeeds_at_least_95_percent_with_little_slip() {
     }
 }
 
+/// The most substeps beyond Rapier's base count that any dynamic body among `links` asks for.
+fn most_asked(w: &SimWorld, links: &[stovsg_sim::InstanceId]) -> usize {
+    links
+        .iter()
+        .filter_map(|id| w.physics().bodies.get(w.body_handle(*id)?))
+        .filter(|b| b.is_dynamic())
+        .map(|b| b.additional_solver_iterations())
+        .max()
+        .unwrap_or(0)
+}
+
 /// One step of a free move: the joints, the tool point, and how far each lags its command.
 struct FreeStep {
     q: Vec<f64>,
@@ -260,6 +271,7 @@ fn free_move(free: usize) -> (Vec<FreeStep>, usize) {
     run_for(&mut arm, &mut w, 1.5);
     let limits = joint_limits(&model, std::f64::consts::PI, 20.0);
     let goal = vec![0.5, 0.1, -1.2, 0.3, 1.1, -0.7];
+    let links: Vec<_> = arm.links().iter().map(|(_, id)| *id).collect();
     let mut path = Vec::new();
     let mut asked = 0;
     for (from, to) in [(&home, &goal), (&goal, &home)] {
@@ -283,12 +295,7 @@ fn free_move(free: usize) -> (Vec<FreeStep>, usize) {
                 tcp,
                 tcp_lag: (tcp - want).length(),
             });
-            for (_, id) in arm.links() {
-                let b = &w.physics().bodies[w.body_handle(*id).unwrap()];
-                if b.is_dynamic() {
-                    asked = asked.max(b.additional_solver_iterations());
-                }
-            }
+            asked = asked.max(most_asked(&w, &links));
         }
     }
     (path, asked)
@@ -304,19 +311,19 @@ fn a_free_arm_on_two_substeps_stays_close_to_its_path_on_four_and_stops_where_it
     let default = stovsg_sim::scene::PhysicsSpec::default().free_chain_substeps();
     assert_eq!(default, 2);
     let (full, asked_full) = free_move(4);
-    let (one, asked_one) = free_move(default);
-    assert_eq!(full.len(), one.len());
+    let (free, asked_free) = free_move(default);
+    assert_eq!(full.len(), free.len());
     assert_eq!(
         asked_full, 0,
         "with every body on 4 substeps nothing asks for more"
     );
     assert_eq!(
-        asked_one, 0,
+        asked_free, 0,
         "no link touches anything on the way: two substeps"
     );
     let peak = |f: &dyn Fn(&FreeStep, &FreeStep) -> f64| {
         full.iter()
-            .zip(&one)
+            .zip(&free)
             .map(|(a, b)| f(a, b))
             .fold(0.0, f64::max)
     };
@@ -324,9 +331,20 @@ fn a_free_arm_on_two_substeps_stays_close_to_its_path_on_four_and_stops_where_it
     let tcp = peak(&|a, b| (a.tcp - b.tcp).length() as f64);
     let lag = peak(&|a, _| a.lag);
     let tcp_lag = peak(&|a, _| a.tcp_lag as f64);
+    // At rest: the last step of each of the two moves.
+    let rest = [full.len() / 2 - 1, full.len() - 1];
+    let rest_joint = rest
+        .iter()
+        .map(|&k| max_abs(&full[k].q, &free[k].q))
+        .fold(0.0, f64::max);
+    let rest_tcp = rest
+        .iter()
+        .map(|&k| (full[k].tcp - free[k].tcp).length())
+        .fold(0.0, f32::max);
     eprintln!(
         "two substeps against four: joints up to {joint:.5} rad apart (the servo lags up to \
-         {lag:.4} rad), the tool point up to {tcp:.5} m (lagging up to {tcp_lag:.4} m)"
+         {lag:.4} rad), the tool point up to {tcp:.5} m (lagging up to {tcp_lag:.4} m); at rest \
+         {rest_joint:.1e} rad and {rest_tcp:.1e} m apart"
     );
     // While moving: under a third of how far the servo is from its command.
     assert!(joint < lag / 3.0, "joints {joint} rad apart, lag {lag} rad");
@@ -334,10 +352,9 @@ fn a_free_arm_on_two_substeps_stays_close_to_its_path_on_four_and_stops_where_it
         tcp < tcp_lag / 3.0,
         "tool point {tcp} m apart, lag {tcp_lag} m"
     );
-    // At rest after each move (the last step of each): the same pose, to 10 µm and 10 µrad.
-    let half = full.len() / 2;
-    for k in [half - 1, full.len() - 1] {
-        let (a, b) = (&full[k], &one[k]);
+    // At rest after each move: the same pose, to 10 µm and 10 µrad.
+    for k in rest {
+        let (a, b) = (&full[k], &free[k]);
         assert!(
             max_abs(&a.q, &b.q) < 1e-5,
             "at rest {} rad apart",
@@ -378,15 +395,6 @@ fn an_arm_link_that_touches_the_table_gets_every_substep_back() {
         joint_move(&model.joint_names(), &limits, &home, &into_table, 0.01),
     );
     let links: Vec<_> = arm.links().iter().map(|(_, id)| *id).collect();
-    let asked = |w: &SimWorld| {
-        links
-            .iter()
-            .filter_map(|id| w.physics().bodies.get(w.body_handle(*id)?))
-            .filter(|b| b.is_dynamic())
-            .map(|b| b.additional_solver_iterations())
-            .max()
-            .unwrap()
-    };
     let table = w.table();
     let mut first_touch = None;
     let mut free_steps = 0;
@@ -399,11 +407,11 @@ fn an_arm_link_that_touches_the_table_gets_every_substep_back() {
         if first_touch.is_some_and(|f| k > f) {
             // From the step after the first touch on, the chain asks for the other 2.
             assert_eq!(
-                asked(&w),
+                most_asked(&w, &links),
                 2,
                 "step {k}: touching the table on fewer substeps"
             );
-        } else if first_touch.is_none() && asked(&w) == 0 {
+        } else if first_touch.is_none() && most_asked(&w, &links) == 0 {
             free_steps += 1;
         }
     }
@@ -412,6 +420,6 @@ fn an_arm_link_that_touches_the_table_gets_every_substep_back() {
     // the chain was on two substeps.
     assert!(
         free_steps + 3 >= first_touch,
-        "one substep on only {free_steps} of the {first_touch} steps before the touch"
+        "two substeps on only {free_steps} of the {first_touch} steps before the touch"
     );
 }
