@@ -114,6 +114,9 @@ pub struct PhysicsRun {
     pub steps_per_s: f64,
     /// What was awake at the end of the run.
     pub awake_at_end: Awake,
+    /// Of the timed steps, those the arm was planned on the free chain's substeps for (none of
+    /// its links near anything, nothing else awake; [`stovsg_sim::SimWorld::chain_substeps`]).
+    pub free_chain_steps: u32,
 }
 
 /// Physics throughput.
@@ -229,6 +232,7 @@ pub fn physics_bench(
         sim.step_until(0.5);
         let mut leg = 0;
         let mut next_switch = sim.world.time();
+        let mut free_chain_steps = 0;
         let start = Instant::now();
         for _ in 0..steps {
             if sim.world.time() >= next_switch {
@@ -243,11 +247,15 @@ pub fn physics_bench(
                 }
                 leg += 1;
             }
+            if sim.world.chain_substeps() < spec.physics.solver_iterations {
+                free_chain_steps += 1;
+            }
             sim.step();
         }
         Ok(PhysicsRun {
             steps_per_s: steps as f64 / start.elapsed().as_secs_f64(),
             awake_at_end: awake(&sim),
+            free_chain_steps,
         })
     };
     let sleeping = match runs {
@@ -707,12 +715,19 @@ mod tests {
         let b = physics_bench(&tabletop(), 1500, SleepRuns::On, None).unwrap();
         assert_eq!(
             (b.solver_iterations, b.free_chain_iterations),
-            (4, 2),
+            (4, 1),
             "the defaults"
         );
         assert!(b.no_sleep.is_none());
         let run = b.sleeping.unwrap();
         assert!(run.steps_per_s > 0.0);
+        // The arm passes near nothing and nothing else is awake: the free count almost all along.
+        assert!(
+            run.free_chain_steps >= b.steps * 9 / 10,
+            "free on {} of {} steps",
+            run.free_chain_steps,
+            b.steps
+        );
         let a = run.awake_at_end;
         assert_eq!(a.awake_arm_links, 9, "{a:?}");
         assert_eq!(a.awake_bodies, a.awake_arm_links, "{a:?}");
@@ -727,7 +742,9 @@ mod tests {
         let b = physics_bench(&tabletop(), 1500, SleepRuns::Off, Some(4)).unwrap();
         assert_eq!(b.free_chain_iterations, 4);
         assert!(b.sleeping.is_none());
-        let a = b.no_sleep.unwrap().awake_at_end;
+        let run = b.no_sleep.unwrap();
+        assert_eq!(run.free_chain_steps, 0, "4 substeps is the full count");
+        let a = run.awake_at_end;
         assert_eq!(a.awake_bodies, a.dynamic_bodies, "{a:?}");
         assert_eq!(a.awake_arm_links, 9, "{a:?}");
         assert!(a.awake_contact_pairs >= 20, "{a:?}");

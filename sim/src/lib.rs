@@ -9,8 +9,9 @@
 //! [`RgbdSensor::capture`] (render + noise) → [`stovsg_core::RgbdFrame`].
 //!
 //! Each step solves bodies in contact on the scene's `solver_iterations` substeps, and the arm's
-//! multibody on `free_chain_iterations` while none of its links touches anything and nothing
-//! else is awake ([`scene::PhysicsSpec`]).
+//! multibody on `free_chain_iterations` while none of its links is within
+//! [`world::CHAIN_NEAR`] of anything and nothing else is awake ([`scene::PhysicsSpec`],
+//! [`SimWorld::chain_substeps`]).
 //!
 //! Crates chosen: `rapier3d` for physics (deterministic, fixed step, multibodies for the arm),
 //! `wgpu` pinned at 30.0.2 for rendering (runs on GPUs, Vulkan lavapipe and GL/EGL llvmpipe),

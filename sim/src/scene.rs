@@ -88,23 +88,25 @@ pub struct PhysicsSpec {
     /// joints with one that is) gets this many.
     #[serde(default = "default_iterations")]
     pub solver_iterations: usize,
-    /// Substeps for an articulated chain (the arm's multibody) while none of its links touches or
-    /// nearly touches anything (default [`DEFAULT_FREE_CHAIN_ITERATIONS`], at most
-    /// `solver_iterations`; see [`PhysicsSpec::free_chain_substeps`]). The moment a link has a
-    /// contact point (touching, or within Rapier's prediction distance), the chain gets
-    /// `solver_iterations` again; other bodies always get `solver_iterations`. `free_chain_iterations = solver_iterations` gives
-    /// every body the same count. Must be in `1..=solver_iterations`.
+    /// Substeps for an articulated chain (the arm's multibody) while none of its links is near
+    /// anything (default [`DEFAULT_FREE_CHAIN_ITERATIONS`], at most `solver_iterations`; see
+    /// [`PhysicsSpec::free_chain_substeps`]). Once a link has a contact point or comes within
+    /// [`crate::world::CHAIN_NEAR`] of a collider, and while any other body is awake, the chain
+    /// gets `solver_iterations` again; other bodies always get `solver_iterations`.
+    /// `free_chain_iterations = solver_iterations` gives every body the same count. Must be in
+    /// `1..=solver_iterations`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub free_chain_iterations: Option<usize>,
 }
 
-/// Substeps of an articulated chain touching nothing when a scene does not say (capped at its
-/// `solver_iterations`): fewer drift the arm's free path from the one on 4 (issue 19's tenth
-/// pass in BENCHMARKS.md).
-pub const DEFAULT_FREE_CHAIN_ITERATIONS: usize = 2;
+/// Substeps of an articulated chain near nothing when a scene does not say (capped at its
+/// `solver_iterations`). On one, with the trajectory sampled for the substep count, the arm's
+/// free path stays within 1.1 mrad of the one on 4 (issue 19's eleventh pass in
+/// BENCHMARKS.md).
+pub const DEFAULT_FREE_CHAIN_ITERATIONS: usize = 1;
 
 impl PhysicsSpec {
-    /// Substeps of an articulated chain touching nothing: `free_chain_iterations`, or
+    /// Substeps of an articulated chain near nothing: `free_chain_iterations`, or
     /// [`DEFAULT_FREE_CHAIN_ITERATIONS`] capped at `solver_iterations` when unset.
     pub fn free_chain_substeps(&self) -> usize {
         self.free_chain_iterations

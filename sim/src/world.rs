@@ -14,9 +14,16 @@ use crate::shape::Shape;
 /// Angular damping of dynamic objects (1/s), standing in for rolling resistance.
 pub const ROLLING_DAMPING: f32 = 1.5;
 
-/// How long (s) an articulated chain keeps the full substep count after a link's last contact
-/// point: a chain pushed against something can bounce clear of it for a step and back.
+/// How long (s) an articulated chain keeps the full substep count after a link was last near
+/// something: a chain pushed against something can bounce clear of it for a step and back.
 pub const CHAIN_CONTACT_HOLD: f64 = 0.1;
+
+/// How near (m) an articulated chain's link may come to a collider before the chain takes the
+/// full substep count: the end of a grasp's descent, the fingers' closing and opening, and a
+/// put-down all happen this close, and are solved as on every substep. (A finger's motor and
+/// its mimic coupling answer the substep count too, and at 1 cm a block grasped by its top
+/// landed 13 mm off instead of 8 mm; issue 19's eleventh pass in BENCHMARKS.md.)
+pub const CHAIN_NEAR: f32 = 0.025;
 
 /// How far below the table top (m) a falling body is taken as lost: it is frozen there and
 /// reported by [`SimWorld::lost`] instead of falling forever.
@@ -49,9 +56,11 @@ pub struct SimWorld {
     /// Substeps added to Rapier's base count (the free chains' count) for a body in contact:
     /// `solver_iterations − free_chain_iterations` (see [`SimWorld::update_substeps`]).
     contact_extra: usize,
-    /// When each articulated chain's link last had a contact point (s), for
-    /// [`CHAIN_CONTACT_HOLD`].
+    /// When each articulated chain's link was last near something (s; [`SimWorld::links_near`]),
+    /// for [`CHAIN_CONTACT_HOLD`].
     chain_contact: Vec<(RigidBodyHandle, f64)>,
+    /// The step whose contacts `chain_contact` has taken in.
+    chain_contact_step: Option<u64>,
 }
 
 impl SimWorld {
@@ -89,6 +98,7 @@ impl SimWorld {
             pushes: Vec::new(),
             contact_extra: scene.physics.solver_iterations.saturating_sub(free),
             chain_contact: Vec::new(),
+            chain_contact_step: None,
         };
         let t = &scene.table;
         let half = Vec3::from(t.size) / 2.0;
@@ -272,37 +282,23 @@ impl SimWorld {
 
     /// Gives every dynamic body its substeps for the step about to be taken: an articulated
     /// chain's link (the arm's multibody) `free_chain_iterations` unless it had a contact point
-    /// (touching, or within the prediction distance) at a collision detection in the last
-    /// [`CHAIN_CONTACT_HOLD`], every other dynamic body the full `solver_iterations`.
+    /// or came within [`CHAIN_NEAR`] of a collider in the last [`CHAIN_CONTACT_HOLD`]
+    /// ([`Self::links_near`]), every other dynamic body the full `solver_iterations`.
     ///
     /// Substeps are for contacts: they let stiff contacts and grasps converge. A chain moving in
     /// free space only follows its joint motors, which Rapier solves implicitly, and its
     /// per-substep cost (the multibody's mass matrix and its factorisation) is most of a step.
     /// Rapier solves all awake bodies of a scene with a multibody on the largest count any of
-    /// them asks for, so the chain gets the full count whenever anything else is awake; the last
-    /// detection's points add its contacts with fixed, kinematic and sleeping bodies. Kinematic
-    /// and fixed bodies ask for nothing (a scripted body asks once it is released).
+    /// them asks for, so the chain gets the full count whenever anything else is awake; the
+    /// links' own nearness adds fixed, kinematic and sleeping bodies. Kinematic and fixed bodies
+    /// ask for nothing (a scripted body asks once it is released).
     fn update_substeps(&mut self) {
         if self.contact_extra == 0 {
             return;
         }
-        let p = &mut self.physics;
+        self.refresh_chain_contacts();
         let now = self.time;
-        for pair in p.narrow_phase.contact_pairs() {
-            if pair.manifolds().iter().all(|m| m.points.is_empty()) {
-                continue;
-            }
-            for c in [pair.collider1, pair.collider2] {
-                if let Some(b) = p.colliders.get(c).and_then(|c| c.parent())
-                    && p.multibody_joints.rigid_body_link(b).is_some()
-                {
-                    match self.chain_contact.iter_mut().find(|(h, _)| *h == b) {
-                        Some((_, t)) => *t = now,
-                        None => self.chain_contact.push((b, now)),
-                    }
-                }
-            }
-        }
+        let p = &mut self.physics;
         let in_contact = |h: RigidBodyHandle| {
             self.chain_contact
                 .iter()
@@ -324,6 +320,102 @@ impl SimWorld {
             .collect();
         for (h, extra) in changes {
             p.bodies[h].set_additional_solver_iterations(extra);
+        }
+    }
+
+    /// Records the time for every chain link near something now ([`Self::links_near`]), once
+    /// per step.
+    fn refresh_chain_contacts(&mut self) {
+        if self.chain_contact_step == Some(self.steps) {
+            return;
+        }
+        self.chain_contact_step = Some(self.steps);
+        let now = self.time;
+        for b in self.links_near() {
+            match self.chain_contact.iter_mut().find(|(h, _)| *h == b) {
+                Some((_, t)) => *t = now,
+                None => self.chain_contact.push((b, now)),
+            }
+        }
+    }
+
+    /// The dynamic links of articulated chains that touch something (a contact point at the
+    /// last collision detection, which includes Rapier's 2 mm prediction distance) or whose
+    /// shape is within [`CHAIN_NEAR`] of a collider they can collide with (found through the
+    /// broad phase's boxes grown by that distance, then measured shape to shape).
+    fn links_near(&self) -> Vec<RigidBodyHandle> {
+        let p = &self.physics;
+        let dynamic_link = |b: RigidBodyHandle| {
+            p.multibody_joints.rigid_body_link(b).is_some()
+                && p.bodies.get(b).is_some_and(|b| b.is_dynamic())
+        };
+        let mut near: Vec<RigidBodyHandle> = p
+            .narrow_phase
+            .contact_pairs()
+            .filter(|pair| pair.manifolds().iter().any(|m| !m.points.is_empty()))
+            .flat_map(|pair| [pair.collider1, pair.collider2])
+            .filter_map(|c| p.colliders.get(c)?.parent())
+            .filter(|b| dynamic_link(*b))
+            .collect();
+        for (_, c) in p.colliders.iter() {
+            let Some(b) = c.parent().filter(|b| dynamic_link(*b) && !near.contains(b)) else {
+                continue;
+            };
+            let filter = QueryFilter::new()
+                .groups(c.collision_groups())
+                .exclude_rigid_body(b)
+                .exclude_sensors();
+            let reach = c.compute_aabb().loosened(CHAIN_NEAR);
+            let close = p
+                .intersect_aabb_conservative(reach, filter)
+                .any(|(_, other)| {
+                    // A pair of shapes parry cannot measure counts as near.
+                    rapier3d::parry::query::distance(
+                        c.position(),
+                        c.shape(),
+                        other.position(),
+                        other.shape(),
+                    )
+                    .map_or(true, |d| d.distance <= CHAIN_NEAR)
+                });
+            if close {
+                near.push(b);
+            }
+        }
+        near
+    }
+
+    /// Substeps per step for a body in contact: the scene's `solver_iterations`.
+    pub fn solver_iterations(&self) -> usize {
+        self.physics.integration_parameters.num_solver_iterations + self.contact_extra
+    }
+
+    /// Substeps Rapier gives the articulated chains in the step about to be taken, as far as
+    /// the world knows before it: `solver_iterations` if a chain link is (or was, within
+    /// [`CHAIN_CONTACT_HOLD`]) near something or any other dynamic body is awake, else
+    /// `free_chain_iterations` (see [`SimWorld::update_substeps`]). A body the step itself wakes
+    /// or releases (a push, a script's end) is not foreseen, so that one step may get more.
+    pub fn chain_substeps(&mut self) -> usize {
+        let free = self.physics.integration_parameters.num_solver_iterations;
+        if self.contact_extra == 0 {
+            return free;
+        }
+        self.refresh_chain_contacts();
+        let p = &self.physics;
+        let is_link = |h: &RigidBodyHandle| p.multibody_joints.rigid_body_link(*h).is_some();
+        let other_awake = p
+            .bodies
+            .iter()
+            .any(|(h, b)| b.is_dynamic() && !b.is_sleeping() && !is_link(&h));
+        let now = self.time;
+        let near = self
+            .chain_contact
+            .iter()
+            .any(|(_, t)| now - t <= CHAIN_CONTACT_HOLD);
+        if other_awake || near {
+            free + self.contact_extra
+        } else {
+            free
         }
     }
 

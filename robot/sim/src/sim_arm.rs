@@ -37,6 +37,26 @@ pub const INTEGRAL_BAND: f64 = 0.012;
 /// waits ask for 2 mrad, the xArm controller's settle check 0.5°.
 pub const SLEEP_TOLERANCE: f64 = 1e-3;
 
+/// How much earlier (s) the trajectory is sampled for the step about to be taken, so that the
+/// servo follows it alike on however many substeps Rapier gives the arm in that step.
+///
+/// Rapier's joint motor is an implicit spring-damper solved once per substep of `h/n`, its
+/// target held for the whole step: its backward-Euler update runs ahead of the continuous
+/// servo by about half a substep, so fewer substeps run ahead by more. Sampling the trajectory
+/// `(h/2)·(1/n − 1/N)` earlier on `n` substeps puts the servo about where it is on the scene's
+/// full `N` (`solver_iterations`); on `N` it is exactly zero. (In a single-joint model of the
+/// update, `scripts/substep_lead_model.py`, the best shift found by search is within 0.005 h of
+/// it for 1, 2 and 3 substeps against 4.) In the
+/// arm's free move at full joint speed against 4 substeps, it takes 1 substep from 5.6 to
+/// 1.1 mrad apart and 2 substeps from 1.8 to 0.3 mrad (the servo itself lags by 8.2 mrad).
+fn substep_lead(world: &mut SimWorld) -> f64 {
+    let (n, full) = (world.chain_substeps(), world.solver_iterations());
+    if n >= full {
+        return 0.0;
+    }
+    0.5 * world.timestep() * (1.0 / n as f64 - 1.0 / full as f64)
+}
+
 /// Motor gains of the simulated arm.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArmGains {
@@ -716,7 +736,7 @@ impl SimArm {
         let t = world.time() + dt;
         let (pos, vel) = match &self.trajectory {
             Some((traj, start)) => {
-                let r = traj.sample(t - start);
+                let r = traj.sample(t - start - substep_lead(world));
                 if t - start > traj.duration() {
                     self.trajectory = None;
                 }

@@ -113,7 +113,7 @@ pub enum Command {
         /// Which runs to take: sleeping `on`, `off`, or `both` (one alone, e.g. to profile it).
         #[arg(long, value_enum, default_value = "both")]
         sleeping: SleepingArg,
-        /// Substeps for the arm while none of its links touches anything (default: the scene's
+        /// Substeps for the arm while none of its links is near anything (default: the scene's
         /// `free_chain_iterations`); e.g. the scene's `solver_iterations` to time every step
         /// on the full count.
         #[arg(long)]
@@ -273,7 +273,7 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
                 outln!("{}", serde_json::to_string(&b)?);
             } else {
                 outln!(
-                    "physics: scene `{}`, {} bodies, dt {:.5} s, {} steps with the arm moving, {} substeps in contact, {} for the arm touching nothing",
+                    "physics: scene `{}`, {} bodies, dt {:.5} s, {} steps with the arm moving, {} substeps in contact, {} for the arm near nothing",
                     b.scene,
                     b.bodies,
                     b.timestep,
@@ -285,8 +285,10 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
                     if let Some(r) = run {
                         let a = &r.awake_at_end;
                         outln!(
-                            "  {name}: {:.0} steps/s; awake at the end: {} of {} dynamic bodies ({} of them the arm's links), {} touching contact pairs with a body awake",
+                            "  {name}: {:.0} steps/s; the arm on its free substeps in {} of {} steps; awake at the end: {} of {} dynamic bodies ({} of them the arm's links), {} touching contact pairs with a body awake",
                             r.steps_per_s,
+                            r.free_chain_steps,
+                            b.steps,
                             a.awake_bodies,
                             a.dynamic_bodies,
                             a.awake_arm_links,

@@ -79,10 +79,10 @@ fn kinematic_bodies_follow_their_script_and_push_what_is_in_the_way() {
         touched |= w.state(target).unwrap().contacts.contains(&pusher);
         // Substeps (`SimWorld::update_substeps`): a kinematic body asks for none beyond Rapier's
         // base count (asking would put every awake body on the full count), a dynamic one for
-        // the full `solver_iterations` (4 = the base 2 + 2).
+        // the full `solver_iterations` (4 = the base 1 + 3).
         let asked =
             |id| w.physics().bodies[w.body_handle(id).unwrap()].additional_solver_iterations();
-        assert_eq!((asked(pusher), asked(target)), (0, 2), "step {k}");
+        assert_eq!((asked(pusher), asked(target)), (0, 3), "step {k}");
     }
     assert!(touched, "the pusher never touched the target");
     let moved = w.pose(target).unwrap().translation - start;

@@ -255,7 +255,7 @@ struct FreeStep {
 }
 
 /// Every step of a free move (home to a goal and back at the xArm's full joint speed, nothing
-/// near the arm once the objects sleep), on a world whose chains touching nothing take `free`
+/// near the arm once the objects sleep), on a world whose chains near nothing take `free`
 /// substeps; and the most substeps an arm link asked for beyond Rapier's base count.
 fn free_move(free: usize) -> (Vec<FreeStep>, usize) {
     let model = RobotModel::xarm6(&assets()).unwrap();
@@ -302,14 +302,16 @@ fn free_move(free: usize) -> (Vec<FreeStep>, usize) {
 }
 
 #[test]
-fn a_free_arm_on_two_substeps_stays_close_to_its_path_on_four_and_stops_where_it_does() {
+fn a_free_arm_on_one_substep_stays_close_to_its_path_on_four_and_stops_where_it_does() {
     // Substeps are for contacts. Through free space the arm only follows its joint motors, which
-    // Rapier solves implicitly: on two substeps (the default) instead of four the servo lags its
-    // command a little differently while it moves (measured: up to 1.8 mrad and 0.8 mm apart at
-    // the xArm's full joint speed, where the servo lags up to 8.2 mrad and 4.4 mm; on one
-    // substep 5.6 mrad and 2.7 mm), and it comes to rest on the same pose.
+    // Rapier solves implicitly: on one substep (the default) instead of four, with the
+    // trajectory sampled earlier by the difference in the implicit update's lead
+    // (`substep_lead` in sim_arm.rs), the servo follows its command a little differently while
+    // it moves (measured: up to 1.1 mrad and 0.6 mm apart at the xArm's full joint speed, where
+    // the servo lags up to 8.2 mrad and 4.4 mm; without the earlier sample 5.6 mrad and 2.7 mm
+    // on one substep, 1.8 mrad and 0.9 mm on two), and it comes to rest on the same pose.
     let default = stovsg_sim::scene::PhysicsSpec::default().free_chain_substeps();
-    assert_eq!(default, 2);
+    assert_eq!(default, 1);
     let (full, asked_full) = free_move(4);
     let (free, asked_free) = free_move(default);
     assert_eq!(full.len(), free.len());
@@ -319,7 +321,7 @@ fn a_free_arm_on_two_substeps_stays_close_to_its_path_on_four_and_stops_where_it
     );
     assert_eq!(
         asked_free, 0,
-        "no link touches anything on the way: two substeps"
+        "no link comes near anything on the way: one substep"
     );
     let peak = |f: &dyn Fn(&FreeStep, &FreeStep) -> f64| {
         full.iter()
@@ -342,14 +344,15 @@ fn a_free_arm_on_two_substeps_stays_close_to_its_path_on_four_and_stops_where_it
         .map(|&k| (full[k].tcp - free[k].tcp).length())
         .fold(0.0, f32::max);
     eprintln!(
-        "two substeps against four: joints up to {joint:.5} rad apart (the servo lags up to \
+        "one substep against four: joints up to {joint:.5} rad apart (the servo lags up to \
          {lag:.4} rad), the tool point up to {tcp:.5} m (lagging up to {tcp_lag:.4} m); at rest \
          {rest_joint:.1e} rad and {rest_tcp:.1e} m apart"
     );
-    // While moving: under a third of how far the servo is from its command.
-    assert!(joint < lag / 3.0, "joints {joint} rad apart, lag {lag} rad");
+    // While moving: under a fifth of how far the servo is from its command (one substep without
+    // the earlier sample, or two, is over it).
+    assert!(joint < lag / 5.0, "joints {joint} rad apart, lag {lag} rad");
     assert!(
-        tcp < tcp_lag / 3.0,
+        tcp < tcp_lag / 5.0,
         "tool point {tcp} m apart, lag {tcp_lag} m"
     );
     // At rest after each move: the same pose, to 10 µm and 10 µrad.
@@ -383,7 +386,7 @@ fn an_arm_link_that_touches_the_table_gets_every_substep_back() {
     let mut scene = Scene::load(&assets().join("scenes/tabletop.toml")).unwrap();
     scene.robot = None;
     scene.objects.clear();
-    assert_eq!(scene.physics.free_chain_substeps(), 2, "the default");
+    assert_eq!(scene.physics.free_chain_substeps(), 1, "the default");
     let mut w = SimWorld::from_scene(&scene).unwrap();
     let home = SkillConfig::default().home;
     let mut arm = SimArm::spawn(&mut w, &model, Pose::IDENTITY, &home).unwrap();
@@ -398,28 +401,63 @@ fn an_arm_link_that_touches_the_table_gets_every_substep_back() {
     let table = w.table();
     let mut first_touch = None;
     let mut free_steps = 0;
+    let mut near_steps = 0;
+    // How near the arm's moving links are to the table (m), before each step.
+    let nearest = |w: &SimWorld| {
+        let p = w.physics();
+        let t = &p.colliders[w.collider_handle(table).unwrap()];
+        links
+            .iter()
+            .filter(|id| {
+                w.body_handle(**id)
+                    .is_some_and(|h| p.bodies[h].is_dynamic())
+            })
+            .filter_map(|id| p.colliders.get(w.collider_handle(*id)?))
+            .map(|c| {
+                stovsg_sim::rapier3d::parry::query::distance(
+                    c.position(),
+                    c.shape(),
+                    t.position(),
+                    t.shape(),
+                )
+                .unwrap()
+                .distance
+            })
+            .fold(f32::INFINITY, f32::min)
+    };
     for k in 0..240 * 6 {
+        let d = nearest(&w);
         arm.step(&mut w);
         let touching = links.iter().any(|id| w.contacts(*id).contains(&table));
         if touching && first_touch.is_none() {
             first_touch = Some(k);
         }
         if first_touch.is_some_and(|f| k > f) {
-            // From the step after the first touch on, the chain asks for the other 2.
+            // From the step after the first touch on, the chain asks for the other 3.
             assert_eq!(
                 most_asked(&w, &links),
-                2,
+                3,
                 "step {k}: touching the table on fewer substeps"
             );
-        } else if first_touch.is_none() && most_asked(&w, &links) == 0 {
-            free_steps += 1;
+        } else if first_touch.is_none() {
+            if most_asked(&w, &links) == 0 {
+                free_steps += 1;
+            } else {
+                // Before the touch, only a link within `CHAIN_NEAR` of the table asks.
+                assert!(
+                    d <= stovsg_sim::world::CHAIN_NEAR,
+                    "step {k}: asked for more {d} m from the table"
+                );
+                near_steps += 1;
+            }
         }
     }
     let first_touch = first_touch.expect("the gripper never met the table");
-    // Up to the last steps before the touch (a point within the prediction distance counts),
-    // the chain was on two substeps.
+    // Before that, the chain was on one substep until a link came near the table, and it took
+    // every substep for a few steps before the touch.
+    assert_eq!(free_steps + near_steps, first_touch);
     assert!(
-        free_steps + 3 >= first_touch,
-        "two substeps on only {free_steps} of the {first_touch} steps before the touch"
+        near_steps >= 1 && free_steps > first_touch / 2,
+        "{near_steps} of the {first_touch} steps before the touch near the table"
     );
 }
