@@ -91,7 +91,7 @@ pub struct PhysicsSpec {
     /// Substeps for an articulated chain (the arm's multibody) while none of its links is near
     /// anything (default [`DEFAULT_FREE_CHAIN_ITERATIONS`], at most `solver_iterations`; see
     /// [`PhysicsSpec::free_chain_substeps`]). Once a link has a contact point or comes within
-    /// [`crate::world::CHAIN_NEAR`] of a collider, and while any other body is awake, the chain
+    /// [`crate::world::CHAIN_NEAR`] of a collider, or while any other body is awake, the chain
     /// gets `solver_iterations` again; other bodies always get `solver_iterations`.
     /// `free_chain_iterations = solver_iterations` gives every body the same count. Must be in
     /// `1..=solver_iterations`.

@@ -21,8 +21,9 @@ pub const CHAIN_CONTACT_HOLD: f64 = 0.1;
 /// How near (m) an articulated chain's link may come to a collider before the chain takes the
 /// full substep count: the end of a grasp's descent, the fingers' closing and opening, and a
 /// put-down all happen this close, and are solved as on every substep. (A finger's motor and
-/// its mimic coupling answer the substep count too, and at 1 cm a block grasped by its top
-/// landed 13 mm off instead of 8 mm; issue 19's eleventh pass in BENCHMARKS.md.)
+/// its mimic coupling answer the substep count too: with only contact points counting, a block
+/// grasped by its top landed 13 mm off instead of 8 mm, and with an earlier form of this check
+/// at 1 cm it did too; issue 19's eleventh pass in BENCHMARKS.md.)
 pub const CHAIN_NEAR: f32 = 0.025;
 
 /// How far below the table top (m) a falling body is taken as lost: it is frozen there and
@@ -70,7 +71,7 @@ impl SimWorld {
         physics.gravity = Vec3::from(scene.physics.gravity);
         physics.integration_parameters.dt = scene.physics.timestep as f32;
         // Rapier's base count is the free chains' one; every other body asks for the rest
-        // (`contact_extra`), and a chain asks for it while it touches something.
+        // (`contact_extra`), and a chain asks for it while a link is near something.
         let free = scene.physics.free_chain_substeps();
         physics.integration_parameters.num_solver_iterations = free;
         // Rapier 0.36 predicts contacts 2 cm ahead by default; at tabletop scale that reports
@@ -393,8 +394,9 @@ impl SimWorld {
     /// Substeps Rapier gives the articulated chains in the step about to be taken, as far as
     /// the world knows before it: `solver_iterations` if a chain link is (or was, within
     /// [`CHAIN_CONTACT_HOLD`]) near something or any other dynamic body is awake, else
-    /// `free_chain_iterations` (see [`SimWorld::update_substeps`]). A body the step itself wakes
-    /// or releases (a push, a script's end) is not foreseen, so that one step may get more.
+    /// `free_chain_iterations` (see [`crate::scene::PhysicsSpec::free_chain_iterations`]). A
+    /// body the step itself wakes or releases (a push, a script's end) is not foreseen, so that
+    /// one step may get more.
     pub fn chain_substeps(&mut self) -> usize {
         let free = self.physics.integration_parameters.num_solver_iterations;
         if self.contact_extra == 0 {

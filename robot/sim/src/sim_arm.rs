@@ -46,9 +46,9 @@ pub const SLEEP_TOLERANCE: f64 = 1e-3;
 /// `(h/2)·(1/n − 1/N)` earlier on `n` substeps puts the servo about where it is on the scene's
 /// full `N` (`solver_iterations`); on `N` it is exactly zero. (In a single-joint model of the
 /// update, `scripts/substep_lead_model.py`, the best shift found by search is within 0.005 h of
-/// it for 1, 2 and 3 substeps against 4.) In the
-/// arm's free move at full joint speed against 4 substeps, it takes 1 substep from 5.6 to
-/// 1.1 mrad apart and 2 substeps from 1.8 to 0.3 mrad (the servo itself lags by 8.2 mrad).
+/// it for 1, 2 and 3 substeps against 4.) In the arm's free move at full joint speed against 4
+/// substeps, it takes 1 substep from 5.6 to 1.1 mrad apart and 2 substeps from 1.8 to 0.3 mrad
+/// (the servo itself lags by 8.2 mrad).
 fn substep_lead(world: &mut SimWorld) -> f64 {
     let (n, full) = (world.chain_substeps(), world.solver_iterations());
     if n >= full {
