@@ -117,6 +117,10 @@ pub struct PhysicsRun {
     /// Of the timed steps, those the arm was planned on the free chain's substeps for (none of
     /// its links near anything, nothing else awake; [`stovsg_sim::SimWorld::chain_substeps`]).
     pub free_chain_steps: u32,
+    /// Shape-to-shape clearance measurements of the arm's link colliders during the timed
+    /// steps; the other link-steps were decided by the motion bound
+    /// ([`stovsg_sim::clearance::ChainClearance`]).
+    pub clearance_measurements: u64,
 }
 
 /// Physics throughput.
@@ -233,6 +237,7 @@ pub fn physics_bench(
         let mut leg = 0;
         let mut next_switch = sim.world.time();
         let mut free_chain_steps = 0;
+        let measured_before = sim.world.clearance_measurements();
         let start = Instant::now();
         for _ in 0..steps {
             if sim.world.time() >= next_switch {
@@ -252,10 +257,12 @@ pub fn physics_bench(
             }
             sim.step();
         }
+        let steps_per_s = steps as f64 / start.elapsed().as_secs_f64();
         Ok(PhysicsRun {
-            steps_per_s: steps as f64 / start.elapsed().as_secs_f64(),
+            steps_per_s,
             awake_at_end: awake(&sim),
             free_chain_steps,
+            clearance_measurements: sim.world.clearance_measurements() - measured_before,
         })
     };
     let sleeping = match runs {
@@ -726,6 +733,14 @@ mod tests {
             run.free_chain_steps >= b.steps * 9 / 10,
             "free on {} of {} steps",
             run.free_chain_steps,
+            b.steps
+        );
+        // Its 9 links' clearances are bounded by their motion between measurements: measured
+        // on a small part of the link-steps (about 1 in 15 here), not on every one.
+        assert!(
+            run.clearance_measurements > 0 && run.clearance_measurements < 9 * b.steps as u64 / 4,
+            "measured {} times in {} steps",
+            run.clearance_measurements,
             b.steps
         );
         let a = run.awake_at_end;

@@ -5,6 +5,7 @@ use rapier3d::math::Pose as RPose;
 use rapier3d::prelude::*;
 use stovsg_core::Pose;
 
+use crate::clearance::ChainClearance;
 use crate::error::{SimError, SimResult};
 use crate::ground_truth::ObjectState;
 use crate::instance::{BodyRole, Instance, InstanceId};
@@ -57,11 +58,13 @@ pub struct SimWorld {
     /// Substeps added to Rapier's base count (the free chains' count) for a body in contact:
     /// `solver_iterations − free_chain_iterations` (see [`SimWorld::update_substeps`]).
     contact_extra: usize,
-    /// When each articulated chain's link was last near something (s; [`SimWorld::links_near`]),
-    /// for [`CHAIN_CONTACT_HOLD`].
+    /// When each articulated chain's link was last near something (s;
+    /// [`ChainClearance::links_near`]), for [`CHAIN_CONTACT_HOLD`].
     chain_contact: Vec<(RigidBodyHandle, f64)>,
     /// The step whose contacts `chain_contact` has taken in.
     chain_contact_step: Option<u64>,
+    /// The chain links' clearances, measured again only where motion could have closed them.
+    clearance: ChainClearance,
 }
 
 impl SimWorld {
@@ -100,6 +103,7 @@ impl SimWorld {
             contact_extra: scene.physics.solver_iterations.saturating_sub(free),
             chain_contact: Vec::new(),
             chain_contact_step: None,
+            clearance: ChainClearance::new(),
         };
         let t = &scene.table;
         let half = Vec3::from(t.size) / 2.0;
@@ -284,7 +288,7 @@ impl SimWorld {
     /// Gives every dynamic body its substeps for the step about to be taken: an articulated
     /// chain's link (the arm's multibody) `free_chain_iterations` unless it had a contact point
     /// or came within [`CHAIN_NEAR`] of a collider in the last [`CHAIN_CONTACT_HOLD`]
-    /// ([`Self::links_near`]), every other dynamic body the full `solver_iterations`.
+    /// ([`ChainClearance::links_near`]), every other dynamic body the full `solver_iterations`.
     ///
     /// Substeps are for contacts: they let stiff contacts and grasps converge. A chain moving in
     /// free space only follows its joint motors, which Rapier solves implicitly, and its
@@ -324,15 +328,15 @@ impl SimWorld {
         }
     }
 
-    /// Records the time for every chain link near something now ([`Self::links_near`]), once
-    /// per step.
+    /// Records the time for every chain link near something now
+    /// ([`ChainClearance::links_near`]), once per step.
     fn refresh_chain_contacts(&mut self) {
         if self.chain_contact_step == Some(self.steps) {
             return;
         }
         self.chain_contact_step = Some(self.steps);
         let now = self.time;
-        for b in self.links_near() {
+        for b in self.clearance.links_near(&self.physics, CHAIN_NEAR) {
             match self.chain_contact.iter_mut().find(|(h, _)| *h == b) {
                 Some((_, t)) => *t = now,
                 None => self.chain_contact.push((b, now)),
@@ -340,50 +344,10 @@ impl SimWorld {
         }
     }
 
-    /// The dynamic links of articulated chains that touch something (a contact point at the
-    /// last collision detection, which includes Rapier's 2 mm prediction distance) or whose
-    /// shape is within [`CHAIN_NEAR`] of a collider they can collide with (found through the
-    /// broad phase's boxes grown by that distance, then measured shape to shape).
-    fn links_near(&self) -> Vec<RigidBodyHandle> {
-        let p = &self.physics;
-        let dynamic_link = |b: RigidBodyHandle| {
-            p.multibody_joints.rigid_body_link(b).is_some()
-                && p.bodies.get(b).is_some_and(|b| b.is_dynamic())
-        };
-        let mut near: Vec<RigidBodyHandle> = p
-            .narrow_phase
-            .contact_pairs()
-            .filter(|pair| pair.manifolds().iter().any(|m| !m.points.is_empty()))
-            .flat_map(|pair| [pair.collider1, pair.collider2])
-            .filter_map(|c| p.colliders.get(c)?.parent())
-            .filter(|b| dynamic_link(*b))
-            .collect();
-        for (_, c) in p.colliders.iter() {
-            let Some(b) = c.parent().filter(|b| dynamic_link(*b) && !near.contains(b)) else {
-                continue;
-            };
-            let filter = QueryFilter::new()
-                .groups(c.collision_groups())
-                .exclude_rigid_body(b)
-                .exclude_sensors();
-            let reach = c.compute_aabb().loosened(CHAIN_NEAR);
-            let close = p
-                .intersect_aabb_conservative(reach, filter)
-                .any(|(_, other)| {
-                    // A pair of shapes parry cannot measure counts as near.
-                    rapier3d::parry::query::distance(
-                        c.position(),
-                        c.shape(),
-                        other.position(),
-                        other.shape(),
-                    )
-                    .map_or(true, |d| d.distance <= CHAIN_NEAR)
-                });
-            if close {
-                near.push(b);
-            }
-        }
-        near
+    /// Shape-to-shape clearance measurements of chain links taken so far
+    /// ([`ChainClearance::measurements`]).
+    pub fn clearance_measurements(&self) -> u64 {
+        self.clearance.measurements()
     }
 
     /// Substeps per step for a body in contact: the scene's `solver_iterations`.

@@ -285,10 +285,11 @@ pub fn run(c: Command, g: &Globals) -> Result<()> {
                     if let Some(r) = run {
                         let a = &r.awake_at_end;
                         outln!(
-                            "  {name}: {:.0} steps/s; the arm on its free substeps in {} of {} steps; awake at the end: {} of {} dynamic bodies ({} of them the arm's links), {} touching contact pairs with a body awake",
+                            "  {name}: {:.0} steps/s; the arm on its free substeps in {} of {} steps; its links' clearance measured {} times; awake at the end: {} of {} dynamic bodies ({} of them the arm's links), {} touching contact pairs with a body awake",
                             r.steps_per_s,
                             r.free_chain_steps,
                             b.steps,
+                            r.clearance_measurements,
                             a.awake_bodies,
                             a.dynamic_bodies,
                             a.awake_arm_links,
