@@ -8,7 +8,8 @@
 //! everything's motion since then is below `d − near`. The bound on a collider's motion between
 //! two refreshes is `|Δt| + 2·r·sin(θ/2)`: its origin's travel plus the chord that its turn by θ
 //! sweeps at `r`, the farthest point of its shape from that origin. The decisions are those of
-//! measuring every link against every collider on every step (a test holds the cache to that);
+//! measuring every link against every collider on every step (a test holds the cache to that),
+//! as long as parry reports no more than [`PARRY_DISTANCE_TOLERANCE`] above the true distance;
 //! only the measurements that cannot change them are skipped. A collider's shape is taken as
 //! fixed (stovsg never replaces one); a new collider, or one enabled or regrouped, counts as
 //! having moved without bound.
@@ -23,9 +24,17 @@ use rapier3d::prelude::*;
 /// everything is measured again only after the scene has moved about this much.
 pub const CLEARANCE_SLACK: f32 = 0.05;
 
-/// Added to every collider's motion bound (m) each refresh, so that rounding in the bound and in
-/// parry's distances cannot let a link come within the threshold unmeasured.
+/// Added to every collider's motion bound (m) each refresh, so that rounding in the bound cannot
+/// let a link come within the threshold unmeasured.
 const ROUNDING: f32 = 1e-5;
+
+/// How much more than the true distance (m) parry's shape-to-shape distance may report. Its GJK
+/// stops once its bounds agree to about `sqrt(10·ε) ≈ 1.1e-3` of the shapes' extent, and it
+/// reports the upper one (a real pair of points): 0.3 mm too far was seen between an arm link and
+/// a can lying down (issue 19's twelfth pass in BENCHMARKS.md). A measured distance gives a
+/// budget only after this is taken off; a decision at a measurement uses the distance as parry
+/// reports it, as measuring on every step does.
+pub const PARRY_DISTANCE_TOLERANCE: f32 = 0.003;
 
 /// A collider as the last refresh saw it.
 #[derive(Clone, Copy, Debug)]
@@ -183,9 +192,11 @@ impl ChainClearance {
             }
             self.measurements += 1;
             let mine = c.compute_aabb();
-            // A lower bound on the link's distance to everything, exact where it is `near` or less:
-            // the boxes' gap where that is already farther than `near`, else the shapes'.
+            // Near if parry puts a partner within `near`; else a lower bound on the link's
+            // distance to everything: the boxes' gap where that is already farther than `near`,
+            // else parry's distance less its tolerance.
             let mut clearance = near + CLEARANCE_SLACK;
+            let mut is_near = false;
             for (o, other) in p.colliders.iter() {
                 if !partner(c, b, other) {
                     continue;
@@ -203,12 +214,13 @@ impl ChainClearance {
                     other.shape(),
                 )
                 .map_or(0.0, |d| d.distance);
-                clearance = clearance.min(d);
-                if clearance <= near {
+                if d <= near {
+                    is_near = true;
                     break;
                 }
+                clearance = clearance.min(d - PARRY_DISTANCE_TOLERANCE);
             }
-            if clearance <= near {
+            if is_near {
                 self.set_budget(i, None);
                 if !near_links.contains(&b) {
                     near_links.push(b);
@@ -249,9 +261,10 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// A world with a fixed base, one dynamic link on a revolute joint (a box 10 cm from its
-    /// collider's origin, so that turns move it), a parentless table, a free dynamic ball, a sensor, a disabled box and a
-    /// box in a group the link ignores. Returns it, the link's collider and the ball's.
+    /// A world with a fixed base, one dynamic link on a revolute joint (a cylinder 10 cm from its
+    /// collider's origin, so that turns move it), a parentless table, a free dynamic cone (the
+    /// "ball"; cylinder and cone take parry's GJK), a sensor, a disabled box and a box in a
+    /// group the link ignores. Returns it, the link's collider and the ball's.
     fn world(ball_at: Vec3) -> (PhysicsWorld, ColliderHandle, ColliderHandle) {
         let mut p = PhysicsWorld::new();
         let base = p.insert_body(RigidBodyBuilder::fixed());
@@ -263,7 +276,7 @@ mod tests {
         let link_collider = p.insert_collider(
             ColliderBuilder::compound(vec![(
                 Pose::from_translation(Vec3::new(0.0, 0.1, 0.0)),
-                SharedShape::cuboid(0.02, 0.05, 0.01),
+                SharedShape::cylinder(0.05, 0.02),
             )])
             .collision_groups(arm),
             Some(link),
@@ -276,7 +289,7 @@ mod tests {
         );
         let ball_body = p.insert_body(RigidBodyBuilder::dynamic());
         let ball = p.insert_collider(
-            ColliderBuilder::ball(0.03)
+            ColliderBuilder::cone(0.03, 0.03)
                 .translation(ball_at)
                 .collision_groups(objects),
             Some(ball_body),
@@ -349,7 +362,7 @@ mod tests {
             1..120,
         );
         let decided = std::cell::Cell::new([0usize, 0]);
-        let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig::with_cases(64));
+        let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig::with_cases(256));
         runner
             .run(&walk, |steps| {
                 let (mut p, link, ball) = world(Vec3::new(0.08, 0.1, 0.0));
