@@ -314,10 +314,6 @@ mod tests {
             )),
             None,
         );
-        for (_, c) in p.colliders.iter_mut() {
-            let pose = *c.position();
-            c.set_position(pose);
-        }
         (p, link_collider, ball)
     }
 
