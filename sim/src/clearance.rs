@@ -117,15 +117,14 @@ impl ChainClearance {
             let now = c.position();
             // A removed collider's entry stays until its index is reused, with another handle.
             let old = self.tracked[i].filter(|t| t.handle == h);
-            let same = old.is_some_and(|t| {
-                t.translation == now.translation
-                    && t.rotation == now.rotation
-                    && t.enabled == c.is_enabled()
-                    && t.groups == c.collision_groups()
-            });
-            let moved = match old {
+            // Comparable: the same collider, enabled and grouped as before.
+            let comparable =
+                old.filter(|t| t.enabled == c.is_enabled() && t.groups == c.collision_groups());
+            let same = comparable
+                .is_some_and(|t| t.translation == now.translation && t.rotation == now.rotation);
+            let moved = match comparable {
                 _ if same => 0.0,
-                Some(t) if t.enabled == c.is_enabled() && t.groups == c.collision_groups() => {
+                Some(t) => {
                     // A turn by θ moves a point at distance r from the axis's origin by
                     // 2·r·sin(θ/2), and sin(θ/2) is the length of the turn's vector part.
                     let turn = now.rotation * t.rotation.inverse();
