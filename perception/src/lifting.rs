@@ -431,14 +431,20 @@ fn quantile(v: &mut [f32], q: f32) -> f32 {
     *x
 }
 
-/// The `q_lo`- and `q_hi`-quantiles of `v` (nearest rank, as [`quantile`]), reordering it: the
-/// higher rank is selected first and the lower one inside the part below it, which holds the same
-/// element at the same rank.
+/// The `q_lo`- and `q_hi`-quantiles of `v` (nearest rank, as [`quantile`]), possibly reordering
+/// it. Ranks within [`TAIL`] of both ends (the trimmed extents) are read off one pass that keeps
+/// the smallest and largest few values ([`tail_ranks`]); otherwise the higher rank is selected
+/// first and the lower one inside the part below it, which holds the same element at the same
+/// rank.
 fn quantile_pair(v: &mut [f32], q_lo: f32, q_hi: f32) -> (f32, f32) {
     let last = v.len() - 1;
     let rank = |q: f32| ((last as f32 * q).round() as usize).min(last);
     let (i, j) = (rank(q_lo), rank(q_hi));
     let (a, b) = (i.min(j), i.max(j));
+    if a < TAIL && last - b < TAIL {
+        let (xa, xb) = tail_ranks(v, a, b);
+        return if i <= j { (xa, xb) } else { (xb, xa) };
+    }
     let (below, xb, _) = v.select_nth_unstable_by(b, f32::total_cmp);
     let xb = *xb;
     let xa = if a == b {
@@ -449,61 +455,238 @@ fn quantile_pair(v: &mut [f32], q_lo: f32, q_hi: f32) -> (f32, f32) {
     if i <= j { (xa, xb) } else { (xb, xa) }
 }
 
+/// Ranks this near an end of a slice are found by [`tail_ranks`] (see [`quantile_pair`]).
+const TAIL: usize = 8;
+
+/// The key ordering `f32`s as [`f32::total_cmp`] does (its own transform of the bits).
+fn total_key(x: f32) -> i32 {
+    let bits = x.to_bits() as i32;
+    bits ^ (((bits >> 31) as u32) >> 1) as i32
+}
+
+/// Values side by side in [`tail_ranks`].
+const TAIL_LANES: usize = 8;
+
+/// The values of rank `a` and `b` of `v` in [`f32::total_cmp`] order (`a` < [`TAIL`], and `b`
+/// within [`TAIL`] of the last rank): the same values as `select_nth_unstable_by`, without
+/// branching on the values. The low one is the `a + 1`-th smallest key ([`kth_smallest_key`]),
+/// the high one the `len - b`-th smallest of the keys' complements (`!k` orders keys the other way
+/// round).
+fn tail_ranks(v: &[f32], a: usize, b: usize) -> (f32, f32) {
+    let value = |k: i32| f32::from_bits((k ^ (((k >> 31) as u32) >> 1) as i32) as u32);
+    (
+        value(kth_smallest_key::<false>(v, a + 1)),
+        value(!kth_smallest_key::<true>(v, v.len() - b)),
+    )
+}
+
+/// The `k`-th smallest (1 ≤ `k` ≤ [`TAIL`], `k` ≤ `v.len()`) of the values' keys
+/// ([`total_key`]), or of their complements when `NOT`.
+fn kth_smallest_key<const NOT: bool>(v: &[f32], k: usize) -> i32 {
+    // One body per `k`, so that its rows stay in registers.
+    macro_rules! by_k {
+        ($($k:literal)*) => {
+            match k {
+                $($k => kth_smallest_dispatch::<$k, NOT>(v),)*
+                _ => unreachable!("k = {k} is outside 1..=TAIL"),
+            }
+        };
+    }
+    by_k!(1 2 3 4 5 6 7 8)
+}
+
+/// [`kth_smallest_in_lanes`] with eight-wide integer minima and maxima where the CPU has them.
+fn kth_smallest_dispatch<const K: usize, const NOT: bool>(v: &[f32]) -> i32 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { kth_smallest_avx2::<K, NOT>(v) };
+    }
+    kth_smallest_in_lanes::<K, NOT>(v)
+}
+
+/// See [`kth_smallest_dispatch`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn kth_smallest_avx2<const K: usize, const NOT: bool>(v: &[f32]) -> i32 {
+    kth_smallest_in_lanes::<K, NOT>(v)
+}
+
+/// Eight lanes each keep their own `K` smallest keys, sorted (row `s` holds every lane's
+/// `s`-th), by a chain of minima and maxima that every new key runs down: the same steps in every
+/// lane, so they vectorise. The overall `K` smallest are among the lanes' ones; lanes `h` apart
+/// (h = 4, 2, 1) are then merged by the first step of Batcher's bitonic merge (the smaller of a
+/// list's `s`-th and the other's `(K-1-s)`-th are the `K` smallest of both) and sorted again
+/// (odd–even transposition, `K` rounds), which leaves every lane with the overall ones.
+#[inline(always)]
+fn kth_smallest_in_lanes<const K: usize, const NOT: bool>(v: &[f32]) -> i32 {
+    let key = |x: f32| if NOT { !total_key(x) } else { total_key(x) };
+    let mut rows = [[i32::MAX; TAIL_LANES]; K];
+    let mut run_down = |mut x: [i32; TAIL_LANES]| {
+        for row in rows.iter_mut() {
+            for l in 0..TAIL_LANES {
+                (row[l], x[l]) = (row[l].min(x[l]), row[l].max(x[l]));
+            }
+        }
+    };
+    let chunks = v.chunks_exact(TAIL_LANES);
+    let rest = chunks.remainder();
+    for c in chunks {
+        run_down(std::array::from_fn(|l| key(c[l])));
+    }
+    if !rest.is_empty() {
+        // Padded with the largest key, which the rows already hold.
+        run_down(std::array::from_fn(|l| {
+            rest.get(l).map_or(i32::MAX, |x| key(*x))
+        }));
+    }
+    for h in [4, 2, 1] {
+        let partner: [[i32; TAIL_LANES]; K] =
+            std::array::from_fn(|s| std::array::from_fn(|l| rows[K - 1 - s][(l + h) % TAIL_LANES]));
+        for (row, p) in rows.iter_mut().zip(&partner) {
+            for l in 0..TAIL_LANES {
+                row[l] = row[l].min(p[l]);
+            }
+        }
+        for round in 0..K {
+            for s in (round % 2..K.saturating_sub(1)).step_by(2) {
+                let (below, above) = rows.split_at_mut(s + 1);
+                for (x, y) in below[s].iter_mut().zip(above[0].iter_mut()) {
+                    (*x, *y) = ((*x).min(*y), (*x).max(*y));
+                }
+            }
+        }
+    }
+    rows[K - 1][0]
+}
+
 /// Pixels of a mask lifted with the depth median, at most (a large mask is sampled evenly; its
 /// robust statistics do not need every pixel).
 const FILTERED_SAMPLES: usize = 256;
 
+/// A mask's pixels as runs along image rows, in mask order, and its box.
+struct RowRuns {
+    /// (row v, first column u, length) of each run.
+    runs: Vec<(u32, u32, u32)>,
+    /// As [`Mask::bbox`].
+    bbox: [u32; 4],
+}
+
+/// The row runs of a mask's pixels, found 16 pixels at a time where they run on (a comparison
+/// that vectorises); `None` when the mask is empty or not [`Mask::is_valid`].
+fn row_runs(mask: &Mask) -> Option<RowRuns> {
+    let (px, w) = (&mask.pixels, mask.width.max(1) as u64);
+    let n = mask.width as u64 * mask.height as u64;
+    let mut runs = Vec::new();
+    let (mut u0, mut u1) = (u32::MAX, 0);
+    let (mut i, mut prev_end) = (0, 0u64);
+    while i < px.len() {
+        let k0 = px[i];
+        let mut j = i + 1;
+        while let Some(block) = px.get(j..j + 16) {
+            let base = k0.wrapping_add((j - i) as u32);
+            let on = block
+                .iter()
+                .zip(0u32..)
+                .fold(true, |on, (k, o)| on & (*k == base.wrapping_add(o)));
+            if !on {
+                break;
+            }
+            j += 16;
+        }
+        while j < px.len() && px[j] == k0.wrapping_add((j - i) as u32) {
+            j += 1;
+        }
+        // Pixels k0 .. end, which must follow the last run and stay in the image (a run that
+        // wrapped past u32::MAX ends beyond it).
+        let end = k0 as u64 + (j - i) as u64;
+        if (i > 0 && (k0 as u64) < prev_end) || end > n || end > 1 << 32 {
+            return None;
+        }
+        prev_end = end;
+        let mut k = k0 as u64;
+        while k < end {
+            let v = k / w;
+            let e = end.min((v + 1) * w);
+            let (u, len) = ((k - v * w) as u32, (e - k) as u32);
+            u0 = u0.min(u);
+            u1 = u1.max(u + len - 1);
+            runs.push((v as u32, u, len));
+            k = e;
+        }
+        i = j;
+    }
+    let (first, last) = (runs.first()?.0, runs.last()?.0);
+    Some(RowRuns {
+        runs,
+        bbox: [u0, first, u1, last],
+    })
+}
+
 /// World points of (an even sample of at most [`FILTERED_SAMPLES`] of) the mask's pixels with
 /// valid depth, each at the median depth of the mask's valid pixels within `radius` of it
 /// (radius 0: the raw depth), and the number of mask pixels with valid depth.
-fn mask_points(frame: &RgbdFrame, mask: &Mask, radius: u32) -> (Vec<Vec3>, usize) {
+fn mask_points(frame: &RgbdFrame, mask: &RowRuns, radius: u32) -> (Vec<Vec3>, usize) {
     let k = &frame.intrinsics;
-    let valid = |z: f32| z > 0.0 && z.is_finite();
-    let Some([u0, v0, u1, v1]) = mask.bbox() else {
-        return (Vec::new(), 0);
-    };
-    // The mask's depths on a grid over its box (0 where not in the mask or invalid), and its
-    // valid pixels in mask order. The pixels are sorted row-major, so the row is tracked, not
-    // divided out of every index.
+    let [u0, v0, u1, v1] = mask.bbox;
+    // The mask's depths on a grid over its box (0 where not in the mask or invalid), run by run
+    // (a loop without branches that vectorises), and each run's count of valid pixels. The grid
+    // has a border of zeros as wide as the filter's radius, so that no window leaves it; a radius
+    // past the box's longer side covers as much of the box as that side does.
     let (bw, bh) = ((u1 - u0 + 1) as usize, (v1 - v0 + 1) as usize);
-    let mut grid = vec![0.0f32; bw * bh];
-    let mut valid_px: Vec<(u32, u32)> = Vec::with_capacity(mask.pixels.len());
-    let width = k.width.max(1);
-    let (mut v, mut row_start) = (v0, v0 * width);
-    for &idx in &mask.pixels {
-        if idx >= row_start + width {
-            v = idx / width;
-            row_start = v * width;
+    let r = (radius as usize).min(bw.max(bh));
+    let gw = bw + 2 * r;
+    let mut grid = vec![0.0f32; gw * (bh + 2 * r)];
+    // The grid cell of image pixel (u, v).
+    let cell = |u: u32, v: u32| (v - v0) as usize * gw + (u - u0) as usize + r * (gw + 1);
+    let mut counts = Vec::with_capacity(mask.runs.len());
+    let width = k.width as usize;
+    for &(v, u, len) in &mask.runs {
+        let dst = &mut grid[cell(u, v)..][..len as usize];
+        // A frame shorter than its image holds no valid depth past its end.
+        let src = frame
+            .depth
+            .get(v as usize * width + u as usize..)
+            .unwrap_or(&[]);
+        let src = &src[..src.len().min(len as usize)];
+        let mut c = 0u32;
+        for (d, &z) in dst.iter_mut().zip(src) {
+            let ok = z > 0.0 && z.is_finite();
+            *d = if ok { z } else { 0.0 };
+            c += ok as u32;
         }
-        let u = idx - row_start;
-        let z = frame.depth.get(idx as usize).copied().unwrap_or(0.0);
-        if valid(z) {
-            grid[(v - v0) as usize * bw + (u - u0) as usize] = z;
-            valid_px.push((u, v));
+        counts.push(c);
+    }
+    let valid_count = counts.iter().map(|c| *c as usize).sum::<usize>();
+    // Every `stride`-th valid pixel in mask order; runs that hold none are skipped whole.
+    let stride = valid_count.div_ceil(FILTERED_SAMPLES).max(1);
+    let mut samples: Vec<(u32, u32)> = Vec::with_capacity(valid_count.div_ceil(stride));
+    let (mut seen, mut next) = (0usize, 0usize);
+    for (&(v, u, len), &c) in mask.runs.iter().zip(&counts) {
+        if seen + c as usize <= next {
+            seen += c as usize;
+            continue;
+        }
+        let row = cell(u, v);
+        for (x, z) in (u..u + len).zip(&grid[row..row + len as usize]) {
+            if *z > 0.0 {
+                if seen == next {
+                    samples.push((x, v));
+                    next += stride;
+                }
+                seen += 1;
+            }
         }
     }
-    let r = radius as i64;
-    let valid_count = valid_px.len();
-    let stride = valid_count.div_ceil(FILTERED_SAMPLES).max(1);
-    let samples: Vec<(u32, u32)> = valid_px.iter().step_by(stride).copied().collect();
     let depths = if r == 0 {
-        let at = |&(u, v): &(u32, u32)| grid[(v - v0) as usize * bw + (u - u0) as usize];
-        samples.iter().map(at).collect()
+        samples.iter().map(|&(u, v)| grid[cell(u, v)]).collect()
     } else {
-        // Every sample's window (its valid neighbours), then all their medians at once.
-        let side = (2 * r + 1) as usize;
-        let mut windows = Vec::with_capacity(samples.len() * side * side);
-        let mut ends = Vec::with_capacity(samples.len());
-        for &(u, v) in &samples {
-            let (gx, gy) = ((u - u0) as i64, (v - v0) as i64);
-            let xs = (gx - r).max(0) as usize..=(gx + r).min(bw as i64 - 1) as usize;
-            for y in (gy - r).max(0)..=(gy + r).min(bh as i64 - 1) {
-                let row = &grid[y as usize * bw..(y as usize + 1) * bw];
-                windows.extend(row[xs.clone()].iter().copied().filter(|z| *z > 0.0));
-            }
-            ends.push(windows.len());
-        }
-        crate::median::window_medians(&windows, &ends)
+        // Every sample's median over its valid neighbours, all at once.
+        let centres: Vec<(usize, usize)> = samples
+            .iter()
+            .map(|&(u, v)| ((u - u0) as usize + r, (v - v0) as usize + r))
+            .collect();
+        crate::median::grid_medians(&grid, gw, &centres, r)
     };
     let lift = |(&(u, v), z): (&(u32, u32), f32)| {
         let p = k.deproject(u as f32, v as f32, z);
@@ -516,19 +699,22 @@ fn mask_points(frame: &RgbdFrame, mask: &Mask, radius: u32) -> (Vec<Vec3>, usize
 /// Lifts the pixels of `mask` in `frame` to the world frame.
 pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, LiftError> {
     let k = &frame.intrinsics;
-    if mask.width != k.width || mask.height != k.height || !mask.is_valid() {
+    let runs = (mask.width == k.width && mask.height == k.height)
+        .then(|| row_runs(mask))
+        .flatten();
+    let pixels = mask.pixels.len();
+    let Some(runs) = runs else {
+        if pixels == 0 && mask.width == k.width && mask.height == k.height {
+            return Err(LiftError::EmptyMask);
+        }
         return Err(LiftError::SizeMismatch {
             mask_w: mask.width,
             mask_h: mask.height,
             frame_w: k.width,
             frame_h: k.height,
         });
-    }
-    let pixels = mask.pixels.len();
-    if pixels == 0 {
-        return Err(LiftError::EmptyMask);
-    }
-    let (pts, valid) = mask_points(frame, mask, cfg.depth_median);
+    };
+    let (pts, valid) = mask_points(frame, &runs, cfg.depth_median);
     if pts.len() < cfg.min_points {
         return Err(LiftError::TooFewPoints {
             pixels,
@@ -699,6 +885,50 @@ mod tests {
     }
 
     #[test]
+    fn tail_ranks_are_the_selected_ranks() {
+        // Trimmed extents of up to 600 values (the ranks near both ends that the fast path takes),
+        // ties, signed zeros and NaNs included: the values `select_nth_unstable_by` gives.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let (mut fast, mut slow) = (0, 0);
+        for _ in 0..2000 {
+            let n = rng.random_range(1..600);
+            let v: Vec<f32> = (0..n)
+                .map(|_| match rng.random_range(0..50) {
+                    0 => f32::NAN,
+                    1 => -0.0,
+                    2 => 0.0,
+                    3 => -f32::NAN,
+                    // The smallest key there is (a negative NaN, every payload bit set).
+                    4 => f32::from_bits(u32::MAX),
+                    5 => f32::INFINITY,
+                    _ => rng.random_range(-20..20) as f32 * 0.25,
+                })
+                .collect();
+            let trim = rng.random_range(0.0..0.05f32);
+            let last = n - 1;
+            let rank = |q: f32| ((last as f32 * q).round() as usize).min(last);
+            if rank(trim) < TAIL && last - rank(1.0 - trim) < TAIL {
+                fast += 1;
+            } else {
+                slow += 1;
+            }
+            let want = (
+                quantile(&mut v.clone(), trim),
+                quantile(&mut v.clone(), 1.0 - trim),
+            );
+            let got = quantile_pair(&mut v.clone(), trim, 1.0 - trim);
+            assert_eq!(
+                (got.0.to_bits(), got.1.to_bits()),
+                (want.0.to_bits(), want.1.to_bits()),
+                "{v:?} {trim}"
+            );
+        }
+        // Both paths were taken.
+        assert!(fast > 200 && slow > 200, "{fast} {slow}");
+    }
+
+    #[test]
     fn the_bounding_box_is_the_extremes_of_the_pixels() {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
@@ -717,6 +947,116 @@ mod tests {
                 ]
             });
             assert_eq!(m.bbox(), want);
+        }
+    }
+
+    #[test]
+    fn row_runs_are_the_masks_pixels_and_box() {
+        // Random masks (sparse, blobs, whole rows that run on into the next), and broken ones:
+        // unsorted, repeated, past the image, wrapping past u32::MAX.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        for trial in 0..500 {
+            let (w, h) = (rng.random_range(1..50u32), rng.random_range(1..50u32));
+            let p = [0.03, 0.5, 0.97][trial % 3];
+            let bits: Vec<bool> = (0..w * h).map(|_| rng.random_bool(p)).collect();
+            let mut m = Mask::from_bits(w, h, &bits);
+            match trial % 10 {
+                7 if m.pixels.len() > 1 => m.pixels.swap(0, 1),
+                8 if !m.pixels.is_empty() => m.pixels.push(*m.pixels.last().unwrap()),
+                9 => m.pixels.push(w * h),
+                _ => {}
+            }
+            match row_runs(&m) {
+                None => assert!(!m.is_valid() || m.pixels.is_empty(), "trial {trial}"),
+                Some(r) => {
+                    assert!(m.is_valid(), "trial {trial}");
+                    assert_eq!(Some(r.bbox), m.bbox());
+                    let mut pixels = Vec::new();
+                    for &(v, u, len) in &r.runs {
+                        assert!(len > 0 && u + len <= w, "trial {trial}");
+                        pixels.extend((u..u + len).map(|x| v * w + x));
+                    }
+                    assert_eq!(pixels, m.pixels, "trial {trial}");
+                }
+            }
+        }
+        let wrapped = Mask {
+            width: u32::MAX,
+            height: 2,
+            pixels: vec![u32::MAX, 0],
+        };
+        assert!(!wrapped.is_valid() && row_runs(&wrapped).is_none());
+    }
+
+    /// [`mask_points`] written plainly: every valid pixel in mask order, every `stride`-th of
+    /// them, each at the median of the valid mask pixels within `radius`.
+    fn mask_points_reference(frame: &RgbdFrame, mask: &Mask, radius: u32) -> (Vec<Vec3>, usize) {
+        let w = frame.intrinsics.width as i64;
+        let depth = |k: u32| frame.depth.get(k as usize).copied().unwrap_or(0.0);
+        let valid = |k: u32| depth(k) > 0.0 && depth(k).is_finite();
+        let valid_px: Vec<u32> = mask.pixels.iter().copied().filter(|k| valid(*k)).collect();
+        let stride = valid_px.len().div_ceil(FILTERED_SAMPLES).max(1);
+        let r = radius as i64;
+        let points = valid_px
+            .iter()
+            .step_by(stride)
+            .map(|&k| {
+                let (u, v) = ((k as i64 % w), (k as i64 / w));
+                let mut window: Vec<f32> = mask
+                    .pixels
+                    .iter()
+                    .copied()
+                    .filter(|q| valid(*q))
+                    .filter(|q| {
+                        ((*q as i64 % w) - u).abs() <= r && ((*q as i64 / w) - v).abs() <= r
+                    })
+                    .map(depth)
+                    .collect();
+                let z = crate::median::select_median(&mut window);
+                let p = frame.intrinsics.deproject(u as f32, v as f32, z);
+                frame.world_from_camera.transform_point(p)
+            })
+            .collect();
+        (points, valid_px.len())
+    }
+
+    #[test]
+    fn mask_points_are_the_plain_medians_of_the_valid_pixels() {
+        // Random masks over depth with holes (0, NaN, ±∞, negative), radii 0 to 4 (3 and 4 are
+        // over the network, and past the box of a small mask), some frames short of depth.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        for trial in 0..400 {
+            let (w, h) = (rng.random_range(1..40u32), rng.random_range(1..40u32));
+            let p = [0.05, 0.4, 0.9][trial % 3];
+            let bits: Vec<bool> = (0..w * h).map(|_| rng.random_bool(p)).collect();
+            let mask = Mask::from_bits(w, h, &bits);
+            let mut depth: Vec<f32> = (0..w * h)
+                .map(|_| match rng.random_range(0..12) {
+                    0 => 0.0,
+                    1 => f32::NAN,
+                    2 => f32::INFINITY,
+                    3 => -0.5,
+                    4 => 0.7,
+                    _ => rng.random_range(0.3..1.5f32),
+                })
+                .collect();
+            if trial % 7 == 0 {
+                depth.truncate(rng.random_range(0..depth.len() + 1));
+            }
+            let f = frame(depth, w, h);
+            let Some(runs) = row_runs(&mask) else {
+                continue;
+            };
+            let radius = (trial % 5) as u32;
+            let (got, got_valid) = mask_points(&f, &runs, radius);
+            let (want, want_valid) = mask_points_reference(&f, &mask, radius);
+            assert_eq!(got_valid, want_valid, "trial {trial}");
+            let bits = |v: &[Vec3]| -> Vec<[u32; 3]> {
+                v.iter().map(|p| p.to_array().map(f32::to_bits)).collect()
+            };
+            assert_eq!(bits(&got), bits(&want), "trial {trial}");
         }
     }
 

@@ -70,7 +70,7 @@ pub fn window_medians(values: &[f32], ends: &[usize]) -> Vec<f32> {
                 row[l] = *v;
             }
         }
-        sort_lanes_fast(&mut lanes);
+        sort_lanes_fast(&mut lanes, network());
         for (l, &(a, b)) in batch.iter().enumerate() {
             out.push(if b > a {
                 lanes[(b - a) / 2][l]
@@ -82,27 +82,136 @@ pub fn window_medians(values: &[f32], ends: &[usize]) -> Vec<f32> {
     out
 }
 
+/// The median of each window of `grid` (row-major, `width` wide) of radius `radius` around a
+/// centre (x, y), over the window's positive values only (0 marks a cell outside the mask or
+/// without valid depth): the value of rank n / 2 among its n positive values, as
+/// [`window_medians`] gives for those values; NaN where there are none. Every window must lie
+/// inside the grid (pad it), and positive values must be finite.
+///
+/// A window that fits the network is read straight into its lane, a cell without a value as +∞
+/// (which sorts after every value, so rank n / 2 holds the same one): no list of windows is built
+/// and no cell is branched on, and the lanes are sorted only as far as rank n / 2 needs
+/// ([`pruned_network`]). A larger radius builds the lists for [`window_medians`].
+pub fn grid_medians(
+    grid: &[f32],
+    width: usize,
+    centres: &[(usize, usize)],
+    radius: usize,
+) -> Vec<f32> {
+    match radius {
+        1 => grid_medians_fixed::<1>(grid, width, centres),
+        2 => grid_medians_fixed::<2>(grid, width, centres),
+        _ => {
+            let mut windows = Vec::new();
+            let mut ends = Vec::with_capacity(centres.len());
+            for &(x, y) in centres {
+                for row in y - radius..=y + radius {
+                    let row = &grid[row * width..(row + 1) * width];
+                    let cells = &row[x - radius..=x + radius];
+                    windows.extend(cells.iter().copied().filter(|z| *z > 0.0));
+                }
+                ends.push(windows.len());
+            }
+            window_medians(&windows, &ends)
+        }
+    }
+}
+
+/// [`grid_medians`] for a radius whose window fits the network, with the window's size fixed.
+fn grid_medians_fixed<const R: usize>(
+    grid: &[f32],
+    width: usize,
+    centres: &[(usize, usize)],
+) -> Vec<f32> {
+    let side = 2 * R + 1;
+    let network = pruned_network(side * side);
+    let mut out = Vec::with_capacity(centres.len());
+    let mut lanes = [[f32::INFINITY; LANES]; NETWORK_SIZE];
+    for batch in centres.chunks(LANES) {
+        let mut counts = [0usize; LANES];
+        // Rows past the window hold +∞ (an exchange may have moved a value there).
+        for row in &mut lanes[side * side..] {
+            *row = [f32::INFINITY; LANES];
+        }
+        for (l, &(x, y)) in batch.iter().enumerate() {
+            for dy in 0..side {
+                let row = (y + dy - R) * width + x - R;
+                for (dx, &z) in grid[row..row + side].iter().enumerate() {
+                    let has = z > 0.0;
+                    lanes[dy * side + dx][l] = if has { z } else { f32::INFINITY };
+                    counts[l] += has as usize;
+                }
+            }
+        }
+        sort_lanes_fast(&mut lanes, network);
+        for (l, &n) in counts.iter().enumerate().take(batch.len()) {
+            out.push(if n > 0 { lanes[n / 2][l] } else { f32::NAN });
+        }
+    }
+    out
+}
+
+/// The compare–exchanges of [`network`] that matter for `n` values padded with +∞ to
+/// [`NETWORK_SIZE`] when only ranks up to `n / 2` are read: one whose upper input is known to be
+/// +∞ leaves both inputs as they are, and one that feeds no rank read (nor any exchange that
+/// does) may go. For 25 values, 124 of the 191 remain.
+pub fn pruned_network(n: usize) -> &'static [(u8, u8)] {
+    static PRUNED: OnceLock<Vec<Vec<(u8, u8)>>> = OnceLock::new();
+    let all = PRUNED.get_or_init(|| {
+        (0..=NETWORK_SIZE)
+            .map(|n| {
+                // Forwards: drop exchanges whose upper input is a padding +∞.
+                let mut inf: Vec<bool> = (0..NETWORK_SIZE).map(|r| r >= n).collect();
+                let mut live = Vec::new();
+                for &(i, j) in network() {
+                    let (a, b) = (i as usize, j as usize);
+                    if inf[b] {
+                        continue;
+                    }
+                    if inf[a] {
+                        (inf[a], inf[b]) = (false, true);
+                    }
+                    live.push((i, j));
+                }
+                // Backwards: keep what feeds ranks 0..=n/2.
+                let mut need: Vec<bool> = (0..NETWORK_SIZE).map(|r| r <= n / 2).collect();
+                let mut kept = Vec::new();
+                for &(i, j) in live.iter().rev() {
+                    if need[i as usize] || need[j as usize] {
+                        (need[i as usize], need[j as usize]) = (true, true);
+                        kept.push((i, j));
+                    }
+                }
+                kept.reverse();
+                kept
+            })
+            .collect()
+    });
+    &all[n.min(NETWORK_SIZE)]
+}
+
 /// [`sort_lanes`], with eight-wide vectors where the CPU has them (the same minima and maxima,
 /// so the same result).
-fn sort_lanes_fast(lanes: &mut [[f32; LANES]; NETWORK_SIZE]) {
+fn sort_lanes_fast(lanes: &mut [[f32; LANES]; NETWORK_SIZE], network: &[(u8, u8)]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the CPU has AVX (checked just above).
-        return unsafe { sort_lanes_avx(lanes) };
+        return unsafe { sort_lanes_avx(lanes, network) };
     }
-    sort_lanes(lanes)
+    sort_lanes(lanes, network)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-fn sort_lanes_avx(lanes: &mut [[f32; LANES]; NETWORK_SIZE]) {
-    sort_lanes(lanes)
+fn sort_lanes_avx(lanes: &mut [[f32; LANES]; NETWORK_SIZE], network: &[(u8, u8)]) {
+    sort_lanes(lanes, network)
 }
 
-/// Sorts each lane of `lanes` (row r holds every lane's r-th value) in place.
+/// Runs `network` (a list of compare–exchanges; [`network`] sorts) on each lane of `lanes` (row r
+/// holds every lane's r-th value) in place.
 #[inline(always)]
-fn sort_lanes(lanes: &mut [[f32; LANES]; NETWORK_SIZE]) {
-    for &(i, j) in network() {
+fn sort_lanes(lanes: &mut [[f32; LANES]; NETWORK_SIZE], network: &[(u8, u8)]) {
+    for &(i, j) in network {
         let (lo, hi) = (lanes[i as usize], lanes[j as usize]);
         let mut a = [0.0; LANES];
         let mut b = [0.0; LANES];
@@ -154,13 +263,93 @@ mod tests {
                 e.sort_by(f32::total_cmp);
             }
             if trial % 3 == 0 {
-                sort_lanes(&mut lanes);
+                sort_lanes(&mut lanes, network());
             } else {
-                sort_lanes_fast(&mut lanes);
+                sort_lanes_fast(&mut lanes, network());
             }
             for (l, e) in expected.iter().enumerate() {
                 let got: Vec<f32> = lanes.iter().map(|r| r[l]).collect();
                 assert_eq!(&got, e, "trial {trial}, lane {l}");
+            }
+        }
+    }
+
+    #[test]
+    fn pruned_networks_place_the_low_ranks() {
+        assert_eq!(pruned_network(25).len(), 124);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for n in 0..=NETWORK_SIZE {
+            for trial in 0..200 {
+                let mut lanes = [[f32::INFINITY; LANES]; NETWORK_SIZE];
+                for row in lanes.iter_mut().take(n) {
+                    for v in row.iter_mut() {
+                        // 0/1 inputs, few distinct values, and some +∞ among the values.
+                        *v = match trial % 3 {
+                            0 => rng.random_range(0..2) as f32,
+                            1 => rng.random_range(0..7) as f32 * 0.25,
+                            _ if rng.random_range(0..4) == 0 => f32::INFINITY,
+                            _ => rng.random_range(0.2..2.0f32),
+                        };
+                    }
+                }
+                let mut expected: Vec<Vec<f32>> = (0..LANES)
+                    .map(|l| lanes.iter().map(|r| r[l]).collect())
+                    .collect();
+                for e in expected.iter_mut() {
+                    e.sort_by(f32::total_cmp);
+                }
+                sort_lanes_fast(&mut lanes, pruned_network(n));
+                for (l, e) in expected.iter().enumerate() {
+                    for (r, want) in e.iter().enumerate().take(n / 2 + 1) {
+                        assert_eq!(
+                            lanes[r][l], *want,
+                            "n {n}, trial {trial}, lane {l}, rank {r}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn grid_medians_are_the_medians_of_the_positive_cells() {
+        // Grids with gaps (0) and a border of zeros as wide as the radius; radius 1 to 3 (3 is
+        // over the network).
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        for trial in 0..300 {
+            let r = 1 + trial % 3;
+            let (w, h) = (rng.random_range(1..20usize), rng.random_range(1..20usize));
+            let (pw, ph) = (w + 2 * r, h + 2 * r);
+            let mut grid = vec![0.0f32; pw * ph];
+            for y in r..r + h {
+                for x in r..r + w {
+                    grid[y * pw + x] = match rng.random_range(0..5) {
+                        0 => 0.0,
+                        1 => 0.5 + rng.random_range(0..3) as f32 * 0.001,
+                        _ => rng.random_range(0.2..2.0f32),
+                    };
+                }
+            }
+            let centres: Vec<(usize, usize)> = (0..rng.random_range(0..30))
+                .map(|_| (r + rng.random_range(0..w), r + rng.random_range(0..h)))
+                .collect();
+            let got = grid_medians(&grid, pw, &centres, r);
+            assert_eq!(got.len(), centres.len());
+            for (k, &(x, y)) in centres.iter().enumerate() {
+                let mut window = Vec::new();
+                for yy in y - r..=y + r {
+                    for xx in x - r..=x + r {
+                        if grid[yy * pw + xx] > 0.0 {
+                            window.push(grid[yy * pw + xx]);
+                        }
+                    }
+                }
+                let want = select_median(&mut window);
+                assert_eq!(
+                    got[k].to_bits(),
+                    want.to_bits(),
+                    "trial {trial}, centre {k}"
+                );
             }
         }
     }
