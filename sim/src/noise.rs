@@ -73,12 +73,16 @@ pub fn normal_quantile(p: f64) -> f64 {
     }
 }
 
-fn normal_table() -> &'static [f32] {
-    static TABLE: OnceLock<Vec<f32>> = OnceLock::new();
+/// Φ⁻¹((i + ½) / 65 536) for every 16-bit i: a fixed-size array, so that a lookup by a `u16`
+/// needs no bounds check (and the lookups of a run of pixels vectorise).
+fn normal_table() -> &'static [f32; 65536] {
+    static TABLE: OnceLock<Box<[f32; 65536]>> = OnceLock::new();
     TABLE.get_or_init(|| {
-        (0..65536)
-            .map(|i| normal_quantile((i as f64 + 0.5) / 65536.0) as f32)
-            .collect()
+        let mut t = Box::new([0.0f32; 65536]);
+        for (i, v) in t.iter_mut().enumerate() {
+            *v = normal_quantile((i as f64 + 0.5) / 65536.0) as f32;
+        }
+        t
     })
 }
 
@@ -87,7 +91,7 @@ fn normal_table() -> &'static [f32] {
 #[cfg(test)]
 struct Normals<'a> {
     rng: &'a mut ChaCha8Rng,
-    table: &'static [f32],
+    table: &'static [f32; 65536],
     word: u64,
     left: u32,
 }
@@ -301,6 +305,7 @@ impl SensorNoise {
         let mut draws = vec![0.0f32; w];
         // Depth draws: the 16-bit parts of the generator's words not used yet (`bits[used..]`).
         let (mut bits, mut used) = (Vec::<u16>::with_capacity(w + 8), 0usize);
+        let mut word_bytes = vec![0u8; 2 * w + 8];
         let table = normal_table();
         let depth = &ideal.depth[..w * h];
         let last = w - 1;
@@ -327,18 +332,22 @@ impl SensorNoise {
                 }
             }
             // The draws, in pixel order, for the pixels that keep their depth: 16 bits each of
-            // the generator's words, lowest first...
+            // the generator's words, lowest first. The fewest new words that cover the row are
+            // drawn at once: `fill_bytes` gives the bytes of the words `next_u64` would give, in
+            // order, and a word's 16-bit parts from the lowest up are its bytes read in
+            // little-endian pairs...
             let kept = keep.iter().filter(|k| **k).count();
-            while bits.len() - used < kept {
+            if bits.len() - used < kept {
                 bits.drain(..used);
                 used = 0;
-                let word = normal.next_u64();
-                bits.extend_from_slice(&[
-                    word as u16,
-                    (word >> 16) as u16,
-                    (word >> 32) as u16,
-                    (word >> 48) as u16,
-                ]);
+                let words = (kept - bits.len()).div_ceil(4);
+                let bytes = &mut word_bytes[..8 * words];
+                normal.fill_bytes(bytes);
+                bits.extend(
+                    bytes
+                        .chunks_exact(2)
+                        .map(|b| u16::from_le_bytes([b[0], b[1]])),
+                );
             }
             if kept > 0 {
                 // 32 pixels at a time: where all keep their depth, the next 32 draws in a row
