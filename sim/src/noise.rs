@@ -14,7 +14,9 @@
 //! 8-bit levels, comes from a 256-entry table of rounded quantiles (8 draws per word).
 //!
 //! The passes are written to vectorise: the discontinuity test over whole rows before any draw,
-//! the colour levels counted as steps of the (monotone) table instead of looked up byte by byte.
+//! the colour levels counted as steps of the (monotone) table instead of looked up byte by byte
+//! (with AVX2, and a σ whose steps are sparse enough, looked up 32 at a time from 16-entry tables
+//! by the high half of the random byte, with its low half counting the few steps within).
 //! The draws and their order are those of the straightforward per-pixel loop
 //! (`tests::reference_apply`, which a test holds this to, frame for frame).
 
@@ -127,6 +129,105 @@ struct ColourLevels {
     lowest: i16,
     /// Each i where the table rises, once per level it rises by.
     steps: Vec<u8>,
+    /// The same levels by the high and low 4 bits of i, where no 16 consecutive i hold more than
+    /// [`NIBBLE_STEPS`] steps (see [`NibbleLevels`]).
+    nibbles: Option<NibbleLevels>,
+}
+
+/// Steps within one run of 16 bytes that [`NibbleLevels`] can count.
+const NIBBLE_STEPS: usize = 4;
+
+/// The colour levels as 16-entry tables by the high 4 bits `h` of the random byte (a byte
+/// shuffle looks up 32 of them at once): the level is `base[h]` less one for each `k` where
+/// `offset[k][h]` is above the low 4 bits. `base[h]` is the level at byte 16·h plus the number of
+/// steps in 16·h + 1 ..= 16·h + 15, whose offsets from 16·h fill `offset[..][h]` (the rest hold
+/// 0, above no low half).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct NibbleLevels {
+    base: [i8; 16],
+    offset: [[i8; 16]; NIBBLE_STEPS],
+}
+
+impl NibbleLevels {
+    /// The tables for `table`'s levels (`steps` its rises), or `None` where a run of 16 holds too
+    /// many steps or a level or its negation leaves the i8 range.
+    fn new(table: &[i16; 256], steps: &[u8]) -> Option<Self> {
+        let mut base = [0i8; 16];
+        let mut offset = [[0i8; 16]; NIBBLE_STEPS];
+        for h in 0..16 {
+            let start = 16 * h;
+            let inner: Vec<u8> = steps
+                .iter()
+                .copied()
+                .filter(|t| (start + 1..start + 16).contains(&(*t as usize)))
+                .collect();
+            if inner.len() > NIBBLE_STEPS {
+                return None;
+            }
+            let top = table[start] + inner.len() as i16;
+            if table[start] < -127 || top > 127 {
+                return None;
+            }
+            base[h] = top as i8;
+            for (k, t) in inner.iter().enumerate() {
+                offset[k][h] = (*t as usize - start) as i8;
+            }
+        }
+        Some(Self { base, offset })
+    }
+
+    /// The level of random byte `b` (as the vector code computes it).
+    fn level(&self, b: u8) -> i8 {
+        let (h, l) = ((b >> 4) as usize, (b & 15) as i8);
+        self.offset
+            .iter()
+            .fold(self.base[h], |level, o| level - (o[h] > l) as i8)
+    }
+
+    /// Each of `color`'s bytes with the level of the matching random byte added, saturating, 32
+    /// at a time: the shuffles look the tables up, the comparisons count the steps, and a
+    /// saturating add and subtract apply the level; the last bytes one at a time.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn add_avx2(&self, color: &[u8], random: &[u8], out: &mut [MaybeUninit<u8>]) {
+        use std::arch::x86_64::*;
+        let n = color.len().min(random.len()).min(out.len());
+        let whole = n - n % 32;
+        let table = |t: &[i8; 16]| {
+            // SAFETY: 16 bytes are read from a 16-byte array.
+            let half = unsafe { _mm_loadu_si128(t.as_ptr().cast()) };
+            _mm256_broadcastsi128_si256(half)
+        };
+        let base = table(&self.base);
+        let offsets = self.offset.map(|o| table(&o));
+        let low = _mm256_set1_epi8(15);
+        let zero = _mm256_setzero_si256();
+        for i in (0..whole).step_by(32) {
+            // SAFETY: i + 32 ≤ n, within all three slices; unaligned loads and stores.
+            unsafe {
+                let b = _mm256_loadu_si256(random.as_ptr().add(i).cast());
+                let c = _mm256_loadu_si256(color.as_ptr().add(i).cast());
+                let h = _mm256_and_si256(_mm256_srli_epi16(b, 4), low);
+                let l = _mm256_and_si256(b, low);
+                let mut level = _mm256_shuffle_epi8(base, h);
+                for o in &offsets {
+                    // −1 where the offset is above the low half: that step is not reached.
+                    let above = _mm256_cmpgt_epi8(_mm256_shuffle_epi8(*o, h), l);
+                    level = _mm256_add_epi8(level, above);
+                }
+                let up = _mm256_max_epi8(level, zero);
+                let down = _mm256_max_epi8(_mm256_sub_epi8(zero, level), zero);
+                let o = _mm256_subs_epu8(_mm256_adds_epu8(c, up), down);
+                _mm256_storeu_si256(out.as_mut_ptr().add(i).cast(), o);
+            }
+        }
+        for i in whole..n {
+            out[i].write(color[i].saturating_add_signed(self.level(random[i])));
+        }
+    }
 }
 
 impl ColourLevels {
@@ -144,6 +245,7 @@ impl ColourLevels {
         Self {
             table,
             lowest: table[0],
+            nibbles: NibbleLevels::new(&table, &steps),
             steps,
         }
     }
@@ -166,6 +268,14 @@ impl ColourLevels {
                 for ((o, c), b) in os.iter_mut().zip(cs).zip(random.iter()) {
                     o.write((*c as i16 + self.table[*b as usize]).clamp(0, 255) as u8);
                 }
+                continue;
+            }
+            #[cfg(target_arch = "x86_64")]
+            if let Some(nibbles) = &self.nibbles
+                && std::arch::is_x86_feature_detected!("avx2")
+            {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { nibbles.add_avx2(cs, random, os) };
                 continue;
             }
             // Levels fit an i8 here (at least −96, at most 32 steps up): 16 channels per vector
@@ -697,6 +807,55 @@ mod tests {
                 "z = {z:e}"
             );
         }
+    }
+
+    #[test]
+    fn nibble_levels_are_the_table() {
+        // Every byte's level by the nibble tables, scalar and 32 at a time (and the last few
+        // alone), against the table, for the σ where the tables apply; and the σ where they don't.
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let (mut used, mut refused) = (0, 0);
+        for k in 0..60 {
+            let sigma = k as f32 * 0.25;
+            let levels = ColourLevels::new(sigma);
+            let Some(nibbles) = levels.nibbles else {
+                refused += 1;
+                continue;
+            };
+            used += 1;
+            for b in 0..=255u8 {
+                assert_eq!(
+                    nibbles.level(b) as i16,
+                    levels.table[b as usize],
+                    "σ {sigma}, {b}"
+                );
+            }
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let n = 32 * 9 + 7;
+                let mut color = vec![0u8; n];
+                let mut random = vec![0u8; n];
+                rng.fill_bytes(&mut color);
+                rng.fill_bytes(&mut random);
+                // Levels at the ends of the range too.
+                color[..8].copy_from_slice(&[0, 1, 2, 255, 254, 253, 0, 255]);
+                let mut out = vec![MaybeUninit::new(0u8); n];
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { nibbles.add_avx2(&color, &random, &mut out) };
+                for i in 0..n {
+                    let want = (color[i] as i16 + levels.table[random[i] as usize]).clamp(0, 255);
+                    // SAFETY: `out` was initialised whole.
+                    assert_eq!(
+                        unsafe { out[i].assume_init() } as i16,
+                        want,
+                        "σ {sigma}, {i}"
+                    );
+                }
+            }
+        }
+        // σ = 2 (the default) and the small ones use the tables; wide ones do not.
+        assert!(ColourLevels::new(2.0).nibbles.is_some());
+        assert!(used > 5 && refused > 5, "{used} {refused}");
     }
 
     #[test]
