@@ -86,7 +86,7 @@ pub fn window_medians(values: &[f32], ends: &[usize]) -> Vec<f32> {
 /// centre (x, y), over the window's positive values only (0 marks a cell outside the mask or
 /// without valid depth): the value of rank n / 2 among its n positive values, as
 /// [`window_medians`] gives for those values; NaN where there are none. Every window must lie
-/// inside the grid (pad it), and positive values must be finite.
+/// inside the grid (pad it; a window that leaves it panics), and positive values must be finite.
 ///
 /// A window that fits the network is read straight into its lane, a cell without a value as +∞
 /// (which sorts after every value, so rank n / 2 holds the same one): no list of windows is built
