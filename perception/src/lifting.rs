@@ -950,17 +950,23 @@ mod tests {
         }
     }
 
+    /// A mask of random size (each side below `side`) whose pixels are set with probability `p`.
+    fn random_mask(rng: &mut rand_chacha::ChaCha8Rng, side: u32, p: f64) -> Mask {
+        use rand::RngExt;
+        let (w, h) = (rng.random_range(1..side), rng.random_range(1..side));
+        let bits: Vec<bool> = (0..w * h).map(|_| rng.random_bool(p)).collect();
+        Mask::from_bits(w, h, &bits)
+    }
+
     #[test]
     fn row_runs_are_the_masks_pixels_and_box() {
         // Random masks (sparse, blobs, whole rows that run on into the next), and broken ones:
         // unsorted, repeated, past the image, wrapping past u32::MAX.
-        use rand::{RngExt, SeedableRng};
+        use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
         for trial in 0..500 {
-            let (w, h) = (rng.random_range(1..50u32), rng.random_range(1..50u32));
-            let p = [0.03, 0.5, 0.97][trial % 3];
-            let bits: Vec<bool> = (0..w * h).map(|_| rng.random_bool(p)).collect();
-            let mut m = Mask::from_bits(w, h, &bits);
+            let mut m = random_mask(&mut rng, 50, [0.03, 0.5, 0.97][trial % 3]);
+            let (w, h) = (m.width, m.height);
             match trial % 10 {
                 7 if m.pixels.len() > 1 => m.pixels.swap(0, 1),
                 8 if !m.pixels.is_empty() => m.pixels.push(*m.pixels.last().unwrap()),
@@ -1028,10 +1034,8 @@ mod tests {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
         for trial in 0..400 {
-            let (w, h) = (rng.random_range(1..40u32), rng.random_range(1..40u32));
-            let p = [0.05, 0.4, 0.9][trial % 3];
-            let bits: Vec<bool> = (0..w * h).map(|_| rng.random_bool(p)).collect();
-            let mask = Mask::from_bits(w, h, &bits);
+            let mask = random_mask(&mut rng, 40, [0.05, 0.4, 0.9][trial % 3]);
+            let (w, h) = (mask.width, mask.height);
             let mut depth: Vec<f32> = (0..w * h)
                 .map(|_| match rng.random_range(0..12) {
                     0 => 0.0,
