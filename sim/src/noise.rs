@@ -261,6 +261,10 @@ impl ColourLevels {
         let wide = self.steps.len() > 32 || self.lowest < -96;
         let mut random = [0u8; BLOCK];
         let mut level = [0i8; BLOCK];
+        // The nibble tables where they apply and the CPU has AVX2 (checked once per frame).
+        #[cfg(target_arch = "x86_64")]
+        let nibbles =
+            (self.nibbles.as_ref()).filter(|_| std::arch::is_x86_feature_detected!("avx2"));
         for (os, cs) in out.chunks_mut(BLOCK).zip(color.chunks(BLOCK)) {
             let random = &mut random[..cs.len().next_multiple_of(8)];
             rng.fill_bytes(random);
@@ -271,10 +275,8 @@ impl ColourLevels {
                 continue;
             }
             #[cfg(target_arch = "x86_64")]
-            if let Some(nibbles) = &self.nibbles
-                && std::arch::is_x86_feature_detected!("avx2")
-            {
-                // SAFETY: the CPU has AVX2 (checked just above).
+            if let Some(nibbles) = nibbles {
+                // SAFETY: the CPU has AVX2 (checked before the loop).
                 unsafe { nibbles.add_avx2(cs, random, os) };
                 continue;
             }
