@@ -7,17 +7,28 @@ closed on a soda can it cannot close over (it reports where its fingers stopped)
 naming the step, on any failure.
 
 usage: xarm_sdk_check.py HOST COMMAND_PORT
+The joint moves (above the can, then the free moves) are those of assets/scenes/tabletop_moves.toml,
+which a test drives in the scene to show they touch nothing.
 The SDK hard-codes the command port 502; this script overrides that constant before connecting.
 The report port is the standard 30002 (the SDK picks its report parser by that number).
 """
 
 import json
+import pathlib
 import time
 import sys
+
+try:
+    import tomllib
+except ModuleNotFoundError:
+    sys.exit("xarm_sdk_check: needs Python 3.11 or later (tomllib)")
 
 from xarm.core.config.x_config import XCONF
 
 host, port = sys.argv[1], int(sys.argv[2])
+moves_file = pathlib.Path(__file__).resolve().parent.parent / "assets/scenes/tabletop_moves.toml"
+with open(moves_file, "rb") as f:
+    moves = tomllib.load(f)["sdk_check"]
 XCONF.SocketConf.TCP_CONTROL_PORT = port
 from xarm.wrapper import XArmAPI  # noqa: E402  (after the port override)
 
@@ -43,7 +54,7 @@ check("set_gripper_mode(0)", arm.set_gripper_mode(0) == 0)
 # First, while the scene is as the file has it, the gripper closing on an object it cannot close
 # over: the tabletop's soda can (6.6 cm across, at x 0.30, y 0.10), taken from above. The gripper stops on the can and reports where it stopped,
 # about 6.6 cm of its 8.5 cm stroke (850 pulses), not the 0 it was told.
-above_can = [18.43, -32.52, -37.10, 0, 69.61, 18.43]
+above_can = moves["above_can"]
 at_can = [18.43, -18.91, -21.71, 0, 40.62, 18.43]
 check("set_gripper_position(850, wait=True) before the can", arm.set_gripper_position(850, wait=True) == 0)
 for name, t in [("above the can", above_can), ("around the can", at_can)]:
@@ -59,13 +70,7 @@ check("no error after closing on the can", code == 0 and err == 0, f"code {code}
 check("set_gripper_position(850, wait=True) off the can", arm.set_gripper_position(850, wait=True) == 0)
 code = arm.set_servo_angle(angle=above_can, speed=30, mvacc=300, wait=True)
 check("set_servo_angle back above the can", code == 0, f"code {code}")
-targets = [
-    [10, -10, -20, 0, 30, 0],
-    [0, -30, -40, 0, 60, 0],
-    [-15, -20, -30, 10, 50, 20],
-    [0, -34, -57, 0, 92, 0],
-]
-for t in targets:
+for t in moves["free"]:
     code = arm.set_servo_angle(angle=t, speed=60, mvacc=600, wait=True)
     check(f"set_servo_angle({t}, wait=True)", code == 0, f"code {code}")
     code, angles = arm.get_servo_angle()

@@ -1,16 +1,26 @@
 #!/usr/bin/env python3
 """One SDK cycle of `stovsg bench soak`: UFACTORY's xArm Python SDK connects to the emulator,
-readies the arm, makes a joint move there and back with wait=True, and disconnects. Exits
+readies the arm, makes a joint move to TARGET and back with wait=True, and disconnects. Exits
 non-zero, naming the step, on any failure.
 
-usage: xarm_soak_client.py HOST COMMAND_PORT  (the report port is the standard 30002)
+usage: xarm_soak_client.py HOST COMMAND_PORT TARGET
+  TARGET: six joint angles in degrees, comma-separated (the soak passes soak.sdk of
+  assets/scenes/tabletop_moves.toml). The report port is the standard 30002.
 """
 
 import sys
 
 from xarm.core.config.x_config import XCONF
 
+if len(sys.argv) != 4:
+    sys.exit("usage: xarm_soak_client.py HOST COMMAND_PORT J1,J2,J3,J4,J5,J6 (degrees)")
 host, port = sys.argv[1], int(sys.argv[2])
+try:
+    target = [float(v) for v in sys.argv[3].split(",")]
+except ValueError:
+    sys.exit(f"xarm_soak_client: TARGET {sys.argv[3]!r} is not six numbers")
+if len(target) != 6:
+    sys.exit(f"xarm_soak_client: TARGET has {len(target)} angles, not 6")
 XCONF.SocketConf.TCP_CONTROL_PORT = port
 from xarm.wrapper import XArmAPI  # noqa: E402  (after the port override)
 
@@ -26,8 +36,8 @@ for name, code in [
     if code != 0:
         sys.exit(f"xarm_soak_client: {name} returned {code}")
 _, start = arm.get_servo_angle()
-for target in ([0, -30, -40, 0, 60, 0], start[:6]):
-    code = arm.set_servo_angle(angle=target, speed=60, mvacc=600, wait=True)
+for goal in (target, start[:6]):
+    code = arm.set_servo_angle(angle=goal, speed=60, mvacc=600, wait=True)
     if code != 0:
-        sys.exit(f"xarm_soak_client: set_servo_angle({target}) returned {code}")
+        sys.exit(f"xarm_soak_client: set_servo_angle({goal}) returned {code}")
 arm.disconnect()

@@ -2,7 +2,9 @@
 //! turns — our driver (in this process) and, when a Python with UFACTORY's SDK is given, the
 //! official SDK (`scripts/xarm_soak_client.py`, a process per cycle). This process's resident
 //! memory, thread count and open file descriptors are sampled after every cycle, so a leak per
-//! connection (a thread, a socket, a buffer) shows as growth.
+//! connection (a thread, a socket, a buffer) shows as growth. Each client moves from the start
+//! pose to its target in `assets/scenes/tabletop_moves.toml` and back: free moves (a test drives
+//! them in the scene), so a cycle fails only when the link does.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -157,9 +159,9 @@ pub fn run(
         report_port: em.report_addr.port(),
         ..stovsg_robot::xarm::DriverConfig::new("127.0.0.1")
     };
-    let goal: Vec<f64> = [10.0f64, -10.0, -20.0, 0.0, 30.0, 0.0]
-        .map(f64::to_radians)
-        .to_vec();
+    use stovsg_robot_sim::xarm::check_moves::{CheckMoves, radians};
+    let moves = CheckMoves::load(&assets.join(CheckMoves::ASSET))?;
+    let goal = radians(&moves.soak.driver);
     let start = Instant::now();
     let (mut driver_cycles, mut sdk_cycles) = (0, 0);
     let mut failures = Vec::new();
@@ -170,7 +172,7 @@ pub fn run(
         let sdk_turn = cfg.python.is_some() && i % 2 == 1;
         let r = if sdk_turn {
             sdk_cycles += 1;
-            sdk_cycle(cfg, em.command_addr.port())
+            sdk_cycle(cfg, em.command_addr.port(), &moves.soak.sdk)
         } else {
             driver_cycles += 1;
             driver_cycle(&driver_cfg, &model, &goal)
@@ -208,12 +210,14 @@ pub fn run(
     })
 }
 
-/// One SDK cycle: the client script in a process of its own, given 60 s.
-fn sdk_cycle(cfg: &SoakConfig, port: u16) -> anyhow::Result<()> {
+/// One SDK cycle: the client script in a process of its own, given 60 s, moving to `target`
+/// (degrees) and back.
+fn sdk_cycle(cfg: &SoakConfig, port: u16, target: &[f64; 6]) -> anyhow::Result<()> {
     let python = cfg.python.as_ref().expect("an SDK turn has a Python");
+    let target = target.map(|d| d.to_string()).join(",");
     let mut child = std::process::Command::new(python)
         .arg(&cfg.sdk_client)
-        .args(["127.0.0.1", &port.to_string()])
+        .args(["127.0.0.1", &port.to_string(), &target])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()

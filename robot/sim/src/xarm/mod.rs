@@ -2,8 +2,10 @@
 //! [`stovsg_robot::xarm`]: [`controller`] (the state machine, motion queue, status byte, reports
 //! and gripper registers, stepped by the caller) and [`emulator`] (its TCP sockets), which our
 //! driver and UFACTORY's own Python SDK can drive; [`pick`]: the pick-and-place benchmark trials
-//! through it.
+//! through it; [`check_moves`]: the joint poses the scripted checks move through in the
+//! tabletop scene.
 
+pub mod check_moves;
 pub mod controller;
 pub mod emulator;
 pub mod pick;

@@ -1,5 +1,6 @@
 //! The simulated robot's integration tests, in one test binary.
 
+mod check_moves;
 mod checked_skills;
 mod fault_proxy;
 mod sim_arm;

@@ -15,6 +15,7 @@ use stovsg_robot::xarm::wire::{FrameReader, RawFrame, Response, STATUS_INVALID};
 use stovsg_robot::{Arm, Gripper, Limited, RobotError, RobotModel};
 use stovsg_robot_sim::pick_bench;
 use stovsg_robot_sim::xarm::Controller;
+use stovsg_robot_sim::xarm::check_moves::CheckMoves;
 use stovsg_robot_sim::xarm::emulator::{Emulator, EmulatorConfig};
 use stovsg_robot_sim::xarm::pick::trial_through_emulator;
 
@@ -177,6 +178,9 @@ fn partial_frames_wrong_lengths_and_unknown_registers() {
 #[test]
 fn a_client_that_disconnects_mid_move_leaves_the_move_to_finish() {
     let (em, _) = tabletop_emulator(4.0);
+    // A free move (the soak's driver target, which touches nothing in the scene).
+    let moves = CheckMoves::load(&assets().join(CheckMoves::ASSET)).unwrap();
+    let goal = moves.soak.driver.map(|d| d as f32);
     {
         let mut a = Raw::new(&em);
         a.call(&Command::MotionEnable {
@@ -189,7 +193,7 @@ fn a_client_that_disconnects_mid_move_leaves_the_move_to_finish() {
         });
         a.call(&Command::SetState(0));
         let r = a.call(&Command::MoveJoint {
-            joints: deg([10.0, -10.0, -20.0, 0.0, 30.0, 0.0]),
+            joints: deg(goal),
             speed: 0.5,
             accel: 5.0,
             mvtime: 0.0,
@@ -209,7 +213,7 @@ fn a_client_that_disconnects_mid_move_leaves_the_move_to_finish() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let q = stovsg_robot::xarm::wire::f32s(&b.call(&Command::GetJointPos(None)).data);
-    for (got, want) in q.iter().zip([10.0f32, -10.0, -20.0, 0.0, 30.0, 0.0]) {
+    for (got, want) in q.iter().zip(goal) {
         assert!((got.to_degrees() - want).abs() < 0.5, "{q:?}");
     }
 }
