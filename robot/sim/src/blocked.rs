@@ -11,10 +11,10 @@
 
 /// Joint tracking error while a move runs (rad) beyond which it counts as blocked, by collision
 /// sensitivity 1–5 (0 turns the check off; the controller's default is 3). Free moves of the
-/// simulated arm lag by up to about 0.15 rad on the wrist in a 0.5 rad/s move from home, and more
-/// in faster, longer wrist moves (measured in `robot/sim/tests/integration/xarm_collision.rs`), so
-/// this only catches gross blocking early; blocking of any size is caught at the goal
-/// ([`SETTLE_TOLERANCE`]).
+/// simulated arm track their trajectories within about 3 mrad (the scripted checks' moves at up
+/// to 60°/s, `robot/sim/tests/integration/check_moves.rs`; the 0.17 rad once measured for a wrist
+/// move from home was the gripper pushing the soda can), so these limits catch only gross
+/// blocking early; blocking of any size is caught at the goal ([`SETTLE_TOLERANCE`]).
 pub const COLLISION_TRACKING: [f64; 6] = [f64::INFINITY, 1.2, 0.9, 0.6, 0.45, 0.35];
 /// Once a move's trajectory has ended and [`SETTLE_TIME`] has passed, every joint must be within
 /// this of its goal (rad, 0.5°) or the arm is blocked at it, unless the check is off.

@@ -1,13 +1,14 @@
 //! The scripted xArm checks' moves (`assets/scenes/tabletop_moves.toml`) are free in the tabletop
 //! scene: driven in order on the emulator's controller, at the speeds the scripts ask for, no arm
-//! link touches anything that is not the robot, no object moves and the controller raises no
-//! error. A move into the soda can, which the SDK check and the soak once made, is caught.
+//! link touches anything that is not the robot, no object moves, the controller raises no error
+//! and the joints track their trajectories inside the tightest in-motion collision limit. A move into the soda can, which the SDK check and the soak once made, is caught.
 
 use std::path::{Path, PathBuf};
 
 use stovsg_robot::xarm::command::Command;
 use stovsg_robot_sim::xarm::Controller;
 use stovsg_robot_sim::xarm::check_moves::{CheckMoves, JointDegrees, radians};
+use stovsg_robot_sim::xarm::controller::COLLISION_TRACKING;
 
 fn assets() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets")
@@ -92,6 +93,17 @@ fn ready() -> (Controller, Vec<(String, glam::Vec3)>) {
     (c, objects)
 }
 
+/// Asserts the moves' largest tracking error stays inside the in-motion limit of the most
+/// sensitive setting, so no sensitivity calls a free move blocked; prints it.
+fn tracked_freely(c: &Controller, what: &str) {
+    let peak = c.tracking_peak();
+    println!("{what}: largest tracking error {peak:.4} rad");
+    assert!(
+        peak < COLLISION_TRACKING[5],
+        "{what}: tracking error {peak} rad"
+    );
+}
+
 /// Asserts no object moved by more than 1 mm since `before`.
 fn nothing_moved(c: &Controller, before: &[(String, glam::Vec3)]) {
     for ((name, p0), (_, p1)) in before.iter().zip(object_positions(c)) {
@@ -112,6 +124,7 @@ fn the_sdk_checks_free_moves_touch_nothing() {
         drive(&mut c, &format!("free[{k}] {q:?}"), q, SDK_SPEED).unwrap();
     }
     nothing_moved(&c, &before);
+    tracked_freely(&c, "the SDK check's moves");
 }
 
 #[test]
@@ -139,6 +152,7 @@ fn the_soaks_cycles_touch_nothing() {
         }
     }
     nothing_moved(&c, &before);
+    tracked_freely(&c, "the soak's cycles");
 }
 
 #[test]

@@ -4,6 +4,7 @@
 
 use stovsg_robot::xarm::command::Command;
 use stovsg_robot::xarm::wire::STATUS_ERROR;
+use stovsg_robot_sim::xarm::check_moves::CheckMoves;
 use stovsg_robot_sim::xarm::controller::{
     COLLISION_TRACKING, Controller, ERROR_COLLISION, SETTLE_TOLERANCE,
 };
@@ -50,9 +51,15 @@ const INTO_TABLE: [f32; 6] = [0.0, 0.866003, -0.851783, -0.000514, -0.01422, 0.0
 #[test]
 fn a_move_into_the_table_stops_with_c31_until_cleared() {
     let mut c = booted();
-    // From home, a move with the wrist turning (the emulator tests' and the SDK check's) is free.
-    let d = |v: f32| v.to_radians();
-    move_to(&mut c, [d(10.0), d(-10.0), d(-20.0), 0.0, d(30.0), 0.0]);
+    // From home, a move with the wrist turning (the soak's driver target, which touches nothing:
+    // `check_moves`) ends on its goal.
+    let moves = CheckMoves::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../assets")
+            .join(CheckMoves::ASSET),
+    )
+    .unwrap();
+    move_to(&mut c, moves.soak.driver.map(|d| (d as f32).to_radians()));
     run(&mut c);
     assert_eq!(
         (c.state(), c.codes().0),
