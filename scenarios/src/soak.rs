@@ -140,8 +140,12 @@ pub fn run(
     cfg: &SoakConfig,
     mut progress: impl FnMut(&Sample),
 ) -> anyhow::Result<SoakReport> {
+    use stovsg_robot_sim::xarm::check_moves::{CheckMoves, radians};
     use stovsg_robot_sim::xarm::{Controller, Emulator, EmulatorConfig};
     let model = stovsg_robot::RobotModel::xarm6(assets)?;
+    // The targets first: a bad moves file stops the soak before anything starts.
+    let moves = CheckMoves::load(&assets.join(CheckMoves::ASSET))?;
+    let goal = radians(&moves.soak.driver);
     let c = Controller::from_scene(&assets.join("scenes/tabletop.toml"))?;
     // The SDK chooses its report parser by the port number: the rich stream must be on 30002.
     let report_port = if cfg.python.is_some() { 30002 } else { 0 };
@@ -159,9 +163,6 @@ pub fn run(
         report_port: em.report_addr.port(),
         ..stovsg_robot::xarm::DriverConfig::new("127.0.0.1")
     };
-    use stovsg_robot_sim::xarm::check_moves::{CheckMoves, radians};
-    let moves = CheckMoves::load(&assets.join(CheckMoves::ASSET))?;
-    let goal = radians(&moves.soak.driver);
     let start = Instant::now();
     let (mut driver_cycles, mut sdk_cycles) = (0, 0);
     let mut failures = Vec::new();
@@ -212,7 +213,11 @@ pub fn run(
 
 /// One SDK cycle: the client script in a process of its own, given 60 s, moving to `target`
 /// (degrees) and back.
-fn sdk_cycle(cfg: &SoakConfig, port: u16, target: &[f64; 6]) -> anyhow::Result<()> {
+fn sdk_cycle(
+    cfg: &SoakConfig,
+    port: u16,
+    target: &stovsg_robot_sim::xarm::check_moves::JointDegrees,
+) -> anyhow::Result<()> {
     let python = cfg.python.as_ref().expect("an SDK turn has a Python");
     let target = target.map(|d| d.to_string()).join(",");
     let mut child = std::process::Command::new(python)

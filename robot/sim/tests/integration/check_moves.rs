@@ -1,18 +1,13 @@
 //! The scripted xArm checks' moves (`assets/scenes/tabletop_moves.toml`) are free in the tabletop
 //! scene: driven in order on the emulator's controller, at the speeds the scripts ask for, no arm
 //! link touches anything that is not the robot, no object moves, the controller raises no error
-//! and the joints track their trajectories inside the tightest in-motion collision limit. A move into the soda can, which the SDK check and the soak once made, is caught.
-
-use std::path::{Path, PathBuf};
+//! and the joints track their trajectories inside the tightest in-motion collision limit. A move
+//! into the soda can, which the SDK check and the soak once made, is caught.
 
 use stovsg_robot::xarm::command::Command;
 use stovsg_robot_sim::xarm::Controller;
-use stovsg_robot_sim::xarm::check_moves::{CheckMoves, JointDegrees, radians};
+use stovsg_robot_sim::xarm::check_moves::{JointDegrees, radians};
 use stovsg_robot_sim::xarm::controller::COLLISION_TRACKING;
-
-fn assets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets")
-}
 
 /// Joint speed and acceleration (rad/s, rad/s²) of the SDK's `speed=60, mvacc=600` (degrees).
 const SDK_SPEED: (f64, f64) = (1.0471975511965976, 10.471975511965976);
@@ -111,13 +106,9 @@ fn nothing_moved(c: &Controller, before: &[(String, glam::Vec3)]) {
     }
 }
 
-fn moves() -> CheckMoves {
-    CheckMoves::load(&assets().join(CheckMoves::ASSET)).unwrap()
-}
-
 #[test]
 fn the_sdk_checks_free_moves_touch_nothing() {
-    let m = moves();
+    let m = crate::tabletop_moves();
     let (mut c, before) = ready();
     drive(&mut c, "above the can", &m.sdk_check.above_can, SDK_SLOW).unwrap();
     for (k, q) in m.sdk_check.free.iter().enumerate() {
@@ -129,7 +120,7 @@ fn the_sdk_checks_free_moves_touch_nothing() {
 
 #[test]
 fn the_soaks_cycles_touch_nothing() {
-    let m = moves();
+    let m = crate::tabletop_moves();
     let (mut c, before) = ready();
     let home: JointDegrees = {
         let q = c.backend.arm.hold_target();

@@ -23,3 +23,10 @@ fn ready_tabletop_controller() -> stovsg_robot_sim::xarm::controller::Controller
     c.handle(&Command::SetState(0));
     c
 }
+
+/// The scripted checks' poses in the tabletop scene (`assets/scenes/tabletop_moves.toml`).
+fn tabletop_moves() -> stovsg_robot_sim::xarm::check_moves::CheckMoves {
+    use stovsg_robot_sim::xarm::check_moves::CheckMoves;
+    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets");
+    CheckMoves::load(&assets.join(CheckMoves::ASSET)).unwrap()
+}

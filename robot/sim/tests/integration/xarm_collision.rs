@@ -4,7 +4,6 @@
 
 use stovsg_robot::xarm::command::Command;
 use stovsg_robot::xarm::wire::STATUS_ERROR;
-use stovsg_robot_sim::xarm::check_moves::CheckMoves;
 use stovsg_robot_sim::xarm::controller::{
     COLLISION_TRACKING, Controller, ERROR_COLLISION, SETTLE_TOLERANCE,
 };
@@ -53,12 +52,7 @@ fn a_move_into_the_table_stops_with_c31_until_cleared() {
     let mut c = booted();
     // From home, a move with the wrist turning (the soak's driver target, which touches nothing:
     // `check_moves`) ends on its goal.
-    let moves = CheckMoves::load(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../assets")
-            .join(CheckMoves::ASSET),
-    )
-    .unwrap();
+    let moves = crate::tabletop_moves();
     move_to(&mut c, moves.soak.driver.map(|d| (d as f32).to_radians()));
     run(&mut c);
     assert_eq!(

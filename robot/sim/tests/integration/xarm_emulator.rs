@@ -15,7 +15,6 @@ use stovsg_robot::xarm::wire::{FrameReader, RawFrame, Response, STATUS_INVALID};
 use stovsg_robot::{Arm, Gripper, Limited, RobotError, RobotModel};
 use stovsg_robot_sim::pick_bench;
 use stovsg_robot_sim::xarm::Controller;
-use stovsg_robot_sim::xarm::check_moves::CheckMoves;
 use stovsg_robot_sim::xarm::emulator::{Emulator, EmulatorConfig};
 use stovsg_robot_sim::xarm::pick::trial_through_emulator;
 
@@ -179,8 +178,7 @@ fn partial_frames_wrong_lengths_and_unknown_registers() {
 fn a_client_that_disconnects_mid_move_leaves_the_move_to_finish() {
     let (em, _) = tabletop_emulator(4.0);
     // A free move (the soak's driver target, which touches nothing in the scene).
-    let moves = CheckMoves::load(&assets().join(CheckMoves::ASSET)).unwrap();
-    let goal = moves.soak.driver.map(|d| d as f32);
+    let goal = crate::tabletop_moves().soak.driver.map(|d| d as f32);
     {
         let mut a = Raw::new(&em);
         a.call(&Command::MotionEnable {
