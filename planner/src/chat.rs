@@ -2,6 +2,7 @@
 //! detection–description detector: plain HTTP with `reqwest`, a timeout on every request, retries
 //! with exponential backoff on 429, 5xx, timeouts and connection errors, and typed errors.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use serde_json::json;
@@ -142,31 +143,63 @@ pub struct ChatClient {
     /// Settings.
     pub config: LvlmConfig,
     client: reqwest::blocking::Client,
+    /// Whether requests ask for JSON mode (`response_format`); cleared for good once the server
+    /// refuses it (LM Studio, for one, accepts only `json_schema` there).
+    json_mode: AtomicBool,
 }
 
-/// The assistant's text of a chat-completion response body: `choices[0].message.content`.
+/// The assistant's text of a chat-completion response body: `choices[0].message.content`, a
+/// string or, as some servers send it, an array of parts whose `text` parts are joined.
 pub fn reply_content(body: &str) -> Result<String, LvlmError> {
     let v: serde_json::Value = serde_json::from_str(body)
         .map_err(|e| LvlmError::Protocol(format!("{e}: {}", snippet(body))))?;
-    v["choices"][0]["message"]["content"]
-        .as_str()
-        .map(str::to_string)
-        .ok_or_else(|| {
-            LvlmError::Protocol(format!(
-                "no choices[0].message.content in {}",
-                snippet(body)
-            ))
-        })
+    let missing = |what: &str| {
+        LvlmError::Protocol(format!(
+            "{what} in choices[0].message.content of {}",
+            snippet(body)
+        ))
+    };
+    match &v["choices"][0]["message"]["content"] {
+        serde_json::Value::String(s) => Ok(s.clone()),
+        serde_json::Value::Array(parts) => {
+            let texts: Vec<&str> = parts
+                .iter()
+                .filter(|p| matches!(p["type"].as_str(), Some("text" | "output_text")))
+                .filter_map(|p| p["text"].as_str())
+                .collect();
+            if texts.is_empty() {
+                Err(missing("no text part"))
+            } else {
+                Ok(texts.concat())
+            }
+        }
+        _ => Err(missing("no text")),
+    }
 }
 
-/// A reply with one fenced code block around it (```json … ``` or ``` … ```) unwrapped; other
-/// text is left as it is.
-pub fn strip_code_fence(reply: &str) -> &str {
-    let t = reply.trim();
-    t.strip_prefix("```json")
-        .or_else(|| t.strip_prefix("```"))
-        .map(|s| s.trim_end().trim_end_matches("```"))
-        .unwrap_or(t)
+/// The JSON of a reply: a reasoning model's leading `<think>…</think>` block dropped (the
+/// opening tag may be missing where the chat template put it in the prompt), then one fenced
+/// code block around the rest (```` ```json ````, ```` ```JSON ```` or a bare ```` ``` ````)
+/// unwrapped. Other text is left as it is, so it fails to parse and the model is asked again.
+pub fn reply_json(reply: &str) -> &str {
+    let mut t = reply.trim();
+    if !t.starts_with(['{', '[', '`'])
+        && let Some(end) = t.find("</think>")
+    {
+        t = t[end + "</think>".len()..].trim();
+    }
+    let Some(rest) = t.strip_prefix("```") else {
+        return t;
+    };
+    let tag = rest.len()
+        - rest
+            .trim_start_matches(|c: char| c.is_ascii_alphanumeric())
+            .len();
+    if tag > 0 && !rest[..tag].eq_ignore_ascii_case("json") {
+        return t;
+    }
+    let body = rest[tag..].trim_end();
+    body.strip_suffix("```").unwrap_or(body).trim()
 }
 
 /// The first 300 characters of a reply, for error messages.
@@ -181,18 +214,25 @@ impl ChatClient {
             .timeout(config.timeout)
             .build()
             .map_err(|e| LvlmError::Config(e.to_string()))?;
-        Ok(Self { config, client })
+        Ok(Self {
+            config,
+            client,
+            json_mode: AtomicBool::new(true),
+        })
     }
 
-    /// The request body for a conversation.
+    /// The request body for a conversation: JSON mode is asked for unless the server refused it.
     pub fn request_body(&self, messages: &[serde_json::Value]) -> serde_json::Value {
-        json!({
+        let mut body = json!({
             "model": self.config.model,
             "temperature": self.config.temperature,
             "max_tokens": self.config.max_tokens,
-            "response_format": {"type": "json_object"},
             "messages": messages,
-        })
+        });
+        if self.json_mode.load(Ordering::Relaxed) {
+            body["response_format"] = json!({"type": "json_object"});
+        }
+        body
     }
 
     /// One chat completion, with retries; returns the assistant's text.
@@ -201,7 +241,7 @@ impl ChatClient {
             "{}/chat/completions",
             self.config.base_url.trim_end_matches('/')
         );
-        let body = self.request_body(messages);
+        let mut body = self.request_body(messages);
         let mut attempt = 0;
         loop {
             attempt += 1;
@@ -215,6 +255,21 @@ impl ChatClient {
                     let text = resp.text().unwrap_or_default();
                     if status == 200 {
                         return reply_content(&text);
+                    }
+                    // A server without JSON mode: the same request once more without it, not
+                    // counted as a retry; the prompts ask for JSON and replies are checked anyway.
+                    if matches!(status, 400 | 422)
+                        && text.contains("response_format")
+                        && self.json_mode.swap(false, Ordering::Relaxed)
+                    {
+                        tracing::warn!(
+                            status,
+                            "the server refused `response_format`; asking without JSON mode: {}",
+                            snippet(&text)
+                        );
+                        body = self.request_body(messages);
+                        attempt -= 1;
+                        continue;
                     }
                     let err = LvlmError::Http {
                         status,
@@ -243,5 +298,68 @@ impl ChatClient {
             tracing::warn!(attempt, ?wait, "LVLM request failed, retrying: {retryable}");
             std::thread::sleep(wait);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn body(content: serde_json::Value) -> String {
+        json!({"choices": [{"message": {"role": "assistant", "content": content}}]}).to_string()
+    }
+
+    #[test]
+    fn content_is_a_string_or_the_text_parts_joined() {
+        assert_eq!(
+            reply_content(&body(json!("{\"a\": 1}"))).unwrap(),
+            "{\"a\": 1}"
+        );
+        let parts = json!([
+            {"type": "text", "text": "{\"a\": "},
+            {"type": "image_url", "image_url": {"url": "data:,"}},
+            {"type": "output_text", "text": "1}"}
+        ]);
+        assert_eq!(reply_content(&body(parts)).unwrap(), "{\"a\": 1}");
+        for bad in [
+            json!(null),
+            json!(3),
+            json!([]),
+            json!([{"type": "image_url"}]),
+        ] {
+            let e = reply_content(&body(bad.clone())).unwrap_err().to_string();
+            assert!(e.contains("choices[0].message.content"), "{bad}: {e}");
+        }
+        assert!(reply_content("{\"choices\": []}").is_err());
+        assert!(reply_content("not json").is_err());
+    }
+
+    #[test]
+    fn thoughts_and_one_fence_around_the_json_are_dropped_nothing_else() {
+        let j = "{\"actions\": []}";
+        for reply in [
+            j.to_string(),
+            format!("  {j}\n"),
+            format!("```json\n{j}\n```"),
+            format!("```JSON\n{j}\n```\n"),
+            format!("```\n{j}\n```"),
+            format!("```json{j}```"),
+            format!("<think>\nThe orange is track 2.\n</think>\n\n{j}"),
+            format!("The orange is track 2 {{maybe}}.\n</think>\n```json\n{j}\n```"),
+        ] {
+            assert_eq!(reply_json(&reply), j, "{reply:?}");
+        }
+        // Prose and other fences stay, so the reply fails to parse and is asked again.
+        for reply in [
+            format!("Here is the plan: {j}"),
+            format!("```python\n{j}\n```"),
+            format!("<think>unfinished {j}"),
+        ] {
+            assert_ne!(reply_json(&reply), j, "{reply:?}");
+            assert!(serde_json::from_str::<serde_json::Value>(reply_json(&reply)).is_err());
+        }
+        // A string holding the closing tag inside the JSON is left alone.
+        let inner = "{\"detail\": \"</think>\"}";
+        assert_eq!(reply_json(inner), inner);
     }
 }

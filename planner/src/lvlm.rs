@@ -186,8 +186,8 @@ impl LvlmPlanner {
         instruction: &str,
         known: &[TrackId],
     ) -> Result<Decision, String> {
-        // Tolerate a fenced code block around the JSON, nothing else.
-        let t = crate::chat::strip_code_fence(reply);
+        // Tolerate thoughts before and a fenced code block around the JSON, nothing else.
+        let t = crate::chat::reply_json(reply);
         let r: Reply =
             serde_json::from_str(t).map_err(|e| format!("not a valid plan JSON: {e}"))?;
         let actions = match (r.actions, r.abstain) {
@@ -315,7 +315,7 @@ impl LvlmPlanner {
             &raw_user_text(instruction, issued_at),
             frames_png,
             |reply| {
-                let t = crate::chat::strip_code_fence(reply);
+                let t = crate::chat::reply_json(reply);
                 let r: RawReply =
                     serde_json::from_str(t).map_err(|e| format!("not a valid plan JSON: {e}"))?;
                 match (r.actions, r.abstain) {

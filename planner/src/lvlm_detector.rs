@@ -160,10 +160,10 @@ fn parse_box(
     Ok(b)
 }
 
-/// Parses and validates a reply for a `w`×`h` image. A fenced code block around the JSON is
-/// tolerated; anything else that is not the schema is an error naming the path at fault.
+/// Parses and validates a reply for a `w`×`h` image. Leading thoughts and a fenced code block
+/// around the JSON are tolerated ([`crate::chat::reply_json`]); anything else that is not the schema is an error naming the path at fault.
 pub fn parse_reply(text: &str, w: u32, h: u32, cfg: &DescConfig) -> Result<DescReply, ReplyError> {
-    let t = crate::chat::strip_code_fence(text);
+    let t = crate::chat::reply_json(text);
     let v: Value = serde_json::from_str(t).map_err(|e| err("reply", format!("not JSON: {e}")))?;
     let objects = v
         .get("objects")

@@ -1,6 +1,6 @@
 //! The LVLM planner against a local OpenAI-compatible server started by the test, with scripted
 //! replies: a valid plan, malformed JSON, a hallucinated track id, a reply slower than the timeout,
-//! and a 500 before success.
+//! a 500 before success, and a server that refuses JSON mode.
 
 use std::time::Duration;
 
@@ -198,6 +198,55 @@ fn slow_servers_time_out_and_server_errors_are_retried() {
         matches!(e, LvlmError::Connection { attempts: 2, .. }),
         "{e}"
     );
+}
+
+#[test]
+fn a_server_without_json_mode_is_asked_without_it_and_a_reasoning_models_thoughts_are_dropped() {
+    // LM Studio's answer to `response_format: json_object`.
+    let refusal = r#"{"error": "'response_format.type' must be 'json_schema' or 'text'"}"#;
+    let thinking = format!("<think>\nThe orange is track 2, the hand track 5.\n</think>\n{VALID}");
+    let (url, seen) = server(vec![
+        Scripted {
+            status: 400,
+            content: refusal.into(),
+            delay_ms: 0,
+        },
+        ok(&thinking),
+        ok(VALID),
+    ]);
+    let p = planner(url);
+    for _ in 0..2 {
+        let d = p.plan(&subgraph(), "put the orange in the hand", 5.5, &[]);
+        assert!(d.unwrap().plan().is_some());
+    }
+    let bodies: Vec<serde_json::Value> = seen
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|b| serde_json::from_str(b).unwrap())
+        .collect();
+    assert_eq!(bodies.len(), 3, "one refusal, then one request per plan");
+    assert_eq!(bodies[0]["response_format"]["type"], "json_object");
+    // Asked again at once without it, and not again for the client's later requests.
+    assert!(bodies[1].get("response_format").is_none(), "{}", bodies[1]);
+    assert!(bodies[2].get("response_format").is_none(), "{}", bodies[2]);
+    assert_eq!(bodies[1]["messages"], bodies[0]["messages"]);
+    // A second refusal is the server's error, not a loop.
+    let (url, seen) = server(vec![
+        Scripted {
+            status: 400,
+            content: refusal.into(),
+            delay_ms: 0,
+        },
+        Scripted {
+            status: 400,
+            content: refusal.into(),
+            delay_ms: 0,
+        },
+    ]);
+    let e = planner(url).plan(&subgraph(), "x", 5.5, &[]).unwrap_err();
+    assert!(matches!(e, LvlmError::Http { status: 400, .. }), "{e}");
+    assert_eq!(seen.lock().unwrap().len(), 2);
 }
 
 #[test]
