@@ -1,8 +1,10 @@
 //! The OpenAI-compatible chat-completions client shared by the LVLM planner and the
 //! detection–description detector: plain HTTP with `reqwest`, a timeout on every request, retries
 //! with exponential backoff on 429, 5xx, timeouts and connection errors, and typed errors.
+//! Optional request fields a server refuses are left out ([`OPTIONAL_FIELDS`]), and replies are
+//! read as the servers in use write them ([`reply_content`], [`reply_json`]).
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 use std::time::Duration;
 
 use serde_json::json;
@@ -143,10 +145,21 @@ pub struct ChatClient {
     /// Settings.
     pub config: LvlmConfig,
     client: reqwest::blocking::Client,
-    /// Whether requests ask for JSON mode (`response_format`); cleared for good once the server
-    /// refuses it (LM Studio, for one, accepts only `json_schema` there).
-    json_mode: AtomicBool,
+    /// The optional request fields this server refused, left out of its later requests.
+    refused: Mutex<Vec<&'static str>>,
 }
+
+/// Request fields a server may refuse, each left out once it does (the prompts ask for JSON and
+/// replies are checked anyway): JSON mode (LM Studio accepts only `json_schema` there), the
+/// temperature (reasoning models take only their default), and the reply's length, asked for as
+/// `max_tokens` and then, where that is refused, as `max_completion_tokens` (OpenAI's newer
+/// models).
+pub const OPTIONAL_FIELDS: [&str; 4] = [
+    "response_format",
+    "temperature",
+    "max_tokens",
+    "max_completion_tokens",
+];
 
 /// The assistant's text of a chat-completion response body: `choices[0].message.content`, a
 /// string or, as some servers send it, an array of parts whose `text` parts are joined.
@@ -202,6 +215,36 @@ pub fn reply_json(reply: &str) -> &str {
     body.strip_suffix("```").unwrap_or(body).trim()
 }
 
+/// What an error reply says, without any copy of the request it may echo: OpenAI's
+/// `error.message` and `error.param`, a plain `error` or `message` string, FastAPI's `detail`
+/// (its `msg` and `loc`); the whole text where it is not JSON.
+pub fn error_text(body: &str) -> String {
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(body) else {
+        return body.to_string();
+    };
+    let mut said: Vec<&str> = Vec::new();
+    for x in [
+        &v["error"],
+        &v["error"]["message"],
+        &v["error"]["param"],
+        &v["message"],
+        &v["detail"],
+    ] {
+        said.extend(x.as_str());
+    }
+    for d in v["detail"].as_array().into_iter().flatten() {
+        said.extend(d["msg"].as_str());
+        said.extend(
+            d["loc"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|l| l.as_str()),
+        );
+    }
+    said.join("\n")
+}
+
 /// The first 300 characters of a reply, for error messages.
 pub fn snippet(s: &str) -> String {
     s.chars().take(300).collect()
@@ -217,22 +260,46 @@ impl ChatClient {
         Ok(Self {
             config,
             client,
-            json_mode: AtomicBool::new(true),
+            refused: Mutex::new(Vec::new()),
         })
     }
 
-    /// The request body for a conversation: JSON mode is asked for unless the server refused it.
+    /// The optional fields this client has stopped sending, in the order they were refused.
+    pub fn refused_fields(&self) -> Vec<&'static str> {
+        self.refused.lock().map(|r| r.clone()).unwrap_or_default()
+    }
+
+    /// The request body for a conversation, without the [`OPTIONAL_FIELDS`] the server refused.
     pub fn request_body(&self, messages: &[serde_json::Value]) -> serde_json::Value {
-        let mut body = json!({
-            "model": self.config.model,
-            "temperature": self.config.temperature,
-            "max_tokens": self.config.max_tokens,
-            "messages": messages,
-        });
-        if self.json_mode.load(Ordering::Relaxed) {
+        let refused = self.refused_fields();
+        let sends = |field: &str| !refused.contains(&field);
+        let mut body = json!({"model": self.config.model, "messages": messages});
+        if sends("response_format") {
             body["response_format"] = json!({"type": "json_object"});
         }
+        if sends("temperature") {
+            body["temperature"] = json!(self.config.temperature);
+        }
+        // The reply's length as `max_tokens`, or where that was refused as `max_completion_tokens`.
+        let length = if sends("max_tokens") {
+            Some("max_tokens")
+        } else {
+            sends("max_completion_tokens").then_some("max_completion_tokens")
+        };
+        if let Some(field) = length {
+            body[field] = json!(self.config.max_tokens);
+        }
         body
+    }
+
+    /// The optional field of `body` that the error reply `text` names, now refused for good.
+    fn refuse_field(&self, body: &serde_json::Value, text: &str) -> Option<&'static str> {
+        let said = error_text(text);
+        let field = OPTIONAL_FIELDS
+            .into_iter()
+            .find(|f| body.get(*f).is_some() && said.contains(*f))?;
+        self.refused.lock().ok()?.push(field);
+        Some(field)
     }
 
     /// One chat completion, with retries; returns the assistant's text.
@@ -256,15 +323,14 @@ impl ChatClient {
                     if status == 200 {
                         return reply_content(&text);
                     }
-                    // A server without JSON mode: the same request once more without it, not
-                    // counted as a retry; the prompts ask for JSON and replies are checked anyway.
+                    // A field the server does not take: the same request again without it,
+                    // not counted as a retry (each field at most once, so this ends).
                     if matches!(status, 400 | 422)
-                        && text.contains("response_format")
-                        && self.json_mode.swap(false, Ordering::Relaxed)
+                        && let Some(field) = self.refuse_field(&body, &text)
                     {
                         tracing::warn!(
                             status,
-                            "the server refused `response_format`; asking without JSON mode: {}",
+                            "the server refused `{field}`; asking without it: {}",
                             snippet(&text)
                         );
                         body = self.request_body(messages);
@@ -332,6 +398,56 @@ mod tests {
         }
         assert!(reply_content("{\"choices\": []}").is_err());
         assert!(reply_content("not json").is_err());
+    }
+
+    #[test]
+    fn refused_fields_are_left_out_and_echoed_requests_do_not_count() {
+        let c = ChatClient::new(LvlmConfig::default()).unwrap();
+        let msgs = [json!({"role": "user", "content": "x"})];
+        let first = c.request_body(&msgs);
+        for f in ["response_format", "temperature", "max_tokens"] {
+            assert!(first.get(f).is_some(), "{f}: {first}");
+        }
+        assert!(first.get("max_completion_tokens").is_none());
+        // FastAPI's 422 echoes the request in `input`: not a refusal of any field there.
+        let echo = json!({"detail": [{"type": "missing", "loc": ["body", "messages", 0, "role"],
+            "msg": "Field required", "input": first}]})
+        .to_string();
+        assert_eq!(c.refuse_field(&first, &echo), None);
+        // OpenAI's answer for its newer models: the length is asked for under the other name.
+        let openai = json!({"error": {"message": "Unsupported parameter: 'max_tokens' is not supported with this model. Use 'max_completion_tokens' instead.", "param": "max_tokens", "type": "invalid_request_error"}}).to_string();
+        assert_eq!(c.refuse_field(&first, &openai), Some("max_tokens"));
+        let second = c.request_body(&msgs);
+        assert!(second.get("max_tokens").is_none());
+        assert_eq!(second["max_completion_tokens"], 1024);
+        let lm_studio = r#"{"error": "'response_format.type' must be 'json_schema' or 'text'"}"#;
+        assert_eq!(c.refuse_field(&second, lm_studio), Some("response_format"));
+        assert_eq!(
+            c.refuse_field(&second, "temperature: unsupported value"),
+            Some("temperature")
+        );
+        let third = c.request_body(&msgs);
+        assert_eq!(third.as_object().unwrap().len(), 3, "{third}");
+        assert_eq!(
+            c.refuse_field(&third, "'max_completion_tokens' too large"),
+            Some("max_completion_tokens")
+        );
+        let last = c.request_body(&msgs);
+        assert_eq!(
+            last.as_object().unwrap().keys().collect::<Vec<_>>(),
+            ["messages", "model"]
+        );
+        // Nothing left to leave out: the error is the server's.
+        assert_eq!(c.refuse_field(&last, &openai), None);
+        assert_eq!(
+            c.refused_fields(),
+            [
+                "max_tokens",
+                "response_format",
+                "temperature",
+                "max_completion_tokens"
+            ]
+        );
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! The LVLM planner against a local OpenAI-compatible server started by the test, with scripted
 //! replies: a valid plan, malformed JSON, a hallucinated track id, a reply slower than the timeout,
-//! a 500 before success, and a server that refuses JSON mode.
+//! a 500 before success, and servers that refuse JSON mode or `max_tokens`.
 
 use std::time::Duration;
 
@@ -231,6 +231,20 @@ fn a_server_without_json_mode_is_asked_without_it_and_a_reasoning_models_thought
     assert!(bodies[1].get("response_format").is_none(), "{}", bodies[1]);
     assert!(bodies[2].get("response_format").is_none(), "{}", bodies[2]);
     assert_eq!(bodies[1]["messages"], bodies[0]["messages"]);
+    // OpenAI's newer models: the length under its other name.
+    let (url, seen) = server(vec![
+        Scripted {
+            status: 400,
+            content: r#"{"error": {"message": "Unsupported parameter: 'max_tokens' is not supported with this model. Use 'max_completion_tokens' instead.", "param": "max_tokens"}}"#.into(),
+            delay_ms: 0,
+        },
+        ok(VALID),
+    ]);
+    assert!(planner(url).plan(&subgraph(), "x", 5.5, &[]).is_ok());
+    let second: serde_json::Value = serde_json::from_str(&seen.lock().unwrap()[1]).unwrap();
+    assert!(second.get("max_tokens").is_none(), "{second}");
+    assert_eq!(second["max_completion_tokens"], 1024);
+    assert_eq!(second["response_format"]["type"], "json_object");
     // A second refusal is the server's error, not a loop.
     let (url, seen) = server(vec![
         Scripted {
