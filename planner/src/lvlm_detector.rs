@@ -161,7 +161,8 @@ fn parse_box(
 }
 
 /// Parses and validates a reply for a `w`×`h` image. Leading thoughts and a fenced code block
-/// around the JSON are tolerated ([`crate::chat::reply_json`]); anything else that is not the schema is an error naming the path at fault.
+/// around the JSON are tolerated ([`crate::chat::reply_json`]); anything else that is not the
+/// schema is an error naming the path at fault.
 pub fn parse_reply(text: &str, w: u32, h: u32, cfg: &DescConfig) -> Result<DescReply, ReplyError> {
     let t = crate::chat::reply_json(text);
     let v: Value = serde_json::from_str(t).map_err(|e| err("reply", format!("not JSON: {e}")))?;
