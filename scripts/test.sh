@@ -19,6 +19,8 @@ cargo fmt --all -- --check
 cargo clippy --release --workspace --all-targets -- -D warnings
 # The crate graph's promises: no physics, GPU or learned-model stack where the README says none.
 scripts/check_deps.sh
+# ... and the check itself: a forbidden edge added to a copy of the workspace must fail it.
+scripts/check_deps.sh --self-test
 cargo test --release --workspace
 # The renderer's tests again on wgpu's other software backend (OpenGL on llvmpipe; Vulkan is the
 # one picked above when both are present): users' machines may have only it.

@@ -33,6 +33,7 @@ use serde::{Deserialize, Serialize};
 use crate::graph::SceneGraph;
 use crate::spatial::Relation;
 use crate::tracking::{TemporalLabel, TrackId};
+
 pub use stovsg_core::truth::{TrueFrame, TrueInstance};
 use stovsg_core::{InstanceId, Pose};
 
@@ -165,242 +166,326 @@ pub fn true_relation(
     }
 }
 
+/// What scoring a graph against its truth reads: the truth by frame, and each track's
+/// observations (frame, gt id, label, centroid).
+struct Scoring<'a> {
+    graph: &'a SceneGraph,
+    truth: &'a [TrueFrame],
+    cfg: &'a EvalConfig,
+    truth_of: HashMap<u64, &'a TrueFrame>,
+    obs: BTreeMap<TrackId, Vec<Seen>>,
+    /// Observations a track needs to be scored (the tracker's `min_hits`).
+    min_obs: usize,
+    moved_threshold: f32,
+}
+
+/// The node stage's results: each scored track's owner, the instances owned by a right track,
+/// how many tracks were right, and why the others were wrong.
+struct Nodes {
+    owner: HashMap<TrackId, InstanceId>,
+    correct_owners: BTreeSet<InstanceId>,
+    correct_tracks: usize,
+    wrong: Vec<String>,
+}
+
+impl<'a> Scoring<'a> {
+    fn new(graph: &'a SceneGraph, truth: &'a [TrueFrame], cfg: &'a EvalConfig) -> Self {
+        let mut obs: BTreeMap<TrackId, Vec<Seen>> = BTreeMap::new();
+        for g in &graph.frames {
+            for n in &g.nodes {
+                obs.entry(n.track).or_default().push((
+                    g.frame,
+                    n.gt_id,
+                    n.label.clone(),
+                    n.centroid,
+                ));
+            }
+        }
+        Self {
+            graph,
+            truth,
+            cfg,
+            truth_of: truth.iter().map(|t| (t.frame, t)).collect(),
+            obs,
+            min_obs: graph.tracker.min_hits.max(1) as usize,
+            moved_threshold: graph.tracker.moved_threshold as f32,
+        }
+    }
+
+    /// Instance `id` in frame `f`'s truth.
+    fn inst(&self, f: u64, id: InstanceId) -> Option<&'a stovsg_core::TrueInstance> {
+        self.truth_of
+            .get(&f)
+            .and_then(|t| t.instances.iter().find(|i| i.id == id))
+    }
+
+    /// Whether instance `id` shows enough pixels in frame `f`.
+    fn visible(&self, f: u64, id: InstanceId) -> bool {
+        self.inst(f, id)
+            .is_some_and(|i| i.visible_pixels >= self.cfg.min_visible)
+    }
+
+    /// Track → its majority instance (when that instance is most of its observations), and
+    /// whether the track is right: its label the instance's (or a synonym) and its centroids
+    /// within the tolerance.
+    fn nodes(&self) -> Nodes {
+        let mut owner: HashMap<TrackId, InstanceId> = HashMap::new();
+        let mut correct_owners: BTreeSet<InstanceId> = BTreeSet::new();
+        let mut correct_tracks = 0;
+        let mut wrong = Vec::new();
+        for (t, list) in self.obs.iter().filter(|(_, l)| l.len() >= self.min_obs) {
+            let mut count: HashMap<InstanceId, usize> = HashMap::new();
+            for (_, g, _, _) in list {
+                if let Some(g) = g {
+                    *count.entry(*g).or_default() += 1;
+                }
+            }
+            let Some((&gid, &c)) = count
+                .iter()
+                .max_by_key(|(id, c)| (**c, std::cmp::Reverse(**id)))
+            else {
+                wrong.push(format!(
+                    "track {}: no ground-truth instance ({} observations)",
+                    t.0,
+                    list.len()
+                ));
+                continue;
+            };
+            if 2 * c <= list.len() {
+                wrong.push(format!(
+                    "track {}: instance {gid} is only {c} of {} observations",
+                    t.0,
+                    list.len()
+                ));
+                continue;
+            }
+            owner.insert(*t, gid);
+            let mut labels: HashMap<&str, usize> = HashMap::new();
+            for (_, _, l, _) in list {
+                *labels.entry(l.as_str()).or_default() += 1;
+            }
+            let label = labels
+                .iter()
+                .max_by_key(|(l, c)| (**c, std::cmp::Reverse(**l)))
+                .map(|x| *x.0)
+                .unwrap_or("");
+            let mine: Vec<(u64, Vec3)> = list
+                .iter()
+                .filter(|o| o.1 == Some(gid))
+                .map(|o| (o.0, o.3))
+                .collect();
+            let errs: Vec<f32> = mine
+                .iter()
+                .filter_map(|(f, c)| self.inst(*f, gid).map(|i| i.centre.distance(*c)))
+                .collect();
+            let mean_err = errs.iter().sum::<f32>() / errs.len().max(1) as f32;
+            let first = mine.first().and_then(|(f, _)| self.inst(*f, gid));
+            let label_ok =
+                first.is_some_and(|i| i.label == label || i.synonyms.iter().any(|s| s == label));
+            let extent = first.map(|i| i.size.max_element()).unwrap_or(0.0);
+            let tol = self.cfg.centroid_tol.max(0.5 * extent);
+            if label_ok && !errs.is_empty() && mean_err <= tol {
+                correct_tracks += 1;
+                correct_owners.insert(gid);
+            } else {
+                wrong.push(format!(
+                    "track {} (instance {gid}): label `{label}` {}, mean centroid error {mean_err:.3} m",
+                    t.0,
+                    if label_ok { "right" } else { "wrong" }
+                ));
+            }
+        }
+        Nodes {
+            owner,
+            correct_owners,
+            correct_tracks,
+            wrong,
+        }
+    }
+
+    /// Object recall: of the instances visible in at least `min_obs` frames of the graph, those
+    /// a right track owns; and how many there are.
+    fn recall(&self, correct_owners: &BTreeSet<InstanceId>) -> (usize, usize) {
+        // Object recall: instances visible in at least `self.min_obs` frames of the graph.
+        let mut visible_frames: BTreeMap<InstanceId, usize> = BTreeMap::new();
+        for g in &self.graph.frames {
+            if let Some(tf) = self.truth_of.get(&g.frame) {
+                for i in tf
+                    .instances
+                    .iter()
+                    .filter(|i| i.visible_pixels >= self.cfg.min_visible)
+                {
+                    *visible_frames.entry(i.id).or_default() += 1;
+                }
+            }
+        }
+        let objects: Vec<InstanceId> = visible_frames
+            .iter()
+            .filter(|(_, n)| **n >= self.min_obs)
+            .map(|(id, _)| *id)
+            .collect();
+        let recalled = objects
+            .iter()
+            .filter(|id| correct_owners.contains(id))
+            .count();
+        (recalled, objects.len())
+    }
+
+    /// Spatial edges between owned tracks that hold between their instances: (right, all).
+    fn spatial(&self, owner: &HashMap<TrackId, InstanceId>) -> (usize, usize) {
+        // Spatial edges.
+        let (mut sp_ok, mut sp_all) = (0, 0);
+        for g in &self.graph.frames {
+            let Some(tf) = self.truth_of.get(&g.frame) else {
+                continue;
+            };
+            for e in &g.spatial {
+                sp_all += 1;
+                let (Some(a), Some(b)) = (owner.get(&e.subject), owner.get(&e.object)) else {
+                    continue;
+                };
+                let (Some(ia), Some(ib)) = (self.inst(g.frame, *a), self.inst(g.frame, *b)) else {
+                    continue;
+                };
+                if a != b && true_relation(e.relation, ia, ib, &tf.world_from_camera, self.cfg) {
+                    sp_ok += 1;
+                }
+            }
+        }
+        (sp_ok, sp_all)
+    }
+
+    /// Temporal edges that are true of the instances they are about: (right, all, by label).
+    fn temporal(&self) -> (usize, usize, BTreeMap<String, (usize, usize)>) {
+        // Temporal edges.
+        let mut first_visible: HashMap<InstanceId, u64> = HashMap::new();
+        let mut frames_sorted: Vec<u64> = self.truth.iter().map(|t| t.frame).collect();
+        frames_sorted.sort();
+        for &f in &frames_sorted {
+            for i in &self.truth_of[&f].instances {
+                if i.visible_pixels >= self.cfg.min_visible {
+                    first_visible.entry(i.id).or_insert(f);
+                }
+            }
+        }
+        let gt_at = |track: TrackId, frame: u64| -> Option<InstanceId> {
+            self.obs
+                .get(&track)?
+                .iter()
+                .find(|o| o.0 == frame)
+                .and_then(|o| o.1)
+        };
+        let mut by_label: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+        let (mut te_ok, mut te_all) = (0, 0);
+        for g in &self.graph.frames {
+            for e in &g.temporal {
+                te_all += 1;
+                let name = format!("{:?}", e.label).to_lowercase();
+                let entry = by_label.entry(name).or_default();
+                entry.1 += 1;
+                let ok = match e.label {
+                    TemporalLabel::Appeared => gt_at(e.track, e.to_frame).is_some_and(|id| {
+                        first_visible
+                            .get(&id)
+                            .is_some_and(|f| e.to_frame < f + self.min_obs as u64)
+                    }),
+                    TemporalLabel::Disappeared => {
+                        gt_at(e.track, e.from_frame).is_some_and(|id| !self.visible(e.to_frame, id))
+                    }
+                    TemporalLabel::Reappeared
+                    | TemporalLabel::Moved
+                    | TemporalLabel::SameInstance => {
+                        match (gt_at(e.track, e.from_frame), gt_at(e.track, e.to_frame)) {
+                            (Some(a), Some(b)) if a == b => {
+                                let d = match (self.inst(e.from_frame, a), self.inst(e.to_frame, a))
+                                {
+                                    (Some(x), Some(y)) => x.centre.distance(y.centre),
+                                    _ => f32::NAN,
+                                };
+                                match e.label {
+                                    // Really unseen in every frame in between (and there is one).
+                                    TemporalLabel::Reappeared => {
+                                        let between: Vec<u64> = frames_sorted
+                                            .iter()
+                                            .copied()
+                                            .filter(|f| *f > e.from_frame && *f < e.to_frame)
+                                            .collect();
+                                        !between.is_empty()
+                                            && between.iter().all(|f| !self.visible(*f, a))
+                                    }
+                                    TemporalLabel::Moved => d >= 0.5 * self.moved_threshold,
+                                    _ => d < 0.5 * self.moved_threshold,
+                                }
+                            }
+                            _ => false,
+                        }
+                    }
+                };
+                if ok {
+                    te_ok += 1;
+                    entry.0 += 1;
+                }
+            }
+        }
+        (te_ok, te_all, by_label)
+    }
+
+    /// Identity switches and fragmentations over the instances' visible frames.
+    fn switches(&self) -> (usize, usize) {
+        // Identity switches and fragmentations per instance.
+        let (mut switches, mut frags) = (0, 0);
+        let ids: BTreeSet<InstanceId> = self
+            .truth
+            .iter()
+            .flat_map(|t| t.instances.iter().map(|i| i.id))
+            .collect();
+        for id in ids {
+            let mut last_track: Option<TrackId> = None;
+            let mut was_tracked = false;
+            let mut gap = false;
+            for g in &self.graph.frames {
+                if !self.visible(g.frame, id) {
+                    continue;
+                }
+                match g.nodes.iter().find(|n| n.gt_id == Some(id)) {
+                    Some(n) => {
+                        if last_track.is_some_and(|t| t != n.track) {
+                            switches += 1;
+                        }
+                        if gap && was_tracked {
+                            frags += 1;
+                        }
+                        last_track = Some(n.track);
+                        was_tracked = true;
+                        gap = false;
+                    }
+                    None => gap = true,
+                }
+            }
+        }
+        (switches, frags)
+    }
+}
+
 /// Evaluates a scene graph against per-frame truth (frames matched by index); the thresholds it
 /// shares with the graph (the moved threshold, `min_hits`) are the graph's own tracker settings.
 pub fn evaluate(graph: &SceneGraph, truth: &[TrueFrame], cfg: &EvalConfig) -> EvalReport {
-    let tracker = &graph.tracker;
-    let min_obs = tracker.min_hits.max(1) as usize;
-    let moved_threshold = tracker.moved_threshold as f32;
-    let truth_of: HashMap<u64, &TrueFrame> = truth.iter().map(|t| (t.frame, t)).collect();
-    let inst = |f: u64, id: InstanceId| {
-        truth_of
-            .get(&f)
-            .and_then(|t| t.instances.iter().find(|i| i.id == id))
-    };
-    let visible =
-        |f: u64, id: InstanceId| inst(f, id).is_some_and(|i| i.visible_pixels >= cfg.min_visible);
-    // Each track's observations: (frame, gt id, label, centroid).
-    let mut obs: BTreeMap<TrackId, Vec<Seen>> = BTreeMap::new();
-    for g in &graph.frames {
-        for n in &g.nodes {
-            obs.entry(n.track)
-                .or_default()
-                .push((g.frame, n.gt_id, n.label.clone(), n.centroid));
-        }
-    }
-    // Track → its majority instance (when that instance is most of its observations).
-    let mut owner: HashMap<TrackId, InstanceId> = HashMap::new();
-    let mut correct_owners: BTreeSet<InstanceId> = BTreeSet::new();
-    let mut correct_tracks = 0;
-    let mut wrong = Vec::new();
-    for (t, list) in obs.iter().filter(|(_, l)| l.len() >= min_obs) {
-        let mut count: HashMap<InstanceId, usize> = HashMap::new();
-        for (_, g, _, _) in list {
-            if let Some(g) = g {
-                *count.entry(*g).or_default() += 1;
-            }
-        }
-        let Some((&gid, &c)) = count
-            .iter()
-            .max_by_key(|(id, c)| (**c, std::cmp::Reverse(**id)))
-        else {
-            wrong.push(format!(
-                "track {}: no ground-truth instance ({} observations)",
-                t.0,
-                list.len()
-            ));
-            continue;
-        };
-        if 2 * c <= list.len() {
-            wrong.push(format!(
-                "track {}: instance {gid} is only {c} of {} observations",
-                t.0,
-                list.len()
-            ));
-            continue;
-        }
-        owner.insert(*t, gid);
-        let mut labels: HashMap<&str, usize> = HashMap::new();
-        for (_, _, l, _) in list {
-            *labels.entry(l.as_str()).or_default() += 1;
-        }
-        let label = labels
-            .iter()
-            .max_by_key(|(l, c)| (**c, std::cmp::Reverse(**l)))
-            .map(|x| *x.0)
-            .unwrap_or("");
-        let mine: Vec<(u64, Vec3)> = list
-            .iter()
-            .filter(|o| o.1 == Some(gid))
-            .map(|o| (o.0, o.3))
-            .collect();
-        let errs: Vec<f32> = mine
-            .iter()
-            .filter_map(|(f, c)| inst(*f, gid).map(|i| i.centre.distance(*c)))
-            .collect();
-        let mean_err = errs.iter().sum::<f32>() / errs.len().max(1) as f32;
-        let first = mine.first().and_then(|(f, _)| inst(*f, gid));
-        let label_ok =
-            first.is_some_and(|i| i.label == label || i.synonyms.iter().any(|s| s == label));
-        let extent = first.map(|i| i.size.max_element()).unwrap_or(0.0);
-        let tol = cfg.centroid_tol.max(0.5 * extent);
-        if label_ok && !errs.is_empty() && mean_err <= tol {
-            correct_tracks += 1;
-            correct_owners.insert(gid);
-        } else {
-            wrong.push(format!(
-                "track {} (instance {gid}): label `{label}` {}, mean centroid error {mean_err:.3} m",
-                t.0,
-                if label_ok { "right" } else { "wrong" }
-            ));
-        }
-    }
-    let scored = obs.values().filter(|l| l.len() >= min_obs).count();
-    // Object recall: instances visible in at least `min_obs` frames of the graph.
-    let mut visible_frames: BTreeMap<InstanceId, usize> = BTreeMap::new();
-    for g in &graph.frames {
-        if let Some(tf) = truth_of.get(&g.frame) {
-            for i in tf
-                .instances
-                .iter()
-                .filter(|i| i.visible_pixels >= cfg.min_visible)
-            {
-                *visible_frames.entry(i.id).or_default() += 1;
-            }
-        }
-    }
-    let objects: Vec<InstanceId> = visible_frames
-        .iter()
-        .filter(|(_, n)| **n >= min_obs)
-        .map(|(id, _)| *id)
-        .collect();
-    let recalled = objects
-        .iter()
-        .filter(|id| correct_owners.contains(id))
-        .count();
-    // Spatial edges.
-    let (mut sp_ok, mut sp_all) = (0, 0);
-    for g in &graph.frames {
-        let Some(tf) = truth_of.get(&g.frame) else {
-            continue;
-        };
-        for e in &g.spatial {
-            sp_all += 1;
-            let (Some(a), Some(b)) = (owner.get(&e.subject), owner.get(&e.object)) else {
-                continue;
-            };
-            let (Some(ia), Some(ib)) = (inst(g.frame, *a), inst(g.frame, *b)) else {
-                continue;
-            };
-            if a != b && true_relation(e.relation, ia, ib, &tf.world_from_camera, cfg) {
-                sp_ok += 1;
-            }
-        }
-    }
-    // Temporal edges.
-    let mut first_visible: HashMap<InstanceId, u64> = HashMap::new();
-    let mut frames_sorted: Vec<u64> = truth.iter().map(|t| t.frame).collect();
-    frames_sorted.sort();
-    for &f in &frames_sorted {
-        for i in &truth_of[&f].instances {
-            if i.visible_pixels >= cfg.min_visible {
-                first_visible.entry(i.id).or_insert(f);
-            }
-        }
-    }
-    let gt_at = |track: TrackId, frame: u64| -> Option<InstanceId> {
-        obs.get(&track)?
-            .iter()
-            .find(|o| o.0 == frame)
-            .and_then(|o| o.1)
-    };
-    let mut by_label: BTreeMap<String, (usize, usize)> = BTreeMap::new();
-    let (mut te_ok, mut te_all) = (0, 0);
-    for g in &graph.frames {
-        for e in &g.temporal {
-            te_all += 1;
-            let name = format!("{:?}", e.label).to_lowercase();
-            let entry = by_label.entry(name).or_default();
-            entry.1 += 1;
-            let ok = match e.label {
-                TemporalLabel::Appeared => gt_at(e.track, e.to_frame).is_some_and(|id| {
-                    first_visible
-                        .get(&id)
-                        .is_some_and(|f| e.to_frame < f + min_obs as u64)
-                }),
-                TemporalLabel::Disappeared => {
-                    gt_at(e.track, e.from_frame).is_some_and(|id| !visible(e.to_frame, id))
-                }
-                TemporalLabel::Reappeared | TemporalLabel::Moved | TemporalLabel::SameInstance => {
-                    match (gt_at(e.track, e.from_frame), gt_at(e.track, e.to_frame)) {
-                        (Some(a), Some(b)) if a == b => {
-                            let d = match (inst(e.from_frame, a), inst(e.to_frame, a)) {
-                                (Some(x), Some(y)) => x.centre.distance(y.centre),
-                                _ => f32::NAN,
-                            };
-                            match e.label {
-                                // Really unseen in every frame in between (and there is one).
-                                TemporalLabel::Reappeared => {
-                                    let between: Vec<u64> = frames_sorted
-                                        .iter()
-                                        .copied()
-                                        .filter(|f| *f > e.from_frame && *f < e.to_frame)
-                                        .collect();
-                                    !between.is_empty() && between.iter().all(|f| !visible(*f, a))
-                                }
-                                TemporalLabel::Moved => d >= 0.5 * moved_threshold,
-                                _ => d < 0.5 * moved_threshold,
-                            }
-                        }
-                        _ => false,
-                    }
-                }
-            };
-            if ok {
-                te_ok += 1;
-                entry.0 += 1;
-            }
-        }
-    }
-    // Identity switches and fragmentations per instance.
-    let (mut switches, mut frags) = (0, 0);
-    let ids: BTreeSet<InstanceId> = truth
-        .iter()
-        .flat_map(|t| t.instances.iter().map(|i| i.id))
-        .collect();
-    for id in ids {
-        let mut last_track: Option<TrackId> = None;
-        let mut was_tracked = false;
-        let mut gap = false;
-        for g in &graph.frames {
-            if !visible(g.frame, id) {
-                continue;
-            }
-            match g.nodes.iter().find(|n| n.gt_id == Some(id)) {
-                Some(n) => {
-                    if last_track.is_some_and(|t| t != n.track) {
-                        switches += 1;
-                    }
-                    if gap && was_tracked {
-                        frags += 1;
-                    }
-                    last_track = Some(n.track);
-                    was_tracked = true;
-                    gap = false;
-                }
-                None => gap = true,
-            }
-        }
-    }
+    let s = Scoring::new(graph, truth, cfg);
+    let nodes = s.nodes();
+    let scored = s.obs.values().filter(|l| l.len() >= s.min_obs).count();
+    let (recalled, objects) = s.recall(&nodes.correct_owners);
+    let (sp_ok, sp_all) = s.spatial(&nodes.owner);
+    let (te_ok, te_all, by_label) = s.temporal();
+    let (switches, frags) = s.switches();
     EvalReport {
-        node_accuracy: Accuracy::of(correct_tracks, scored, "tracks"),
-        object_recall: Accuracy::of(recalled, objects.len(), "visible objects"),
+        node_accuracy: Accuracy::of(nodes.correct_tracks, scored, "tracks"),
+        object_recall: Accuracy::of(recalled, objects, "visible objects"),
         spatial_accuracy: Accuracy::of(sp_ok, sp_all, "spatial edges"),
         temporal_accuracy: Accuracy::of(te_ok, te_all, "temporal edges"),
         id_switches: switches,
         fragmentations: frags,
         temporal_by_label: by_label,
-        wrong_tracks: wrong,
+        wrong_tracks: nodes.wrong,
     }
 }
 

@@ -9,6 +9,20 @@
 use crate::RgbdFrame;
 use crate::lifting::Mask;
 
+/// Cosine similarity; 1 when either vector is empty or zero (no visual evidence either way).
+pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
+    let (mut ab, mut aa, mut bb) = (0.0f64, 0.0f64, 0.0f64);
+    for (x, y) in a.iter().zip(b) {
+        ab += (*x as f64) * (*y as f64);
+        aa += (*x as f64) * (*x as f64);
+        bb += (*y as f64) * (*y as f64);
+    }
+    if aa == 0.0 || bb == 0.0 || a.len() != b.len() {
+        return 1.0;
+    }
+    ab / (aa.sqrt() * bb.sqrt())
+}
+
 /// Why an encoder could not produce a feature (a learned model failing at run time).
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 #[error("{encoder}: {message}")]
@@ -171,7 +185,6 @@ impl TextEncoder for LexicalEncoder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tracking::cosine;
     use crate::{Intrinsics, Pose};
 
     #[test]

@@ -17,11 +17,12 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use crate::features::cosine;
 use crate::features::{EncodeError, TextEncoder};
 use crate::frame_graph::{FrameGraph, Node};
 use crate::graph::{GONE_FRAMES, SIZE_VIEWS, SceneGraph};
 use crate::spatial::Relation;
-use crate::tracking::{TemporalLabel, TrackId, cosine};
+use crate::tracking::{TemporalLabel, TrackId};
 
 /// Version tag of the subgraph JSON.
 pub const SCHEMA: &str = "stovsg-subgraph/2";

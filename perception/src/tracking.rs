@@ -15,6 +15,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use crate::assignment::{AssignmentError, CostMatrix, solve_gated};
+use crate::features::cosine;
 
 /// Weights and thresholds of the temporal association (documented defaults).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -176,20 +177,6 @@ pub struct FrameAssociation {
     pub tracks: Vec<TrackId>,
     /// Temporal edges created by this frame.
     pub edges: Vec<TemporalEdge>,
-}
-
-/// Cosine similarity; 1 when either vector is empty or zero (no visual evidence either way).
-pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
-    let (mut ab, mut aa, mut bb) = (0.0f64, 0.0f64, 0.0f64);
-    for (x, y) in a.iter().zip(b) {
-        ab += (*x as f64) * (*y as f64);
-        aa += (*x as f64) * (*x as f64);
-        bb += (*y as f64) * (*y as f64);
-    }
-    if aa == 0.0 || bb == 0.0 || a.len() != b.len() {
-        return 1.0;
-    }
-    ab / (aa.sqrt() * bb.sqrt())
 }
 
 /// The association cost between a track's last observation and a detection.

@@ -16,11 +16,12 @@ use std::collections::HashMap;
 use glam::Vec3;
 
 use serde::{Deserialize, Serialize};
+use stovsg_perception::features::cosine;
 use stovsg_perception::features::{EncodeError, LexicalEncoder, TextEncoder};
 use stovsg_perception::frame_graph::{FrameGraph, Node};
 use stovsg_perception::lifting::Footprint;
 use stovsg_perception::spatial::Relation;
-use stovsg_perception::tracking::{TrackId, cosine};
+use stovsg_perception::tracking::TrackId;
 
 use crate::plan::{
     AbstainReason, Abstention, Action, Decision, Destination, Grounding, PlaceRelation, Plan,

@@ -17,6 +17,7 @@ pub mod lvlm_detector;
 pub mod plan;
 pub mod planner;
 pub mod scene;
+pub mod serve;
 pub mod similarity;
 pub mod subgraph_planner;
 

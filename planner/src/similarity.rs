@@ -2,8 +2,8 @@
 //! linearised into imperative sentences, normalised, and encoded, and the cosine similarity is
 //! taken at the sequence level: one embedding per plan text (its sentences joined), one cosine.
 
+use stovsg_perception::features::cosine;
 use stovsg_perception::features::{EncodeError, TextEncoder};
-use stovsg_perception::tracking::cosine;
 
 use crate::plan::{Action, Destination, PlaceRelation, Plan};
 

@@ -16,7 +16,7 @@ fn main() -> std::process::ExitCode {
         .init();
     let cli = cli::Cli::parse();
     if let Some(dir) = cli.assets() {
-        stovsg_scenarios::assets::set_override(dir);
+        stovsg_scenario::assets::set_override(dir);
     }
     match cli.run() {
         Ok(()) => std::process::ExitCode::SUCCESS,

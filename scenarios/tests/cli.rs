@@ -768,3 +768,81 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_result() {
         "{err}"
     );
 }
+
+/// Every list and choice option is parsed by clap: a bad value is a usage error (exit 2) that
+/// names the option and, for a choice, the values it takes; nothing runs.
+#[test]
+fn bad_option_values_are_usage_errors_naming_the_choices() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let out = out.to_str().unwrap();
+    for (args, names) in [
+        (
+            vec![
+                "sweep",
+                "--suite",
+                "smoke",
+                "--out",
+                out,
+                "--planners",
+                "grounded,bogus",
+            ],
+            vec![
+                "--planners",
+                "bogus",
+                "grounded",
+                "naive",
+                "subgraph",
+                "lvlm-raw",
+            ],
+        ),
+        (
+            vec!["sweep", "--suite", "smoke", "--out", out, "--shard", "3/3"],
+            vec!["--shard", "3/3", "0 ≤ i < n"],
+        ),
+        (
+            vec![
+                "sweep",
+                "--suite",
+                "smoke",
+                "--out",
+                out,
+                "--scene-model",
+                "truth",
+            ],
+            vec!["--scene-model", "truth", "perceived", "none"],
+        ),
+        (
+            vec![
+                "bench",
+                "pick",
+                "--trials",
+                "1",
+                "--scene-model",
+                "perceived",
+            ],
+            vec!["--scene-model", "perceived", "none", "truth"],
+        ),
+        (
+            vec!["generate", "--family", "nope", "--out", out],
+            vec!["--family", "nope", "occlusion", "removed_target"],
+        ),
+        (
+            vec![
+                "run",
+                "assets/scenarios/occlusion_after_command.toml",
+                "--planner",
+                "bogus",
+            ],
+            vec!["--planner", "bogus", "grounded"],
+        ),
+    ] {
+        let o = stovsg(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        for n in names {
+            assert!(err.contains(n), "{args:?}: `{n}` not in: {err}");
+        }
+        assert!(!Path::new(out).exists(), "{args:?} wrote its output");
+    }
+}

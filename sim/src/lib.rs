@@ -18,7 +18,7 @@
 //! `stl_io` and `tobj` for meshes, `png` for images, `rand_chacha` for seeded noise.
 
 pub mod camera;
-pub mod clearance;
+pub mod chain_clearance;
 pub mod error;
 pub mod ground_truth;
 pub mod instance;

@@ -5,7 +5,7 @@ use rapier3d::math::Pose as RPose;
 use rapier3d::prelude::*;
 use stovsg_core::Pose;
 
-use crate::clearance::ChainClearance;
+use crate::chain_clearance::ChainClearance;
 use crate::error::{SimError, SimResult};
 use crate::ground_truth::ObjectState;
 use crate::instance::{BodyRole, Instance, InstanceId};

@@ -249,7 +249,7 @@ pub fn gt_pipeline(
     seed: u64,
 ) -> stovsg_perception::pipeline::Pipeline {
     use stovsg_perception::features::{ColourHistogram, LexicalEncoder};
-    let detector = stovsg_scenarios::episode::ground_truth_detector(world, true, seed);
+    let detector = stovsg_episode::ground_truth_detector(world, true, seed);
     stovsg_perception::pipeline::Pipeline::new(
         Box::new(detector),
         Box::new(ColourHistogram::default()),

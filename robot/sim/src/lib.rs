@@ -7,6 +7,7 @@
 //! ([`pick_bench`]). A real deployment needs none of this; `stovsg-robot` builds without it.
 
 pub mod blocked;
+pub mod judge;
 pub mod pick_bench;
 pub mod scene_robot;
 pub mod sim_arm;

@@ -9,15 +9,16 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use stovsg_core::Pose;
-use stovsg_sim::scene::{PhysicsSpec, TableSpec};
-use stovsg_sim::{BodyKind, InstanceId, ObjectLibrary, PlacedObject, Scene, SimCamera, SimWorld};
-
-use crate::sim_arm::SimArm;
-use crate::sim_backend::SimBackend;
 use stovsg_robot::error::ModelError;
 use stovsg_robot::model::RobotModel;
 use stovsg_robot::skills::{SkillConfig, SkillExecutor};
 use stovsg_robot::{Arm, Gripper, Kinematics};
+use stovsg_sim::scene::{PhysicsSpec, TableSpec};
+use stovsg_sim::{BodyKind, InstanceId, ObjectLibrary, PlacedObject, Scene, SimCamera, SimWorld};
+
+use crate::judge::{self, Disturbance, PlaceGoal};
+use crate::sim_arm::SimArm;
+use crate::sim_backend::SimBackend;
 
 /// Objects of the everyday library the xArm gripper can take from the top.
 pub const GRASPABLE: [&str; 12] = [
@@ -76,35 +77,8 @@ pub struct TrialResult {
     pub distractors: usize,
 }
 
-/// Median and 95th percentile of a time over trials.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
-pub struct Percentiles {
-    /// Trials it was measured in.
-    pub count: usize,
-    /// Median (s).
-    pub median: f64,
-    /// 95th percentile (s).
-    pub p95: f64,
-}
-
-impl Percentiles {
-    /// Of the values `v` (nearest rank).
-    pub fn of(mut v: Vec<f64>) -> Self {
-        v.sort_by(f64::total_cmp);
-        let at = |q: f64| {
-            if v.is_empty() {
-                0.0
-            } else {
-                v[((v.len() - 1) as f64 * q).round() as usize]
-            }
-        };
-        Self {
-            count: v.len(),
-            median: at(0.5),
-            p95: at(0.95),
-        }
-    }
-}
+/// Median and 95th percentile of a time over trials (s).
+pub use stovsg_core::Percentiles;
 
 /// How cluttered a trial's table is.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
@@ -383,7 +357,9 @@ pub struct PreparedTrial {
     target_kind: stovsg_sim::ObjectKind,
     /// The target (first) and the distractors.
     pub ids: Vec<InstanceId>,
-    before: Vec<Pose>,
+    /// The target's pose before the trial.
+    before: Pose,
+    disturbance: Disturbance,
     /// Target centroid (m).
     pub centroid: [f64; 3],
     /// Target extents along its footprint axes, and height (m).
@@ -476,10 +452,9 @@ fn prepare(
         })
         .collect();
     settle(&mut backend, &ids);
-    let before: Vec<Pose> = ids
-        .iter()
-        .map(|id| backend.world.pose(*id).expect("pose"))
-        .collect();
+    // The target as it rests before the trial (whether it ends upright is judged against it).
+    let before = backend.world.pose(ids[0]).expect("pose");
+    let disturbance = Disturbance::take(&backend.world, ids[1..].iter().copied(), ids[0]);
     // What a perfect perception would ground: the centroid, the footprint's yaw, and the extents
     // in the footprint frame.
     let truth = backend.world.state(ids[0]).expect("target");
@@ -520,6 +495,7 @@ fn prepare(
         target_kind,
         ids,
         before,
+        disturbance,
         centroid: centroid.to_array(),
         size,
         yaw: footprint_yaw,
@@ -662,6 +638,7 @@ impl PreparedTrial {
                 target_kind: self.target_kind,
                 ids: self.ids,
                 before: self.before,
+                disturbance: self.disturbance,
                 destination: self.destination,
                 width: self.size[0].min(self.size[1]),
                 config: self.config,
@@ -676,7 +653,9 @@ pub struct TrialJudge {
     kind_name: &'static str,
     target_kind: stovsg_sim::ObjectKind,
     ids: Vec<InstanceId>,
-    before: Vec<Pose>,
+    /// The target's pose before the trial.
+    before: Pose,
+    disturbance: Disturbance,
     destination: [f64; 3],
     width: f64,
     /// The skill settings.
@@ -699,36 +678,25 @@ impl TrialJudge {
             target_kind,
             ids,
             before,
+            disturbance,
             destination,
             width,
             ..
         } = self;
         let dest = Vec3::new(destination[0] as f32, destination[1] as f32, 0.0);
         backend.run_for(0.5);
-        let after: Vec<Pose> = ids
-            .iter()
-            .map(|id| backend.world.pose(*id).expect("pose"))
-            .collect();
-        let end = backend.world.state(ids[0]).expect("target");
-        let bottom = Vec3::new(
-            (end.aabb_min.x + end.aabb_max.x) / 2.0,
-            (end.aabb_min.y + end.aabb_max.y) / 2.0,
-            end.aabb_min.z,
-        );
-        let placement_error = bottom.distance(Vec3::new(dest.x, dest.y, 0.0)) as f64;
-        let disturbance = before[1..]
-            .iter()
-            .zip(&after[1..])
-            .map(|(a, b)| a.translation.distance(b.translation) as f64)
-            .fold(0.0, f64::max);
+        let after = backend.world.pose(ids[0]).expect("pose");
+        let goal = PlaceGoal::Point {
+            point: dest,
+            tolerance: 0.02,
+        };
+        let placement = judge::placement(&backend.world, ids[0], goal, "at").expect("target");
+        let placement_error = placement.error;
+        let disturbance = disturbance.largest(&backend.world);
         let failure = match outcome {
             Err(e) => Some(e.to_string()),
-            Ok(()) if placement_error > 0.02 => Some(format!(
-                "misplaced: {placement_error:.3} m from the destination"
-            )),
-            Ok(())
-                if !is_round(&target_kind.shape) && upright(&before[0]) && !upright(&after[0]) =>
-            {
+            Ok(()) if !placement.ok => placement.detail,
+            Ok(()) if !is_round(&target_kind.shape) && upright(&before) && !upright(&after) => {
                 Some("toppled: the object ended not upright".to_string())
             }
             Ok(()) if disturbance > 0.01 => Some(format!(

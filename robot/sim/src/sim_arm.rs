@@ -221,237 +221,19 @@ impl SimArm {
         base: Pose,
         q0: &[f64],
     ) -> Result<SimArm, ModelError> {
-        let invalid = |message: String| ModelError::Invalid {
-            file: model.source.clone(),
-            message,
-        };
-        let kin = Kinematics::new(model);
-        let frames: HashMap<String, Pose> = kin
-            .fk_links(q0)
-            .map_err(|e| invalid(format!("initial joint values: {e}")))?
-            .into_iter()
-            .map(|(n, iso)| (n, base.compose(&to_pose(&iso))))
-            .collect();
+        let mut b = LinkBuilder::new(model, base, q0)?;
         let root = model
             .urdf
             .links
             .iter()
             .find(|l| !model.urdf.joints.iter().any(|j| j.child.link == l.name))
-            .ok_or_else(|| invalid("no root link".into()))?;
-        let finger_names: Vec<String> = model
-            .gripper
-            .iter()
-            .flat_map(|g| {
-                std::iter::once(g.joint.name.clone()).chain(g.mimics.iter().map(|m| m.0.clone()))
-            })
-            .collect();
-        let finger_links: Vec<String> = model
-            .urdf
-            .joints
-            .iter()
-            .filter(|j| finger_names.contains(&j.name))
-            .map(|j| j.child.link.clone())
-            .collect();
-        let robot = model.urdf.name.clone();
-        let mut bodies: HashMap<String, (RigidBodyHandle, InstanceId)> = HashMap::new();
-        let mut links = Vec::new();
-        let mut add_link = |world: &mut SimWorld,
-                            link: &urdf_rs::Link,
-                            fixed: bool|
-         -> Result<Option<(RigidBodyHandle, InstanceId)>, ModelError> {
-            let bare = link.visual.is_empty()
-                && link.collision.is_empty()
-                && link.inertial.mass.value <= 0.0;
-            if bare && fixed {
-                // A bare root frame (e.g. `world`): a fixed body that draws and touches nothing.
-                let pose = frames.get(&link.name).copied().unwrap_or(base);
-                let spec = InstanceSpec {
-                    name: format!("{robot}/{}", link.name),
-                    label: "robot base".into(),
-                    synonyms: vec![],
-                    shape: Shape::Compound(Vec::new()),
-                    colour: [0.0; 3],
-                    mass: 0.0,
-                    friction: 0.0,
-                    body_kind: BodyKind::Fixed,
-                    role: BodyRole::RobotLink,
-                    interior: None,
-                };
-                let collider = ColliderBuilder::ball(0.001)
-                    .collision_groups(InteractionGroups::none())
-                    .sensor(true);
-                let id = world.add_custom(
-                    spec,
-                    RigidBodyBuilder::fixed().pose(rpose(&pose)),
-                    collider,
-                    None,
-                );
-                links.push((link.name.clone(), id));
-                return Ok(Some((world.body_handle(id).expect("just added"), id)));
-            }
-            let mut visuals = Vec::new();
-            for v in &link.visual {
-                visuals.push((
-                    urdf_pose(&v.origin),
-                    geometry_shape(model, &link.name, &v.geometry)?,
-                ));
-            }
-            let mut collisions = Vec::new();
-            for c in &link.collision {
-                collisions.push((
-                    urdf_pose(&c.origin),
-                    geometry_shape(model, &link.name, &c.geometry)?,
-                ));
-            }
-            let mass = link.inertial.mass.value;
-            let shape = compound(visuals);
-            if shape.is_none() && collisions.is_empty() && mass <= 0.0 {
-                return Ok(None); // a bare frame (e.g. `tcp`)
-            }
-            let is_finger = finger_links.contains(&link.name);
-            let pose = frames.get(&link.name).copied().unwrap_or(base);
-            let inertial = &link.inertial;
-            let io = urdf_pose(&inertial.origin);
-            let i = &inertial.inertia;
-            let tensor = Mat3::from_cols_array(&[
-                i.ixx as f32,
-                i.ixy as f32,
-                i.ixz as f32,
-                i.ixy as f32,
-                i.iyy as f32,
-                i.iyz as f32,
-                i.ixz as f32,
-                i.iyz as f32,
-                i.izz as f32,
-            ]);
-            let r = Mat3::from_quat(io.rotation);
-            let mprops = MassProperties::with_inertia_matrix(
-                io.translation,
-                (mass as f32).max(0.01),
-                r * tensor * r.transpose(),
-            );
-            let body = if fixed {
-                RigidBodyBuilder::fixed()
-            } else {
-                RigidBodyBuilder::dynamic()
-                    .gravity_scale(0.0)
-                    .additional_mass_properties(mprops)
-            }
-            .pose(rpose(&pose));
-            let groups_of = if is_finger {
-                InteractionGroups::new(groups::FINGERS, groups::OBJECTS, InteractionTestMode::And)
-            } else {
-                InteractionGroups::new(groups::ARM, groups::OBJECTS, InteractionTestMode::And)
-            };
-            let coll_shape = compound(collisions).or_else(|| shape.clone());
-            let collider = match &coll_shape {
-                Some(s) => s
-                    .collider(fixed)
-                    .map_err(|m| invalid(format!("link `{}`: {m}", link.name)))?,
-                None => ColliderBuilder::ball(0.001),
-            }
-            .density(0.0)
-            .friction(if is_finger { 1.2 } else { 0.5 })
-            .friction_combine_rule(CoefficientCombineRule::Max)
-            .collision_groups(groups_of);
-            let spec = InstanceSpec {
-                name: format!("{robot}/{}", link.name),
-                label: if is_finger || link.name.contains("gripper") {
-                    "gripper".into()
-                } else {
-                    "robot arm".into()
-                },
-                synonyms: vec!["robot".into(), robot.clone()],
-                shape: shape
-                    .or(coll_shape)
-                    .unwrap_or(Shape::Sphere { radius: 0.001 }),
-                colour: colour_of(model, link),
-                mass: mass as f32,
-                friction: 0.5,
-                body_kind: if fixed {
-                    BodyKind::Fixed
-                } else {
-                    BodyKind::Dynamic
-                },
-                role: BodyRole::RobotLink,
-                interior: None,
-            };
-            let id = world.add_custom(spec, body, collider, None);
-            links.push((link.name.clone(), id));
-            Ok(Some((world.body_handle(id).expect("just added"), id)))
-        };
-        let root_body = add_link(world, root, true)?
-            .ok_or_else(|| invalid(format!("root link `{}` could not be built", root.name)))?;
-        bodies.insert(root.name.clone(), root_body);
-        // Joints in tree order: repeat until every joint whose parent exists is placed.
-        let mut pending: Vec<&urdf_rs::Joint> = model.urdf.joints.iter().collect();
-        let mut handles: HashMap<String, MultibodyJointHandle> = HashMap::new();
-        while !pending.is_empty() {
-            let before = pending.len();
-            let mut rest = Vec::new();
-            for j in pending {
-                let Some(&(parent, _)) = bodies.get(&j.parent.link) else {
-                    rest.push(j);
-                    continue;
-                };
-                let link = model
-                    .urdf
-                    .links
-                    .iter()
-                    .find(|l| l.name == j.child.link)
-                    .expect("checked at load");
-                let Some((child, id)) = add_link(world, link, false)? else {
-                    continue;
-                };
-                bodies.insert(link.name.clone(), (child, id));
-                let origin = urdf_pose(&j.origin);
-                let rx = axis_frame(j.axis.xyz.0);
-                let f1 = origin.compose(&Pose::new(Vec3::ZERO, rx));
-                let f2 = Pose::new(Vec3::ZERO, rx);
-                let (mask, axis) = match j.joint_type {
-                    urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
-                        (JointAxesMask::LOCKED_REVOLUTE_AXES, Some(JointAxis::AngX))
-                    }
-                    urdf_rs::JointType::Prismatic => {
-                        (JointAxesMask::LOCKED_PRISMATIC_AXES, Some(JointAxis::LinX))
-                    }
-                    _ => (JointAxesMask::LOCKED_FIXED_AXES, None),
-                };
-                let mut b = GenericJointBuilder::new(mask)
-                    .local_frame1(rpose(&f1))
-                    .local_frame2(rpose(&f2))
-                    .contacts_enabled(false);
-                if let Some(ax) = axis {
-                    if matches!(
-                        j.joint_type,
-                        urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
-                    ) {
-                        b = b.limits(ax, [j.limit.lower as f32, j.limit.upper as f32]);
-                    }
-                    let model_kind = if ax == JointAxis::LinX {
-                        MotorModel::ForceBased
-                    } else {
-                        MotorModel::AccelerationBased
-                    };
-                    b = b.motor_model(ax, model_kind);
-                }
-                let h = world
-                    .physics_mut()
-                    .multibody_joints
-                    .insert(parent, child, b.build(), true)
-                    .ok_or_else(|| {
-                        invalid(format!(
-                            "joint `{}` could not join the multibody (a loop?)",
-                            j.name
-                        ))
-                    })?;
-                handles.insert(j.name.clone(), h);
-            }
-            if rest.len() == before {
-                break;
-            }
-            pending = rest;
-        }
+            .ok_or_else(|| b.invalid("no root link".into()))?;
+        let root_body = b
+            .add(world, root, true)?
+            .ok_or_else(|| b.invalid(format!("root link `{}` could not be built", root.name)))?;
+        b.bodies.insert(root.name.clone(), root_body);
+        let handles = b.join_tree(world)?;
+        let invalid = |message: String| b.invalid(message);
         let joints: Vec<MultibodyJointHandle> = model
             .arm_joints
             .iter()
@@ -462,6 +244,7 @@ impl SimArm {
                     .ok_or_else(|| invalid(format!("arm joint `{}` has no body", j.name)))
             })
             .collect::<Result<_, _>>()?;
+        let bodies = &b.bodies;
         let mut fingers = Vec::new();
         let mut finger_ids = Vec::new();
         let mut finger_max = 0.0;
@@ -490,32 +273,8 @@ impl SimArm {
                 }
             }
         }
-        // Mimic joints are holonomic couplings of the multibody (q_mimic = k·q_driver + offset), as
-        // in the real gripper's linkage, so the fingers stay symmetric; each finger's motor pushes
-        // with at most the grip force.
-        if let Some(driver) = fingers.first().copied() {
-            let phys = world.physics_mut();
-            let driver_link = phys.multibody_joints.get(driver.handle).map(|(_, l)| l);
-            for f in fingers.iter().skip(1) {
-                let mimic_link = phys.multibody_joints.get(f.handle).map(|(_, l)| l);
-                if let (Some(l1), Some(l2), Some((mb, _))) = (
-                    driver_link,
-                    mimic_link,
-                    phys.multibody_joints.get_mut(driver.handle),
-                ) {
-                    mb.add_dof_coupling(MultibodyDofCoupling {
-                        link1: l1,
-                        dof1: 0,
-                        axis1: 0,
-                        link2: l2,
-                        dof2: 0,
-                        axis2: 0,
-                        coeff: f.multiplier as f32,
-                        offset: f.offset as f32,
-                    });
-                }
-            }
-        }
+        couple_fingers(world, &fingers);
+        let links = b.links;
         let mut arm = SimArm {
             joint_names: model.joint_names(),
             joints,
@@ -837,5 +596,326 @@ impl SimArm {
     pub fn link_pose(&self, world: &SimWorld, link: &str) -> Option<Pose> {
         let id = self.links.iter().find(|(n, _)| n == link)?.1;
         world.pose(id)
+    }
+}
+
+/// The arm's bodies being built, link by link, from its URDF: the links' poses at the initial
+/// joint values, which links are fingers, and what was built so far.
+struct LinkBuilder<'a> {
+    model: &'a RobotModel,
+    base: Pose,
+    /// World poses of the links at the initial joint values.
+    frames: HashMap<String, Pose>,
+    finger_links: Vec<String>,
+    robot: String,
+    /// Built links by name: their body and instance.
+    bodies: HashMap<String, (RigidBodyHandle, InstanceId)>,
+    /// Built links in order, with their instances.
+    links: Vec<(String, InstanceId)>,
+}
+
+impl<'a> LinkBuilder<'a> {
+    fn new(model: &'a RobotModel, base: Pose, q0: &[f64]) -> Result<Self, ModelError> {
+        let invalid = |message: String| ModelError::Invalid {
+            file: model.source.clone(),
+            message,
+        };
+        let kin = Kinematics::new(model);
+        let frames: HashMap<String, Pose> = kin
+            .fk_links(q0)
+            .map_err(|e| invalid(format!("initial joint values: {e}")))?
+            .into_iter()
+            .map(|(n, iso)| (n, base.compose(&to_pose(&iso))))
+            .collect();
+        let finger_names: Vec<String> = model
+            .gripper
+            .iter()
+            .flat_map(|g| {
+                std::iter::once(g.joint.name.clone()).chain(g.mimics.iter().map(|m| m.0.clone()))
+            })
+            .collect();
+        let finger_links: Vec<String> = model
+            .urdf
+            .joints
+            .iter()
+            .filter(|j| finger_names.contains(&j.name))
+            .map(|j| j.child.link.clone())
+            .collect();
+        Ok(Self {
+            model,
+            base,
+            frames,
+            finger_links,
+            robot: model.urdf.name.clone(),
+            bodies: HashMap::new(),
+            links: Vec::new(),
+        })
+    }
+
+    /// An error about the model's file.
+    fn invalid(&self, message: String) -> ModelError {
+        ModelError::Invalid {
+            file: self.model.source.clone(),
+            message,
+        }
+    }
+
+    /// Builds `link` as a body (`fixed` for the root); `None` for a bare frame (e.g. `tcp`).
+    fn add(
+        &mut self,
+        world: &mut SimWorld,
+        link: &urdf_rs::Link,
+        fixed: bool,
+    ) -> Result<Option<(RigidBodyHandle, InstanceId)>, ModelError> {
+        let bare =
+            link.visual.is_empty() && link.collision.is_empty() && link.inertial.mass.value <= 0.0;
+        if bare && fixed {
+            return Ok(Some(self.bare_root(world, link)));
+        }
+        let (model, base, robot) = (self.model, self.base, &self.robot);
+        let invalid = |message: String| ModelError::Invalid {
+            file: model.source.clone(),
+            message,
+        };
+        let frames = &self.frames;
+        let finger_links = &self.finger_links;
+        let links = &mut self.links;
+        let mut visuals = Vec::new();
+        for v in &link.visual {
+            visuals.push((
+                urdf_pose(&v.origin),
+                geometry_shape(model, &link.name, &v.geometry)?,
+            ));
+        }
+        let mut collisions = Vec::new();
+        for c in &link.collision {
+            collisions.push((
+                urdf_pose(&c.origin),
+                geometry_shape(model, &link.name, &c.geometry)?,
+            ));
+        }
+        let mass = link.inertial.mass.value;
+        let shape = compound(visuals);
+        if shape.is_none() && collisions.is_empty() && mass <= 0.0 {
+            return Ok(None); // a bare frame (e.g. `tcp`)
+        }
+        let is_finger = finger_links.contains(&link.name);
+        let pose = frames.get(&link.name).copied().unwrap_or(base);
+        let inertial = &link.inertial;
+        let io = urdf_pose(&inertial.origin);
+        let i = &inertial.inertia;
+        let tensor = Mat3::from_cols_array(&[
+            i.ixx as f32,
+            i.ixy as f32,
+            i.ixz as f32,
+            i.ixy as f32,
+            i.iyy as f32,
+            i.iyz as f32,
+            i.ixz as f32,
+            i.iyz as f32,
+            i.izz as f32,
+        ]);
+        let r = Mat3::from_quat(io.rotation);
+        let mprops = MassProperties::with_inertia_matrix(
+            io.translation,
+            (mass as f32).max(0.01),
+            r * tensor * r.transpose(),
+        );
+        let body = if fixed {
+            RigidBodyBuilder::fixed()
+        } else {
+            RigidBodyBuilder::dynamic()
+                .gravity_scale(0.0)
+                .additional_mass_properties(mprops)
+        }
+        .pose(rpose(&pose));
+        let groups_of = if is_finger {
+            InteractionGroups::new(groups::FINGERS, groups::OBJECTS, InteractionTestMode::And)
+        } else {
+            InteractionGroups::new(groups::ARM, groups::OBJECTS, InteractionTestMode::And)
+        };
+        let coll_shape = compound(collisions).or_else(|| shape.clone());
+        let collider = match &coll_shape {
+            Some(s) => s
+                .collider(fixed)
+                .map_err(|m| invalid(format!("link `{}`: {m}", link.name)))?,
+            None => ColliderBuilder::ball(0.001),
+        }
+        .density(0.0)
+        .friction(if is_finger { 1.2 } else { 0.5 })
+        .friction_combine_rule(CoefficientCombineRule::Max)
+        .collision_groups(groups_of);
+        let spec = InstanceSpec {
+            name: format!("{robot}/{}", link.name),
+            label: if is_finger || link.name.contains("gripper") {
+                "gripper".into()
+            } else {
+                "robot arm".into()
+            },
+            synonyms: vec!["robot".into(), robot.clone()],
+            shape: shape
+                .or(coll_shape)
+                .unwrap_or(Shape::Sphere { radius: 0.001 }),
+            colour: colour_of(model, link),
+            mass: mass as f32,
+            friction: 0.5,
+            body_kind: if fixed {
+                BodyKind::Fixed
+            } else {
+                BodyKind::Dynamic
+            },
+            role: BodyRole::RobotLink,
+            interior: None,
+        };
+        let id = world.add_custom(spec, body, collider, None);
+        links.push((link.name.clone(), id));
+        Ok(Some((world.body_handle(id).expect("just added"), id)))
+    }
+
+    /// A bare root frame (e.g. `world`): a fixed body that draws and touches nothing.
+    fn bare_root(
+        &mut self,
+        world: &mut SimWorld,
+        link: &urdf_rs::Link,
+    ) -> (RigidBodyHandle, InstanceId) {
+        let (base, robot, frames, links) = (self.base, &self.robot, &self.frames, &mut self.links);
+        // A bare root frame (e.g. `world`): a fixed body that draws and touches nothing.
+        let pose = frames.get(&link.name).copied().unwrap_or(base);
+        let spec = InstanceSpec {
+            name: format!("{robot}/{}", link.name),
+            label: "robot base".into(),
+            synonyms: vec![],
+            shape: Shape::Compound(Vec::new()),
+            colour: [0.0; 3],
+            mass: 0.0,
+            friction: 0.0,
+            body_kind: BodyKind::Fixed,
+            role: BodyRole::RobotLink,
+            interior: None,
+        };
+        let collider = ColliderBuilder::ball(0.001)
+            .collision_groups(InteractionGroups::none())
+            .sensor(true);
+        let id = world.add_custom(
+            spec,
+            RigidBodyBuilder::fixed().pose(rpose(&pose)),
+            collider,
+            None,
+        );
+        links.push((link.name.clone(), id));
+        (world.body_handle(id).expect("just added"), id)
+    }
+
+    /// The joints in tree order (repeated until every joint whose parent exists is placed), each
+    /// child link built and joined to its parent in the multibody.
+    fn join_tree(
+        &mut self,
+        world: &mut SimWorld,
+    ) -> Result<HashMap<String, MultibodyJointHandle>, ModelError> {
+        let model = self.model;
+        let mut pending: Vec<&urdf_rs::Joint> = model.urdf.joints.iter().collect();
+        let mut handles: HashMap<String, MultibodyJointHandle> = HashMap::new();
+        while !pending.is_empty() {
+            let before = pending.len();
+            let mut rest = Vec::new();
+            for j in pending {
+                let Some(&(parent, _)) = self.bodies.get(&j.parent.link) else {
+                    rest.push(j);
+                    continue;
+                };
+                let link = model
+                    .urdf
+                    .links
+                    .iter()
+                    .find(|l| l.name == j.child.link)
+                    .expect("checked at load");
+                let Some((child, id)) = self.add(world, link, false)? else {
+                    continue;
+                };
+                self.bodies.insert(link.name.clone(), (child, id));
+                let h = world
+                    .physics_mut()
+                    .multibody_joints
+                    .insert(parent, child, joint_of(j), true)
+                    .ok_or_else(|| {
+                        self.invalid(format!(
+                            "joint `{}` could not join the multibody (a loop?)",
+                            j.name
+                        ))
+                    })?;
+                handles.insert(j.name.clone(), h);
+            }
+            if rest.len() == before {
+                break;
+            }
+            pending = rest;
+        }
+        Ok(handles)
+    }
+}
+
+/// The multibody joint of a URDF joint: its axis as the joint frame's x, its limits, and its
+/// motor model (force-based for a prismatic finger, acceleration-based for the arm).
+fn joint_of(j: &urdf_rs::Joint) -> GenericJoint {
+    let origin = urdf_pose(&j.origin);
+    let rx = axis_frame(j.axis.xyz.0);
+    let f1 = origin.compose(&Pose::new(Vec3::ZERO, rx));
+    let f2 = Pose::new(Vec3::ZERO, rx);
+    let (mask, axis) = match j.joint_type {
+        urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+            (JointAxesMask::LOCKED_REVOLUTE_AXES, Some(JointAxis::AngX))
+        }
+        urdf_rs::JointType::Prismatic => {
+            (JointAxesMask::LOCKED_PRISMATIC_AXES, Some(JointAxis::LinX))
+        }
+        _ => (JointAxesMask::LOCKED_FIXED_AXES, None),
+    };
+    let mut b = GenericJointBuilder::new(mask)
+        .local_frame1(rpose(&f1))
+        .local_frame2(rpose(&f2))
+        .contacts_enabled(false);
+    if let Some(ax) = axis {
+        if matches!(
+            j.joint_type,
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
+        ) {
+            b = b.limits(ax, [j.limit.lower as f32, j.limit.upper as f32]);
+        }
+        let model_kind = if ax == JointAxis::LinX {
+            MotorModel::ForceBased
+        } else {
+            MotorModel::AccelerationBased
+        };
+        b = b.motor_model(ax, model_kind);
+    }
+    b.build()
+}
+
+/// Mimic joints are holonomic couplings of the multibody (q_mimic = k·q_driver + offset), as in
+/// the real gripper's linkage, so the fingers stay symmetric; each finger's motor pushes with at most
+/// the grip force.
+fn couple_fingers(world: &mut SimWorld, fingers: &[FingerJoint]) {
+    if let Some(driver) = fingers.first().copied() {
+        let phys = world.physics_mut();
+        let driver_link = phys.multibody_joints.get(driver.handle).map(|(_, l)| l);
+        for f in fingers.iter().skip(1) {
+            let mimic_link = phys.multibody_joints.get(f.handle).map(|(_, l)| l);
+            if let (Some(l1), Some(l2), Some((mb, _))) = (
+                driver_link,
+                mimic_link,
+                phys.multibody_joints.get_mut(driver.handle),
+            ) {
+                mb.add_dof_coupling(MultibodyDofCoupling {
+                    link1: l1,
+                    dof1: 0,
+                    axis1: 0,
+                    link2: l2,
+                    dof2: 0,
+                    axis2: 0,
+                    coeff: f.multiplier as f32,
+                    offset: f.offset as f32,
+                });
+            }
+        }
     }
 }

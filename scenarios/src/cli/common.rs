@@ -5,18 +5,18 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::ValueEnum;
+use stovsg_episode::{DetectorChoice, PlannerChoice};
 use stovsg_perception::learned::{Encoders, TextChoice};
 use stovsg_planner::LvlmConfig;
-use stovsg_scenarios::assets;
-use stovsg_scenarios::episode::{DetectorChoice, PlannerChoice};
+use stovsg_scenario::assets;
 
 /// Options every command takes.
 #[derive(clap::Args)]
-pub struct Globals {
+pub(crate) struct Globals {
     /// Text encoder: auto (MiniLM when `models/all-MiniLM-L6-v2` is there, else lexical),
     /// lexical, minilm, or a sentence-transformers ONNX folder.
     #[arg(long, global = true, default_value = "auto")]
-    pub text_encoder: String,
+    pub text_encoder: TextChoice,
     /// A CLIP-like image encoder's TOML configuration (default: the colour histogram).
     #[arg(long, global = true)]
     pub clip: Option<PathBuf>,
@@ -28,14 +28,13 @@ pub struct Globals {
 
 impl Globals {
     /// The encoders the command line asks for.
-    pub fn encoders(&self) -> Result<Encoders> {
-        let choice: TextChoice = self.text_encoder.parse().map_err(anyhow::Error::msg)?;
-        Ok(Encoders::load(&choice, self.clip.as_deref())?)
+    pub(crate) fn encoders(&self) -> Result<Encoders> {
+        Ok(Encoders::load(&self.text_encoder, self.clip.as_deref())?)
     }
 }
 
 /// `path` if given, else the built-in asset `relative` (e.g. `scenes/tabletop.toml`).
-pub fn or_builtin(path: Option<PathBuf>, relative: &str) -> Result<PathBuf> {
+pub(super) fn or_builtin(path: Option<PathBuf>, relative: &str) -> Result<PathBuf> {
     match path {
         Some(p) => Ok(p),
         None => Ok(assets::path(relative)?),
@@ -43,13 +42,13 @@ pub fn or_builtin(path: Option<PathBuf>, relative: &str) -> Result<PathBuf> {
 }
 
 /// The assets root.
-pub fn assets_root() -> Result<PathBuf> {
+pub(super) fn assets_root() -> Result<PathBuf> {
     Ok(assets::root()?)
 }
 
 /// Which planner.
 #[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum PlannerKind {
+pub(super) enum PlannerKind {
     /// Latency-aware grounding in the frame the operator saw.
     #[value(alias = "latency-aware", alias = "aware")]
     Grounded,
@@ -59,14 +58,27 @@ pub enum PlannerKind {
     Subgraph,
     /// A vision-language model on an OpenAI-compatible server, given the task subgraph.
     Lvlm,
-    /// The same model given only the image and the instruction (no scene graph): the paper's
-    /// baseline, scored by plan similarity, never executed.
+    /// The same model given only the image and the instruction (no scene graph): the baseline
+    /// without ST-OVSG, scored by plan similarity, never executed.
     LvlmRaw,
+}
+
+impl PlannerKind {
+    /// The planner's name in suites and records.
+    pub(super) fn name(self) -> &'static str {
+        match self {
+            PlannerKind::Grounded => "grounded",
+            PlannerKind::Naive => "naive",
+            PlannerKind::Subgraph => "subgraph",
+            PlannerKind::Lvlm => "lvlm",
+            PlannerKind::LvlmRaw => "lvlm-raw",
+        }
+    }
 }
 
 /// The planner options of `run` and `plan`.
 #[derive(clap::Args, Clone)]
-pub struct PlannerOpts {
+pub(super) struct PlannerOpts {
     /// Which planner.
     #[arg(long, value_enum, default_value = "grounded")]
     pub planner: PlannerKind,
@@ -81,7 +93,7 @@ pub struct PlannerOpts {
 
 impl PlannerOpts {
     /// The planner these options name.
-    pub fn choice(&self) -> Result<PlannerChoice> {
+    pub(super) fn choice(&self) -> Result<PlannerChoice> {
         Ok(match self.planner {
             PlannerKind::Grounded => PlannerChoice::Grounded,
             PlannerKind::Naive => PlannerChoice::Naive,
@@ -98,9 +110,44 @@ impl PlannerOpts {
     }
 }
 
+/// What the skills check their moves against (`--scene-model`): one type for every command, each
+/// taking the values that apply to it ([`SceneModelArg::parser`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub(crate) enum SceneModelArg {
+    /// The robot's scene graph at execution start.
+    Perceived,
+    /// Every object's box from the simulator's truth (the pick benchmark, which perceives
+    /// nothing).
+    Truth,
+    /// Moves are not checked.
+    None,
+}
+
+impl SceneModelArg {
+    /// A parser taking only `values` (a command's subset): any other value is a usage error that
+    /// names them.
+    pub(crate) fn parser(
+        values: &'static [&'static str],
+    ) -> impl clap::builder::TypedValueParser<Value = SceneModelArg> {
+        use clap::builder::TypedValueParser;
+        clap::builder::PossibleValuesParser::new(values.iter().copied())
+            .map(|s| <SceneModelArg as ValueEnum>::from_str(&s, false).expect("a variant's name"))
+    }
+
+    /// The scenario crate's source of the model (`None` for `truth`, which episodes do not
+    /// take: their parsers leave it out).
+    pub(crate) fn source(self) -> Option<stovsg_scenario::SceneModelSource> {
+        match self {
+            SceneModelArg::Perceived => Some(stovsg_scenario::SceneModelSource::Perceived),
+            SceneModelArg::None => Some(stovsg_scenario::SceneModelSource::None),
+            SceneModelArg::Truth => None,
+        }
+    }
+}
+
 /// Which detector perception runs in episodes.
 #[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum DetectorKind {
+pub(super) enum DetectorKind {
     /// The simulator's ground truth, with the scenario's detector noise.
     Gt,
     /// The detection–description LVLM on an OpenAI-compatible server.
@@ -109,7 +156,7 @@ pub enum DetectorKind {
 
 /// The detector options of `run` and `sweep`.
 #[derive(clap::Args, Clone)]
-pub struct DetectorOpts {
+pub(super) struct DetectorOpts {
     /// Which detector every processed frame goes to.
     #[arg(long, value_enum, default_value = "gt")]
     pub detector: DetectorKind,
@@ -123,7 +170,7 @@ pub struct DetectorOpts {
 
 impl DetectorOpts {
     /// The detector these options name.
-    pub fn choice(&self) -> Result<DetectorChoice> {
+    pub(super) fn choice(&self) -> Result<DetectorChoice> {
         Ok(match self.detector {
             DetectorKind::Gt => DetectorChoice::GroundTruth,
             DetectorKind::Lvlm => {
@@ -135,7 +182,7 @@ impl DetectorOpts {
 
 /// The server settings from `STOVSG_LVLM_*`, with the URL and model of the command line when
 /// given.
-pub fn lvlm_config(url: &Option<String>, model: &Option<String>) -> Result<LvlmConfig> {
+pub(super) fn lvlm_config(url: &Option<String>, model: &Option<String>) -> Result<LvlmConfig> {
     let mut cfg = LvlmConfig::from_env()?;
     if let Some(u) = url {
         cfg.base_url = u.clone();
@@ -147,6 +194,6 @@ pub fn lvlm_config(url: &Option<String>, model: &Option<String>) -> Result<LvlmC
 }
 
 /// Formats an optional length in metres.
-pub fn fmt_m(v: Option<f64>) -> String {
+pub(super) fn fmt_m(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.3} m")).unwrap_or("-".into())
 }

@@ -6,7 +6,7 @@ use super::Globals;
 
 /// Options of `embed`.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Phrases.
     #[arg(required = true)]
     texts: Vec<String>,
@@ -16,7 +16,7 @@ pub struct Args {
 }
 
 /// Prints the embeddings.
-pub fn run(a: Args, g: &Globals) -> Result<()> {
+pub(super) fn run(a: Args, g: &Globals) -> Result<()> {
     let e = g.encoders()?;
     let vs: Vec<Vec<f32>> = a
         .texts
@@ -46,7 +46,7 @@ pub fn run(a: Args, g: &Globals) -> Result<()> {
         for (i, x) in vs.iter().enumerate() {
             let row: Vec<String> = vs
                 .iter()
-                .map(|y| format!("{:6.3}", stovsg_perception::tracking::cosine(x, y)))
+                .map(|y| format!("{:6.3}", stovsg_perception::features::cosine(x, y)))
                 .collect();
             outln!("  {:>3} {}  {:?}", i, row.join(" "), a.texts[i]);
         }

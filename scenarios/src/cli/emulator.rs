@@ -4,10 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
+use stovsg_episode as episode;
 use stovsg_robot::xarm::ReportKind;
 use stovsg_robot_sim::xarm::{Controller, Emulator, EmulatorConfig};
-use stovsg_scenarios::episode;
-use stovsg_scenarios::scenario::Scenario;
+use stovsg_scenario::Scenario;
 
 use super::common::or_builtin;
 
@@ -24,7 +24,7 @@ enum ReportType {
 
 /// Options of `emulator`.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Address to bind (loopback unless told otherwise).
     #[arg(long, default_value = "127.0.0.1")]
     bind: std::net::IpAddr,
@@ -58,7 +58,7 @@ pub struct Args {
 }
 
 /// Serves until killed or `--duration` is over.
-pub fn run(a: Args) -> Result<()> {
+pub(super) fn run(a: Args) -> Result<()> {
     let kind = match a.report_type {
         ReportType::Rich => ReportKind::Rich,
         ReportType::Normal => ReportKind::Normal,

@@ -8,9 +8,9 @@ use super::common::or_builtin;
 
 /// Options of `generate`.
 #[derive(clap::Args)]
-pub struct Args {
-    /// Family: occlusion, moved_target, moved_reference, distractor, removed_target, control.
-    #[arg(long)]
+pub(crate) struct Args {
+    /// The family.
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(stovsg_scenario::generator::FAMILIES))]
     family: String,
     /// Number of variants.
     #[arg(long, default_value_t = 10)]
@@ -27,14 +27,14 @@ pub struct Args {
 }
 
 /// Writes the variants and prints their paths.
-pub fn run(a: Args) -> Result<()> {
+pub(super) fn run(a: Args) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let scene = or_builtin(a.scene, "scenes/workcell.toml")?;
     let scene = scene
         .canonicalize()
         .with_context(|| format!("{}", scene.display()))?;
     for k in 0..a.count {
-        let s = stovsg_scenarios::generator::generate(&a.family, a.seed, k, &scene)?;
+        let s = stovsg_scenario::generator::generate(&a.family, a.seed, k, &scene)?;
         let f = a.out.join(format!("{}.toml", s.file.scenario.name));
         std::fs::write(&f, &s.text).with_context(|| format!("writing {}", f.display()))?;
         outln!("{}", f.display());

@@ -4,17 +4,17 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::{Subcommand, ValueEnum};
+use stovsg_formats::bag::Topics;
+use stovsg_formats::recording_graph as graph;
 use stovsg_perception::eval::Accuracy;
 use stovsg_planner::LvlmConfig;
-use stovsg_scenarios::bag::Topics;
-use stovsg_scenarios::graph;
 
 use super::Globals;
 use super::plan::CommandOpts;
 
 /// Which detector builds the graph.
 #[derive(Clone, Copy, ValueEnum)]
-pub enum DetectorKind {
+pub(crate) enum DetectorKind {
     /// The recording's ground truth with the noise model.
     Gt,
     /// The detection–description model on the server of `STOVSG_LVLM_*`.
@@ -24,7 +24,7 @@ pub enum DetectorKind {
 /// Where the frames come from: a recording folder or a ROS 2 bag, and the bag's topics.
 #[derive(clap::Args)]
 #[command(group(clap::ArgGroup::new("input").required(true).args(["frames", "bag"])))]
-pub struct InputOpts {
+pub(crate) struct InputOpts {
     /// Recording folder (as `stovsg render` writes).
     #[arg(long)]
     frames: Option<PathBuf>,
@@ -53,7 +53,7 @@ pub struct InputOpts {
 
 impl InputOpts {
     /// The input these options name.
-    pub fn input(&self) -> graph::Input {
+    pub(crate) fn input(&self) -> graph::Input {
         match (&self.frames, &self.bag) {
             (Some(f), _) => graph::Input::Folder(f.clone()),
             (None, b) => {
@@ -75,7 +75,7 @@ impl InputOpts {
 
 /// The `graph` subcommands.
 #[derive(Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Build the graph of a recording folder or a ROS 2 bag and save it as JSON.
     Build {
         #[command(flatten)]
@@ -107,7 +107,7 @@ pub enum Command {
 }
 
 /// Runs a `graph` subcommand.
-pub fn run(c: Command, g: &Globals) -> Result<()> {
+pub(super) fn run(c: Command, g: &Globals) -> Result<()> {
     match c {
         Command::Build {
             input,

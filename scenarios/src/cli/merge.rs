@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use stovsg_scenarios::sweep;
+use stovsg_sweep as sweep;
 
 /// Options of `merge`.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Shard output folders.
     #[arg(required = true)]
     dirs: Vec<PathBuf>,
@@ -20,7 +20,7 @@ pub struct Args {
 }
 
 /// Merges the shards.
-pub fn run(a: Args) -> Result<()> {
+pub(super) fn run(a: Args) -> Result<()> {
     let (info, mut records) = sweep::read_shards(&a.dirs)?;
     let summary = sweep::write_outputs(&a.out, &info, &mut records)
         .with_context(|| format!("writing {}", a.out.display()))?;

@@ -34,12 +34,12 @@ mod run;
 mod serve_planner;
 mod sweep;
 
-pub use common::Globals;
+pub(crate) use common::Globals;
 
 /// Latency-robust teleoperation testbed: simulated tabletop, RGB-D camera, ST-OVSG.
 #[derive(Parser)]
 #[command(name = "stovsg", version, about)]
-pub struct Cli {
+pub(crate) struct Cli {
     #[command(subcommand)]
     command: Command,
     #[command(flatten)]
@@ -91,12 +91,12 @@ pub(crate) enum Command {
 
 impl Cli {
     /// The `--assets` folder, if given.
-    pub fn assets(&self) -> Option<PathBuf> {
+    pub(crate) fn assets(&self) -> Option<PathBuf> {
         self.globals.assets.clone()
     }
 
     /// Runs the command.
-    pub fn run(self) -> Result<()> {
+    pub(crate) fn run(self) -> Result<()> {
         let g = &self.globals;
         match self.command {
             Command::Embed(a) => embed::run(a, g),

@@ -10,7 +10,7 @@ use super::common::PlannerOpts;
 
 /// A command to plan or query, on a saved scene graph.
 #[derive(clap::Args, Clone)]
-pub struct CommandOpts {
+pub(crate) struct CommandOpts {
     /// A graph saved by `graph build`.
     #[arg(long)]
     pub graph: PathBuf,
@@ -24,7 +24,7 @@ pub struct CommandOpts {
 
 /// Options of `plan`.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(flatten)]
     cmd: CommandOpts,
     /// Time the command reached the robot (s); default: the issue time.
@@ -35,8 +35,8 @@ pub struct Args {
 }
 
 /// Prints the validated plan, or `{"abstain": {"reason": …, "detail": …}}`.
-pub fn run(a: Args, g: &Globals) -> Result<()> {
-    let graph = stovsg_scenarios::graph::load_graph(&a.cmd.graph)?;
+pub(super) fn run(a: Args, g: &Globals) -> Result<()> {
+    let graph = stovsg_formats::recording_graph::load_graph(&a.cmd.graph)?;
     let mut planner = a
         .planner
         .choice()?

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
-use stovsg_scenarios::render::{RenderJob, run as render};
+use stovsg_formats::render_scene::{RenderJob, run as render};
 
 use super::common::or_builtin;
 
@@ -18,7 +18,7 @@ enum OnOff {
 
 /// Options of `render`.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Scene file (TOML; default: the built-in tabletop).
     #[arg(long)]
     scene: Option<PathBuf>,
@@ -46,7 +46,7 @@ pub struct Args {
 }
 
 /// Renders the frames.
-pub fn run(a: Args) -> Result<()> {
+pub(super) fn run(a: Args) -> Result<()> {
     if a.frames == 0 {
         bail!("--frames must be at least 1");
     }

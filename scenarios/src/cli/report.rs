@@ -6,16 +6,15 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use stovsg_scenarios::episode::run_episode;
-use stovsg_scenarios::metrics::EpisodeRecord;
-use stovsg_scenarios::sweep::Cell;
+use stovsg_episode::{EpisodeRecord, run_episode};
+use stovsg_sweep::{Cell, Swept};
 
 use super::Globals;
-use super::sweep::{self, Swept};
+use super::sweep;
 
 /// Options of `report`: those of `sweep`, plus where the recordings go.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(flatten)]
     sweep: sweep::Args,
     /// The Rerun recordings' folder (default: `recordings/` in the output folder).
@@ -25,7 +24,7 @@ pub struct Args {
 
 impl Args {
     /// The sweep's options alone.
-    pub fn into_sweep(self) -> sweep::Args {
+    pub(crate) fn into_sweep(self) -> sweep::Args {
         self.sweep
     }
 }
@@ -82,7 +81,7 @@ fn rate(s: &Cell) -> String {
 }
 
 /// Runs the report.
-pub fn run(a: Args, g: &Globals) -> Result<()> {
+pub(super) fn run(a: Args, g: &Globals) -> Result<()> {
     let out = a.sweep.out();
     let swept = sweep::execute(&a.sweep, g)?;
     let dir = a.recordings.unwrap_or_else(|| out.join("recordings"));

@@ -12,7 +12,7 @@ use super::common::or_builtin;
 
 /// Which robot description to use, and how to print.
 #[derive(clap::Args, Clone)]
-pub struct ModelArgs {
+pub(crate) struct ModelArgs {
     /// URDF file (default: the built-in xArm 6).
     #[arg(long)]
     urdf: Option<PathBuf>,
@@ -30,7 +30,7 @@ pub struct ModelArgs {
 
 /// The `robot` subcommands.
 #[derive(Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Forward kinematics: the pose of the tool link (default link6) and of every link, base frame.
     Fk {
         /// Joint values j1 … j6 (rad).
@@ -53,7 +53,7 @@ pub enum Command {
 }
 
 /// Runs a `robot` subcommand.
-pub fn run(c: Command) -> Result<()> {
+pub(super) fn run(c: Command) -> Result<()> {
     match c {
         Command::Fk { joints, model } => {
             let m = load(&model)?;

@@ -5,10 +5,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::ValueEnum;
+use stovsg_episode::{self as episode, EpisodeOutcome};
 use stovsg_robot::xarm::driver::MotionMode;
 use stovsg_robot::xarm::{DriverConfig, XArmDriver};
 use stovsg_robot::{RobotModel, SkillConfig, SkillExecutor};
-use stovsg_scenarios::episode::{self, EpisodeOutcome};
 
 use super::Globals;
 use super::common::{DetectorOpts, PlannerOpts, assets_root, fmt_m};
@@ -24,7 +24,7 @@ enum Backend {
 
 /// Options of `run`.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Scenario file (TOML).
     scenario: PathBuf,
     #[command(flatten)]
@@ -72,7 +72,7 @@ pub struct Args {
 }
 
 /// Runs the episode (and the plan on the xArm) and prints the record.
-pub fn run(a: Args, g: &Globals) -> Result<()> {
+pub(super) fn run(a: Args, g: &Globals) -> Result<()> {
     let planner = a.planner.choice()?;
     let xarm = match (a.backend, &a.xarm_host) {
         (Backend::Sim, _) => None,
@@ -129,15 +129,8 @@ fn on_xarm(out: &EpisodeOutcome, cfg: DriverConfig) -> Result<()> {
     let driver = XArmDriver::connect(cfg, &model)
         .with_context(|| format!("connecting to the xArm at {host}"))?;
     let mut exec = SkillExecutor::new(driver, &model, SkillConfig::default());
-    // Each skill as it ends, so a stop names the skill it happened in.
-    let result = stovsg_scenarios::execute::execute_with(&plan, &mut exec, |skill, _, r| {
-        match r {
-            Ok(()) => tracing::info!(skill, "skill done on the xArm"),
-            Err(e) => tracing::warn!(skill, "skill failed on the xArm: {e}"),
-        }
-        Ok::<(), stovsg_robot::skills::SkillError>(())
-    })
-    .and_then(|()| exec.home());
+    // Each skill's end is logged, so a stop names the skill it happened in.
+    let result = stovsg_episode::execute_and_home(&plan, &mut exec);
     match &result {
         Ok(()) => outln!("xArm at {host}: the plan ran to its end"),
         Err(e) => outln!("xArm at {host}: the plan stopped: {e}"),

@@ -1,10 +1,10 @@
 //! `stovsg serve-planner`: the `subgraph` planner behind an OpenAI-compatible chat-completions
-//! endpoint on loopback (see `stovsg_scenarios::serve`).
+//! endpoint on loopback (see `stovsg_planner::serve`).
 
 use anyhow::Result;
 use clap::ValueEnum;
 use stovsg_planner::SubgraphPlanner;
-use stovsg_scenarios::serve::PlannerServer;
+use stovsg_planner::serve::PlannerServer;
 
 use super::Globals;
 
@@ -17,7 +17,7 @@ enum Answerer {
 
 /// Options of `serve-planner`.
 #[derive(clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Port (0: a free one; the URL is printed).
     #[arg(long, default_value_t = 8765)]
     port: u16,
@@ -33,7 +33,7 @@ pub struct Args {
 }
 
 /// Serves until killed; prints `listening on URL` once it accepts requests.
-pub fn run(a: Args, g: &Globals) -> Result<()> {
+pub(super) fn run(a: Args, g: &Globals) -> Result<()> {
     let enc = g.encoders()?;
     let planner = match a.planner {
         Answerer::Subgraph => {

@@ -1074,7 +1074,7 @@ impl Renderer {
 /// attaching the source as a colour attachment, which a depth texture cannot be. Composited
 /// frames on it came out wrong (Mesa llvmpipe: the standing instances missing), so there every
 /// frame is drawn whole. Vulkan, Metal and DX12 copy depth textures as WebGPU specifies.
-pub fn composites(adapter: &AdapterDescription) -> bool {
+pub(super) fn composites(adapter: &AdapterDescription) -> bool {
     !adapter.backend.eq_ignore_ascii_case("gl")
 }
 

@@ -1,11 +1,11 @@
 //! A rendered recording written as a ROS 2 bag reads back into the same frames, and its graph
 //! scores the same as the folder's.
 
+use stovsg_formats::bag::{BagReader, Topics};
+use stovsg_formats::recording_graph::{self as graph, Input};
+use stovsg_formats::render_scene::{RenderJob, run};
 use stovsg_perception::learned::Encoders;
 use stovsg_perception::recording::RecordingReader;
-use stovsg_scenarios::bag::{BagReader, Topics};
-use stovsg_scenarios::graph::{self, Input};
-use stovsg_scenarios::render::{RenderJob, run};
 
 #[test]
 fn a_rendered_bag_reads_back_as_its_folder_and_scores_the_same() {

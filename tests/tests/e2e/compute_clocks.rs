@@ -5,12 +5,10 @@
 
 use std::sync::Arc;
 
+use stovsg_episode::{EpisodeMetrics, EpisodeSpec, PlannerChoice, run_episode};
+use stovsg_latency::{ClockSpec, ComputeSpec, ComputeTime, SyncMode};
 use stovsg_perception::learned::Encoders;
-use stovsg_scenarios::clock::{ClockSpec, SyncMode};
-use stovsg_scenarios::compute::{ComputeSpec, ComputeTime};
-use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
-use stovsg_scenarios::metrics::EpisodeMetrics;
-use stovsg_scenarios::scenario::Scenario;
+use stovsg_scenario::Scenario;
 
 fn episode(change: impl Fn(&mut Scenario)) -> EpisodeMetrics {
     let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");

@@ -19,7 +19,7 @@ const TEMPORAL_MIN: f64 = 0.94;
 fn graph_accuracy_on_the_dynamic_tabletop_meets_the_bar() {
     let scene = Scene::load(&repo_root().join("assets/scenes/tabletop_dynamic.toml")).unwrap();
     let mut sim = SimScene::new(&scene).unwrap();
-    let ignore = stovsg_scenarios::episode::not_objects(&sim.world);
+    let ignore = stovsg_episode::not_objects(&sim.world);
     let mut pipeline = gt_pipeline(&sim.world, scene.seed);
     let sensor = RgbdSensor::new(scene.camera, SensorNoise::default(), scene.seed);
     let mut renderer = Renderer::new(scene.camera.intrinsics).unwrap();

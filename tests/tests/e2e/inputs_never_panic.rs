@@ -12,7 +12,7 @@ use stovsg_perception::tracking::TrackId;
 use stovsg_planner::chat::reply_content;
 use stovsg_planner::lvlm_detector::parse_reply;
 use stovsg_planner::{DescConfig, LvlmConfig, LvlmPlanner, SubgraphScene};
-use stovsg_scenarios::scenario::Scenario;
+use stovsg_scenario::{Scenario, ScenarioError};
 use stovsg_sim::Scene;
 use stovsg_tests::mutate::{mutated, with_value};
 
@@ -44,9 +44,9 @@ static SCENE: LazyLock<(PathBuf, String)> = LazyLock::new(|| asset("scenes/table
 
 /// A real task subgraph: the standard scene's graph over a few rendered frames, for a command.
 static SUBGRAPH: LazyLock<String> = LazyLock::new(|| {
+    use stovsg_formats::render_scene::{RenderJob, run};
     use stovsg_perception::learned::Encoders;
     use stovsg_perception::subgraph::{SubgraphConfig, task_subgraph};
-    use stovsg_scenarios::render::{RenderJob, run};
     let dir = tempfile::tempdir().unwrap();
     let job = RenderJob {
         scene: stovsg_tests::tabletop(),
@@ -59,7 +59,7 @@ static SUBGRAPH: LazyLock<String> = LazyLock::new(|| {
     };
     run(&job, |_, _| {}).unwrap();
     let enc = Encoders::lexical();
-    let built = stovsg_scenarios::graph::build(dir.path(), &enc, None).unwrap();
+    let built = stovsg_formats::recording_graph::build(dir.path(), &enc, None).unwrap();
     let cmd = "pick up the red mug and put it in the bowl";
     let s = task_subgraph(
         &built.graph,
@@ -113,11 +113,15 @@ proptest! {
     fn scenario_files(m in mutated(SCENARIO.1.clone()), at in any::<prop::sample::Index>(), v in VALUES) {
         let (path, text) = &*SCENARIO;
         for t in [m, with_value(text, at, &v)] {
-            if let Err(e) = Scenario::from_toml(path, &t) {
+            match Scenario::from_toml(path, &t) {
                 // Every error names the file; a TOML syntax error also its line and column.
-                prop_assert_eq!(&e.file, path);
-                prop_assert!(e.field != "toml" || e.line > 0, "{}", e);
-                prop_assert!(!e.message.is_empty());
+                Err(ScenarioError::Field { file, line, field, message, .. }) => {
+                    prop_assert_eq!(&file, path);
+                    prop_assert!(field != "toml" || line > 0, "{field} at line {line}");
+                    prop_assert!(!message.is_empty());
+                }
+                Err(e) => prop_assert!(false, "not an error at a field: {}", e),
+                Ok(_) => {}
             }
         }
     }

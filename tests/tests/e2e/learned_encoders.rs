@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use stovsg_perception::features::cosine;
 use stovsg_perception::features::{TextEncoder, VisualEncoder};
 use stovsg_perception::learned::clip::preprocess;
 use stovsg_perception::learned::{
@@ -13,7 +14,6 @@ use stovsg_perception::learned::{
     models_dir, text_encoder_in,
 };
 use stovsg_perception::lifting::Mask;
-use stovsg_perception::tracking::cosine;
 use stovsg_perception::{Intrinsics, Pose, RgbdFrame};
 
 /// A folder under the models folder; fails with the fix when the fetch script has not run.

@@ -282,8 +282,8 @@ fn a_model_that_never_answers_validly_is_a_typed_error() {
 #[test]
 fn an_episode_runs_on_the_lvlm_detector_and_records_the_frames_it_failed_on() {
     use std::sync::Arc;
-    use stovsg_scenarios::episode::{DetectorChoice, EpisodeSpec, PlannerChoice, run_episode};
-    use stovsg_scenarios::metrics::Outcome;
+    use stovsg_episode::Outcome;
+    use stovsg_episode::{DetectorChoice, EpisodeSpec, PlannerChoice, run_episode};
 
     let good = r#"{"objects": [{"id": 1, "label": "red block", "box": [300, 220, 340, 260], "score": 0.9}], "relations": []}"#;
     let mut replies: Vec<Scripted> = (0..400).map(|_| ok(good)).collect();
@@ -297,7 +297,7 @@ fn an_episode_runs_on_the_lvlm_detector_and_records_the_frames_it_failed_on() {
     let (url, seen) = server(replies);
     let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");
     let out = run_episode(&EpisodeSpec {
-        scenario: Arc::new(stovsg_scenarios::scenario::Scenario::load(&path).unwrap()),
+        scenario: Arc::new(stovsg_scenario::Scenario::load(&path).unwrap()),
         planner: PlannerChoice::Grounded,
         latency: None,
         seed: None,

@@ -6,10 +6,9 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use stovsg_episode::{EpisodeMetrics, EpisodeSpec, Outcome, PlannerChoice, run_episode};
 use stovsg_perception::learned::Encoders;
-use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
-use stovsg_scenarios::metrics::{EpisodeMetrics, Outcome};
-use stovsg_scenarios::scenario::Scenario;
+use stovsg_scenario::Scenario;
 
 fn workcell() -> PathBuf {
     stovsg_tests::repo_root().join("assets/scenes/workcell.toml")
@@ -137,7 +136,7 @@ duration = 1.0
 fn a_body_off_the_table_is_frozen_and_lost_not_falling_forever() {
     // A ball beyond the table's edge (the table spans ±0.5 m) falls: half a metre below the top
     // it is frozen and listed as lost. (That a lost body makes the outcome `object_lost` is the
-    // precedence test in scenarios/src/metrics.rs.)
+    // precedence test in scenarios/episode/src/record.rs.)
     let (_dir, path) = stovsg_tests::temp_scene(&stovsg_tests::small_scene(
         "edge",
         "[[object]]\nname = \"ball\"\nkind = \"tennis_ball\"\nposition = [0.0, 0.7, 0.3]\n",

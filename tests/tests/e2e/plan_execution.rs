@@ -1,10 +1,10 @@
 //! The whole loop without latency: render → ST-OVSG → grounded plan → validation → skills on the
 //! simulated xArm. "Pick up the green block and put it on the tray" must end with the block on the tray.
 
+use stovsg_episode::execute;
 use stovsg_planner::{GroundedPlanner, Mode, Workspace, validate};
 use stovsg_robot::{SkillConfig, SkillExecutor};
 use stovsg_robot_sim::{SimBackend, SimScene};
-use stovsg_scenarios::execute::execute;
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise};
 use stovsg_tests::{gt_pipeline, temp_scene};
 

@@ -1,9 +1,9 @@
 //! A recording written by `stovsg render` reads back as the frames that were captured, and a
 //! damaged recording is reported file by file.
 
+use stovsg_formats::render_scene::{RenderJob, run};
 use stovsg_perception::recording::RecordingReader;
 use stovsg_robot_sim::SimScene;
-use stovsg_scenarios::render::{RenderJob, run};
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise};
 use stovsg_tests::tabletop;
 

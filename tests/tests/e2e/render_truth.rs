@@ -251,8 +251,8 @@ fn a_renderer_cleared_for_another_world_draws_it_as_a_fresh_one_does() {
 #[test]
 fn composited_frames_equal_full_renders_over_a_whole_episode() {
     use std::sync::Arc;
-    use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
-    use stovsg_scenarios::scenario::Scenario;
+    use stovsg_episode::{EpisodeSpec, PlannerChoice, run_episode};
+    use stovsg_scenario::Scenario;
     let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");
     let s = Arc::new(Scenario::load(&path).unwrap());
     let dirs = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];

@@ -4,11 +4,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use stovsg_perception::learned::{Encoders, TextChoice};
 
-use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
-use stovsg_scenarios::metrics::Outcome;
-use stovsg_scenarios::scenario::Scenario;
-use stovsg_scenarios::suite::{self, Overrides};
-use stovsg_scenarios::sweep::{self, Shard};
+use stovsg_episode::{EpisodeSpec, Outcome, PlannerChoice, run_episode};
+use stovsg_scenario::Scenario;
+use stovsg_sweep::suite::{self, Overrides};
+use stovsg_sweep::{self as sweep, Shard};
 
 fn workcell() -> PathBuf {
     stovsg_tests::repo_root().join("assets/scenes/workcell.toml")
@@ -262,7 +261,7 @@ fn a_move_keeps_the_object_turned_as_it_is_and_resting_on_the_table() {
         "kind = \"banana\"\nposition = [0.46, -0.12]\nrpy = [1.5708, 0.0, 0.4]",
     ) + "\n[[event]]\ntype = \"move\"\nobject = \"target\"\nat = 0.1\npath = [[0.50, -0.20]]\nspeed = 0.1\n";
     let s = load(dir.path(), &body).unwrap();
-    let (down, up) = stovsg_scenarios::episode::episode_link(&s, None);
+    let (down, up) = stovsg_episode::episode_link(&s, None);
     let scene = s.build(&down, &up).unwrap();
     let banana = scene.objects.iter().find(|o| o.name == "target").unwrap();
     let track = banana.motion.as_ref().expect("the move is scripted");
@@ -289,7 +288,7 @@ fn a_move_with_a_turn_ends_turned_about_the_vertical_and_still_resting() {
         "kind = \"banana\"\nposition = [0.46, -0.12]\nrpy = [1.5708, 0.0, 0.4]",
     ) + "\n[[event]]\ntype = \"move\"\nobject = \"target\"\nat = 0.1\npath = [[0.48, -0.16], [0.50, -0.20]]\nspeed = 0.1\nturn = 0.8\n";
     let s = load(dir.path(), &body).unwrap();
-    let (down, up) = stovsg_scenarios::episode::episode_link(&s, None);
+    let (down, up) = stovsg_episode::episode_link(&s, None);
     let scene = s.build(&down, &up).unwrap();
     let banana = scene.objects.iter().find(|o| o.name == "target").unwrap();
     let keys = banana.motion.as_ref().expect("the move is scripted").keys();
@@ -325,7 +324,7 @@ fn an_occluder_shifted_across_the_line_of_sight_hides_part_of_the_target() {
     };
     let end = |body: &str| {
         let s = load(dir.path(), body).unwrap();
-        let (down, up) = stovsg_scenarios::episode::episode_link(&s, None);
+        let (down, up) = stovsg_episode::episode_link(&s, None);
         let scene = s.build(&down, &up).unwrap();
         let camera = scene.camera.world_from_camera.translation;
         let target = scene

@@ -3,12 +3,11 @@
 
 use std::sync::Arc;
 
+use stovsg_episode::{EpisodeSpec, PlannerChoice, run_episode};
+use stovsg_latency::{ClockSpec, ComputeSpec, ComputeTime};
 use stovsg_perception::learned::Encoders;
 use stovsg_perception::subgraph::{SubgraphConfig, task_subgraph};
-use stovsg_scenarios::clock::ClockSpec;
-use stovsg_scenarios::compute::{ComputeSpec, ComputeTime};
-use stovsg_scenarios::episode::{EpisodeSpec, PlannerChoice, run_episode};
-use stovsg_scenarios::scenario::Scenario;
+use stovsg_scenario::Scenario;
 use stovsg_tests::schema::violations;
 
 fn schema(name: &str) -> serde_json::Value {
@@ -49,7 +48,7 @@ fn episode_records_and_subgraphs_match_their_schemas() {
     let v = violations(&schema("episode.schema.json"), &record);
     assert!(v.is_empty(), "episode record: {v:#?}");
 
-    let built = stovsg_scenarios::graph::build(dir.path(), &enc, None).unwrap();
+    let built = stovsg_formats::recording_graph::build(dir.path(), &enc, None).unwrap();
     let sub = task_subgraph(
         &built.graph,
         &out.record.config.instruction,

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use stovsg_scenarios::render::{RenderJob, run};
+use stovsg_formats::render_scene::{RenderJob, run};
 use stovsg_sim::{Renderer, RgbdSensor, Scene, SensorNoise, SimWorld};
 use stovsg_tests::{tabletop, temp_scene};
 

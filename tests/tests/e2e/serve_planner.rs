@@ -4,13 +4,12 @@
 
 use std::time::Duration;
 
+use stovsg_episode::{EpisodeRecord, PlannerChoice};
 use stovsg_perception::learned::Encoders;
+use stovsg_planner::serve::PlannerServer;
 use stovsg_planner::{LvlmConfig, SubgraphPlanner};
-use stovsg_scenarios::episode::PlannerChoice;
-use stovsg_scenarios::metrics::EpisodeRecord;
-use stovsg_scenarios::serve::PlannerServer;
-use stovsg_scenarios::suite::{self, Overrides};
-use stovsg_scenarios::sweep::{self, Shard};
+use stovsg_sweep::suite::{self, Overrides};
+use stovsg_sweep::{self as sweep, Shard};
 
 fn run(planner: &str, lvlm: Option<LvlmConfig>) -> Vec<EpisodeRecord> {
     let enc = Encoders::lexical();
@@ -54,7 +53,7 @@ fn the_lvlm_path_against_serve_planner_reproduces_the_subgraph_planner() {
     .unwrap();
     let cfg = LvlmConfig {
         base_url: server.base_url.clone(),
-        model: stovsg_scenarios::serve::MODEL.into(),
+        model: stovsg_planner::serve::MODEL.into(),
         timeout: Duration::from_secs(30),
         ..LvlmConfig::default()
     };
@@ -71,9 +70,8 @@ fn the_lvlm_path_against_serve_planner_reproduces_the_subgraph_planner() {
             ma.outcome_detail,
             mb.outcome_detail
         );
-        let actions = |m: &stovsg_scenarios::metrics::EpisodeMetrics| {
-            m.plan.as_ref().map(|p| p["actions"].clone())
-        };
+        let actions =
+            |m: &stovsg_episode::EpisodeMetrics| m.plan.as_ref().map(|p| p["actions"].clone());
         assert_eq!(actions(ma), actions(mb), "{what}: the same actions");
         assert_eq!(ma.abstained, mb.abstained, "{what}");
         assert_eq!(ma.grounding, mb.grounding, "{what}");

@@ -13,7 +13,7 @@ use stovsg_robot_sim::xarm::controller::COLLISION_TRACKING;
 const SDK_SPEED: (f64, f64) = (1.0471975511965976, 10.471975511965976);
 /// The SDK check's `speed=30, mvacc=300` to above the can.
 const SDK_SLOW: (f64, f64) = (0.5235987755982988, 5.235987755982989);
-/// The soak driver's limits (`stovsg_scenarios::soak`: 1 rad/s, 10 rad/s²).
+/// The soak driver's limits (`stovsg_bench::soak`: 1 rad/s, 10 rad/s²).
 const DRIVER_SPEED: (f64, f64) = (1.0, 10.0);
 
 /// The non-robot objects' positions, by name.

@@ -18,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 
 /// The faults in force.
 #[derive(Clone, Debug, Default)]
-pub struct Faults {
+pub(crate) struct Faults {
     /// Added to every forwarded chunk, both ways.
     pub delay: Duration,
     /// Up to this much more, drawn per chunk from the proxy's seeded RNG.
@@ -41,7 +41,7 @@ struct Shared {
 }
 
 /// A running proxy in front of an emulator.
-pub struct FaultProxy {
+pub(crate) struct FaultProxy {
     shared: Arc<Shared>,
     /// Where the driver connects for commands.
     pub command_addr: SocketAddr,
@@ -57,7 +57,7 @@ enum Port {
 
 impl FaultProxy {
     /// Starts forwarding to the emulator's `command` and `report` ports; jitter draws from `seed`.
-    pub fn start(command: SocketAddr, report: SocketAddr, seed: u64) -> FaultProxy {
+    pub(crate) fn start(command: SocketAddr, report: SocketAddr, seed: u64) -> FaultProxy {
         let shared = Arc::new(Shared {
             faults: Mutex::new(Faults::default()),
             rng: Mutex::new(ChaCha8Rng::seed_from_u64(seed)),
@@ -82,18 +82,18 @@ impl FaultProxy {
     }
 
     /// Changes the faults.
-    pub fn set(&self, f: impl FnOnce(&mut Faults)) {
+    pub(crate) fn set(&self, f: impl FnOnce(&mut Faults)) {
         f(&mut self.shared.faults.lock().unwrap());
     }
 
     /// Cuts every connection open now.
-    pub fn cut_existing(&self) {
+    pub(crate) fn cut_existing(&self) {
         let n = self.shared.next.load(Ordering::SeqCst);
         self.set(|f| f.cut_below = n);
     }
 
     /// Black-holes every connection open now.
-    pub fn black_hole_existing(&self) {
+    pub(crate) fn black_hole_existing(&self) {
         let n = self.shared.next.load(Ordering::SeqCst);
         self.set(|f| f.hole_below = n);
     }

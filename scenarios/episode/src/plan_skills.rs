@@ -1,0 +1,163 @@
+//! Runs a validated plan on the skill executor: the planner's grounded actions become the robot
+//! crate's skill calls (approach, descend, grasp, lift, transport, place, release, retreat).
+
+use stovsg_planner::{Action, Destination, PlaceRelation, Plan};
+use stovsg_robot::{Arm, Gripper, SkillError, SkillExecutor};
+
+/// Clearance between an object placed next to another and that other (m).
+pub const NEXT_TO_GAP: f64 = 0.03;
+
+/// Where the bottom centre of a held object of `held_size` goes for a destination.
+pub fn destination_point(d: &Destination, held_size: [f64; 3], table_z: f64) -> [f64; 3] {
+    match d {
+        Destination::Point { point } => [
+            point.x as f64,
+            point.y as f64,
+            (point.z as f64).max(table_z),
+        ],
+        Destination::Object {
+            centroid,
+            size,
+            relation,
+            ..
+        } => {
+            let (c, s) = (centroid.as_dvec3(), size.as_dvec3());
+            match relation {
+                // Into a container: onto its floor, taken as its bottom plus a tenth of its height.
+                PlaceRelation::In => [c.x, c.y, c.z - s.z / 2.0 + 0.1 * s.z],
+                PlaceRelation::On => [c.x, c.y, c.z + s.z / 2.0],
+                // Beside it, towards the robot's left, clear by NEXT_TO_GAP.
+                PlaceRelation::NextTo => [
+                    c.x,
+                    c.y + s.y / 2.0 + held_size[1] / 2.0 + NEXT_TO_GAP,
+                    table_z,
+                ],
+            }
+        }
+    }
+}
+
+/// Executes `plan`: a pick is approach + descend + grasp + lift; a place is transport + place +
+/// release + retreat. The plan must have been validated.
+pub fn execute<B: Arm + Gripper>(
+    plan: &Plan,
+    exec: &mut SkillExecutor<B>,
+) -> Result<(), SkillError> {
+    execute_with(plan, exec, |_, _, _| Ok(()))
+}
+
+/// Executes `plan` on an arm other than the episode's (the real xArm through its driver), each
+/// skill's end logged under its name, then sends the arm home when the plan ran to its end.
+pub fn execute_and_home<B: Arm + Gripper>(
+    plan: &Plan,
+    exec: &mut SkillExecutor<B>,
+) -> Result<(), SkillError> {
+    execute_with(plan, exec, |skill, _, r| {
+        match r {
+            Ok(()) => tracing::info!(skill, "skill done"),
+            Err(e) => tracing::warn!(skill, "skill failed: {e}"),
+        }
+        Ok::<(), SkillError>(())
+    })?;
+    exec.home()
+}
+
+/// [`execute`] with `after` called after every skill with the skill's name and result (before a
+/// failure stops the plan), so a caller can record what happened or stop the plan itself (a
+/// deadline) by returning an error.
+pub fn execute_with<B, E>(
+    plan: &Plan,
+    exec: &mut SkillExecutor<B>,
+    mut after: impl FnMut(&'static str, &mut SkillExecutor<B>, &Result<(), SkillError>) -> Result<(), E>,
+) -> Result<(), E>
+where
+    B: Arm + Gripper,
+    E: From<SkillError>,
+{
+    let mut run = |name: &'static str,
+                   exec: &mut SkillExecutor<B>,
+                   skill: &dyn Fn(&mut SkillExecutor<B>) -> Result<(), SkillError>|
+     -> Result<(), E> {
+        let r = skill(exec);
+        after(name, exec, &r)?;
+        Ok(r?)
+    };
+    let mut held = [0.0; 3];
+    for a in &plan.actions {
+        match a {
+            Action::Pick {
+                centroid,
+                size,
+                footprint,
+                ..
+            } => {
+                let (c, s) = (centroid.as_dvec3().to_array(), size.as_dvec3().to_array());
+                // Across the oriented footprint when there is one, else the axis-aligned box.
+                let (along, yaw) = match footprint {
+                    Some(f) => (
+                        [f.extents[0] as f64, f.extents[1] as f64, s[2]],
+                        f.yaw as f64,
+                    ),
+                    None => (s, 0.0),
+                };
+                run("approach", exec, &|e| e.approach_oriented(c, along, yaw))?;
+                run("descend", exec, &|e| e.descend(c, s))?;
+                run("grasp", exec, &|e| e.grasp())?;
+                run("lift", exec, &|e| e.lift())?;
+                held = s;
+            }
+            Action::Place { destination } => {
+                let p = destination_point(destination, held, exec.config.table_z);
+                // Into or onto an object: the skills may touch it, however much of it they saw.
+                let object = match destination {
+                    Destination::Object {
+                        centroid,
+                        size,
+                        relation: PlaceRelation::In | PlaceRelation::On,
+                        ..
+                    } => Some((centroid.as_dvec3().to_array(), size.as_dvec3().to_array())),
+                    _ => None,
+                };
+                run("transport", exec, &|e| e.transport_into(p, object))?;
+                run("place", exec, &|e| e.place(p))?;
+                run("release", exec, &|e| e.release())?;
+                run("retreat", exec, &|e| e.retreat())?;
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+    use stovsg_perception::tracking::TrackId;
+
+    #[test]
+    fn destinations_on_hand_computed_values() {
+        let bowl = Destination::Object {
+            track: TrackId(3),
+            centroid: Vec3::new(0.3, -0.1, 0.025),
+            size: Vec3::new(0.16, 0.16, 0.05),
+            relation: PlaceRelation::In,
+        };
+        let p = destination_point(&bowl, [0.07; 3], 0.0);
+        assert!((p[2] - 0.005).abs() < 1e-6 && (p[0] - 0.3).abs() < 1e-6);
+        let tray = Destination::Object {
+            track: TrackId(4),
+            centroid: Vec3::new(0.5, 0.0, 0.006),
+            size: Vec3::new(0.3, 0.2, 0.012),
+            relation: PlaceRelation::On,
+        };
+        assert!((destination_point(&tray, [0.07; 3], 0.0)[2] - 0.012).abs() < 1e-6);
+        let beside = Destination::Object {
+            track: TrackId(4),
+            centroid: Vec3::new(0.5, 0.0, 0.05),
+            size: Vec3::new(0.1, 0.1, 0.1),
+            relation: PlaceRelation::NextTo,
+        };
+        // y = 0 + 0.05 + 0.035 + 0.03.
+        assert!((destination_point(&beside, [0.07; 3], 0.0)[1] - 0.115).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,372 @@
+//! Randomised scenario variants of the adversarial families, from a seed.
+//!
+//! Each variant draws object kinds, positions, instruction wording and timings, and is written as
+//! scenario TOML and loaded through the same validation as a hand-written file (so a generated
+//! variant can be saved, read and rerun as it is). Events are anchored to what the operator saw
+//! (`from = "seen"`), so a variant stays adversarial at whatever latency the sweep runs it.
+//!
+//! - `occlusion`: after the operator saw it, the target is hidden: by a box standing on the table
+//!   slid in front of it (hiding it from the bottom up, wholly or in part; 45 %, where the layout
+//!   leaves room), by a person's forearm reaching in across the line of sight (35 %, on it or
+//!   shifted to hide a part), or by a board sliding in through the air.
+//!
+//! Each variant's draws are its `tags` (`occluder=forearm-partial`, `speed=slow`, `pair=size`,
+//! `clutter`, …), which sweep summaries report success by; README lists them with their shares.
+//!
+//! In the families with one target (occlusion, distractor, removed target) the instruction names
+//! it by a synonym that names it alone (from the library: "cube", "tangerine", "scrubber", …) 30 %
+//! of the time.
+//! - `moved_target`: "the X next to the L"; the target is moved away from the landmark.
+//! - `moved_reference`: "the X next to the L", two X's; the landmark moves next to the other one
+//!   (the landmark is a bowl, a tray, or a hand that is also the destination, as in the paper's demo).
+//! - `distractor`: a look-alike of the target comes into view while the target gets hidden; half
+//!   the time within the tracker's association range of the target's spot (12–28 cm), half the
+//!   time beyond it.
+//! - `removed_target`: the target is taken away (lifted out of view) after the operator saw it and
+//!   before the command arrives, with nothing of its description left; the scenario expects the
+//!   planner to abstain and tell the operator.
+//! - `control`: a variant of one of the first four with its events removed (run at zero latency).
+//!
+//! Where things are: `kinds.rs` the vocabulary and shares; `builder.rs` the placement helpers
+//! every family shares; `occluders.rs` the occluders; `single_target.rs` the layout of the
+//! one-target families and `occlusion.rs`, `distractor.rs`, `removed_target.rs` their events;
+//! `next_to.rs` the layout of the relational families and `moved_target.rs`,
+//! `moved_reference.rs` their moves. A family's draws come in a fixed order (the common ones
+//! below, then its layout's, then the instruction's), so a variant is the same for a seed.
+
+use std::path::{Path, PathBuf};
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use stovsg_sim::Scene;
+
+use crate::ScenarioError;
+use crate::scenario::Scenario;
+
+mod builder;
+mod distractor;
+mod kinds;
+mod moved_reference;
+mod moved_target;
+mod next_to;
+mod occluders;
+mod occlusion;
+mod removed_target;
+mod single_target;
+
+use builder::Builder;
+use kinds::{CLUTTER_SHARE, WORDINGS};
+
+/// The generator families.
+// New families go at the end: a family's position seeds its random stream.
+pub const FAMILIES: [&str; 6] = [
+    "occlusion",
+    "moved_target",
+    "moved_reference",
+    "distractor",
+    "control",
+    "removed_target",
+];
+
+/// Why a layout did not fit (the generator then draws again).
+struct NoFit(String);
+
+impl From<String> for NoFit {
+    fn from(s: String) -> Self {
+        NoFit(s)
+    }
+}
+
+impl From<&str> for NoFit {
+    fn from(s: &str) -> Self {
+        NoFit(s.to_string())
+    }
+}
+
+/// What every family's layout starts from, drawn first in this order.
+struct Common {
+    /// The camera's position (m).
+    camera: glam::Vec3,
+    /// The destination's kind.
+    dest_kind: &'static str,
+    /// Whether the table is cluttered, and with how many objects in all.
+    clutter: bool,
+    clutter_total: usize,
+}
+
+/// What a family's layout gives the scenario text.
+struct Phrases {
+    /// How the instruction names the target.
+    target: String,
+    /// The destination object's name in the scenario.
+    destination: String,
+    /// How the instruction names the destination.
+    dest: String,
+    /// Objects written after the placed ones (occluders), as TOML.
+    extra_objects: String,
+}
+
+/// Generates variant `index` of `family` from `seed`. `scene_file` is the base scene file (the
+/// work cell; a relative path is taken from the current directory); `source` names the variant in
+/// records and errors.
+pub fn generate(
+    family: &str,
+    seed: u64,
+    index: usize,
+    scene_file: &Path,
+) -> Result<Scenario, ScenarioError> {
+    let source = PathBuf::from(format!("generated:{family}/{seed}/{index}"));
+    let fail = |m: String| ScenarioError::Field {
+        file: source.clone(),
+        line: 0,
+        column: 0,
+        field: "generator".into(),
+        message: m,
+    };
+    // The variant's text names its scene, and a variant has no file of its own that a relative
+    // path could be resolved against: name the scene by its absolute path.
+    let scene_file = &std::path::absolute(scene_file)
+        .map_err(|e| fail(format!("scene {}: {e}", scene_file.display())))?;
+    let family_id = FAMILIES.iter().position(|f| *f == family).ok_or_else(|| {
+        fail(format!(
+            "unknown family `{family}` (known: {})",
+            FAMILIES.join(", ")
+        ))
+    })?;
+    let scene = Scene::load(scene_file).map_err(|e| fail(e.to_string()))?;
+    // A few tries with fresh draws if a layout does not fit.
+    let mut last = String::new();
+    for attempt in 0..20u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(((family_id as u64) << 48) | ((index as u64) << 8) | attempt);
+        let b = Builder {
+            scene: &scene,
+            rng,
+            placed: Vec::new(),
+            events: Vec::new(),
+            tags: Vec::new(),
+            event_tags: Vec::new(),
+        };
+        match layout(family, b, seed, index) {
+            Ok(text) => {
+                let text = text.replace(
+                    "@SCENE@",
+                    &scene_file.display().to_string().replace('\\', "/"),
+                );
+                return Scenario::from_toml(&source, &text);
+            }
+            Err(NoFit(e)) => {
+                tracing::debug!(family, index, attempt, "layout did not fit: {e}");
+                last = e
+            }
+        }
+    }
+    Err(fail(format!("could not lay out a variant: {last}")))
+}
+/// Lays out one attempt at variant `index` of `family` as scenario TOML (the scene as `@SCENE@`).
+fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<String, NoFit> {
+    let camera = b.scene.camera.world_from_camera.translation;
+    // The family whose layout a control variant borrows.
+    let (layout_of, control) = if family == "control" {
+        (FAMILIES[index % 4], true)
+    } else {
+        (family, false)
+    };
+    let dest_kind = b.pick(&["bowl_white", "bowl_green", "tray"]);
+    let dest_word = if dest_kind == "tray" { "tray" } else { "bowl" };
+    let relation = if dest_kind == "tray" { "on" } else { "in" };
+    let clutter = b.rng.random_bool(CLUTTER_SHARE);
+    let clutter_total = b.rng.random_range(8..=15usize);
+    let common = Common {
+        camera,
+        dest_kind,
+        clutter,
+        clutter_total,
+    };
+    let mut out = Phrases {
+        target: String::new(),
+        destination: "dest".to_string(),
+        dest: b.word_or_alias(dest_word).to_string(),
+        extra_objects: String::new(),
+    };
+    match layout_of {
+        "occlusion" | "distractor" | "removed_target" => {
+            single_target::layout(layout_of, &mut b, &common, &mut out)?
+        }
+        "moved_target" | "moved_reference" => {
+            next_to::layout(layout_of, &mut b, &common, &mut out)?
+        }
+        _ => return Err(NoFit(format!("unknown family `{layout_of}`"))),
+    }
+    Ok(write(&mut b, &out, family, control, relation, seed, index))
+}
+
+/// The variant's scenario TOML: header and tags, the placed objects, the events (not in a control
+/// variant) and the operator, after the instruction's wording and timing are drawn.
+fn write(
+    b: &mut Builder,
+    out: &Phrases,
+    family: &str,
+    control: bool,
+    relation: &str,
+    seed: u64,
+    index: usize,
+) -> String {
+    let (target_phrase, destination, dest_phrase, extra_objects) =
+        (&out.target, &out.destination, &out.dest, &out.extra_objects);
+    let wording = b.pick(&WORDINGS);
+    let dest_relation = if destination == "landmark" {
+        "in"
+    } else {
+        relation
+    };
+    let instruction = wording
+        .replace("{t}", target_phrase)
+        .replace("{r}", dest_relation)
+        .replace("{d}", dest_phrase);
+    let seen_for = 1.5 + b.rng.random_range(0.0..1.0f64);
+    let mut tags = b.tags.clone();
+    if !control {
+        tags.extend(b.event_tags.iter().cloned());
+    }
+    tags.sort();
+    tags.dedup();
+    let mut text = format!(
+        "# Generated: family {family}, seed {seed}, variant {index}.\n[scenario]\nname = \"{family}-{seed}-{index}\"\nfamily = \"{family}\"\nscene = \"@SCENE@\"\nseed = {}\ntags = [{}]\n",
+        seed.wrapping_mul(1_000_003).wrapping_add(index as u64),
+        tags.iter()
+            .map(|t| format!("\"{t}\""))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    // Reserved footprints are no objects; a look-alike is brought in by an event, so a control
+    // variant (no events) leaves it out.
+    for p in b
+        .placed
+        .iter()
+        .filter(|p| !(p.kind.is_empty() || control && p.name == "lookalike"))
+    {
+        let body = if p.kind == "hand" {
+            "\nbody = \"kinematic\""
+        } else {
+            ""
+        };
+        let yaw = p.yaw;
+        let rpy = if p.lying {
+            format!("[0.0, 1.5708, {yaw:.3}]")
+        } else {
+            format!("[0.0, 0.0, {yaw:.3}]")
+        };
+        text.push_str(&format!(
+            "\n[[object]]\nname = \"{}\"\nkind = \"{}\"\nposition = [{:.3}, {:.3}]\nrpy = {rpy}{body}\n",
+            p.name, p.kind, p.at[0], p.at[1]
+        ));
+    }
+    if !control {
+        text.push_str(extra_objects);
+        for e in &b.events {
+            text.push_str(e);
+        }
+    }
+    text.push_str(&format!(
+        "\n[operator]\ninstruction = \"{instruction}\"\nseen_for = {seen_for:.3}\ntarget = \"target\"\ndestination = \"{destination}\"\nrelation = \"{}\"\n{}",
+        if dest_relation == "on" { "on" } else { "in" },
+        if family == "removed_target" {
+            "expect = \"abstain\"\n"
+        } else {
+            ""
+        }
+    ));
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn workcell() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/workcell.toml")
+    }
+
+    #[test]
+    fn every_family_gives_valid_distinct_reproducible_variants() {
+        for family in FAMILIES {
+            let mut texts = Vec::new();
+            for k in 0..6 {
+                let s = generate(family, 3, k, &workcell())
+                    .unwrap_or_else(|e| panic!("{family} #{k}: {e}"));
+                assert_eq!(s.file.scenario.family, family);
+                let again = generate(family, 3, k, &workcell()).unwrap();
+                assert_eq!(s.text, again.text, "{family} #{k} is not reproducible");
+                // Adversarial variants change the scene; controls do not.
+                assert_eq!(
+                    s.file.event.is_empty(),
+                    family == "control",
+                    "{family} #{k}"
+                );
+                texts.push(s.text);
+            }
+            texts.sort();
+            texts.dedup();
+            assert_eq!(texts.len(), 6, "{family}: variants repeat");
+        }
+        assert!(generate("nope", 1, 0, &workcell()).is_err());
+    }
+
+    /// A scene given by a relative path (a suite file named relative to the current directory)
+    /// gives the same variant as the same scene given by its absolute path.
+    #[test]
+    fn a_relative_scene_path_gives_the_same_variant() {
+        // Unit tests run in the crate's folder.
+        let relative = Path::new("../../assets/scenes/workcell.toml");
+        assert!(relative.is_relative() && relative.is_file());
+        let absolute = std::path::absolute(relative).unwrap();
+        for family in FAMILIES {
+            let r = generate(family, 5, 1, relative).unwrap_or_else(|e| panic!("{family}: {e}"));
+            let a = generate(family, 5, 1, &absolute).unwrap();
+            assert_eq!(r.text, a.text, "{family}");
+        }
+    }
+
+    #[test]
+    fn the_ci_suite_draws_every_dimension() {
+        // The ci suite's seed and variant counts (assets/scenarios/ci.toml).
+        let mut tags = std::collections::BTreeSet::new();
+        for (family, n) in [
+            ("occlusion", 16),
+            ("moved_target", 16),
+            ("moved_reference", 12),
+            ("distractor", 16),
+            ("removed_target", 10),
+            ("control", 20),
+        ] {
+            for k in 0..n {
+                let s = generate(family, 2026, k, &workcell()).unwrap();
+                tags.extend(s.file.scenario.tags.clone());
+            }
+        }
+        for t in [
+            "occluder=board",
+            "occluder=box",
+            "occluder=forearm-full",
+            "occluder=forearm-partial",
+            "speed=slow",
+            "speed=fast",
+            "move=turn",
+            "move=slide",
+            "pose=lying",
+            "pair=colour",
+            "pair=size",
+            "clutter",
+            "lookalike=near",
+            "lookalike=far",
+            "lookalike=old-spot",
+            "landmark=hand",
+            "landmark=bowl",
+            "landmark=tray",
+            "words=alias",
+        ] {
+            assert!(tags.contains(t), "`{t}` not drawn; drawn: {tags:?}");
+        }
+    }
+}
