@@ -232,8 +232,12 @@ impl SceneGraph {
     ///   occluded in place, its last full view (clipped views in between, whatever side they are
     ///   clipped from, are passed over); for a visible object, drifting or not, its latest view
     ///   (never an older one behind it).
+    /// - A full view taken while the object was moving (its views before it drifting one way, or
+    ///   a step beyond [`STILL_VIEWS_TOL`] from the full view before it) is never taken over the
+    ///   clipped views at rest since: an object that slid and was then hidden in part is where
+    ///   its latest view is, not where it was passing when last seen whole.
     /// - When the newest full view is not consistent with the latest (the object moved, then was
-    ///   clipped), the latest view is completed: the track's full size, the latest footprint
+    ///   clipped), or was taken on the move, the latest view is completed: the track's full size, the latest footprint
     ///   centre, and the latest top (a view clipped from the bottom keeps its top).
     pub fn current_view(&self, track: TrackId) -> Option<CurrentView> {
         let views: Vec<(u64, &Node)> = self
@@ -270,6 +274,29 @@ impl SceneGraph {
             volume(n) >= FULL_VIEW_SHARE * reference
                 && pixels(n) >= FULL_VIEW_SHARE * reference_area
         };
+        // The latest view completed: the track's full size, the latest footprint centre and the
+        // latest top (a view clipped from the bottom keeps its top).
+        let completed = |latest: &Node, latest_frame: u64| {
+            let mut node = latest.clone();
+            let top = latest.centroid.z + latest.size.z / 2.0;
+            node.size = largest.size;
+            node.centroid.z = top - largest.size.z / 2.0;
+            node.footprint = latest.footprint.map(|mut f| {
+                if let Some(full) = largest.footprint {
+                    f.extents = full.extents;
+                }
+                f
+            });
+            CurrentView {
+                node,
+                source: ViewSource::Completed {
+                    size_from: views
+                        .iter()
+                        .find(|v| std::ptr::eq(v.1, largest))
+                        .map_or(latest_frame, |v| v.0),
+                },
+            }
+        };
         // The newest full view, if the object has not moved since (else it is completed below).
         if let Some(&(frame, n)) = views.iter().find(|(_, n)| full(n))
             && (consistent(n, latest)
@@ -301,6 +328,23 @@ impl SceneGraph {
                 d.length() > STILL_VIEWS_TOL / 4.0
                     && still.windows(2).all(|w| (w[0] - w[1]).dot(d) > 0.0)
             };
+            // A full view taken while the object was moving (drifting, or a step from its view
+            // before beyond STILL_VIEWS_TOL) is not where it came to rest: when only clipped
+            // views followed, the latest place completed (below) is, not a point on the way.
+            let jumped = || {
+                views
+                    .iter()
+                    .skip_while(|(f, _)| *f != frame)
+                    .nth(1)
+                    .is_some_and(|(_, m)| {
+                        full(m)
+                            && m.centroid.truncate().distance(n.centroid.truncate())
+                                > STILL_VIEWS_TOL
+                    })
+            };
+            if frame != latest_frame && (drifting || (still.len() < 2 && jumped())) {
+                return Some(completed(latest, latest_frame));
+            }
             if still.len() >= 3 && !drifting {
                 let median = |a: usize| {
                     let mut v: Vec<f32> = still.iter().map(|c| c[a]).collect();
@@ -312,25 +356,7 @@ impl SceneGraph {
             return Some(CurrentView { node, source });
         }
         // Moved and clipped: the latest place with the full size.
-        let mut node = latest.clone();
-        let top = latest.centroid.z + latest.size.z / 2.0;
-        node.size = largest.size;
-        node.centroid.z = top - largest.size.z / 2.0;
-        node.footprint = latest.footprint.map(|mut f| {
-            if let Some(full) = largest.footprint {
-                f.extents = full.extents;
-            }
-            f
-        });
-        Some(CurrentView {
-            node,
-            source: ViewSource::Completed {
-                size_from: views
-                    .iter()
-                    .find(|v| std::ptr::eq(v.1, largest))
-                    .map_or(latest_frame, |v| v.0),
-            },
-        })
+        Some(completed(latest, latest_frame))
     }
 
     /// The median box volume (m³) of a track's last `views` views captured by `t`: its size as
@@ -365,9 +391,10 @@ impl SceneGraph {
     }
 
     /// Whether the robot, with the frames captured by `t`, has evidence that `track` left the place
-    /// it was last seen: it was not detected since, and the depth in the last `frames` frames that
-    /// classified it (at least that many) saw through its place or had it out of view (see
-    /// [`crate::visibility`]). An occluded track is not gone however long it stays hidden.
+    /// it was last seen: it was not detected since, and the depth in the last frame that
+    /// classified it, and in `frames` of the last `frames + 1` (at least `frames` of them), saw
+    /// through its place or had it out of view (see [`crate::visibility`]). An occluded track is
+    /// not gone however long it stays hidden.
     pub fn gone_by(&self, track: TrackId, t: f64, frames: usize) -> bool {
         let mut recent = Vec::new();
         for g in self.frames.iter().rev().filter(|g| g.capture_time <= t) {
@@ -378,7 +405,17 @@ impl SceneGraph {
                 recent.push(u.visibility);
             }
         }
-        frames > 0 && recent.len() >= frames && recent[..frames].iter().all(|v| v.is_gone())
+        // The newest says gone, and `frames` of the newest `frames + 1` do: one frame's mixed
+        // evidence (a large object's place half covered) does not outvote the rest.
+        frames > 0
+            && recent.len() >= frames
+            && recent[0].is_gone()
+            && recent
+                .iter()
+                .take(frames + 1)
+                .filter(|v| v.is_gone())
+                .count()
+                >= frames
     }
 
     /// The scene someone looking at `frame` has in mind: its nodes, and the tracks of the frames
@@ -574,6 +611,20 @@ mod tests {
         f.unseen.push(unseen(Visibility::Occluded));
         frames.push(f);
         assert!(!SceneGraph::new(frames.clone()).gone_by(TrackId(1), 1.0, 2));
+        // Gone again in the newest: two of the last three, the newest among them.
+        let mut again = frames.clone();
+        let mut f = frame(5, 0.5, 0.0, vec![], vec![]);
+        f.unseen.push(unseen(Visibility::Vacated));
+        again.push(f);
+        assert!(SceneGraph::new(again).gone_by(TrackId(1), 1.0, 2));
+        // ... but not with one gone frame among the last three.
+        let mut once = frames.clone();
+        for (k, v) in [(5u64, Visibility::Occluded), (6, Visibility::Vacated)] {
+            let mut f = frame(k, 0.1 * k as f64, 0.0, vec![], vec![]);
+            f.unseen.push(unseen(v));
+            once.push(f);
+        }
+        assert!(!SceneGraph::new(once).gone_by(TrackId(1), 1.0, 2));
         // Seen again afterwards: not gone.
         frames.push(frame(5, 0.5, 0.0, vec![node(1, 0.0, 0.5)], vec![]));
         assert!(!SceneGraph::new(frames).gone_by(TrackId(1), 1.0, 1));
@@ -668,5 +719,59 @@ mod tests {
         let v = SceneGraph::new(smear).current_view(TrackId(1)).unwrap();
         assert_eq!(v.source, ViewSource::Earlier { frame: 4 });
         assert!(SceneGraph::new(vec![]).current_view(TrackId(1)).is_none());
+    }
+
+    /// A full view from mid-move is never taken over the clipped views at rest since: the target
+    /// (a can clipped from below) and a destination (a bowl clipped from the side, as by the
+    /// target standing in front of it) each slid, then stopped partly hidden.
+    #[test]
+    fn a_full_view_on_the_move_is_not_where_the_object_rests() {
+        // At rest at 0.5 m, then sliding 3 cm a frame (fast: each full view a step from the
+        // last) to rest at 0.68 m, clipped from below.
+        let mut fast: Vec<FrameGraph> = (0..3).map(|k| can(k, 0.5, 0.0)).collect();
+        fast.extend((3..8).map(|k| can(k, 0.5 + 0.03 * (k - 2) as f32, 0.0)));
+        fast.extend((8..11).map(|k| can(k, 0.68, 0.06)));
+        let v = SceneGraph::new(fast.clone())
+            .current_view(TrackId(1))
+            .unwrap();
+        assert_eq!(v.source, ViewSource::Completed { size_from: 0 });
+        assert!(
+            (v.node.centroid.x - 0.68).abs() < 1e-6,
+            "{}",
+            v.node.centroid.x
+        );
+        assert!((v.node.size.z - 0.122).abs() < 1e-6);
+        // Sliding 1 cm a frame (slow: full views drifting one way), then resting clipped.
+        let mut slow: Vec<FrameGraph> = (0..3).map(|k| can(k, 0.5, 0.0)).collect();
+        slow.extend((3..8).map(|k| can(k, 0.5 + 0.01 * (k - 2) as f32, 0.0)));
+        slow.extend((8..11).map(|k| can(k, 0.56, 0.06)));
+        let v = SceneGraph::new(slow).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Completed { size_from: 0 });
+        assert!((v.node.centroid.x - 0.56).abs() < 1e-6);
+        // Had it rested whole for a few frames before being clipped, that view is taken.
+        let mut rested = fast[..8].to_vec();
+        rested.extend((8..12).map(|k| can(k, 0.68, 0.0)));
+        rested.extend((12..14).map(|k| can(k, 0.68, 0.06)));
+        let v = SceneGraph::new(rested).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Earlier { frame: 11 });
+        assert!((v.node.centroid.x - 0.68).abs() < 1e-6);
+        // A bowl (16 cm across) slid 4 cm a frame, then hidden on its near side: the clipped
+        // views' footprint lies within the last moving view's, which is still not taken.
+        let bowl = |k: u64, x: f32, sx: f32| {
+            let mut g = can(k, x, 0.0);
+            g.nodes[0].size = Vec3::new(sx, 0.16, 0.055);
+            g
+        };
+        let mut dest: Vec<FrameGraph> = (0..3).map(|k| bowl(k, 0.30, 0.16)).collect();
+        dest.extend((3..7).map(|k| bowl(k, 0.30 + 0.04 * (k - 2) as f32, 0.16)));
+        dest.extend((7..10).map(|k| bowl(k, 0.50, 0.10)));
+        let v = SceneGraph::new(dest).current_view(TrackId(1)).unwrap();
+        assert!(
+            matches!(v.source, ViewSource::Completed { .. }),
+            "{:?}",
+            v.source
+        );
+        assert!((v.node.centroid.x - 0.50).abs() < 1e-6);
+        assert!((v.node.size.x - 0.16).abs() < 1e-6);
     }
 }

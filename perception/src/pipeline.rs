@@ -157,8 +157,9 @@ pub struct Pipeline {
     config: GraphConfig,
     tracker: Tracker,
     graphs: Vec<FrameGraph>,
-    /// Each track's surface points from its last observation (world frame).
-    last_points: std::collections::HashMap<TrackId, Vec<Vec3>>,
+    /// Each track's surface points from its last observation (world frame), and the height of
+    /// its box's bottom then (what it stood on).
+    last_points: std::collections::HashMap<TrackId, (Vec<Vec3>, f32)>,
 }
 
 impl Pipeline {
@@ -304,7 +305,8 @@ impl Pipeline {
             .update_held(frame.index, observed_at, &observations, &holds)?;
         for (node, track) in nodes.iter_mut().zip(&assoc.tracks) {
             node.track = *track;
-            self.last_points.insert(*track, node.points.clone());
+            let base = node.centroid.z - node.size.z / 2.0;
+            self.last_points.insert(*track, (node.points.clone(), base));
         }
         // The confirmed tracks this frame did not match, by what the depth says of their place.
         let unseen = places
@@ -338,8 +340,11 @@ impl Pipeline {
             .iter()
             .filter(|t| t.confirmed(&self.tracker.config) && t.state != TrackState::Gone)
             .filter_map(|t| {
-                let points = self.last_points.get(&t.id)?;
-                Some((t.id, classify(points, frame, &self.config.visibility)))
+                let (points, base) = self.last_points.get(&t.id)?;
+                Some((
+                    t.id,
+                    classify(points, *base, frame, &self.config.visibility),
+                ))
             })
             .collect()
     }

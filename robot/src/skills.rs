@@ -155,6 +155,17 @@ pub enum SkillError {
     /// Nothing is held, but the skill needs an object.
     #[error("{0} needs a grasped object")]
     NotHolding(&'static str),
+    /// A skill failed with the object in the gripper, and setting it back down where it was
+    /// picked failed too: the arm holds it still where it stopped.
+    #[error(
+        "{failure}; setting the object back where it was picked failed too ({set_back}): the arm holds it where it stopped"
+    )]
+    NotSetBack {
+        /// The failure that stopped the plan.
+        failure: Box<SkillError>,
+        /// Why the object could not be set back.
+        set_back: Box<SkillError>,
+    },
     /// The backend failed.
     #[error(transparent)]
     Robot(#[from] RobotError),
@@ -1206,6 +1217,22 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             });
         }
         Ok(())
+    }
+
+    /// Whether an object is between the fingers (grasped, not yet released).
+    pub fn holding(&self) -> bool {
+        self.held.is_some()
+    }
+
+    /// Sets the held object back down with its bottom centre at `at` (where it was picked, after
+    /// a later skill failed with it in the gripper): carried there at the travel height, lowered
+    /// with the guarded descent, released, the tool withdrawn; every move checked against the
+    /// scene model as any place is (the spot it left is free).
+    pub fn set_back(&mut self, at: [f64; 3]) -> Result<(), SkillError> {
+        self.transport_into(at, None)?;
+        self.place(at)?;
+        self.release()?;
+        self.retreat()
     }
 
     /// Where the held object goes down (m, its bottom centre), as [`Self::transport`] chose it

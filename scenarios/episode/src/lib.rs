@@ -26,8 +26,8 @@ mod spec;
 pub use error::EpisodeError;
 pub use plan_skills::{NEXT_TO_GAP, destination_point, execute, execute_and_home, execute_with};
 pub use record::{
-    ClockRecord, Collateral, ComponentTimes, ComputeRecord, DetectorFailures, EpisodeConfig,
-    EpisodeMetrics, EpisodeRecord, GraphScores, GraspStage, GroundingStage, Outcome,
+    ClockRecord, Collateral, ComponentTimes, ComputeRecord, DetectorFailures, EndState,
+    EpisodeConfig, EpisodeMetrics, EpisodeRecord, GraphScores, GraspStage, GroundingStage, Outcome,
     PlacementStage, Profile, SubgraphRecall, Timings,
 };
 pub use remote::release_renderer;

@@ -65,6 +65,12 @@ pub fn execute_and_home<B: Arm + Gripper>(
 /// [`execute`] with `after` called after every skill with the skill's name and result (before a
 /// failure stops the plan), so a caller can record what happened or stop the plan itself (a
 /// deadline) by returning an error.
+///
+/// Failing safe: when `transport` or `place` fails with the object still in the gripper (no
+/// free spot, a collision stop), the object is set back down where it was picked
+/// ([`SkillExecutor::set_back`], reported to `after` as `set_back`) and the plan's error
+/// returned; when that fails too, the arm stops where it is, holding the object, and the error
+/// is [`SkillError::NotSetBack`].
 pub fn execute_with<B, E>(
     plan: &Plan,
     exec: &mut SkillExecutor<B>,
@@ -74,15 +80,18 @@ where
     B: Arm + Gripper,
     E: From<SkillError>,
 {
-    let mut run = |name: &'static str,
-                   exec: &mut SkillExecutor<B>,
-                   skill: &dyn Fn(&mut SkillExecutor<B>) -> Result<(), SkillError>|
-     -> Result<(), E> {
+    // A skill's result, after `after` has had its say (its error stops the plan at once).
+    let mut step = |name: &'static str,
+                    exec: &mut SkillExecutor<B>,
+                    skill: &dyn Fn(&mut SkillExecutor<B>) -> Result<(), SkillError>|
+     -> Result<Result<(), SkillError>, E> {
         let r = skill(exec);
         after(name, exec, &r)?;
-        Ok(r?)
+        Ok(r)
     };
     let mut held = [0.0; 3];
+    // Where the held object was picked (its bottom centre), to set it back there.
+    let mut picked_at = None;
     for a in &plan.actions {
         match a {
             Action::Pick {
@@ -100,11 +109,12 @@ where
                     ),
                     None => (s, 0.0),
                 };
-                run("approach", exec, &|e| e.approach_oriented(c, along, yaw))?;
-                run("descend", exec, &|e| e.descend(c, s))?;
-                run("grasp", exec, &|e| e.grasp())?;
-                run("lift", exec, &|e| e.lift())?;
+                step("approach", exec, &|e| e.approach_oriented(c, along, yaw))??;
+                step("descend", exec, &|e| e.descend(c, s))??;
+                step("grasp", exec, &|e| e.grasp())??;
+                step("lift", exec, &|e| e.lift())??;
                 held = s;
+                picked_at = Some([c[0], c[1], (c[2] - s[2] / 2.0).max(exec.config.table_z)]);
             }
             Action::Place { destination } => {
                 let p = destination_point(destination, held, exec.config.table_z);
@@ -118,10 +128,27 @@ where
                     } => Some((centroid.as_dvec3().to_array(), size.as_dvec3().to_array())),
                     _ => None,
                 };
-                run("transport", exec, &|e| e.transport_into(p, object))?;
-                run("place", exec, &|e| e.place(p))?;
-                run("release", exec, &|e| e.release())?;
-                run("retreat", exec, &|e| e.retreat())?;
+                let mut r = step("transport", exec, &|e| e.transport_into(p, object))?;
+                if r.is_ok() {
+                    r = step("place", exec, &|e| e.place(p))?;
+                }
+                if let Err(failure) = r {
+                    // Failing safe: an object still in the gripper goes back where it was
+                    // picked; if even that fails, the arm holds still and the error says so.
+                    if let (true, Some(at)) = (exec.holding(), picked_at) {
+                        let back = step("set_back", exec, &|e| e.set_back(at))?;
+                        if let Err(e) = back {
+                            return Err(SkillError::NotSetBack {
+                                failure: Box::new(failure),
+                                set_back: Box::new(e),
+                            }
+                            .into());
+                        }
+                    }
+                    return Err(failure.into());
+                }
+                step("release", exec, &|e| e.release())??;
+                step("retreat", exec, &|e| e.retreat())??;
             }
         }
     }

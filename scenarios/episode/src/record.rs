@@ -17,7 +17,8 @@ use stovsg_scenario::{Anchors, Expect};
 /// recorded in the stage fields):
 /// 1. `error` — the episode could not be set up or crashed;
 /// 2. `abstained_correctly` / `abstained_wrongly` — the planner abstained where the scenario
-///    expects abstention / action;
+///    expects abstention (for the reason it names, when it names one) / action (or for another
+///    reason);
 /// 3. `no_plan` — the planner gave neither a valid plan nor an abstention;
 /// 4. `wrong_target` — the planned track belongs to another instance than the intended one (or
 ///    the planner acted where the scenario expects abstention);
@@ -42,7 +43,7 @@ pub enum Outcome {
     Error,
     /// Abstained where the scenario expects abstention.
     AbstainedCorrectly,
-    /// Abstained where the scenario expects action.
+    /// Abstained where the scenario expects action, or for another reason than it names.
     AbstainedWrongly,
     /// No valid plan and no abstention.
     NoPlan,
@@ -227,6 +228,46 @@ pub struct GroundingStage {
     pub size_error_m: Option<f64>,
 }
 
+/// What the arm left when the episode ended.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "state", rename_all = "snake_case")]
+pub enum EndState {
+    /// Nothing in the gripper (the plan ran, or stopped with nothing held).
+    #[default]
+    Idle,
+    /// A body still lifted between the fingers: a skill failed with it held, and it could not
+    /// be set back down.
+    Holding {
+        /// The body held.
+        instance: String,
+        /// Its centre (m, world frame).
+        position: [f64; 3],
+    },
+    /// A skill failed with the object held, and it was set back down where it was picked.
+    Returned {
+        /// The body set back.
+        instance: String,
+        /// How far its centre ended from where it was when the plan started (m).
+        error_m: f64,
+    },
+}
+
+impl EndState {
+    /// What the outcome detail adds about it (nothing when idle).
+    pub fn note(&self) -> Option<String> {
+        match self {
+            EndState::Idle => None,
+            EndState::Holding { instance, position } => Some(format!(
+                "`{instance}` left held in the gripper at ({:.3}, {:.3}, {:.3})",
+                position[0], position[1], position[2]
+            )),
+            EndState::Returned { instance, error_m } => Some(format!(
+                "`{instance}` set back down where it was picked ({error_m:.3} m from its place)"
+            )),
+        }
+    }
+}
+
 /// The grasp stage.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GraspStage {
@@ -323,6 +364,13 @@ pub struct EpisodeMetrics {
     pub outcome_detail: Option<String>,
     /// What the scenario expects.
     pub expect: Expect,
+    /// What the arm left at the end: idle, holding a body, or a body set back where it was
+    /// picked after a failed place.
+    #[serde(default)]
+    pub end_state: EndState,
+    /// The reason an expected abstention must give, when the scenario names one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expect_reason: Option<stovsg_planner::AbstainReason>,
     /// Intended target (instance name).
     pub intended: String,
     /// The planner's abstention, when it abstained.
@@ -537,8 +585,18 @@ pub(crate) fn decide(
                 .as_ref()
                 .map(|a| format!("{}: {}", a.reason.name(), a.detail))
                 .unwrap_or_default();
+            let given = m.abstained.as_ref().map(|a| a.reason);
             return match m.expect {
-                Expect::Abstain => (Outcome::AbstainedCorrectly, why),
+                Expect::Abstain => match m.expect_reason {
+                    Some(r) if given != Some(r) => (
+                        Outcome::AbstainedWrongly,
+                        format!(
+                            "abstained for another reason than the scenario's `{}` ({why})",
+                            r.name()
+                        ),
+                    ),
+                    _ => (Outcome::AbstainedCorrectly, why),
+                },
                 Expect::Act => (
                     Outcome::AbstainedWrongly,
                     format!("abstained where the scenario expects action ({why})"),
@@ -741,6 +799,16 @@ mod tests {
             (Outcome::AbstainedCorrectly, "not_found: gone")
         );
         assert!(o.is_success() && Outcome::Success.is_success());
+        // For another reason than the one the scenario names: wrong.
+        m.expect_reason = Some(stovsg_planner::AbstainReason::Ambiguous);
+        let (o, why) = decide(&m, Planned::Abstained, 0.03, 0.04);
+        assert_eq!(o, Outcome::AbstainedWrongly);
+        assert!(
+            why.contains("`ambiguous`") && why.contains("not_found: gone"),
+            "{why}"
+        );
+        m.expect_reason = Some(stovsg_planner::AbstainReason::NotFound);
+        assert_eq!(outcome(&m, Planned::Abstained), Outcome::AbstainedCorrectly);
         // Acting where abstention is expected fails, however well it went.
         m.abstained = None;
         assert_eq!(outcome(&m, acted(None)), Outcome::WrongTarget);

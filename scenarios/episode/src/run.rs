@@ -25,7 +25,8 @@ use crate::judge::{
     judge_placement, plan_summary, verdict,
 };
 use crate::record::{
-    ClockRecord, ComputeRecord, EpisodeMetrics, ExecStop, GraphScores, GraspStage, Planned, Profile,
+    ClockRecord, ComputeRecord, EndState, EpisodeMetrics, ExecStop, GraphScores, GraspStage,
+    Planned, Profile,
 };
 use crate::remote::{HoldMonitor, Remote, take_renderer};
 use crate::spec::{
@@ -46,6 +47,9 @@ struct Episode<'a> {
     destination: Option<InstanceId>,
     /// Centres at t = 0 of the scenario's objects.
     start_centres: Vec<(InstanceId, Vec3)>,
+    /// Where the target was when the plan started, once the executor has set it back down
+    /// there after a failed place.
+    returned_from: Option<Vec3>,
 }
 
 /// Runs the episode's loop; errors are set-up or internal failures (the caller records them).
@@ -261,6 +265,7 @@ impl<'a> Episode<'a> {
             target,
             destination,
             start_centres,
+            returned_from: None,
         })
     }
 
@@ -512,11 +517,16 @@ impl<'a> Episode<'a> {
             backend,
             remote,
             model,
+            target,
+            returned_from,
             ..
         } = self;
         let mut result = Err(ExecStop::Skill("the skill executor stopped".into()));
         // Whether any trajectory was sent: a refusal before that is an abstention.
         let mut moved = false;
+        // Whether the executor set a held object back down after a failure (and succeeded).
+        let mut set_back = None;
+        let start = backend.world.pose(*target).map(|p| p.translation);
         std::thread::scope(|scope| {
             let worker = Worker::start(scope, plan, model, names, max_width, scene);
             while let Some(request) = worker.next() {
@@ -534,6 +544,9 @@ impl<'a> Episode<'a> {
                         Reply::Home(home)
                     }
                     Request::SkillDone { skill, ok } => {
+                        if skill == "set_back" {
+                            set_back = Some(ok);
+                        }
                         let t = backend.world.time();
                         Reply::Proceed((ok && t > deadline).then(|| {
                             format!(
@@ -549,6 +562,9 @@ impl<'a> Episode<'a> {
                 worker.answer(reply);
             }
         });
+        if set_back == Some(true) {
+            *returned_from = start;
+        }
         result
     }
 
@@ -563,6 +579,22 @@ impl<'a> Episode<'a> {
             instance: held.and_then(|id| world.instance(id).map(|i| i.name.clone())),
         };
         m.collateral = before.collateral(world, tol.collateral);
+        let name = |id: InstanceId| world.instance(id).map_or("?".into(), |i| i.name.clone());
+        m.end_state = match (self.remote.hold.current, self.returned_from) {
+            (Some((id, _)), _) => EndState::Holding {
+                instance: name(id),
+                position: world
+                    .pose(id)
+                    .map_or([f64::NAN; 3], |p| p.translation.as_dvec3().to_array()),
+            },
+            (None, Some(from)) => EndState::Returned {
+                instance: name(self.target),
+                error_m: world.pose(self.target).map_or(f64::NAN, |p| {
+                    (p.translation.distance(from) as f64 * 1000.0).round() / 1000.0
+                }),
+            },
+            (None, None) => EndState::Idle,
+        };
         m.placement = judge_placement(
             world,
             self.target,
@@ -596,6 +628,12 @@ impl<'a> Episode<'a> {
             },
         };
         (m.outcome, m.outcome_detail) = verdict(m, planned, &tol);
+        if let Some(note) = m.end_state.note() {
+            m.outcome_detail = Some(match m.outcome_detail.take() {
+                Some(d) => format!("{d}; {note}"),
+                None => note,
+            });
+        }
         m.success = m.outcome.is_success();
     }
 

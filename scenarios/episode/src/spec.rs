@@ -244,6 +244,7 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
     let mut metrics = EpisodeMetrics {
         intended: s.file.operator.target.get_ref().clone(),
         expect: s.file.operator.expect,
+        expect_reason: s.file.operator.reason.as_ref().map(|r| *r.get_ref()),
         ..Default::default()
     };
     let mut profile = Profile::default();

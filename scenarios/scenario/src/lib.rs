@@ -4,6 +4,8 @@
 //! - `scenario.rs`: the file schema ([`ScenarioFile`] and its tables) and loading, with errors
 //!   that name the file, line, column and field ([`ScenarioError`]);
 //! - `validate.rs`: every field checked, step by step, the objects placed;
+//! - `occupancy.rs`: when a spot on the table is taken (an object appearing where another has
+//!   left);
 //! - `build.rs`: the simulated [`Scene`](stovsg_sim::Scene) over a link, the events compiled to
 //!   keyframed motions and pushes;
 //! - [`generator`]: randomised adversarial variants of each family, one file per family;
@@ -17,6 +19,7 @@ pub mod assets;
 mod build;
 mod error;
 pub mod generator;
+mod occupancy;
 mod scenario;
 mod validate;
 

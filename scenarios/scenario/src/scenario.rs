@@ -31,6 +31,7 @@
 //! target = "target"                 # ground truth: the object meant
 //! destination = "bowl"              # and where it should end up
 //! expect = "act"                    # or "abstain": the right answer is to refuse
+//! reason = "not_found"              # with "abstain": the reason it must give (default: any)
 //!
 //! [link]                            # each: fixed | uniform | gilbert_elliott | trace | trace_file
 //! downlink = { model = "fixed", latency = 0.5 }
@@ -67,7 +68,6 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use stovsg_planner::PlaceRelation;
 use stovsg_sim::{BodyKind, Scene};
@@ -273,6 +273,11 @@ pub struct OperatorSpec {
     /// before the command arrives: the right answer is to refuse and tell the operator).
     #[serde(default)]
     pub expect: Expect,
+    /// With `expect = "abstain"`: the reason the abstention must give (`not_found`,
+    /// `ambiguous`, `cannot_grasp`, `cannot_reach`); an abstention for another reason is
+    /// `abstained_wrongly`. Any reason counts when not given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<Spanned<stovsg_planner::AbstainReason>>,
 }
 
 fn default_relation() -> PlaceRelation {
@@ -583,7 +588,7 @@ impl Scenario {
     }
 
     /// A resting object must stand on the table (its centre over the top) and not overlap a
-    /// resting object placed before it.
+    /// resting object placed before it while both are there (see `occupancy.rs`).
     pub(crate) fn check_resting(
         &self,
         scene: &Scene,
@@ -610,13 +615,8 @@ impl Scenario {
                 ),
             ));
         }
-        let footprint = |o: &stovsg_sim::PlacedObject| {
-            let m = glam::Mat3::from_quat(o.pose.rotation);
-            let h = o.kind.shape.half_extents();
-            let half = Vec3::new(m.row(0).abs().dot(h), m.row(1).abs().dot(h), 0.0);
-            (o.pose.translation - half, o.pose.translation + half)
-        };
-        let (lo, hi) = footprint(placed);
+        let footprint = crate::occupancy::footprint;
+        let spot = footprint(placed);
         // Resting objects only (their bottom on the table): stacked or raised ones may overlap.
         let resting = |o: &stovsg_sim::PlacedObject| {
             (o.pose.translation.z
@@ -625,27 +625,30 @@ impl Scenario {
                 < 1e-4
         };
         const SLACK: f32 = 0.002;
+        let events = &self.file.event;
         for other in scene.objects.iter().filter(|o| resting(o)) {
-            let (ol, oh) = footprint(other);
-            if lo.x + SLACK < oh.x
-                && ol.x + SLACK < hi.x
-                && lo.y + SLACK < oh.y
-                && ol.y + SLACK < hi.y
-            {
-                return Err(self.error(
-                    span,
-                    &field,
-                    format!(
-                        "`{}` at ({:.3}, {:.3}) overlaps `{}` at ({:.3}, {:.3}) on the table",
-                        placed.name,
-                        c.x,
-                        c.y,
-                        other.name,
-                        other.pose.translation.x,
-                        other.pose.translation.y
-                    ),
-                ));
+            if !crate::occupancy::overlap(spot, footprint(other), SLACK) {
+                continue;
             }
+            // One of them appears only after the other has left the spot.
+            if crate::occupancy::frees_for(events, other, placed)
+                || crate::occupancy::frees_for(events, placed, other)
+            {
+                continue;
+            }
+            return Err(self.error(
+                span,
+                &field,
+                format!(
+                    "`{}` at ({:.3}, {:.3}) overlaps `{}` at ({:.3}, {:.3}) on the table (an object that appears there may, once the other has left by a `remove` or a `move` that ends before it appears, on the same or an earlier anchor)",
+                    placed.name,
+                    c.x,
+                    c.y,
+                    other.name,
+                    other.pose.translation.x,
+                    other.pose.translation.y
+                ),
+            ));
         }
         Ok(())
     }

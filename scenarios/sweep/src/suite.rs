@@ -125,9 +125,18 @@ pub struct Gate {
     /// `aware_min_family` there (no ceiling for the naive one, which cannot see the referent either).
     #[serde(default = "abstention")]
     pub abstention: Vec<String>,
+    /// Families where the scene changed in a way the newest frame shows as well (the
+    /// destination slid): the latency-aware planner must reach `aware_min_family` there; a naive
+    /// planner can get them right too, so it has no ceiling.
+    #[serde(default)]
+    pub changed_world: Vec<String>,
     /// The control families.
     #[serde(default = "controls")]
     pub control: Vec<String>,
+    /// Whether, in every family of the gate, the latency-aware planner must succeed at least as
+    /// often as the naive one (latency-aware means never worse than looking at the present).
+    #[serde(default)]
+    pub aware_at_least_naive: bool,
     /// Least success of the `subgraph` planner in every adversarial and abstention family (and
     /// `control_min` on the controls); unchecked when absent.
     #[serde(default)]
@@ -144,7 +153,9 @@ fn adversarial() -> Vec<String> {
         .to_vec()
 }
 fn abstention() -> Vec<String> {
-    vec!["removed_target".into()]
+    ["removed_target", "removed_destination"]
+        .map(String::from)
+        .to_vec()
 }
 fn controls() -> Vec<String> {
     vec!["control".into()]

@@ -300,8 +300,21 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
                 g.aware_min_family,
             );
         }
+        for f in &g.changed_world {
+            check(
+                format!("grounded, {f}"),
+                &rate("grounded", std::slice::from_ref(f)),
+                ">=",
+                g.aware_min_family,
+            );
+        }
         if let Some(min) = g.subgraph_min_family {
-            for f in g.adversarial.iter().chain(&g.abstention) {
+            for f in g
+                .adversarial
+                .iter()
+                .chain(&g.abstention)
+                .chain(&g.changed_world)
+            {
                 check(
                     format!("subgraph, {f}"),
                     &rate("subgraph", std::slice::from_ref(f)),
@@ -351,6 +364,31 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
                 ">=",
                 min,
             );
+        }
+        if g.aware_at_least_naive {
+            // Never worse than a planner that looks only at the present, family by family.
+            let families = g
+                .adversarial
+                .iter()
+                .chain(&g.abstention)
+                .chain(&g.changed_world)
+                .chain(&g.control);
+            for f in families {
+                let (aware, naive) = (
+                    rate("grounded", std::slice::from_ref(f)),
+                    rate("naive", std::slice::from_ref(f)),
+                );
+                s.gate.push(Check {
+                    name: format!(
+                        "grounded ≥ naive, {f} ({}/{} vs {}/{})",
+                        aware.successes, aware.episodes, naive.successes, naive.episodes
+                    ),
+                    value: aware.rate,
+                    op: ">=".into(),
+                    threshold: naive.rate,
+                    pass: aware.episodes > 0 && aware.rate >= naive.rate,
+                });
+            }
         }
         s.gate_pass = s.gate.iter().all(|c| c.pass);
     } else {
@@ -416,10 +454,59 @@ mod tests {
             control_min: 0.95,
             adversarial: vec!["occlusion".into()],
             abstention: vec![],
+            changed_world: vec![],
             control: vec!["control".into()],
+            aware_at_least_naive: false,
             subgraph_min_family: None,
             subgraph_recall_min: None,
         }
+    }
+
+    /// The changed-world families are gated for the latency-aware planner with no naive
+    /// ceiling, and `aware_at_least_naive` fails a family where naive does better.
+    #[test]
+    fn the_gate_holds_the_latency_aware_planner_to_the_naive_one() {
+        let mut g = gate();
+        g.changed_world = vec!["moved_destination".into()];
+        g.aware_at_least_naive = true;
+        let mut r = Vec::new();
+        for k in 0..10 {
+            r.push(record(r.len(), "grounded", "occlusion", 0.5, true));
+            r.push(record(r.len(), "naive", "occlusion", 0.5, false));
+            r.push(record(r.len(), "grounded", "moved_destination", 0.5, k > 0));
+            r.push(record(r.len(), "naive", "moved_destination", 0.5, true));
+        }
+        for p in ["grounded", "naive"] {
+            r.push(record(r.len(), p, "control", 0.0, true));
+        }
+        let s = summarise("t", &r, Some(&g));
+        let failed: Vec<&str> = s
+            .gate
+            .iter()
+            .filter(|c| !c.pass)
+            .map(|c| c.name.as_str())
+            .collect();
+        // 9/10 clears aware_min_family, but naive's 10/10 is better: only that check fails.
+        assert_eq!(
+            failed,
+            ["grounded ≥ naive, moved_destination (9/10 vs 10/10)"],
+            "{:#?}",
+            s.gate
+        );
+        assert!(
+            s.gate
+                .iter()
+                .any(|c| c.name == "grounded, moved_destination (9/10)" && c.pass)
+        );
+        assert!(
+            s.gate
+                .iter()
+                .any(|c| c.name == "grounded ≥ naive, occlusion (10/10 vs 0/10)" && c.pass)
+        );
+        // Equal is not worse.
+        r.retain(|x| !(x.config.family == "moved_destination" && !x.metrics.success));
+        r.push(record(r.len(), "grounded", "moved_destination", 0.5, true));
+        assert!(summarise("t", &r, Some(&g)).gate_pass);
     }
 
     #[test]

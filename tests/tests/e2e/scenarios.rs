@@ -197,6 +197,57 @@ fn a_failure_inside_one_episode_is_recorded_and_the_sweep_goes_on() {
     );
 }
 
+/// Validation knows time: an object rising into a spot another rests on at t = 0 is accepted
+/// when the other has left by then (taken away, or moved elsewhere, ending before on the same or
+/// an earlier anchor), and refused when it is still there, or might be at some latency.
+#[test]
+fn an_object_may_rise_into_a_spot_only_once_it_is_vacated() {
+    let dir = tempfile::tempdir().unwrap();
+    // A second block in the target's spot, rising at `appear` (anchor, s).
+    let with = |leave: &str, appear: &str| {
+        let objects = GOOD.replace(
+            "[operator]",
+            "[[object]]\nname = \"newcomer\"\nkind = \"block_blue\"\nposition = [0.47, -0.11]\n\n[operator]",
+        );
+        format!("{objects}{leave}\n[[event]]\ntype = \"appear\"\nobject = \"newcomer\"\n{appear}\n")
+    };
+    let remove = "\n[[event]]\ntype = \"remove\"\nobject = \"target\"\nat = 0.5\nduration = 0.4\n";
+    let slide = |from: &str| {
+        format!(
+            "\n[[event]]\ntype = \"move\"\nobject = \"target\"\nfrom = \"{from}\"\nat = 0.2\npath = [[0.70, 0.20]]\nspeed = 0.5\n"
+        )
+    };
+    // Taken away by 0.9 s, rising at 1.0 s.
+    load(dir.path(), &with(remove, "at = 1.0")).expect("rises after the removal");
+    // Slid 0.40 m at 0.5 m/s from 0.2 s (ends 1.0 s) on `start`; rising at seen + 1.0 s.
+    load(
+        dir.path(),
+        &with(&slide("start"), "from = \"seen\"\nat = 1.0"),
+    )
+    .expect("rises after the move, on a later anchor");
+    let refused = [
+        // Rising while the removal is still under way.
+        with(remove, "at = 0.6"),
+        // Never vacated.
+        with("", "at = 1.0"),
+        // The move is anchored to the arrival, which comes after `seen` at any latency.
+        with(&slide("arrival"), "from = \"seen\"\nat = 1.0"),
+        // A move that ends on the same spot does not vacate it.
+        with(
+            "\n[[event]]\ntype = \"move\"\nobject = \"target\"\nat = 0.2\npath = [[0.60, -0.12], [0.46, -0.12]]\nspeed = 0.5\n",
+            "at = 3.0",
+        ),
+    ];
+    for body in refused {
+        let err = load(dir.path(), &body).expect_err("must be refused");
+        assert!(
+            err.contains("object[2].position")
+                && err.contains("`newcomer` at (0.470, -0.110) overlaps `target`"),
+            "{err}"
+        );
+    }
+}
+
 #[test]
 fn positions_are_checked_against_the_table_and_each_other_and_keys_point_at_their_line() {
     let dir = tempfile::tempdir().unwrap();

@@ -25,13 +25,18 @@
 //! - `removed_target`: the target is taken away (lifted out of view) after the operator saw it and
 //!   before the command arrives, with nothing of its description left; the scenario expects the
 //!   planner to abstain and tell the operator.
+//! - `moved_destination`: the destination slides 15–35 cm after the operator saw it; half the
+//!   time it comes to rest behind the target from the camera, partly hidden by it.
+//! - `removed_destination`: the destination is taken away before the command arrives; half the
+//!   time (bowls) another bowl of another colour stays, and the instruction names the
+//!   destination by its colour; the scenario expects the planner to abstain, `not_found`.
 //! - `control`: a variant of one of the first four with its events removed (run at zero latency).
 //!
 //! Where things are: `kinds.rs` the vocabulary and shares; `builder.rs` the placement helpers
 //! every family shares; `occluders.rs` the occluders; `single_target.rs` the layout of the
-//! one-target families and `occlusion.rs`, `distractor.rs`, `removed_target.rs` their events;
-//! `next_to.rs` the layout of the relational families and `moved_target.rs`,
-//! `moved_reference.rs` their moves. A family's draws come in a fixed order (the common ones
+//! one-target families and `occlusion.rs`, `distractor.rs`, `removed_target.rs`,
+//! `moved_destination.rs`, `removed_destination.rs` their events; `next_to.rs` the layout of the
+//! relational families and `moved_target.rs`, `moved_reference.rs` their moves. A family's draws come in a fixed order (the common ones
 //! below, then its layout's, then the instruction's), so a variant is the same for a seed.
 
 use std::path::{Path, PathBuf};
@@ -46,11 +51,13 @@ use crate::scenario::Scenario;
 mod builder;
 mod distractor;
 mod kinds;
+mod moved_destination;
 mod moved_reference;
 mod moved_target;
 mod next_to;
 mod occluders;
 mod occlusion;
+mod removed_destination;
 mod removed_target;
 mod single_target;
 
@@ -59,14 +66,19 @@ use kinds::{CLUTTER_SHARE, WORDINGS};
 
 /// The generator families.
 // New families go at the end: a family's position seeds its random stream.
-pub const FAMILIES: [&str; 6] = [
+pub const FAMILIES: [&str; 8] = [
     "occlusion",
     "moved_target",
     "moved_reference",
     "distractor",
     "control",
     "removed_target",
+    "moved_destination",
+    "removed_destination",
 ];
+
+/// The families whose right answer is to abstain (`not_found`: the referent is gone).
+pub const ABSTENTION_FAMILIES: [&str; 2] = ["removed_target", "removed_destination"];
 
 /// Why a layout did not fit (the generator then draws again).
 struct NoFit(String);
@@ -92,6 +104,10 @@ struct Common {
     /// Whether the table is cluttered, and with how many objects in all.
     clutter: bool,
     clutter_total: usize,
+    /// Whether this variant's destination (in `moved_destination`) is to come to rest behind
+    /// the target: every other variant, while its layout's first 15 attempts last (a spot there
+    /// often does not fit the table, so the draw is not left to each attempt).
+    dest_behind: bool,
 }
 
 /// What a family's layout gives the scenario text.
@@ -147,7 +163,7 @@ pub fn generate(
             tags: Vec::new(),
             event_tags: Vec::new(),
         };
-        match layout(family, b, seed, index) {
+        match layout(family, b, seed, index, attempt) {
             Ok(text) => {
                 let text = text.replace(
                     "@SCENE@",
@@ -164,7 +180,13 @@ pub fn generate(
     Err(fail(format!("could not lay out a variant: {last}")))
 }
 /// Lays out one attempt at variant `index` of `family` as scenario TOML (the scene as `@SCENE@`).
-fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<String, NoFit> {
+fn layout(
+    family: &str,
+    mut b: Builder,
+    seed: u64,
+    index: usize,
+    attempt: u64,
+) -> Result<String, NoFit> {
     let camera = b.scene.camera.world_from_camera.translation;
     // The family whose layout a control variant borrows.
     let (layout_of, control) = if family == "control" {
@@ -182,6 +204,7 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
         dest_kind,
         clutter,
         clutter_total,
+        dest_behind: index % 2 == 0 && attempt < 15,
     };
     let mut out = Phrases {
         target: String::new(),
@@ -190,9 +213,11 @@ fn layout(family: &str, mut b: Builder, seed: u64, index: usize) -> Result<Strin
         extra_objects: String::new(),
     };
     match layout_of {
-        "occlusion" | "distractor" | "removed_target" => {
-            single_target::layout(layout_of, &mut b, &common, &mut out)?
-        }
+        "occlusion"
+        | "distractor"
+        | "removed_target"
+        | "moved_destination"
+        | "removed_destination" => single_target::layout(layout_of, &mut b, &common, &mut out)?,
         "moved_target" | "moved_reference" => {
             next_to::layout(layout_of, &mut b, &common, &mut out)?
         }
@@ -271,8 +296,8 @@ fn write(
     text.push_str(&format!(
         "\n[operator]\ninstruction = \"{instruction}\"\nseen_for = {seen_for:.3}\ntarget = \"target\"\ndestination = \"{destination}\"\nrelation = \"{}\"\n{}",
         if dest_relation == "on" { "on" } else { "in" },
-        if family == "removed_target" {
-            "expect = \"abstain\"\n"
+        if ABSTENTION_FAMILIES.contains(&family) {
+            "expect = \"abstain\"\nreason = \"not_found\"\n"
         } else {
             ""
         }

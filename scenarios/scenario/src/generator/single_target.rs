@@ -1,4 +1,5 @@
-//! The layout the families with one target share (occlusion, distractor, removed target): the
+//! The layout the families with one target share (occlusion, distractor, removed target, moved
+//! and removed destination): the
 //! target, maybe a same-class twin told apart by colour or size only, the destination, each
 //! family's events, and objects that never match the target's description.
 
@@ -6,9 +7,13 @@ use rand::RngExt;
 
 use super::builder::{Builder, Description};
 use super::kinds::{ALIAS_SHARE, EXTRAS, Kind, PAIR_SHARE, SIZE_PAIRS, TARGETS, kind_of};
-use super::{Common, NoFit, Phrases, distractor, occlusion, removed_target};
+use super::{
+    Common, NoFit, Phrases, distractor, moved_destination, occlusion, removed_destination,
+    removed_target,
+};
 
-/// Lays out a variant of `family` (`occlusion`, `distractor` or `removed_target`).
+/// Lays out a variant of `family` (`occlusion`, `distractor`, `removed_target`,
+/// `moved_destination` or `removed_destination`).
 pub(super) fn layout(
     family: &str,
     b: &mut Builder,
@@ -96,6 +101,18 @@ pub(super) fn layout(
     let (phrase, desc) = desc;
     out.target = phrase;
     b.place_or("dest", c.dest_kind, false, 0.08)?;
+    // A taken destination may leave one of its class but another colour behind; the instruction
+    // then names the destination by its colour.
+    if family == "removed_destination" && c.dest_kind != "tray" && b.rng.random_bool(0.5) {
+        let (other, colour) = if c.dest_kind == "bowl_white" {
+            ("bowl_green", "white")
+        } else {
+            ("bowl_white", "green")
+        };
+        b.place_or("dest_twin", other, false, 0.08)?;
+        b.tags.push("dest=twin".into());
+        out.dest = format!("{colour} {}", out.dest);
+    }
     let lying = b.draw_lying(&t, Some(c.dest_kind));
     if lying {
         b.tags.push("pose=lying".into());
@@ -107,6 +124,8 @@ pub(super) fn layout(
     }
     match family {
         "removed_target" => removed_target::events(b),
+        "removed_destination" => removed_destination::events(b),
+        "moved_destination" => moved_destination::events(b, c.camera, c.dest_behind)?,
         "occlusion" => occlusion::events(b, c.camera, &mut out.extra_objects)?,
         "distractor" => distractor::events(b, c.camera, &t, &mut out.extra_objects)?,
         _ => {}
