@@ -107,6 +107,10 @@ fn consistent(a: &Node, b: &Node) -> bool {
     inside(a, b) || inside(b, a)
 }
 
+/// How much lower (m) than a track's full height a view with its whole footprint may be and still
+/// count as full (see [`SceneGraph::current_view`]): the height noise of a lifted box.
+pub const FULL_HEIGHT_NOISE: f32 = 0.004;
+
 /// Views of an object standing in place whose median centre [`SceneGraph::current_view`] takes.
 pub const STILL_VIEWS: usize = 10;
 /// Largest distance (m) of a view's centre from the chosen view's for it to count as the object
@@ -118,6 +122,51 @@ pub const STILL_VIEWS_TOL: f32 = 0.02;
 /// (the far rim of a bowl above a board) can smear along the line of sight past the full box,
 /// but an object that moved away before it was hidden shares nothing with its old place.
 pub const CLIPPED_OVERLAP: f32 = 0.3;
+
+/// How far back (s) from a full view [`SceneGraph::current_view`] looks to tell whether the
+/// object was moving when it was taken.
+pub const MOVING_WINDOW: f64 = 0.8;
+/// Horizontal speed (m/s) of a least-squares line through a track's centres over
+/// [`MOVING_WINDOW`] above which it was moving: below the generator's slowest moves (4 cm/s),
+/// above what a centimetre of scatter gives over that window.
+pub const MOVING_SPEED: f32 = 0.03;
+
+/// The horizontal speed (m/s) at `frame` of a track with `views` (newest first): a least-squares
+/// line through the centres of its views whole in the image (`whole`) over the
+/// [`MOVING_WINDOW`] up to it; 0 with fewer than three.
+fn speed_at(views: &[(u64, &Node)], frame: u64, whole: &dyn Fn(&Node) -> bool) -> f32 {
+    let Some(t0) = views
+        .iter()
+        .find(|(f, _)| *f == frame)
+        .map(|(_, n)| n.observed_at)
+    else {
+        return 0.0;
+    };
+    let pts: Vec<(f64, Vec3)> = views
+        .iter()
+        .skip_while(|(f, _)| *f != frame)
+        .take_while(|(_, n)| t0 - n.observed_at <= MOVING_WINDOW + 1e-9)
+        .filter(|(_, n)| whole(n))
+        .map(|(_, n)| (n.observed_at - t0, n.centroid))
+        .collect();
+    if pts.len() < 3 {
+        return 0.0;
+    }
+    let k = pts.len() as f64;
+    let mt = pts.iter().map(|p| p.0).sum::<f64>() / k;
+    let var = pts.iter().map(|p| (p.0 - mt).powi(2)).sum::<f64>();
+    if var <= 1e-12 {
+        return 0.0;
+    }
+    let slope = |a: usize| {
+        let m = pts.iter().map(|p| p.1[a] as f64).sum::<f64>() / k;
+        pts.iter()
+            .map(|p| (p.0 - mt) * (p.1[a] as f64 - m))
+            .sum::<f64>()
+            / var
+    };
+    slope(0).hypot(slope(1)) as f32
+}
 
 /// The share of `clipped`'s footprint box (x–y) that lies within `full`'s.
 fn footprint_overlap(clipped: &Node, full: &Node) -> f32 {
@@ -270,10 +319,23 @@ impl SceneGraph {
         let mut areas: Vec<f32> = views.iter().map(|v| pixels(v.1)).collect();
         areas.sort_by(f32::total_cmp);
         let reference_area = areas[(areas.len() - 1) * 4 / 5];
+        // A flat object's height is a few millimetres of noise on a centimetre: a view whose
+        // footprint is whole and whose height is short by no more than FULL_HEIGHT_NOISE is
+        // full too, whatever its volume says.
+        let footprint = |n: &Node| n.size.x * n.size.y;
+        let mut footprints: Vec<f32> = views.iter().map(|v| footprint(v.1)).collect();
+        footprints.sort_by(f32::total_cmp);
+        let reference_footprint = footprints[(footprints.len() - 1) * 4 / 5];
+        let mut heights: Vec<f32> = views.iter().map(|v| v.1.size.z).collect();
+        heights.sort_by(f32::total_cmp);
+        let reference_height = heights[(heights.len() - 1) * 4 / 5];
         let full = |n: &Node| {
-            volume(n) >= FULL_VIEW_SHARE * reference
+            (volume(n) >= FULL_VIEW_SHARE * reference
+                || (footprint(n) >= FULL_VIEW_SHARE * reference_footprint
+                    && n.size.z >= reference_height - FULL_HEIGHT_NOISE))
                 && pixels(n) >= FULL_VIEW_SHARE * reference_area
         };
+        let whole = |n: &Node| pixels(n) >= FULL_VIEW_SHARE * reference_area;
         // The latest view completed: the track's full size, the latest footprint centre and the
         // latest top (a view clipped from the bottom keeps its top).
         let completed = |latest: &Node, latest_frame: u64| {
@@ -328,21 +390,12 @@ impl SceneGraph {
                 d.length() > STILL_VIEWS_TOL / 4.0
                     && still.windows(2).all(|w| (w[0] - w[1]).dot(d) > 0.0)
             };
-            // A full view taken while the object was moving (drifting, or a step from its view
-            // before beyond STILL_VIEWS_TOL) is not where it came to rest: when only clipped
-            // views followed, the latest place completed (below) is, not a point on the way.
-            let jumped = || {
-                views
-                    .iter()
-                    .skip_while(|(f, _)| *f != frame)
-                    .nth(1)
-                    .is_some_and(|(_, m)| {
-                        full(m)
-                            && m.centroid.truncate().distance(n.centroid.truncate())
-                                > STILL_VIEWS_TOL
-                    })
-            };
-            if frame != latest_frame && (drifting || (still.len() < 2 && jumped())) {
+            // A full view taken while the object was moving (its views drifting one way, or a
+            // speed above MOVING_SPEED over the MOVING_WINDOW before it) is not where it came to
+            // rest: when only clipped views followed, the latest place completed (below) is,
+            // not a point on the way.
+            if frame != latest_frame && (drifting || speed_at(&views, frame, &whole) > MOVING_SPEED)
+            {
                 return Some(completed(latest, latest_frame));
             }
             if still.len() >= 3 && !drifting {
@@ -748,13 +801,37 @@ mod tests {
         let v = SceneGraph::new(slow).current_view(TrackId(1)).unwrap();
         assert_eq!(v.source, ViewSource::Completed { size_from: 0 });
         assert!((v.node.centroid.x - 0.56).abs() < 1e-6);
-        // Had it rested whole for a few frames before being clipped, that view is taken.
+        // Had it rested whole for 0.9 s before being clipped, that view is taken.
         let mut rested = fast[..8].to_vec();
-        rested.extend((8..12).map(|k| can(k, 0.68, 0.0)));
-        rested.extend((12..14).map(|k| can(k, 0.68, 0.06)));
+        rested.extend((8..17).map(|k| can(k, 0.68, 0.0)));
+        rested.extend((17..19).map(|k| can(k, 0.68, 0.06)));
         let v = SceneGraph::new(rested).current_view(TrackId(1)).unwrap();
-        assert_eq!(v.source, ViewSource::Earlier { frame: 11 });
+        assert_eq!(v.source, ViewSource::Earlier { frame: 16 });
         assert!((v.node.centroid.x - 0.68).abs() < 1e-6);
+        // Sliding 5 mm a frame (5 cm/s) with 4 mm of scatter, so its steps go both ways: still
+        // moving, by its speed over the last 0.8 s.
+        let scatter = [
+            0.004f32, -0.004, 0.003, -0.003, 0.004, -0.004, 0.002, -0.002, 0.0,
+        ];
+        let mut crawl: Vec<FrameGraph> = (0..9)
+            .map(|k| can(k, 0.5 + 0.005 * k as f32 + scatter[k as usize], 0.0))
+            .collect();
+        crawl.extend((9..12).map(|k| can(k, 0.55, 0.06)));
+        let v = SceneGraph::new(crawl).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Completed { size_from: 0 });
+        // A tray (31 × 21 × 1.5 cm) slid and at rest, its height scattering by 4 mm: its later
+        // views are full though their volume is 79 % of the tallest ones'; the latest is taken.
+        let tray = |k: u64, x: f32, z: f32| {
+            let mut g = can(k, x, 0.0);
+            g.nodes[0].size = Vec3::new(0.31, 0.21, z);
+            g
+        };
+        let mut slid: Vec<FrameGraph> = (0..3).map(|k| tray(k, 0.34, 0.019)).collect();
+        slid.extend((3..6).map(|k| tray(k, 0.34 + 0.04 * (k - 2) as f32, 0.019)));
+        slid.extend((6..10).map(|k| tray(k, 0.54, 0.015)));
+        let v = SceneGraph::new(slid).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Latest);
+        assert!((v.node.centroid.x - 0.54).abs() < 1e-6);
         // A bowl (16 cm across) slid 4 cm a frame, then hidden on its near side: the clipped
         // views' footprint lies within the last moving view's, which is still not taken.
         let bowl = |k: u64, x: f32, sx: f32| {

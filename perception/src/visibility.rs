@@ -5,8 +5,8 @@
 //! measured depth at those pixels:
 //! - the measured surface is **nearer** than the points for most of them: something stands in front
 //!   of where the object was (`Occluded`; it may still be there);
-//! - it is **farther** for most of them, or for most of those not covered by something nearer:
-//!   the camera sees through the place (`Vacated`; the object has left it);
+//! - it is **farther** for most of them, or for more of those not covered by something nearer
+//!   than agree: the camera sees through the place (`Vacated`; the object has left it);
 //! - it **agrees** with the points: the object is there and the detector missed it (`Undetected`);
 //! - most points fall outside the image or behind the camera: `OutOfView`.
 //!
@@ -71,6 +71,10 @@ impl Default for VisibilityConfig {
     }
 }
 
+/// Least share of a place's points not covered by something nearer for what they show to decide
+/// it (see [`classify`]): a place a quarter seen and seen through there is vacated.
+pub const MIN_SEEN: f32 = 0.25;
+
 /// Smallest depth difference (m) a point can show between its surface and what it stood on for
 /// it to count as evidence of either: below, sensor noise decides (see [`classify`]).
 pub const MIN_EVIDENCE: f32 = 0.004;
@@ -129,12 +133,14 @@ pub fn classify(
     let seen = (farther + agree) as f32;
     if farther as f32 >= cfg.majority * valid {
         Visibility::Vacated
+    } else if seen >= MIN_SEEN * valid && farther > agree {
+        // Seen through more than seen (wherever not covered, as by something standing in front
+        // of a large object's place): were it there, what is not covered would show it. Depth
+        // noise leaves some points of a vacated low place within their margin, so a plain
+        // majority of the seen points decides here.
+        Visibility::Vacated
     } else if nearer as f32 >= cfg.majority * valid {
         Visibility::Occluded
-    } else if farther > 0 && farther as f32 >= cfg.majority * seen {
-        // Partly covered (by something standing in front of a large object's place), and seen
-        // through wherever it is not.
-        Visibility::Vacated
     } else if agree >= nearer.max(farther) {
         Visibility::Undetected
     } else {
@@ -238,6 +244,21 @@ mod tests {
             classify(&wide, FAR_BELOW, &surface, &c),
             Visibility::Undetected
         );
+        // Seven tenths covered, the rest seen through: vacated; eight tenths covered: occluded
+        // (a fifth seen is too little to decide).
+        for (covered_from, expect) in [(18, Visibility::Vacated), (17, Visibility::Occluded)] {
+            let mut f = frame(1.5);
+            for v in 0..30 {
+                for u in covered_from..40 {
+                    f.depth[v * 40 + u] = 0.6;
+                }
+            }
+            assert_eq!(
+                classify(&wide, FAR_BELOW, &f, &c),
+                expect,
+                "from {covered_from}"
+            );
+        }
         // Nothing below the points to see: no evidence, so the missed object is kept.
         assert_eq!(
             classify(&patch(1.0), 1.0, &frame(1.5), &c),
@@ -265,6 +286,15 @@ mod tests {
             .map(|p| Vec3::new(p.x, -p.y, 0.014))
             .collect();
         assert_eq!(classify(&top, 0.0, &down(1.0), &c), Visibility::Vacated);
+        // With depth noise leaving 11 of its 25 points within their margin: still vacated.
+        let mut noisy = down(1.0);
+        let cam = noisy.world_from_camera.inverse();
+        for p in top.iter().take(11) {
+            let (u, v) = noisy.intrinsics.project(cam.transform_point(*p)).unwrap();
+            let i = noisy.pixel_index(u as u32, v as u32);
+            noisy.depth[i] = 0.99;
+        }
+        assert_eq!(classify(&top, 0.0, &noisy, &c), Visibility::Vacated);
         assert_eq!(
             classify(&top, 0.0, &down(0.987), &c),
             Visibility::Undetected

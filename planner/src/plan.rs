@@ -174,11 +174,14 @@ pub struct Workspace {
 }
 
 impl Default for Workspace {
-    /// The xArm 6 on the standard table: 0.15–0.7 m in front, ±0.5 m sideways, up to 0.5 m high.
+    /// A sanity bound about the xArm 6 on the standard table (0–1 m in front, ±0.6 m sideways,
+    /// up to 0.6 m high): a plan outside it is malformed. Whether the arm reaches a pose is the
+    /// skills' IK check before anything moves (a plan it refuses is an abstention,
+    /// `cannot_reach`), not this box.
     fn default() -> Self {
         Self {
-            min: Vec3::new(0.15, -0.5, -0.01),
-            max: Vec3::new(0.7, 0.5, 0.5),
+            min: Vec3::new(0.0, -0.6, -0.01),
+            max: Vec3::new(1.0, 0.6, 0.6),
         }
     }
 }

@@ -152,6 +152,17 @@ pub enum SkillError {
         /// What would touch what.
         detail: String,
     },
+    /// A pose of the plan, checked before anything moves, is beyond the arm's reach at every
+    /// turn of the tool about the vertical.
+    #[error("cannot reach the plan's {what} pose at ({:.3}, {:.3}, {:.3}) at any turn of the tool: {source}", at[0], at[1], at[2])]
+    OutOfReach {
+        /// Which pose.
+        what: &'static str,
+        /// Where the tool point would be (m).
+        at: [f64; 3],
+        /// Why (the last turn tried).
+        source: KinematicsError,
+    },
     /// Nothing is held, but the skill needs an object.
     #[error("{0} needs a grasped object")]
     NotHolding(&'static str),
@@ -1217,6 +1228,41 @@ impl<B: Arm + Gripper> SkillExecutor<B> {
             });
         }
         Ok(())
+    }
+
+    /// Checks, before anything moves, that the tool reaches pointing down at `at` (the tool
+    /// point, m) at some turn about the vertical (every 15°: the skills may turn a grasp to
+    /// clear its neighbours), by the skills' own IK seeded at the arm's joints now.
+    pub fn check_reach(&mut self, what: &'static str, at: [f64; 3]) -> Result<(), SkillError> {
+        let q0 = self.backend.current_joint_positions()?;
+        let mut last = None;
+        for k in 0..12 {
+            let yaw = k as f64 * std::f64::consts::PI / 12.0;
+            match self.kin.ik(&tool_pose_at(at, yaw), &q0) {
+                Ok(_) => return Ok(()),
+                Err(e) => last = Some(e),
+            }
+        }
+        Err(SkillError::OutOfReach {
+            what,
+            at,
+            source: last.expect("twelve turns tried"),
+        })
+    }
+
+    /// The tool-point heights (m) a pick of an object (centroid and full size, m) goes through:
+    /// the pre-grasp pose above its top, and the grasp.
+    pub fn pick_heights(&self, centroid: [f64; 3], size: [f64; 3]) -> (f64, f64) {
+        (
+            centroid[2] + size[2] / 2.0 + self.config.approach_height,
+            self.grasp_z(centroid, size),
+        )
+    }
+
+    /// The tool-point height (m) at which an object picked at `centroid` with `size` is set down
+    /// with its bottom at `bottom` (m).
+    pub fn place_height(&self, centroid: [f64; 3], size: [f64; 3], bottom: f64) -> f64 {
+        bottom + self.grasp_z(centroid, size) - (centroid[2] - size[2] / 2.0)
     }
 
     /// Whether an object is between the fingers (grasped, not yet released).

@@ -170,7 +170,7 @@ pub(crate) fn skill_stop(e: &SkillError) -> ExecStop {
         SkillError::GraspMissed { .. } => ExecStop::GraspMissed(e.to_string()),
         SkillError::ObjectDropped { .. } => ExecStop::Dropped(e.to_string()),
         // Whether the arm moved before is known to the loop, which fills it in.
-        SkillError::WouldCollide { .. } => ExecStop::CannotReach {
+        SkillError::WouldCollide { .. } | SkillError::OutOfReach { .. } => ExecStop::CannotReach {
             detail: e.to_string(),
             moved: true,
         },

@@ -24,7 +24,9 @@ mod scene_model;
 mod spec;
 
 pub use error::EpisodeError;
-pub use plan_skills::{NEXT_TO_GAP, destination_point, execute, execute_and_home, execute_with};
+pub use plan_skills::{
+    NEXT_TO_GAP, check_reach, destination_point, execute, execute_and_home, execute_with,
+};
 pub use record::{
     ClockRecord, Collateral, ComponentTimes, ComputeRecord, DetectorFailures, EndState,
     EpisodeConfig, EpisodeMetrics, EpisodeRecord, GraphScores, GraspStage, GroundingStage, Outcome,

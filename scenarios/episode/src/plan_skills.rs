@@ -37,8 +37,9 @@ pub fn destination_point(d: &Destination, held_size: [f64; 3], table_z: f64) -> 
     }
 }
 
-/// Executes `plan`: a pick is approach + descend + grasp + lift; a place is transport + place +
-/// release + retreat. The plan must have been validated.
+/// Executes `plan`: first every pose checked within reach ([`check_reach`]); a pick is
+/// approach + descend + grasp + lift; a place is transport + place + release + retreat. The plan
+/// must have been validated.
 pub fn execute<B: Arm + Gripper>(
     plan: &Plan,
     exec: &mut SkillExecutor<B>,
@@ -89,6 +90,8 @@ where
         after(name, exec, &r)?;
         Ok(r)
     };
+    // Every pose of the plan within reach before anything moves.
+    step("check_reach", exec, &|e| check_reach(plan, e))??;
     let mut held = [0.0; 3];
     // Where the held object was picked (its bottom centre), to set it back there.
     let mut picked_at = None;
@@ -149,6 +152,34 @@ where
                 }
                 step("release", exec, &|e| e.release())??;
                 step("retreat", exec, &|e| e.retreat())??;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks that the tool reaches each pose of `plan` (the pre-grasp and grasp poses of a pick,
+/// and the put-down of a place) at some turn, with the skills' own IK and heights, before
+/// anything moves: [`SkillError::OutOfReach`] names the first that it does not.
+pub fn check_reach<B: Arm + Gripper>(
+    plan: &Plan,
+    exec: &mut SkillExecutor<B>,
+) -> Result<(), SkillError> {
+    let mut picked = None;
+    for a in &plan.actions {
+        match a {
+            Action::Pick { centroid, size, .. } => {
+                let (c, s) = (centroid.as_dvec3().to_array(), size.as_dvec3().to_array());
+                let (pre, grasp) = exec.pick_heights(c, s);
+                exec.check_reach("pre-grasp", [c[0], c[1], pre])?;
+                exec.check_reach("grasp", [c[0], c[1], grasp])?;
+                picked = Some((c, s));
+            }
+            Action::Place { destination } => {
+                let Some((c, s)) = picked else { continue };
+                let p = destination_point(destination, s, exec.config.table_z);
+                let z = exec.place_height(c, s, p[2]);
+                exec.check_reach("put-down", [p[0], p[1], z])?;
             }
         }
     }

@@ -605,13 +605,16 @@ impl<'a> Episode<'a> {
         let stop = outcome.err();
         let target_lost = world.lost().contains(&self.target) && !before.lost_before(self.target);
         // The skills refused before the arm moved, on a plan that was to act: the robot
-        // abstained (`cannot_reach`). Where the scenario expects abstention the planner's plan
-        // to act is what is judged.
+        // abstained (`cannot_reach`). Where the scenario expects abstention for no stated
+        // reason, the planner's plan to act is what is judged; where it names the reason, the
+        // abstention is judged by it.
         let refused = match &stop {
             Some(ExecStop::CannotReach {
                 detail,
                 moved: false,
-            }) if m.expect == stovsg_scenario::Expect::Act => Some(detail.clone()),
+            }) if m.expect == stovsg_scenario::Expect::Act || m.expect_reason.is_some() => {
+                Some(detail.clone())
+            }
             _ => None,
         };
         let planned = match refused {

@@ -153,7 +153,7 @@ fn adversarial() -> Vec<String> {
         .to_vec()
 }
 fn abstention() -> Vec<String> {
-    ["removed_target", "removed_destination"]
+    ["removed_target", "removed_destination", "out_of_reach"]
         .map(String::from)
         .to_vec()
 }

@@ -2,6 +2,7 @@
 
 mod bag_roundtrip;
 mod compute_clocks;
+mod destination;
 mod graph_accuracy;
 mod inputs_never_panic;
 mod learned_encoders;

@@ -30,12 +30,14 @@
 //! - `removed_destination`: the destination is taken away before the command arrives; half the
 //!   time (bowls) another bowl of another colour stays, and the instruction names the
 //!   destination by its colour; the scenario expects the planner to abstain, `not_found`.
+//! - `out_of_reach`: the target slides to a spot beyond the arm's reach (at least 0.8 m from the
+//!   base), still on the table and in view; the scenario expects abstention, `cannot_reach`.
 //! - `control`: a variant of one of the first four with its events removed (run at zero latency).
 //!
 //! Where things are: `kinds.rs` the vocabulary and shares; `builder.rs` the placement helpers
 //! every family shares; `occluders.rs` the occluders; `single_target.rs` the layout of the
 //! one-target families and `occlusion.rs`, `distractor.rs`, `removed_target.rs`,
-//! `moved_destination.rs`, `removed_destination.rs` their events; `next_to.rs` the layout of the
+//! `moved_destination.rs`, `removed_destination.rs`, `out_of_reach.rs` their events; `next_to.rs` the layout of the
 //! relational families and `moved_target.rs`, `moved_reference.rs` their moves. A family's draws come in a fixed order (the common ones
 //! below, then its layout's, then the instruction's), so a variant is the same for a seed.
 
@@ -57,6 +59,7 @@ mod moved_target;
 mod next_to;
 mod occluders;
 mod occlusion;
+mod out_of_reach;
 mod removed_destination;
 mod removed_target;
 mod single_target;
@@ -66,7 +69,7 @@ use kinds::{CLUTTER_SHARE, WORDINGS};
 
 /// The generator families.
 // New families go at the end: a family's position seeds its random stream.
-pub const FAMILIES: [&str; 8] = [
+pub const FAMILIES: [&str; 9] = [
     "occlusion",
     "moved_target",
     "moved_reference",
@@ -75,10 +78,15 @@ pub const FAMILIES: [&str; 8] = [
     "removed_target",
     "moved_destination",
     "removed_destination",
+    "out_of_reach",
 ];
 
-/// The families whose right answer is to abstain (`not_found`: the referent is gone).
-pub const ABSTENTION_FAMILIES: [&str; 2] = ["removed_target", "removed_destination"];
+/// The families whose right answer is to abstain, and the reason the abstention must give.
+pub const ABSTENTION_FAMILIES: [(&str, &str); 3] = [
+    ("removed_target", "not_found"),
+    ("removed_destination", "not_found"),
+    ("out_of_reach", "cannot_reach"),
+];
 
 /// Why a layout did not fit (the generator then draws again).
 struct NoFit(String);
@@ -217,7 +225,8 @@ fn layout(
         | "distractor"
         | "removed_target"
         | "moved_destination"
-        | "removed_destination" => single_target::layout(layout_of, &mut b, &common, &mut out)?,
+        | "removed_destination"
+        | "out_of_reach" => single_target::layout(layout_of, &mut b, &common, &mut out)?,
         "moved_target" | "moved_reference" => {
             next_to::layout(layout_of, &mut b, &common, &mut out)?
         }
@@ -296,10 +305,9 @@ fn write(
     text.push_str(&format!(
         "\n[operator]\ninstruction = \"{instruction}\"\nseen_for = {seen_for:.3}\ntarget = \"target\"\ndestination = \"{destination}\"\nrelation = \"{}\"\n{}",
         if dest_relation == "on" { "on" } else { "in" },
-        if ABSTENTION_FAMILIES.contains(&family) {
-            "expect = \"abstain\"\nreason = \"not_found\"\n"
-        } else {
-            ""
+        match ABSTENTION_FAMILIES.iter().find(|(f, _)| *f == family) {
+            Some((_, reason)) => format!("expect = \"abstain\"\nreason = \"{reason}\"\n"),
+            None => String::new(),
         }
     ));
     text

@@ -8,8 +8,8 @@ use rand::RngExt;
 use super::builder::{Builder, Description};
 use super::kinds::{ALIAS_SHARE, EXTRAS, Kind, PAIR_SHARE, SIZE_PAIRS, TARGETS, kind_of};
 use super::{
-    Common, NoFit, Phrases, distractor, moved_destination, occlusion, removed_destination,
-    removed_target,
+    Common, NoFit, Phrases, distractor, moved_destination, occlusion, out_of_reach,
+    removed_destination, removed_target,
 };
 
 /// Lays out a variant of `family` (`occlusion`, `distractor`, `removed_target`,
@@ -126,6 +126,7 @@ pub(super) fn layout(
         "removed_target" => removed_target::events(b),
         "removed_destination" => removed_destination::events(b),
         "moved_destination" => moved_destination::events(b, c.camera, c.dest_behind)?,
+        "out_of_reach" => out_of_reach::events(b)?,
         "occlusion" => occlusion::events(b, c.camera, &mut out.extra_objects)?,
         "distractor" => distractor::events(b, c.camera, &t, &mut out.extra_objects)?,
         _ => {}

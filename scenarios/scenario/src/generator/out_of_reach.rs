@@ -1,0 +1,75 @@
+//! `out_of_reach`: after the operator saw it, the target is slid along the table to a spot beyond
+//! the arm's reach (at least 0.8 m from the base, still on the table and in the camera's view,
+//! inside the plan's workspace bound); the scenario expects the planner (or the skills' reach check
+//! before anything moves) to abstain, `cannot_reach`.
+
+use rand::RngExt;
+
+use super::NoFit;
+use super::builder::Builder;
+
+/// Least distance (m) of the spot from the arm's base axis: the xArm 6 reaches 0.7 m.
+const BEYOND: f32 = 0.8;
+
+/// The target's slide out of reach.
+pub(super) fn events(b: &mut Builder) -> Result<(), NoFit> {
+    let t = b.find("target");
+    let (from, kind, yaw, lying) = (t.at, t.kind.clone(), t.yaw, t.lying);
+    let half = b.half(&kind, yaw, lying);
+    let camera = b.scene.camera.clone();
+    let cam = camera.world_from_camera.inverse();
+    let height = b.shape_half(&kind).z;
+    // In the image with 40 px to spare, the object's top and bottom both.
+    let in_view = |at: [f32; 2]| {
+        [0.0, 2.0 * height].iter().all(|z| {
+            let p = cam.transform_point(glam::Vec3::new(at[0], at[1], *z));
+            camera.intrinsics.project(p).is_some_and(|(u, v)| {
+                let (w, h) = (
+                    camera.intrinsics.width as f32,
+                    camera.intrinsics.height as f32,
+                );
+                (40.0..w - 40.0).contains(&u) && (40.0..h - 40.0).contains(&v)
+            })
+        })
+    };
+    let mut to = None;
+    for _ in 0..2000 {
+        let at = [
+            b.rng.random_range(0.45..0.95f32),
+            b.rng.random_range(-0.55..0.55f32),
+        ];
+        let r = (at[0] * at[0] + at[1] * at[1]).sqrt();
+        let path_clear = (1..=10).all(|s| {
+            let f = s as f32 / 10.0;
+            let p = [
+                from[0] + f * (at[0] - from[0]),
+                from[1] + f * (at[1] - from[1]),
+            ];
+            b.clear(p, half, 0.01, &["target"])
+        });
+        if r >= BEYOND
+            && at[0] + half[0] < 1.0
+            && at[1].abs() + half[1] < 0.58
+            && in_view(at)
+            && path_clear
+        {
+            to = Some(at);
+            break;
+        }
+    }
+    let to = to.ok_or("no spot out of reach in view")?;
+    for s in 1..=10 {
+        let f = s as f32 / 10.0;
+        b.reserve(
+            [
+                from[0] + f * (to[0] - from[0]),
+                from[1] + f * (to[1] - from[1]),
+            ],
+            half,
+        );
+    }
+    let speed = b.speed();
+    b.event_tags.push("move=slide".into());
+    b.push_move("target", to, speed, 0.0);
+    Ok(())
+}
