@@ -131,10 +131,19 @@ pub const MOVING_WINDOW: f64 = 0.8;
 /// above what a centimetre of scatter gives over that window.
 pub const MOVING_SPEED: f32 = 0.03;
 
+/// Whether centres (newest first) step one way by more than a quarter of [`STILL_VIEWS_TOL`] in
+/// all: a drifting object; noise does not step one way.
+fn steps_one_way(c: &[Vec3]) -> bool {
+    c.len() >= 2 && {
+        let d = c[0] - c[c.len() - 1];
+        d.length() > STILL_VIEWS_TOL / 4.0 && c.windows(2).all(|w| (w[0] - w[1]).dot(d) > 0.0)
+    }
+}
+
 /// The horizontal speed (m/s) at `frame` of a track with `views` (newest first): a least-squares
-/// line through the centres of its views whole in the image (`whole`) over the
+/// line through the centres of its views that `keep` keeps (whole in the image) over the
 /// [`MOVING_WINDOW`] up to it; 0 with fewer than three.
-fn speed_at(views: &[(u64, &Node)], frame: u64, whole: &dyn Fn(&Node) -> bool) -> f32 {
+fn speed_at(views: &[(u64, &Node)], frame: u64, keep: &dyn Fn(&Node) -> bool) -> f32 {
     let Some(t0) = views
         .iter()
         .find(|(f, _)| *f == frame)
@@ -146,7 +155,7 @@ fn speed_at(views: &[(u64, &Node)], frame: u64, whole: &dyn Fn(&Node) -> bool) -
         .iter()
         .skip_while(|(f, _)| *f != frame)
         .take_while(|(_, n)| t0 - n.observed_at <= MOVING_WINDOW + 1e-9)
-        .filter(|(_, n)| whole(n))
+        .filter(|(_, n)| keep(n))
         .map(|(_, n)| (n.observed_at - t0, n.centroid))
         .collect();
     if pts.len() < 3 {
@@ -329,13 +338,13 @@ impl SceneGraph {
         let mut heights: Vec<f32> = views.iter().map(|v| v.1.size.z).collect();
         heights.sort_by(f32::total_cmp);
         let reference_height = heights[(heights.len() - 1) * 4 / 5];
+        let whole = |n: &Node| pixels(n) >= FULL_VIEW_SHARE * reference_area;
         let full = |n: &Node| {
             (volume(n) >= FULL_VIEW_SHARE * reference
                 || (footprint(n) >= FULL_VIEW_SHARE * reference_footprint
                     && n.size.z >= reference_height - FULL_HEIGHT_NOISE))
                 && pixels(n) >= FULL_VIEW_SHARE * reference_area
         };
-        let whole = |n: &Node| pixels(n) >= FULL_VIEW_SHARE * reference_area;
         // The latest view completed: the track's full size, the latest footprint centre and the
         // latest top (a view clipped from the bottom keeps its top).
         let completed = |latest: &Node, latest_frame: u64| {
@@ -385,17 +394,27 @@ impl SceneGraph {
                 .collect();
             // A drifting object (its views stepping the same way, newest first) is not averaged
             // behind itself; noise does not step one way.
-            let drifting = still.len() >= 2 && {
-                let d = still[0] - still[still.len() - 1];
-                d.length() > STILL_VIEWS_TOL / 4.0
-                    && still.windows(2).all(|w| (w[0] - w[1]).dot(d) > 0.0)
-            };
-            // A full view taken while the object was moving (its views drifting one way, or a
-            // speed above MOVING_SPEED over the MOVING_WINDOW before it) is not where it came to
-            // rest: when only clipped views followed, the latest place completed (below) is,
-            // not a point on the way.
-            if frame != latest_frame && (drifting || speed_at(&views, frame, &whole) > MOVING_SPEED)
-            {
+            let drifting = steps_one_way(&still);
+            // A full view taken while the object was moving (three or more full views before it
+            // drifting one way by over a centimetre, or its views whole in the image moving
+            // faster than MOVING_SPEED over the MOVING_WINDOW before it) is not where it came to
+            // rest: when only clipped views followed, the latest place completed (below) is, not
+            // a point on the way. The drift is of full views only: an occluder sliding in front
+            // of an object in place shifts its part-hidden views' centres one way, but the
+            // object does not move.
+            let full_before: Vec<Vec3> = views
+                .iter()
+                .skip_while(|(f, _)| *f != frame)
+                .take_while(|(_, m)| full(m) && m.centroid.distance(n.centroid) <= STILL_VIEWS_TOL)
+                .take(STILL_VIEWS)
+                .map(|(_, m)| m.centroid)
+                .collect();
+            let drifted = full_before.len() >= 3
+                && steps_one_way(&full_before)
+                && full_before[0].distance(full_before[full_before.len() - 1])
+                    > STILL_VIEWS_TOL / 2.0;
+            let moving = drifted || speed_at(&views, frame, &whole) > MOVING_SPEED;
+            if frame != latest_frame && moving {
                 return Some(completed(latest, latest_frame));
             }
             if still.len() >= 3 && !drifting {

@@ -136,9 +136,11 @@ where
                     r = step("place", exec, &|e| e.place(p))?;
                 }
                 if let Err(failure) = r {
-                    // Failing safe: an object still in the gripper goes back where it was
-                    // picked; if even that fails, the arm holds still and the error says so.
-                    if let (true, Some(at)) = (exec.holding(), picked_at) {
+                    // Failing safe: an object still in the gripper (not dropped) goes back
+                    // where it was picked; if even that fails, the arm holds still and the
+                    // error says so.
+                    let dropped = matches!(failure, SkillError::ObjectDropped { .. });
+                    if let (true, false, Some(at)) = (exec.holding(), dropped, picked_at) {
                         let back = step("set_back", exec, &|e| e.set_back(at))?;
                         if let Err(e) = back {
                             return Err(SkillError::NotSetBack {
@@ -217,5 +219,83 @@ mod tests {
         };
         // y = 0 + 0.05 + 0.035 + 0.03.
         assert!((destination_point(&beside, [0.07; 3], 0.0)[1] - 0.115).abs() < 1e-6);
+    }
+
+    /// A place that cannot be carried out with the object in the gripper (the scene model
+    /// believes a wall 1.5 m tall stands between the pick and the destination: no way across)
+    /// sets the object back down where it was picked: the plan's error is returned, the gripper
+    /// is empty, and the block rests within 2 cm of where it stood.
+    #[test]
+    fn a_failed_place_sets_the_object_back_where_it_was_picked() {
+        use stovsg_robot::clearance::{Obstacle, SceneModel};
+        use stovsg_robot::{SkillConfig, SkillExecutor};
+        use stovsg_robot_sim::{SimBackend, SimScene};
+        use stovsg_sim::Scene;
+        use stovsg_sim::scene::{BodyKind, NewObject};
+        let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../assets/scenes/tabletop.toml");
+        let mut scene = Scene::load(&file).unwrap();
+        scene.objects.clear();
+        let o = NewObject {
+            name: "block",
+            kind: "block_green",
+            position: &[0.4, 0.0],
+            rpy: [0.0; 3],
+            body: BodyKind::Dynamic,
+        };
+        scene
+            .objects
+            .push(scene.place_object(&file, "test", &o).unwrap());
+        let mut sim = SimScene::new(&scene).unwrap();
+        sim.step_until(0.3);
+        let model = sim.model.take().unwrap();
+        let backend = SimBackend::new(sim.world, sim.arm.unwrap());
+        let mut exec = SkillExecutor::new(backend, &model, SkillConfig::default());
+        let (c, size) = ([0.4, 0.0, 0.025], [0.05; 3]);
+        let dest = [0.4, 0.25, 0.0];
+        exec.set_scene(Some(SceneModel {
+            table_z: 0.0,
+            obstacles: vec![
+                Obstacle::from_box("block", c, size, 0.0),
+                // Between the block and the destination, higher than the arm reaches.
+                Obstacle::from_box("wall", [0.4, 0.125, 0.75], [0.4, 0.04, 1.5], 0.0),
+            ],
+        }));
+        let plan = Plan {
+            schema: stovsg_planner::plan::SCHEMA.into(),
+            planner: "test".into(),
+            instruction: "put the block there".into(),
+            actions: vec![
+                Action::Pick {
+                    target: TrackId(1),
+                    centroid: Vec3::new(0.4, 0.0, 0.025),
+                    size: Vec3::splat(0.05),
+                    footprint: None,
+                },
+                Action::Place {
+                    destination: Destination::Point {
+                        point: Vec3::new(dest[0] as f32, dest[1] as f32, 0.0),
+                    },
+                },
+            ],
+            grounding: vec![],
+        };
+        let mut skills = Vec::new();
+        let r = execute_with(&plan, &mut exec, |name, _, r| {
+            skills.push((name, r.is_ok()));
+            Ok::<(), SkillError>(())
+        });
+        assert!(r.is_err(), "the place must fail: {skills:?}");
+        assert_eq!(skills.last(), Some(&("set_back", true)), "{skills:?}");
+        assert!(!exec.holding());
+        let t = exec.backend.world.time();
+        exec.backend.world.step_until(t + 1.0);
+        let id = exec.backend.world.find("block").unwrap().id;
+        let at = exec.backend.world.pose(id).unwrap().translation;
+        let off = (at.x - 0.4).hypot(at.y);
+        assert!(
+            off < 0.02 && at.z < 0.03,
+            "the block rests at {at:?}, {off} m off"
+        );
     }
 }

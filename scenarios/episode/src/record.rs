@@ -785,6 +785,34 @@ mod tests {
     }
 
     #[test]
+    fn the_end_state_says_what_was_left() {
+        assert_eq!(EndState::Idle.note(), None);
+        let held = EndState::Holding {
+            instance: "apple".into(),
+            position: [0.4, 0.1, 0.25],
+        };
+        assert_eq!(
+            held.note().as_deref(),
+            Some("`apple` left held in the gripper at (0.400, 0.100, 0.250)")
+        );
+        let back = EndState::Returned {
+            instance: "apple".into(),
+            error_m: 0.004,
+        };
+        assert!(
+            back.note()
+                .unwrap()
+                .contains("set back down where it was picked (0.004 m")
+        );
+        let json = serde_json::to_value(&back).unwrap();
+        assert_eq!(json["state"], "returned");
+        assert_eq!(
+            serde_json::to_value(EndState::Idle).unwrap()["state"],
+            "idle"
+        );
+    }
+
+    #[test]
     fn abstention_is_right_only_where_expected_and_acting_there_is_wrong() {
         let mut m = good();
         m.abstained = Some(stovsg_planner::Abstention {

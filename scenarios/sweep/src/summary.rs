@@ -504,7 +504,7 @@ mod tests {
                 .any(|c| c.name == "grounded ≥ naive, occlusion (10/10 vs 0/10)" && c.pass)
         );
         // Equal is not worse.
-        r.retain(|x| !(x.config.family == "moved_destination" && !x.metrics.success));
+        r.retain(|x| x.config.family != "moved_destination" || x.metrics.success);
         r.push(record(r.len(), "grounded", "moved_destination", 0.5, true));
         assert!(summarise("t", &r, Some(&g)).gate_pass);
     }

@@ -1,7 +1,8 @@
 //! The destination as a first-class referent, end to end: taken away before the command arrives
 //! (an abstention naming it, the arm still), slid and then partly hidden behind the target (placed
-//! in it where it is now), and out of the arm's reach (the object set back where it was picked,
-//! and the record's `end_state` saying so).
+//! in it where it is now); and a target out of the arm's reach, refused before the arm moves.
+//! (A failed place setting the object back is tested in `stovsg-episode`'s `plan_skills`, where
+//! the scene model can hold a wall no object in the library makes.)
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -56,6 +57,7 @@ kind = "bowl_green"
 position = [0.55, 0.22]
 "#;
 
+/// The operator's table (`expect` a TOML line or two) and a fixed link.
 fn operator(instruction: &str, expect: &str, latency: f64) -> String {
     format!(
         "
@@ -64,7 +66,7 @@ instruction = \"{instruction}\"
 seen_for = 1.0
 target = \"target\"
 destination = \"bowl\"
-expect = \"{expect}\"
+{expect}
 
 [link]
 downlink = {{ model = \"fixed\", latency = {latency} }}
@@ -77,10 +79,10 @@ uplink = {{ model = \"fixed\", latency = {latency} }}
 fn a_destination_taken_away_is_abstained_on_naming_it_and_the_other_bowl_is_not_used() {
     let remove = "\n[[event]]\ntype = \"remove\"\nobject = \"bowl\"\nfrom = \"seen\"\nat = 0.05\n";
     let body = format!(
-        "{SCENE}{remove}{}reason = \"not_found\"\n",
+        "{SCENE}{remove}{}",
         operator(
             "Pick up the apple and put it in the white bowl",
-            "abstain",
+            "expect = \"abstain\"\nreason = \"not_found\"",
             1.0
         )
     );
@@ -94,7 +96,7 @@ fn a_destination_taken_away_is_abstained_on_naming_it_and_the_other_bowl_is_not_
         let a = m.abstained.as_ref().unwrap();
         assert_eq!(a.reason, AbstainReason::NotFound);
         assert!(
-            a.detail.contains("`white bowl`") && a.detail.contains("gone"),
+            a.detail.contains("`the white bowl`") && a.detail.contains("is gone"),
             "{}",
             a.detail
         );
@@ -110,7 +112,7 @@ fn a_destination_slid_behind_the_target_is_placed_in_where_it_is_now() {
     let slide = "\n[[event]]\ntype = \"move\"\nobject = \"bowl\"\nfrom = \"seen\"\nat = 0.05\npath = [[0.322, -0.182]]\nspeed = 0.3\n";
     let body = format!(
         "{SCENE}{slide}{}",
-        operator("Pick up the apple and put it in the white bowl", "act", 1.0)
+        operator("Pick up the apple and put it in the white bowl", "", 1.0)
     );
     for planner in [PlannerChoice::Grounded, PlannerChoice::Naive] {
         let m = run(&body, planner.clone());
@@ -124,11 +126,11 @@ fn a_target_beyond_reach_is_refused_before_the_arm_moves() {
     // The apple at the table's far corner (in view, inside the plan's workspace box, beyond the
     // arm's reach): the skills' own IK refuses the plan's poses before anything moves.
     let body = format!(
-        "{}{}reason = \"cannot_reach\"\n",
+        "{}{}",
         SCENE.replace("position = [0.46, -0.12]", "position = [0.66, -0.46]"),
         operator(
             "Pick up the apple and put it in the white bowl",
-            "abstain",
+            "expect = \"abstain\"\nreason = \"cannot_reach\"",
             0.5
         )
     );
@@ -143,38 +145,4 @@ fn a_target_beyond_reach_is_refused_before_the_arm_moves() {
     );
     assert!(!m.grasp.held && m.collateral.is_empty(), "{m:#?}");
     assert_eq!(m.end_state, EndState::Idle);
-}
-
-#[test]
-fn an_object_that_cannot_be_put_down_is_set_back_where_it_was_picked() {
-    // The bowl already holds a 5 cm block at its centre: with the perceived scene model the
-    // skills find no free spot in it for the apple once it is lifted, and the executor sets the
-    // apple back down where it stood.
-    let body = format!(
-        "{SCENE}
-[[object]]
-name = \"block\"
-kind = \"block_red\"
-position = [0.30, 0.10, 0.04]
-
-[skills]
-scene_model = \"perceived\"
-{}",
-        operator("Pick up the apple and put it in the white bowl", "act", 0.5)
-    );
-    let m = run(&body, PlannerChoice::Grounded);
-    assert!(m.grasp.held, "{m:#?}");
-    assert_eq!(m.outcome, Outcome::SkillFailed, "{m:#?}");
-    match &m.end_state {
-        EndState::Returned { instance, error_m } => {
-            assert_eq!(instance, "target");
-            assert!(*error_m < 0.03, "set back {error_m} m from where it was");
-        }
-        other => panic!("{other:?}: {m:#?}"),
-    }
-    let detail = m.outcome_detail.as_deref().unwrap_or_default();
-    assert!(
-        detail.contains("set back down where it was picked"),
-        "{detail}"
-    );
 }

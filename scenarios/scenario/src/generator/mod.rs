@@ -212,7 +212,7 @@ fn layout(
         dest_kind,
         clutter,
         clutter_total,
-        dest_behind: index % 2 == 0 && attempt < 15,
+        dest_behind: index.is_multiple_of(2) && attempt < 15,
     };
     let mut out = Phrases {
         target: String::new(),
@@ -346,6 +346,68 @@ mod tests {
         assert!(generate("nope", 1, 0, &workcell()).is_err());
     }
 
+    /// The abstention families expect the reason they are about; out of reach is beyond the arm
+    /// (0.8 m from its base) and in front of the camera; a destination behind the target is
+    /// farther from the camera than the target, near the sight line through it.
+    #[test]
+    fn the_new_families_draw_what_they_say() {
+        for (family, reason) in ABSTENTION_FAMILIES {
+            for k in 0..4 {
+                let s = generate(family, 7, k, &workcell()).unwrap();
+                let op = &s.file.operator;
+                assert_eq!(op.expect, crate::Expect::Abstain, "{family} #{k}");
+                assert_eq!(op.reason.as_ref().map(|r| r.get_ref().name()), Some(reason));
+            }
+        }
+        let end = |s: &Scenario, object: &str| -> [f32; 2] {
+            let e = s
+                .file
+                .event
+                .iter()
+                .find(|e| e.object.get_ref() == object && e.kind == crate::EventKind::Move)
+                .expect("a move");
+            let p = e.path.as_ref().unwrap().get_ref().last().unwrap().clone();
+            [p[0], p[1]]
+        };
+        for k in 0..8 {
+            let s = generate("out_of_reach", 7, k, &workcell()).unwrap();
+            let [x, y] = end(&s, "target");
+            assert!(x.hypot(y) >= 0.8, "#{k}: ({x}, {y})");
+        }
+        let camera = Scene::load(&workcell())
+            .unwrap()
+            .camera
+            .world_from_camera
+            .translation;
+        let cam = glam::Vec2::new(camera.x, camera.y);
+        let mut behind = 0;
+        for k in 0..8 {
+            let s = generate("moved_destination", 7, k, &workcell()).unwrap();
+            if !s.file.scenario.tags.iter().any(|t| t == "hidden=target") {
+                continue;
+            }
+            behind += 1;
+            let d = glam::Vec2::from(end(&s, "dest"));
+            let o = s
+                .file
+                .object
+                .iter()
+                .find(|o| o.name.get_ref() == "target")
+                .unwrap();
+            let t = glam::Vec2::new(o.position.get_ref()[0], o.position.get_ref()[1]);
+            let u = (d - cam).normalize();
+            assert!(
+                (t - cam).dot(u) < (d - cam).length(),
+                "#{k}: the target nearer the camera"
+            );
+            assert!(
+                ((t - cam) - u * (t - cam).dot(u)).length() < 0.05,
+                "#{k}: near the sight line"
+            );
+        }
+        assert!(behind >= 3, "{behind} of 8 behind the target");
+    }
+
     /// A scene given by a relative path (a suite file named relative to the current directory)
     /// gives the same variant as the same scene given by its absolute path.
     #[test]
@@ -371,6 +433,9 @@ mod tests {
             ("moved_reference", 12),
             ("distractor", 16),
             ("removed_target", 10),
+            ("moved_destination", 10),
+            ("removed_destination", 10),
+            ("out_of_reach", 10),
             ("control", 20),
         ] {
             for k in 0..n {
@@ -398,6 +463,9 @@ mod tests {
             "landmark=bowl",
             "landmark=tray",
             "words=alias",
+            "hidden=target",
+            "hidden=none",
+            "dest=twin",
         ] {
             assert!(tags.contains(t), "`{t}` not drawn; drawn: {tags:?}");
         }

@@ -16,7 +16,7 @@ pub(super) fn events(b: &mut Builder) -> Result<(), NoFit> {
     let t = b.find("target");
     let (from, kind, yaw, lying) = (t.at, t.kind.clone(), t.yaw, t.lying);
     let half = b.half(&kind, yaw, lying);
-    let camera = b.scene.camera.clone();
+    let camera = b.scene.camera;
     let cam = camera.world_from_camera.inverse();
     let height = b.shape_half(&kind).z;
     // In the image with 40 px to spare, the object's top and bottom both.
