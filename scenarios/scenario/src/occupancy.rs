@@ -113,5 +113,6 @@ pub(crate) fn frees_for(
     let Some((anchor, end)) = leaves(events, leaver, footprint(appearer)) else {
         return false;
     };
-    rank(anchor) <= rank(appear.from) && end <= *appear.at.get_ref() + 1e-9
+    // (A microsecond of slack: the path length is summed in single precision.)
+    rank(anchor) <= rank(appear.from) && end <= *appear.at.get_ref() + 1e-6
 }

@@ -23,6 +23,9 @@
 //! aware_min_family = 0.90
 //! naive_max_adversarial = 0.50
 //! control_min = 0.95
+//! abstention = ["removed_target", "removed_destination", "out_of_reach"]
+//! changed_world = ["moved_destination"]   # gated for latency-aware, no naive ceiling
+//! aware_at_least_naive = true            # latency-aware >= naive in every family above
 //! ```
 //!
 //! A folder instead of a suite file runs every scenario file in it at its own link.
