@@ -257,3 +257,26 @@ pub fn gt_pipeline(
         stovsg_perception::config::GraphConfig::default(),
     )
 }
+
+/// Runs one episode of `scenario` with `planner`, as a sweep would at the scenario's own link,
+/// with the lexical encoder (so a test does not depend on the fetched models); its metrics.
+pub fn run_scenario(
+    scenario: stovsg_scenario::Scenario,
+    planner: stovsg_episode::PlannerChoice,
+) -> stovsg_episode::EpisodeMetrics {
+    stovsg_episode::run_episode(&stovsg_episode::EpisodeSpec {
+        scenario: std::sync::Arc::new(scenario),
+        planner,
+        latency: None,
+        seed: None,
+        index: 0,
+        record: None,
+        encoders: stovsg_perception::learned::Encoders::lexical(),
+        detector: Default::default(),
+        rerun: None,
+        bag: None,
+        full_frames: false,
+    })
+    .record
+    .metrics
+}

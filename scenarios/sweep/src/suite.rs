@@ -150,15 +150,27 @@ pub struct Gate {
     pub subgraph_recall_min: Option<f64>,
 }
 
+impl Gate {
+    /// The families held to `aware_min_family` (and the subgraph planner's floor): adversarial,
+    /// abstention, changed-world.
+    pub fn gated(&self) -> impl Iterator<Item = &String> {
+        self.adversarial
+            .iter()
+            .chain(&self.abstention)
+            .chain(&self.changed_world)
+    }
+}
+
 fn adversarial() -> Vec<String> {
     ["occlusion", "moved_target", "moved_reference", "distractor"]
         .map(String::from)
         .to_vec()
 }
 fn abstention() -> Vec<String> {
-    ["removed_target", "removed_destination", "out_of_reach"]
-        .map(String::from)
-        .to_vec()
+    generator::ABSTENTION_FAMILIES
+        .iter()
+        .map(|(f, _)| f.to_string())
+        .collect()
 }
 fn controls() -> Vec<String> {
     vec!["control".into()]

@@ -309,12 +309,7 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
             );
         }
         if let Some(min) = g.subgraph_min_family {
-            for f in g
-                .adversarial
-                .iter()
-                .chain(&g.abstention)
-                .chain(&g.changed_world)
-            {
+            for f in g.gated() {
                 check(
                     format!("subgraph, {f}"),
                     &rate("subgraph", std::slice::from_ref(f)),
@@ -367,13 +362,7 @@ pub fn summarise(suite: &str, records: &[EpisodeRecord], gate: Option<&Gate>) ->
         }
         if g.aware_at_least_naive {
             // Never worse than a planner that looks only at the present, family by family.
-            let families = g
-                .adversarial
-                .iter()
-                .chain(&g.abstention)
-                .chain(&g.changed_world)
-                .chain(&g.control);
-            for f in families {
+            for f in g.gated().chain(&g.control) {
                 let (aware, naive) = (
                     rate("grounded", std::slice::from_ref(f)),
                     rate("naive", std::slice::from_ref(f)),

@@ -3,31 +3,15 @@
 //! offset of 200 ms that nobody estimates aligns the command to a scene 200 ms later than the one
 //! the operator saw; estimated over the link (NTP-style probes), the offset costs nothing.
 
-use std::sync::Arc;
-
-use stovsg_episode::{EpisodeMetrics, EpisodeSpec, PlannerChoice, run_episode};
+use stovsg_episode::{EpisodeMetrics, PlannerChoice};
 use stovsg_latency::{ClockSpec, ComputeSpec, ComputeTime, SyncMode};
-use stovsg_perception::learned::Encoders;
 use stovsg_scenario::Scenario;
 
 fn episode(change: impl Fn(&mut Scenario)) -> EpisodeMetrics {
     let path = stovsg_tests::repo_root().join("assets/scenarios/occlusion_after_command.toml");
     let mut s = Scenario::load(&path).unwrap();
     change(&mut s);
-    let out = run_episode(&EpisodeSpec {
-        scenario: Arc::new(s),
-        planner: PlannerChoice::Subgraph,
-        latency: None,
-        seed: None,
-        index: 0,
-        record: None,
-        encoders: Encoders::lexical(),
-        detector: Default::default(),
-        rerun: None,
-        bag: None,
-        full_frames: false,
-    });
-    out.record.metrics
+    stovsg_tests::run_scenario(s, PlannerChoice::Subgraph)
 }
 
 /// The scenario's camera period (10 Hz), and a hair.

@@ -5,10 +5,8 @@
 //! the scene model can hold a wall no object in the library makes.)
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
-use stovsg_episode::{EndState, EpisodeMetrics, EpisodeSpec, Outcome, PlannerChoice, run_episode};
-use stovsg_perception::learned::Encoders;
+use stovsg_episode::{EndState, EpisodeMetrics, Outcome, PlannerChoice};
 use stovsg_planner::AbstainReason;
 use stovsg_scenario::Scenario;
 
@@ -21,22 +19,10 @@ fn run(body: &str, planner: PlannerChoice) -> EpisodeMetrics {
         scene.display().to_string().replace('\\', "/")
     );
     std::fs::write(&p, text).unwrap();
-    let s = Arc::new(Scenario::load(&p).unwrap_or_else(|e| panic!("{e}")));
-    run_episode(&EpisodeSpec {
-        scenario: s,
+    stovsg_tests::run_scenario(
+        Scenario::load(&p).unwrap_or_else(|e| panic!("{e}")),
         planner,
-        latency: None,
-        seed: None,
-        index: 0,
-        record: None,
-        encoders: Encoders::lexical(),
-        detector: Default::default(),
-        rerun: None,
-        bag: None,
-        full_frames: false,
-    })
-    .record
-    .metrics
+    )
 }
 
 /// An apple, a white bowl, and a green bowl elsewhere.

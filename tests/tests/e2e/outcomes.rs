@@ -4,10 +4,8 @@
 //! while carried, a look-alike taken instead.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
-use stovsg_episode::{EpisodeMetrics, EpisodeSpec, Outcome, PlannerChoice, run_episode};
-use stovsg_perception::learned::Encoders;
+use stovsg_episode::{EpisodeMetrics, Outcome, PlannerChoice};
 use stovsg_scenario::Scenario;
 
 fn workcell() -> PathBuf {
@@ -33,21 +31,7 @@ fn run_in(scene: &std::path::Path, body: &str, planner: PlannerChoice) -> Episod
 }
 
 fn run_file(p: &std::path::Path, planner: PlannerChoice) -> EpisodeMetrics {
-    let s = Arc::new(Scenario::load(p).unwrap_or_else(|e| panic!("{e}")));
-    let out = run_episode(&EpisodeSpec {
-        scenario: s,
-        planner,
-        latency: None,
-        seed: None,
-        index: 0,
-        record: None,
-        encoders: Encoders::lexical(),
-        detector: Default::default(),
-        rerun: None,
-        bag: None,
-        full_frames: false,
-    });
-    out.record.metrics
+    stovsg_tests::run_scenario(Scenario::load(p).unwrap_or_else(|e| panic!("{e}")), planner)
 }
 
 const BLOCK_AND_BOWL: &str = r#"

@@ -280,6 +280,21 @@ impl Builder<'_> {
         });
     }
 
+    /// Keeps free the footprints of half extents `half` at the tenths of a straight move from
+    /// `from` to `to` (the end included), for the objects placed after.
+    pub(super) fn reserve_path(&mut self, from: [f32; 2], to: [f32; 2], half: [f32; 2]) {
+        for s in 1..=10 {
+            let f = s as f32 / 10.0;
+            self.reserve(
+                [
+                    from[0] + f * (to[0] - from[0]),
+                    from[1] + f * (to[1] - from[1]),
+                ],
+                half,
+            );
+        }
+    }
+
     /// The centre of the placed object `name` as it rests (m).
     pub(super) fn centre(&self, name: &str) -> glam::Vec3 {
         let p = self.find(name);

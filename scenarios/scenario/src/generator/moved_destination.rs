@@ -61,16 +61,7 @@ pub(super) fn events(b: &mut Builder, camera: glam::Vec3, behind: bool) -> Resul
         })
     }
     .ok_or("no spot for the destination to slide to")?;
-    for s in 1..=10 {
-        let f = s as f32 / 10.0;
-        b.reserve(
-            [
-                from[0] + f * (to[0] - from[0]),
-                from[1] + f * (to[1] - from[1]),
-            ],
-            half,
-        );
-    }
+    b.reserve_path(from, to, half);
     b.event_tags.push("move=slide".into());
     b.event_tags
         .push(format!("hidden={}", if behind { "target" } else { "none" }));

@@ -58,16 +58,7 @@ pub(super) fn events(b: &mut Builder, lm_kind: &str) -> Result<(), NoFit> {
         let lh = b.find("landmark").half;
         let r = lh[0].hypot(lh[1]);
         let turning = turn != 0.0 && !b.round(lm_kind);
-        for s in 1..=10 {
-            let f = s as f32 / 10.0;
-            b.reserve(
-                [
-                    from[0] + f * (to[0] - from[0]),
-                    from[1] + f * (to[1] - from[1]),
-                ],
-                if turning { [r, r] } else { lh },
-            );
-        }
+        b.reserve_path(from, to, if turning { [r, r] } else { lh });
         // Nothing else comes next to it there either.
         let end = b.half(lm_kind, turn, false);
         b.reserve(to, [end[0] + 0.08, end[1] + 0.08]);

@@ -42,20 +42,12 @@ pub(super) fn events(b: &mut Builder, ka: &Kind, lying_a: bool) -> Result<(), No
     let at = to.ok_or("no spot to move the target to")?;
     let half1 = b.half(ka.kind, yaw + turn, lying_a);
     let swept = [half0[0].max(half1[0]), half0[1].max(half1[1])];
-    for s in 1..=10 {
-        let f = s as f32 / 10.0;
-        b.reserve(
-            [
-                from[0] + f * (at[0] - from[0]),
-                from[1] + f * (at[1] - from[1]),
-            ],
-            if turn != 0.0 {
-                [swept[0].max(swept[1]); 2]
-            } else {
-                swept
-            },
-        );
-    }
+    let half = if turn != 0.0 {
+        [swept[0].max(swept[1]); 2]
+    } else {
+        swept
+    };
+    b.reserve_path(from, at, half);
     b.tag_move(turn);
     b.push_move("target", at, speed, turn);
     if b.rng.random_bool(OLD_SPOT_LOOKALIKE_SHARE) {

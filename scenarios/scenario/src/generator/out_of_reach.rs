@@ -58,16 +58,7 @@ pub(super) fn events(b: &mut Builder) -> Result<(), NoFit> {
         }
     }
     let to = to.ok_or("no spot out of reach in view")?;
-    for s in 1..=10 {
-        let f = s as f32 / 10.0;
-        b.reserve(
-            [
-                from[0] + f * (to[0] - from[0]),
-                from[1] + f * (to[1] - from[1]),
-            ],
-            half,
-        );
-    }
+    b.reserve_path(from, to, half);
     let speed = b.speed();
     b.event_tags.push("move=slide".into());
     b.push_move("target", to, speed, 0.0);
