@@ -280,3 +280,23 @@ pub fn run_scenario(
     .record
     .metrics
 }
+
+/// Writes `body` (a scenario file without its `[scenario]` table) under a header naming `name`,
+/// family `test`, the scene file `scene` and `seed`, loads it and runs it ([`run_scenario`]).
+pub fn run_scenario_body(
+    scene: &Path,
+    name: &str,
+    seed: u64,
+    body: &str,
+    planner: stovsg_episode::PlannerChoice,
+) -> stovsg_episode::EpisodeMetrics {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join(format!("{name}.toml"));
+    let text = format!(
+        "[scenario]\nname = \"{name}\"\nfamily = \"test\"\nscene = \"{}\"\nseed = {seed}\n{body}",
+        scene.display().to_string().replace('\\', "/")
+    );
+    std::fs::write(&p, text).unwrap();
+    let s = stovsg_scenario::Scenario::load(&p).unwrap_or_else(|e| panic!("{e}"));
+    run_scenario(s, planner)
+}

@@ -8,21 +8,10 @@ use std::path::PathBuf;
 
 use stovsg_episode::{EndState, EpisodeMetrics, Outcome, PlannerChoice};
 use stovsg_planner::AbstainReason;
-use stovsg_scenario::Scenario;
 
 fn run(body: &str, planner: PlannerChoice) -> EpisodeMetrics {
     let scene: PathBuf = stovsg_tests::repo_root().join("assets/scenes/workcell.toml");
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("destination.toml");
-    let text = format!(
-        "[scenario]\nname = \"destination\"\nfamily = \"test\"\nscene = \"{}\"\nseed = 5\n{body}",
-        scene.display().to_string().replace('\\', "/")
-    );
-    std::fs::write(&p, text).unwrap();
-    stovsg_tests::run_scenario(
-        Scenario::load(&p).unwrap_or_else(|e| panic!("{e}")),
-        planner,
-    )
+    stovsg_tests::run_scenario_body(&scene, "destination", 5, body, planner)
 }
 
 /// An apple, a white bowl, and a green bowl elsewhere.

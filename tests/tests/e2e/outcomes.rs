@@ -20,14 +20,7 @@ fn run(body: &str, planner: PlannerChoice) -> EpisodeMetrics {
 
 /// As [`run`], in the scene file `scene`.
 fn run_in(scene: &std::path::Path, body: &str, planner: PlannerChoice) -> EpisodeMetrics {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("outcome.toml");
-    let text = format!(
-        "[scenario]\nname = \"outcome\"\nfamily = \"test\"\nscene = \"{}\"\nseed = 4\n{body}",
-        scene.display().to_string().replace('\\', "/")
-    );
-    std::fs::write(&p, text).unwrap();
-    run_file(&p, planner)
+    stovsg_tests::run_scenario_body(scene, "outcome", 4, body, planner)
 }
 
 fn run_file(p: &std::path::Path, planner: PlannerChoice) -> EpisodeMetrics {
