@@ -591,6 +591,7 @@ mod tests {
                     ],
                     skipped: vec![],
                     unseen: vec![],
+                    camera: None,
                 })
                 .collect(),
         )

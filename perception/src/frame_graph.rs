@@ -80,4 +80,9 @@ pub struct FrameGraph {
     /// what the depth image says about the place they were last seen (see [`crate::visibility`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub unseen: Vec<Unseen>,
+    /// Where the camera was when it captured the frame (world, m), when known: an object's image
+    /// box shrinks with the square of its distance, so views are compared by its area times
+    /// that.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<glam::Vec3>,
 }

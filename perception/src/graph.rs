@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::detector::Aliases;
 use crate::frame_graph::{FrameGraph, Node};
+use crate::lifting::Footprint;
 use crate::tracking::{TemporalEdge, TrackId, TrackerConfig};
 
 /// Frame graphs in capture order, with the tracker settings they were built with (the
@@ -188,6 +189,63 @@ fn footprint_overlap(clipped: &Node, full: &Node) -> f32 {
     ix * iy / area
 }
 
+/// A footprint counts as showing which way an object lies when its sides differ by this factor
+/// (as lifting's own test for an elongated view): a can lying (12 × 6.6 cm) does; a cube's, a
+/// ball's or a standing can's, completed along the line of sight, does not.
+pub const ELONGATED: f32 = 1.6;
+/// Angle (rad) between the longer sides of two elongated views of an object beyond which it
+/// turned between them: above the 2.5° steps and the scatter of the footprint search.
+pub const TURNED: f32 = 0.35;
+
+/// The yaw of a footprint's longer side (rad, in [0, π)), when it is elongated ([`ELONGATED`]).
+fn long_side_yaw(f: &Footprint) -> Option<f32> {
+    let [a, b] = f.extents;
+    if a.max(b) < ELONGATED * a.min(b) {
+        return None;
+    }
+    let yaw = if a >= b {
+        f.yaw
+    } else {
+        f.yaw + std::f32::consts::FRAC_PI_2
+    };
+    Some(yaw.rem_euclid(std::f32::consts::PI))
+}
+
+/// The angle between two long-side yaws modulo a half turn (rad, 0..=π/2).
+fn half_turn_gap(a: f32, b: f32) -> f32 {
+    let d = (a - b).rem_euclid(std::f32::consts::PI);
+    d.min(std::f32::consts::PI - d)
+}
+
+/// The shape of a track (`shape`, its footprint from a full view) in the orientation of a view
+/// (`view`): its longer side along the view's longer side when the view shows one, else the shape
+/// as it was measured. With its world-axis box extents (x, y) at that orientation.
+fn turned_shape(shape: Footprint, view: Option<Footprint>) -> (Footprint, [f32; 2]) {
+    let f = match view.and_then(|v| long_side_yaw(&v)) {
+        Some(yaw) => {
+            let [a, b] = shape.extents;
+            let (long, short) = (a.max(b), a.min(b));
+            let q = std::f32::consts::FRAC_PI_2;
+            // Yaws are kept in [0, π/2): past a quarter turn, the longer side is the second axis.
+            if yaw < q {
+                Footprint {
+                    yaw,
+                    extents: [long, short],
+                }
+            } else {
+                Footprint {
+                    yaw: yaw - q,
+                    extents: [short, long],
+                }
+            }
+        }
+        None => shape,
+    };
+    let (s, c) = f.yaw.sin_cos();
+    let [a, b] = f.extents;
+    (f, [c.abs() * a + s.abs() * b, s.abs() * a + c.abs() * b])
+}
+
 impl SceneGraph {
     /// A graph from frame graphs (in capture order) built with the default tracker settings.
     pub fn new(frames: Vec<FrameGraph>) -> Self {
@@ -279,7 +337,9 @@ impl SceneGraph {
     ///   bottom, as by a box standing in front, or from a side, as by a board) lies inside the full
     ///   view of the same place, while a moved object's box does not.
     /// - A view is *full* when its box volume and its image box's area are both at least
-    ///   [`FULL_VIEW_SHARE`] of the track's (the 80th percentile of its views').
+    ///   [`FULL_VIEW_SHARE`] of the track's (the 80th percentile of its views'); for an elongated
+    ///   track (most views [`ELONGATED`]) the volume is its oriented footprint's area times its
+    ///   height, which turning does not change as it does the world box's.
     /// - The chosen full view's centre is the median of it and the views just before it that
     ///   show it whole in the image within [`STILL_VIEWS_TOL`] (up to [`STILL_VIEWS`]): an object
     ///   standing still.
@@ -297,6 +357,13 @@ impl SceneGraph {
     /// - When the newest full view is not consistent with the latest (the object moved, then was
     ///   clipped), or was taken on the move, the latest view is completed: the track's full size, the latest footprint
     ///   centre, and the latest top (a view clipped from the bottom keeps its top).
+    /// - Shape from the track, orientation from the view: an object turned where it lies (the
+    ///   latest view shows its longer side whole, more than [`TURNED`] away from the full
+    ///   view's), or whose full view was taken while it turned, is completed from its latest view
+    ///   too; when the track's shape and the latest view are both [`ELONGATED`] and lie more than
+    ///   [`TURNED`] apart, the completed footprint is the track's extents with the longer side
+    ///   along the latest view's longer side, so a can lying turned end-on is grasped across its
+    ///   diameter.
     pub fn current_view(&self, track: TrackId) -> Option<CurrentView> {
         let views: Vec<(u64, &Node)> = self
             .frames
@@ -310,7 +377,21 @@ impl SceneGraph {
             })
             .collect();
         let (latest_frame, latest) = *views.first()?;
-        let volume = |n: &Node| n.size.x * n.size.y * n.size.z;
+        // An elongated object's (most of its views elongated) volume and footprint area are its
+        // oriented footprints', not its world boxes': a can lying turned by 45° has a larger box
+        // than lying square, and is no more whole for it. A compact one's box is as good, and
+        // its footprint, completed along the line of sight, is longer than the object; one view
+        // of it clipped to a sliver is elongated, and says nothing of its shape.
+        let elongated = 2 * views
+            .iter()
+            .filter(|v| v.1.footprint.is_some_and(|f| long_side_yaw(&f).is_some()))
+            .count()
+            > views.len();
+        let area = |n: &Node| match n.footprint {
+            Some(f) if elongated => f.extents[0] * f.extents[1],
+            _ => n.size.x * n.size.y,
+        };
+        let volume = |n: &Node| area(n) * n.size.z;
         let largest = views
             .iter()
             .max_by(|a, b| volume(a.1).total_cmp(&volume(b.1)))
@@ -320,10 +401,28 @@ impl SceneGraph {
         volumes.sort_by(f32::total_cmp);
         let reference = volumes[(volumes.len() - 1) * 4 / 5];
         // And in the image: what is left of a clipped object can smear in depth to a full
-        // volume, but its pixels cover less than the whole object's.
+        // volume, but its pixels cover less than the whole object's. Image areas are compared at
+        // one distance (times the squared distance from the camera, where every frame says where
+        // the camera was): an object that came nearer the camera, or went away from it, is no
+        // more or less whole for it.
+        let range2: Option<std::collections::HashMap<*const Node, f32>> = self
+            .frames
+            .iter()
+            .filter_map(|g| {
+                let n = g.nodes.iter().find(|n| n.track == track)?;
+                Some(
+                    g.camera
+                        .map(|c| (n as *const Node, c.distance_squared(n.centroid))),
+                )
+            })
+            .collect();
         let pixels = |n: &Node| {
             let [u0, v0, u1, v1] = n.bbox;
-            (u1.saturating_sub(u0) as f32) * (v1.saturating_sub(v0) as f32)
+            let area = (u1.saturating_sub(u0) as f32) * (v1.saturating_sub(v0) as f32);
+            range2
+                .as_ref()
+                .and_then(|r| r.get(&(n as *const Node)))
+                .map_or(area, |d2| area * d2)
         };
         let mut areas: Vec<f32> = views.iter().map(|v| pixels(v.1)).collect();
         areas.sort_by(f32::total_cmp);
@@ -331,7 +430,7 @@ impl SceneGraph {
         // A flat object's height is a few millimetres of noise on a centimetre: a view whose
         // footprint is whole and whose height is short by no more than FULL_HEIGHT_NOISE is
         // full too, whatever its volume says.
-        let footprint = |n: &Node| n.size.x * n.size.y;
+        let footprint = area;
         let mut footprints: Vec<f32> = views.iter().map(|v| footprint(v.1)).collect();
         footprints.sort_by(f32::total_cmp);
         let reference_footprint = footprints[(footprints.len() - 1) * 4 / 5];
@@ -346,18 +445,32 @@ impl SceneGraph {
                 && pixels(n) >= FULL_VIEW_SHARE * reference_area
         };
         // The latest view completed: the track's full size, the latest footprint centre and the
-        // latest top (a view clipped from the bottom keeps its top).
+        // latest top (a view clipped from the bottom keeps its top). Its shape is the track's
+        // (the largest view's extents), its orientation the latest view's when both are
+        // elongated and lie apart (an object turned where it lies, seen end-on).
         let completed = |latest: &Node, latest_frame: u64| {
             let mut node = latest.clone();
             let top = latest.centroid.z + latest.size.z / 2.0;
             node.size = largest.size;
             node.centroid.z = top - largest.size.z / 2.0;
-            node.footprint = latest.footprint.map(|mut f| {
-                if let Some(full) = largest.footprint {
-                    f.extents = full.extents;
+            node.footprint = match (largest.footprint, latest.footprint) {
+                // Elongated both, and lying another way now: the shape turned.
+                (Some(shape), Some(view))
+                    if long_side_yaw(&shape)
+                        .zip(long_side_yaw(&view))
+                        .is_some_and(|(a, b)| half_turn_gap(a, b) > TURNED) =>
+                {
+                    let (f, [x, y]) = turned_shape(shape, Some(view));
+                    node.size.x = x;
+                    node.size.y = y;
+                    Some(f)
                 }
-                f
-            });
+                (Some(shape), Some(mut view)) => {
+                    view.extents = shape.extents;
+                    Some(view)
+                }
+                (_, view) => view,
+            };
             CurrentView {
                 node,
                 source: ViewSource::Completed {
@@ -366,6 +479,20 @@ impl SceneGraph {
                         .find(|v| std::ptr::eq(v.1, largest))
                         .map_or(latest_frame, |v| v.0),
                 },
+            }
+        };
+        let turned = |full: &Node, latest: &Node| {
+            let (Some(f), Some(l)) = (full.footprint, latest.footprint) else {
+                return false;
+            };
+            let long = |f: Footprint| f.extents[0].max(f.extents[1]);
+            let (fl, ll) = (long(f), long(l));
+            // Its longer side seen whole says which way it lies (the shorter one, half hidden,
+            // may be seen thinner).
+            let whole = ll >= FULL_VIEW_SHARE * fl;
+            match (long_side_yaw(&f), long_side_yaw(&l)) {
+                (Some(a), Some(b)) => whole && half_turn_gap(a, b) > TURNED,
+                _ => false,
             }
         };
         // The newest full view, if the object has not moved since (else it is completed below).
@@ -413,8 +540,27 @@ impl SceneGraph {
                 && steps_one_way(&full_before)
                 && full_before[0].distance(full_before[full_before.len() - 1])
                     > STILL_VIEWS_TOL / 2.0;
-            let moving = drifted || speed_at(&views, frame, &whole) > MOVING_SPEED;
+            // ... or turning: an elongated view within MOVING_WINDOW before it lying more than
+            // TURNED away from it (a can turned where it lies, seen whole on the way round).
+            let turning = n
+                .footprint
+                .and_then(|f| long_side_yaw(&f))
+                .is_some_and(|yaw| {
+                    views
+                        .iter()
+                        .skip_while(|(f, _)| *f != frame)
+                        .take_while(|(_, m)| n.observed_at - m.observed_at <= MOVING_WINDOW + 1e-9)
+                        .filter_map(|(_, m)| m.footprint.and_then(|f| long_side_yaw(&f)))
+                        .any(|y| half_turn_gap(y, yaw) > TURNED)
+                });
+            let moving = drifted || turning || speed_at(&views, frame, &whole) > MOVING_SPEED;
             if frame != latest_frame && moving {
+                return Some(completed(latest, latest_frame));
+            }
+            // Turned where it lies: the latest view shows the longer side whole (within
+            // FULL_VIEW_SHARE of the full view's), more than TURNED away from the full view's.
+            // Where it is and which way it lies are the latest view's; its shape is the track's.
+            if frame != latest_frame && turned(n, latest) {
                 return Some(completed(latest, latest_frame));
             }
             if still.len() >= 3 && !drifting {
@@ -616,6 +762,7 @@ mod tests {
             spatial: vec![],
             skipped: vec![],
             unseen: vec![],
+            camera: None,
         }
     }
 
@@ -869,5 +1016,97 @@ mod tests {
         );
         assert!((v.node.centroid.x - 0.50).abs() < 1e-6);
         assert!((v.node.size.x - 0.16).abs() < 1e-6);
+    }
+
+    #[test]
+    fn an_object_turned_where_it_lies_keeps_its_shape_and_takes_the_new_orientation() {
+        // A can lying (0.122 × 0.066 m), seen whole for ten frames; then turned a quarter turn
+        // where it lies, 1 cm off, and seen lower (its volume short of full, as when seen
+        // end-on): the latest views are not full, but they show the whole footprint, turned.
+        let lying = |k: u64, x: f32, yaw: f32, height: f32| {
+            let mut n = node(1, x, k as f64 * 0.1);
+            let (s, c) = yaw.sin_cos();
+            let (a, b) = (0.122f32, 0.066f32);
+            n.size = Vec3::new(c.abs() * a + s.abs() * b, s.abs() * a + c.abs() * b, height);
+            n.centroid.z = height / 2.0;
+            n.footprint = Some(Footprint {
+                yaw,
+                extents: [a, b],
+            });
+            frame(k, k as f64 * 0.1, 0.0, vec![n], vec![])
+        };
+        let mut frames: Vec<FrameGraph> = (0..10).map(|k| lying(k, 0.5, 0.1, 0.066)).collect();
+        // Turned: the footprint search reports the longer side as its second axis.
+        for k in 10..14 {
+            let mut g = lying(k, 0.51, 0.1, 0.045);
+            let n = &mut g.nodes[0];
+            n.footprint = Some(Footprint {
+                yaw: 0.1,
+                extents: [0.066, 0.12],
+            });
+            n.size = Vec3::new(n.size.y, n.size.x, n.size.z);
+            frames.push(g);
+        }
+        let g = SceneGraph::new(frames.clone());
+        let v = g.current_view(TrackId(1)).unwrap();
+        assert!(
+            matches!(v.source, ViewSource::Completed { .. }),
+            "{:?}",
+            v.source
+        );
+        let f = v.node.footprint.unwrap();
+        let long = long_side_yaw(&f).unwrap();
+        assert!(
+            half_turn_gap(long, 0.1 + std::f32::consts::FRAC_PI_2) < 1e-4,
+            "{f:?}"
+        );
+        let [a, b] = f.extents;
+        assert_eq!((a.max(b), a.min(b)), (0.122, 0.066));
+        assert!((v.node.centroid.x - 0.51).abs() < 1e-6);
+        // The world box turned with it: longer along y now.
+        assert!(
+            v.node.size.y > 0.11 && v.node.size.x < 0.08,
+            "{:?}",
+            v.node.size
+        );
+        // Not turned (the same low views, the longer side where it was): the full view, as an
+        // object clipped in place.
+        for g in &mut frames[10..] {
+            let n = &mut g.nodes[0];
+            n.footprint = Some(Footprint {
+                yaw: 0.1,
+                extents: [0.12, 0.066],
+            });
+            n.size = Vec3::new(n.size.y, n.size.x, n.size.z);
+        }
+        let v = SceneGraph::new(frames).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Earlier { frame: 9 }, "{v:?}");
+    }
+
+    #[test]
+    fn an_object_moved_away_from_the_camera_is_whole_at_its_smaller_image() {
+        // A ball 8 cm across seen from a camera at (1.5, 0, 1): ten frames 1.13 m away (a 30 × 30
+        // px box), then slid to 1.39 m away, where the same ball is a 24 × 24 px box.
+        let camera = Vec3::new(1.5, 0.0, 1.0);
+        let view = |k: u64, x: f32, px: u32| {
+            let mut n = node(1, x, k as f64 * 0.1);
+            n.centroid.z = 0.04;
+            n.bbox = [0, 0, px, px];
+            let mut g = frame(k, k as f64 * 0.1, 0.0, vec![n], vec![]);
+            g.camera = Some(camera);
+            g
+        };
+        let mut frames: Vec<FrameGraph> = (0..10).map(|k| view(k, 0.9, 30)).collect();
+        frames.extend((10..20).map(|k| view(k, 0.5, 24)));
+        let v = SceneGraph::new(frames.clone())
+            .current_view(TrackId(1))
+            .unwrap();
+        assert_eq!(v.source, ViewSource::Latest, "{v:?}");
+        // Without the camera's place, its smaller image would look clipped.
+        for g in &mut frames {
+            g.camera = None;
+        }
+        let v = SceneGraph::new(frames).current_view(TrackId(1)).unwrap();
+        assert_ne!(v.source, ViewSource::Latest, "{v:?}");
     }
 }

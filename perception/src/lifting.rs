@@ -4,6 +4,7 @@
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
+use std::f32::consts::{FRAC_PI_2, PI};
 
 use crate::RgbdFrame;
 
@@ -238,10 +239,11 @@ struct Completion {
 /// mirrors the visible part of an object to fill its hidden back): horizontally, a camera sees an
 /// object's near side and only part of its far side. The width across the line of sight is seen
 /// whole; when the seen depth along the line of sight is shorter than that width, the object is
-/// taken to be as deep as it is wide (round and square cross-sections — balls, fruit, cans, cubes
-/// — are), its far side is put that deep behind the near silhouette, and the centre moves back
-/// accordingly. An object that really is shallower than it is wide (a box seen broadside) is
-/// completed too deep: the limit of this prior.
+/// taken to be as deep as it is wide (round and square cross-sections — balls, fruit, cans
+/// standing, cubes — are), its far side is put that deep behind the near silhouette, and the
+/// centre moves back accordingly. An object that really is shallower than it is wide (a box seen
+/// broadside) is completed too deep: the limit of this prior. An elongated view (a can lying) is
+/// completed across its own shorter side instead ([`complete_short_side`]).
 fn complete_hidden_side(
     points: &[Vec3],
     camera: Vec3,
@@ -266,7 +268,6 @@ fn complete_hidden_side(
     // plus the length that was guessed (the hidden part), so it is never the narrower axis: a
     // gripper closes across the measured width, where the centre is known, and the guess only
     // shifts the grasp along the fingers.
-    use std::f32::consts::{FRAC_PI_2, PI};
     let yaw = d.y.atan2(d.x);
     let guessed = 2.0 * width - depth;
     // The footprint's first axis (yaw mod 90°) is the line of sight when its yaw mod 180° is
@@ -293,8 +294,9 @@ fn complete_hidden_side(
 /// noise of ordinary views, whose completion toggling from frame to frame would move their
 /// centres.
 const TURNED_AREA_RATIO: f32 = 1.5;
-/// ... and when their smallest rectangle is this many times longer than wide: a near-square one
-/// (a small ball's few noisy points, a cube's top) says little about its orientation.
+/// A seen footprint this many times longer than wide shows which way the object lies (see
+/// [`view_footprint`]); a near-square one (a small ball's few noisy points, a cube's top) says
+/// little about its orientation.
 const TURNED_ASPECT: f32 = 1.6;
 
 /// The angle between two footprint yaws modulo a quarter turn (rad, 0..=π/4).
@@ -305,13 +307,61 @@ fn quarter_turn_gap(a: f32, b: f32) -> f32 {
     d.min(q - d)
 }
 
+/// A view's seen height must be at least this share of its footprint's shorter side for that side
+/// to be taken for a round section (a can or a marker lying: as high as thick); a flatter object
+/// (a phone, a sponge lying flat) shows its whole top, and nothing of it is hidden.
+const ROUND_HEIGHT: f32 = 0.6;
+
+/// The shorter side of an elongated footprint `f` completed in the footprint's own axes by a
+/// round-section prior (a can or a marker lying is as thick as it is high): of a round section of
+/// diameter `D`, a camera at elevation `e` sees `D·(1 + sin e)/2` along the line of sight and all
+/// of it across, so the share `c·(1 − sin e)/2` is hidden, `c` being the cosine between the shorter side and the
+/// line of sight (a can lying broadside hides the most, end-on nothing). The centre moves away
+/// from the camera along that side by half what was hidden. Not for a flat object
+/// ([`ROUND_HEIGHT`]).
+fn complete_short_side(camera: Vec3, centre: Vec3, f: Footprint, height: f32) -> (Footprint, Vec3) {
+    let [a, b] = f.extents;
+    let (short, long) = (a.min(b), a.max(b));
+    let (sin, cos) = f.yaw.sin_cos();
+    let u = if a <= b {
+        Vec3::new(cos, sin, 0.0)
+    } else {
+        Vec3::new(-sin, cos, 0.0)
+    };
+    let sight = Vec3::new(centre.x - camera.x, centre.y - camera.y, 0.0);
+    let d = sight.normalize_or_zero();
+    if height < ROUND_HEIGHT * short || d == Vec3::ZERO {
+        return (f, Vec3::ZERO);
+    }
+    let elevation = (camera.z - centre.z)
+        .atan2(sight.length())
+        .clamp(0.0, FRAC_PI_2);
+    let along = u.dot(d);
+    let hidden = along.abs() * (1.0 - elevation.sin()) / 2.0;
+    let full = (short / (1.0 - hidden)).min(long);
+    let shift = u * along.signum() * (full - short) / 2.0;
+    let extents = if a <= b { [full, b] } else { [a, full] };
+    (
+        Footprint {
+            yaw: f.yaw,
+            extents,
+        },
+        shift,
+    )
+}
+
 /// The footprint of a view's points seen from `camera`, and the shift of its centre (`centre`
-/// being that of the seen points' box): the oriented-rectangle search on the points, or, when
-/// `complete` and the seen part lies square to the line of sight, the symmetry completion of
-/// its hidden side ([`complete_hidden_side`]). The symmetry prior holds for what is seen square
-/// to the line of sight (a ball's near half, a cube face-on); when the seen part is a rectangle
-/// turned away from it (a can lying obliquely, a turned box: their tops are seen whole), its own
-/// orientation is the evidence, and completing it along the line of sight would square it.
+/// being that of the seen points' box): the oriented-rectangle search on the points, completed
+/// when `complete`.
+///
+/// - A low elongated seen shape ([`TURNED_ASPECT`], seen lower than its longer side: a can or a
+///   marker lying, a phone) shows which way the object lies: its shorter side is completed in its
+///   own axes ([`complete_short_side`]), never along the line of sight, which would make a can
+///   lying broadside as deep as it is long.
+/// - Otherwise (a ball, a cube, a can standing) the symmetry completion of the hidden side along
+///   the line of sight ([`complete_hidden_side`]): it holds for what is seen square to the line
+///   of sight; an elongated seen part turned away from it ([`TURNED_AREA_RATIO`]) keeps its own
+///   orientation, which completing along the line of sight would square.
 fn view_footprint(
     points: &[Vec3],
     camera: Vec3,
@@ -326,16 +376,25 @@ fn view_footprint(
         .copied()
         .collect();
     let searched = footprint(&few, trim);
-    let completed = complete
-        .then(|| complete_hidden_side(points, camera, centre, trim))
-        .flatten()
-        .filter(|c| {
-            searched.is_none_or(|f| {
-                let [a, b] = f.extents;
-                let elongated = a.max(b) >= TURNED_ASPECT * a.min(b);
-                !elongated || c.seen_area <= TURNED_AREA_RATIO * a * b
-            })
-        });
+    if !complete {
+        return (searched, Vec3::ZERO);
+    }
+    let elongated = searched.filter(|f| {
+        let [a, b] = f.extents;
+        a.max(b) >= TURNED_ASPECT * a.min(b)
+    });
+    if let Some(f) = elongated {
+        let mut z: Vec<f32> = points.iter().map(|p| p.z).collect();
+        let (z_lo, z_hi) = quantile_pair(&mut z, trim, 1.0 - trim);
+        let height = z_hi - z_lo;
+        if height < f.extents[0].max(f.extents[1]) {
+            let (f, shift) = complete_short_side(camera, centre, f, height);
+            return (Some(f), shift);
+        }
+    }
+    let completed = complete_hidden_side(points, camera, centre, trim).filter(|c| {
+        elongated.is_none_or(|f| c.seen_area <= TURNED_AREA_RATIO * f.extents[0] * f.extents[1])
+    });
     match completed {
         Some(c) => (Some(c.footprint), c.shift),
         None => (searched, Vec3::ZERO),
@@ -774,42 +833,131 @@ pub fn lift(frame: &RgbdFrame, mask: &Mask, cfg: &LiftConfig) -> Result<Lifted, 
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_hidden_half_of_a_round_object_is_completed_by_symmetry() {
-        // The near half (towards a camera on +x) of a disc of radius 0.04 centred at (0.5, 0.1).
-        let (c, r) = (Vec3::new(0.5, 0.1, 0.03), 0.04f32);
+    /// The points of a surface (`at(θ, φ)` with its outward normal) that a camera at `camera`
+    /// sees: those facing it (occlusion by the body itself aside, which a convex body has none of).
+    fn seen_surface(camera: Vec3, at: &dyn Fn(f32, f32) -> (Vec3, Vec3), table: f32) -> Vec<Vec3> {
         let mut pts = Vec::new();
-        for i in 0..=40 {
-            for j in 0..=80 {
-                let (x, y) = (i as f32 / 40.0 * r, (j as f32 / 40.0 - 1.0) * r);
-                if x * x + y * y <= r * r {
-                    pts.push(c + Vec3::new(x, y, 0.0));
+        for i in 0..=120 {
+            for j in 0..=120 {
+                let (th, ph) = (
+                    i as f32 / 120.0 * std::f32::consts::TAU,
+                    j as f32 / 120.0 * PI,
+                );
+                let (p, n) = at(th, ph);
+                if n.dot(camera - p) > 0.0 && p.z >= table {
+                    pts.push(p);
                 }
             }
         }
-        let visible_centre = c + Vec3::new(r / 2.0, 0.0, 0.0);
-        let done =
-            complete_hidden_side(&pts, Vec3::new(2.0, 0.1, 1.0), visible_centre, 0.0).unwrap();
+        pts
+    }
+
+    /// The box centre of points (the midpoint of their extents).
+    fn box_centre(pts: &[Vec3]) -> Vec3 {
+        let lo = pts.iter().copied().fold(Vec3::splat(f32::MAX), Vec3::min);
+        let hi = pts.iter().copied().fold(Vec3::splat(f32::MIN), Vec3::max);
+        (lo + hi) / 2.0
+    }
+
+    #[test]
+    fn the_hidden_half_of_a_round_object_is_completed_by_symmetry() {
+        // The part of a ball of radius 0.04 at (0.5, 0.1) that a camera up and along +x sees.
+        let (c, r) = (Vec3::new(0.5, 0.1, 0.04), 0.04f32);
+        let camera = Vec3::new(2.0, 0.1, 1.0);
+        let ball = |th: f32, ph: f32| {
+            let n = Vec3::new(ph.sin() * th.cos(), ph.sin() * th.sin(), ph.cos());
+            (c + r * n, n)
+        };
+        let pts = seen_surface(camera, &ball, 0.0);
+        let visible_centre = box_centre(&pts);
+        let done = complete_hidden_side(&pts, camera, visible_centre, 0.0).unwrap();
+        let completed = visible_centre + done.shift;
         assert!(
-            (visible_centre + done.shift - c).length() < 1e-3,
-            "{:?}",
-            done.shift
+            (completed.truncate() - c.truncate()).length() < 2e-3,
+            "{completed:?}"
         );
-        // Along the line of sight (world x here): the completed depth plus the guessed half.
+        // Along the line of sight (world x here): longer than across, which is the diameter.
         let [along, across] = done.footprint.extents;
         assert!(
-            (across - 2.0 * r).abs() < 1e-3 && (along - 3.0 * r).abs() < 1e-3,
+            (across - 2.0 * r).abs() < 1e-3 && along > 2.0 * r,
             "{:?}",
             done.footprint
         );
         assert!(done.footprint.yaw.abs() < 1e-6);
         // A view that already shows the full depth is left alone.
         let full: Vec<Vec3> = pts.iter().flat_map(|p| [*p, 2.0 * c - *p]).collect();
-        assert!(complete_hidden_side(&full, Vec3::new(2.0, 0.1, 1.0), c, 0.0).is_none());
-        // Through the view's footprint: the half disc is completed.
-        let (f, shift) = view_footprint(&pts, Vec3::new(2.0, 0.1, 1.0), visible_centre, 0.0, true);
-        assert!((visible_centre + shift - c).length() < 1e-3, "{shift:?}");
+        assert!(complete_hidden_side(&full, camera, c, 0.0).is_none());
+        // Through the view's footprint: the ball is completed.
+        let (f, shift) = view_footprint(&pts, camera, visible_centre, 0.0, true);
+        assert!(
+            ((visible_centre + shift).truncate() - c.truncate()).length() < 2e-3,
+            "{shift:?}"
+        );
         assert!((f.unwrap().extents[1] - 2.0 * r).abs() < 1e-3, "{f:?}");
+    }
+
+    #[test]
+    fn a_can_lying_broadside_is_completed_as_deep_as_it_is_thick() {
+        // A can (radius 0.033, 0.122 long) lying across the line of sight of a camera up along
+        // +x: seen 0.122 wide and about 0.054 deep; it is 0.066 deep, not as deep as it is wide.
+        let (c, r, half) = (Vec3::new(0.5, 0.0, 0.033), 0.033f32, 0.061f32);
+        let camera = Vec3::new(1.6, 0.0, 1.0);
+        let can = |th: f32, ph: f32| {
+            // The side (θ around the axis along y, φ along it); its ends face ±y.
+            let n = Vec3::new(th.cos(), 0.0, th.sin());
+            let y = (ph / PI * 2.0 - 1.0) * half;
+            (c + r * n + Vec3::new(0.0, y, 0.0), n)
+        };
+        let pts = seen_surface(camera, &can, 0.0);
+        let visible_centre = box_centre(&pts);
+        let (f, shift) = view_footprint(&pts, camera, visible_centre, 0.0, true);
+        let f = f.unwrap();
+        let (long, short) = (
+            f.extents[0].max(f.extents[1]),
+            f.extents[0].min(f.extents[1]),
+        );
+        assert!(
+            (long - 0.122).abs() < 0.01 && (short - 0.066).abs() < 0.006,
+            "{f:?}"
+        );
+        assert!(
+            ((visible_centre + shift).truncate() - c.truncate()).length() < 0.01,
+            "{shift:?}"
+        );
+    }
+
+    #[test]
+    fn a_can_lying_obliquely_is_completed_across_its_own_axis() {
+        // The can of the test above turned 25° from broadside, 35° and end-on: completed across
+        // its own shorter side (never squared along the line of sight), to about its diameter.
+        for deg in [25f32, 35.0, 90.0] {
+            let (c, r, half) = (Vec3::new(0.5, 0.0, 0.033), 0.033f32, 0.061f32);
+            let camera = Vec3::new(1.6, 0.0, 1.0);
+            let (s, k) = deg.to_radians().sin_cos();
+            // The axis turned from world y towards world x by `deg`.
+            let axis = Vec3::new(s, k, 0.0);
+            let across = Vec3::new(k, -s, 0.0);
+            let can = |th: f32, ph: f32| {
+                let n = across * th.cos() + Vec3::Z * th.sin();
+                let along = (ph / PI * 2.0 - 1.0) * half;
+                (c + r * n + axis * along, n)
+            };
+            let pts = seen_surface(camera, &can, 0.0);
+            let (f, shift) = view_footprint(&pts, camera, box_centre(&pts), 0.0, true);
+            let f = f.unwrap();
+            let (long, short) = (
+                f.extents[0].max(f.extents[1]),
+                f.extents[0].min(f.extents[1]),
+            );
+            assert!(
+                (long - 0.122).abs() < 0.01 && (short - 0.066).abs() < 0.01,
+                "{deg}°: {f:?}"
+            );
+            assert!(
+                ((box_centre(&pts) + shift).truncate() - c.truncate()).length() < 0.01,
+                "{deg}°: {shift:?}"
+            );
+        }
     }
 
     #[test]

@@ -328,6 +328,7 @@ impl Pipeline {
             spatial,
             skipped,
             unseen,
+            camera: Some(frame.world_from_camera.translation),
         });
         Ok(self.graphs.last().expect("just pushed"))
     }

@@ -403,6 +403,7 @@ mod tests {
                 spatial: vec![next_to.clone()],
                 skipped: vec![],
                 unseen: vec![],
+                camera: None,
             },
             // Later the mug moved; the operator (issuing at 0.6 s) had not seen that yet.
             FrameGraph {
@@ -420,6 +421,7 @@ mod tests {
                 spatial: vec![],
                 skipped: vec![],
                 unseen: vec![],
+                camera: None,
             },
         ];
         let g = SceneGraph::new(frames);
@@ -478,6 +480,7 @@ mod tests {
             spatial: vec![],
             skipped: vec![],
             unseen: vec![],
+            camera: None,
         };
         // Three mugs the ranking cannot tell apart; a fourth mug appears after τ_u.
         let g = SceneGraph::new(vec![
@@ -535,6 +538,7 @@ mod tests {
             spatial: vec![],
             skipped: vec![],
             unseen: vec![],
+            camera: None,
         }]);
         let cfg = SubgraphConfig {
             top_k: 1,

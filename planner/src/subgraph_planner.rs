@@ -87,6 +87,7 @@ impl SubgraphScene {
             spatial: Vec::new(),
             skipped: Vec::new(),
             unseen: Vec::new(),
+            camera: None,
         };
         let mut newest = FrameGraph {
             frame: a.newest_frame,

@@ -62,6 +62,7 @@ fn frame(n: u64, t: f64, nodes: Vec<Node>, spatial: Vec<(u64, Relation, u64)>) -
             .collect(),
         skipped: vec![],
         unseen: vec![],
+        camera: None,
     }
 }
 

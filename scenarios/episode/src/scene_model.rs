@@ -88,6 +88,7 @@ mod tests {
             spatial: Vec::new(),
             skipped: Vec::new(),
             unseen,
+            camera: None,
         }
     }
 

@@ -8,6 +8,7 @@ mod inputs_never_panic;
 mod learned_encoders;
 mod lvlm_detector;
 mod lvlm_planner;
+mod lying_shape;
 mod official_urdf;
 mod outcomes;
 mod perception_occlusion;
