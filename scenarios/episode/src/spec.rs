@@ -235,7 +235,8 @@ pub fn run_episode(spec: &EpisodeSpec) -> EpisodeOutcome {
             if !s.file.clocks.is_default() {
                 a.push(s.file.clocks.describe());
             }
-            if s.file.link.jitter > 0.0 {
+            // A jitter the scenario drew itself is part of its world, not a condition of the run.
+            if s.file.link.jitter > 0.0 && s.file.link.jitter_swept {
                 a.push(format!("link jitter {:.3} s", s.file.link.jitter));
             }
             (!a.is_empty()).then(|| a.join("; "))

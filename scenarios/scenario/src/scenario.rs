@@ -298,6 +298,11 @@ pub struct LinkSpec {
     /// directions, the mean kept (so at most twice the latency; a sweep axis, `--link-jitters`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub jitter: f64,
+    /// Whether `jitter` was set by a sweep's axis (`--link-jitters`), a condition the sweep runs
+    /// the scenario under and groups apart, rather than drawn with the scenario (the generator's
+    /// `link=reordering` variants), which stays in its family. Not in files.
+    #[serde(skip)]
+    pub jitter_swept: bool,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -314,6 +319,7 @@ impl Default for LinkSpec {
             downlink: zero_link(),
             uplink: zero_link(),
             jitter: 0.0,
+            jitter_swept: false,
         }
     }
 }

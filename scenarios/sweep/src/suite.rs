@@ -480,6 +480,7 @@ fn axes(cells: Cells, o: &Overrides, file: &Path) -> Result<Cells, SweepError> {
             return Err(err(file, format!("link jitter {j} s must be ≥ 0")));
         }
         v.file.link.jitter = j;
+        v.file.link.jitter_swept = true;
         Ok(())
     })?;
     if let Some(source) = o.scene_model {

@@ -57,6 +57,16 @@ pub(super) const CLUTTER_SHARE: f64 = 0.25;
 pub(super) const SLOW_SHARE: f64 = 0.5;
 /// Share of moved-target and moved-reference moves that also turn the object (0.4–1.2 rad).
 pub(super) const TURN_SHARE: f64 = 0.5;
+/// Share of variants (not controls) over a link that reorders frames, and the spread of its
+/// delays (s, uniform about the sweep's latency; the camera's frame period is 0.1 s).
+pub(super) const REORDERING_SHARE: f64 = 0.2;
+/// See [`REORDERING_SHARE`].
+pub(super) const REORDERING_JITTER: (f64, f64) = (0.15, 0.4);
+/// Share of variants (not controls) whose target has only just come into view when the operator
+/// sees it, and how long it takes to rise into its spot (s).
+pub(super) const YOUNG_SHARE: f64 = 0.15;
+/// See [`YOUNG_SHARE`].
+pub(super) const YOUNG_RISE: f64 = 0.15;
 
 /// Targets: low enough not to hide each other from the camera, graspable from the top.
 pub(super) const TARGETS: [Kind; 10] = [

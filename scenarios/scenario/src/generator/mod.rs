@@ -10,13 +10,25 @@
 //!   leaves room), by a person's forearm reaching in across the line of sight (35 %, on it or
 //!   shifted to hide a part), or by a board sliding in through the air.
 //!
+//! In every family but the controls, 20 % of the variants run over a link whose delays scatter
+//! uniformly over 0.15–0.4 s about the sweep's latency, more than the camera's frame period, so
+//! that frames reach the operator out of order (`link=reordering`); and in 15 % the target has
+//! only just come into view when the operator sees it: it rises into its spot in 0.15 s, done
+//! 0.05–0.35 s before the frame the operator saw (before the oldest one a reordering link may
+//! have shown; `track=young`). Both are the variant's last
+//! draws, so the rest of it is as without them.
+//!
 //! Each variant's draws are its `tags` (`occluder=forearm-partial`, `speed=slow`, `pair=size`,
 //! `clutter`, …), which sweep summaries report success by; README lists them with their shares.
 //!
 //! In the families with one target (occlusion, distractor, removed target) the instruction names
 //! it by a synonym that names it alone (from the library: "cube", "tangerine", "scrubber", …) 30 %
 //! of the time.
-//! - `moved_target`: "the X next to the L"; the target is moved away from the landmark.
+//! - `moved_target`: "the X next to the L"; the target is moved away from the landmark; every
+//!   fourth variant instead turns a can lying next to the landmark a quarter turn where it lies
+//!   (under 3 cm of travel; `turn=in-place`), so that it is seen from another side; and every
+//!   fourth (offset from those) knocks a block away from the landmark with a push (1.2–1.8 m/s),
+//!   after which it slides to rest where physics leaves it (`move=push`).
 //! - `moved_reference`: "the X next to the L", two X's; the landmark moves next to the other one
 //!   (the landmark is a bowl, a tray, or a hand that is also the destination, as in the paper's demo).
 //! - `distractor`: a look-alike of the target comes into view while the target gets hidden; half
@@ -32,6 +44,10 @@
 //!   destination by its colour; the scenario expects the planner to abstain, `not_found`.
 //! - `out_of_reach`: the target slides to a spot beyond the arm's reach (at least 0.8 m from the
 //!   base), still on the table and in view; the scenario expects abstention, `cannot_reach`.
+//! - `into_reach`: the mirror case: the target stands beyond the arm's reach (in view) when the
+//!   operator sees it and slides into reach before the command arrives; the plan is carried out.
+//! - `compound`: three changes in one flight (for long links): the target slides 12–25 cm, a board
+//!   or a forearm then hides it where it rests, and a look-alike rises beside the spot it left.
 //! - `control`: a variant of one of the first four with its events removed (run at zero latency).
 //!
 //! Where things are: `kinds.rs` the vocabulary and shares; `builder.rs` the placement helpers
@@ -51,6 +67,7 @@ use crate::ScenarioError;
 use crate::scenario::Scenario;
 
 mod builder;
+mod compound;
 mod distractor;
 mod kinds;
 mod moved_destination;
@@ -65,11 +82,13 @@ mod removed_target;
 mod single_target;
 
 use builder::Builder;
-use kinds::{CLUTTER_SHARE, WORDINGS};
+use kinds::{
+    CLUTTER_SHARE, REORDERING_JITTER, REORDERING_SHARE, WORDINGS, YOUNG_RISE, YOUNG_SHARE,
+};
 
 /// The generator families.
 // New families go at the end: a family's position seeds its random stream.
-pub const FAMILIES: [&str; 9] = [
+pub const FAMILIES: [&str; 11] = [
     "occlusion",
     "moved_target",
     "moved_reference",
@@ -79,6 +98,8 @@ pub const FAMILIES: [&str; 9] = [
     "moved_destination",
     "removed_destination",
     "out_of_reach",
+    "into_reach",
+    "compound",
 ];
 
 /// The families whose right answer is to abstain, and the reason the abstention must give.
@@ -87,6 +108,9 @@ pub const ABSTENTION_FAMILIES: [(&str, &str); 3] = [
     ("removed_destination", "not_found"),
     ("out_of_reach", "cannot_reach"),
 ];
+
+/// Layout tries per variant, each with its own random stream.
+const ATTEMPTS: u64 = 100;
 
 /// Why a layout did not fit (the generator then draws again).
 struct NoFit(String);
@@ -116,6 +140,14 @@ struct Common {
     /// the target: every other variant, while its layout's first 15 attempts last (a spot there
     /// often does not fit the table, so the draw is not left to each attempt).
     dest_behind: bool,
+    /// Whether this variant (every fourth of `moved_target`) turns a can lying next to the
+    /// landmark a quarter turn where it lies, instead of moving it away; its destination is the
+    /// tray, which a lying can fits.
+    in_place: bool,
+    /// Whether this variant (every fourth of `moved_target`, offset from the turns in place)
+    /// knocks a block away from the landmark with a push instead of a scripted move: it comes to
+    /// rest where physics leaves it.
+    push: bool,
 }
 
 /// What a family's layout gives the scenario text.
@@ -158,9 +190,11 @@ pub fn generate(
         ))
     })?;
     let scene = Scene::load(scene_file).map_err(|e| fail(e.to_string()))?;
-    // A few tries with fresh draws if a layout does not fit.
+    // Tries with fresh draws while a layout does not fit (a variant is the first that fits, so
+    // more tries change no variant that fitted in fewer). The relational layouts fit in about one
+    // try in five, so 20 tries left a few variants in a hundred without a layout.
     let mut last = String::new();
-    for attempt in 0..20u64 {
+    for attempt in 0..ATTEMPTS {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(((family_id as u64) << 48) | ((index as u64) << 8) | attempt);
         let b = Builder {
@@ -202,7 +236,9 @@ fn layout(
     } else {
         (family, false)
     };
+    let in_place = family == "moved_target" && index % 4 == 3;
     let dest_kind = b.pick(&["bowl_white", "bowl_green", "tray"]);
+    let dest_kind = if in_place { "tray" } else { dest_kind };
     let dest_word = if dest_kind == "tray" { "tray" } else { "bowl" };
     let relation = if dest_kind == "tray" { "on" } else { "in" };
     let clutter = b.rng.random_bool(CLUTTER_SHARE);
@@ -213,6 +249,8 @@ fn layout(
         clutter,
         clutter_total,
         dest_behind: index.is_multiple_of(2) && attempt < 15,
+        in_place,
+        push: family == "moved_target" && index % 4 == 1,
     };
     let mut out = Phrases {
         target: String::new(),
@@ -226,7 +264,9 @@ fn layout(
         | "removed_target"
         | "moved_destination"
         | "removed_destination"
-        | "out_of_reach" => single_target::layout(layout_of, &mut b, &common, &mut out)?,
+        | "out_of_reach"
+        | "into_reach"
+        | "compound" => single_target::layout(layout_of, &mut b, &common, &mut out)?,
         "moved_target" | "moved_reference" => {
             next_to::layout(layout_of, &mut b, &common, &mut out)?
         }
@@ -259,9 +299,29 @@ fn write(
         .replace("{r}", dest_relation)
         .replace("{d}", dest_phrase);
     let seen_for = 1.5 + b.rng.random_range(0.0..1.0f64);
+    // The last draw of a variant, so that the rest of it is the same with or without it: a link
+    // whose delays scatter by more than the camera's frame period, so frames reach the operator
+    // out of order (the sweep's latency is its mean).
+    let reordering = (!control && b.rng.random_bool(REORDERING_SHARE))
+        .then(|| b.rng.random_range(REORDERING_JITTER.0..REORDERING_JITTER.1));
+    // ... then a target that has only just come into view when the operator sees it (a young
+    // track, a few frames old): it rises into its spot, done 0.05–0.35 s before that frame (the
+    // `seen` anchor is the newest frame the link can have brought; over a reordering link the
+    // operator's frame may be older by the delays' spread, so the rise is done that much
+    // earlier: the operator saw the target). Not a pushed one: a body that physics moves is not
+    // scripted to rise.
+    let pushed = b.event_tags.iter().any(|t| t == "move=push");
+    let young = (!control && !pushed && b.rng.random_bool(YOUNG_SHARE))
+        .then(|| -b.rng.random_range(0.2..0.5f64) - reordering.unwrap_or(0.0));
     let mut tags = b.tags.clone();
     if !control {
         tags.extend(b.event_tags.iter().cloned());
+    }
+    if reordering.is_some() {
+        tags.push("link=reordering".into());
+    }
+    if young.is_some() {
+        tags.push("track=young".into());
     }
     tags.sort();
     tags.dedup();
@@ -301,6 +361,14 @@ fn write(
         for e in &b.events {
             text.push_str(e);
         }
+    }
+    if let Some(at) = young {
+        text.push_str(&format!(
+            "\n[[event]]\ntype = \"appear\"\nobject = \"target\"\nfrom = \"seen\"\nat = {at:.3}\nduration = {YOUNG_RISE}\n"
+        ));
+    }
+    if let Some(j) = reordering {
+        text.push_str(&format!("\n[link]\njitter = {j:.3}\n"));
     }
     text.push_str(&format!(
         "\n[operator]\ninstruction = \"{instruction}\"\nseen_for = {seen_for:.3}\ntarget = \"target\"\ndestination = \"{destination}\"\nrelation = \"{}\"\n{}",
@@ -346,6 +414,21 @@ mod tests {
         assert!(generate("nope", 1, 0, &workcell()).is_err());
     }
 
+    /// Every family lays out every variant of other seeds than the suites' (a user sweeps
+    /// their own): a layout that fits in one try of five still fits within [`ATTEMPTS`].
+    #[test]
+    fn every_family_lays_out_the_variants_of_other_seeds() {
+        for family in FAMILIES {
+            for seed in 1..=12 {
+                for k in 0..12 {
+                    if let Err(e) = generate(family, seed, k, &workcell()) {
+                        panic!("{family} seed {seed} #{k}: {e}");
+                    }
+                }
+            }
+        }
+    }
+
     /// The abstention families expect the reason they are about; out of reach is beyond the arm
     /// (0.8 m from its base) and in front of the camera; a destination behind the target is
     /// farther from the camera than the target, near the sight line through it.
@@ -373,6 +456,21 @@ mod tests {
             let s = generate("out_of_reach", 7, k, &workcell()).unwrap();
             let [x, y] = end(&s, "target");
             assert!(x.hypot(y) >= 0.8, "#{k}: ({x}, {y})");
+        }
+        // Into reach: out of reach when seen, in reach (the layout's table range) after.
+        for k in 0..8 {
+            let s = generate("into_reach", 7, k, &workcell()).unwrap();
+            assert_eq!(s.file.operator.expect, crate::Expect::Act, "#{k}");
+            let o = s
+                .file
+                .object
+                .iter()
+                .find(|o| o.name.get_ref() == "target")
+                .unwrap();
+            let p = o.position.get_ref();
+            assert!(p[0].hypot(p[1]) >= 0.8, "#{k}: starts at {p:?}");
+            let [x, y] = end(&s, "target");
+            assert!(x.hypot(y) <= 0.7, "#{k}: ends at ({x}, {y})");
         }
         let camera = Scene::load(&workcell())
             .unwrap()
@@ -408,6 +506,110 @@ mod tests {
         assert!(behind >= 3, "{behind} of 8 behind the target");
     }
 
+    /// The dimensions drawn on top of the families: a push of a block away from its landmark
+    /// (no scripted move of it), a quarter turn in place of a lying can (under 3 cm of travel),
+    /// a young target (rising into its spot just before the operator's frame), a reordering link
+    /// (jitter above the 0.1 s frame period), and the compound family's three changes, the
+    /// occluder and the look-alike after the target's slide.
+    #[test]
+    fn the_added_dimensions_draw_what_they_say() {
+        use crate::EventKind;
+        let events = |s: &Scenario, object: &str, kind: EventKind| {
+            s.file
+                .event
+                .iter()
+                .filter(|e| e.object.get_ref() == object && e.kind == kind)
+                .count()
+        };
+        let has = |s: &Scenario, tag: &str| s.file.scenario.tags.iter().any(|t| t == tag);
+        let (mut pushes, mut turns, mut young, mut reordering) = (0, 0, 0, 0);
+        for k in 0..24 {
+            let s = generate("moved_target", 11, k, &workcell()).unwrap();
+            if has(&s, "move=push") {
+                pushes += 1;
+                assert_eq!(k % 4, 1, "#{k}");
+                assert_eq!(events(&s, "target", EventKind::Push), 1, "#{k}");
+                assert_eq!(events(&s, "target", EventKind::Move), 0, "#{k}");
+                let t = s.file.object.iter().find(|o| o.name.get_ref() == "target");
+                assert!(t.unwrap().kind.get_ref().starts_with("block"), "#{k}");
+            }
+            if has(&s, "turn=in-place") {
+                turns += 1;
+                let e = s
+                    .file
+                    .event
+                    .iter()
+                    .find(|e| e.kind == EventKind::Move)
+                    .unwrap();
+                let turn = *e.turn.as_ref().unwrap().get_ref();
+                assert!(
+                    (turn.abs() - std::f32::consts::FRAC_PI_2).abs() <= 0.25,
+                    "#{k}"
+                );
+                let t = s
+                    .file
+                    .object
+                    .iter()
+                    .find(|o| o.name.get_ref() == "target")
+                    .unwrap();
+                let (p, q) = (t.position.get_ref(), &e.path.as_ref().unwrap().get_ref()[0]);
+                assert!((p[0] - q[0]).hypot(p[1] - q[1]) <= 0.03 + 1e-3, "#{k}");
+            }
+        }
+        assert_eq!((pushes, turns), (6, 6));
+        for family in [
+            "occlusion",
+            "distractor",
+            "moved_reference",
+            "removed_target",
+        ] {
+            for k in 0..20 {
+                let s = generate(family, 11, k, &workcell()).unwrap();
+                if has(&s, "track=young") {
+                    young += 1;
+                    let e = s
+                        .file
+                        .event
+                        .iter()
+                        .find(|e| e.kind == EventKind::Appear && e.object.get_ref() == "target")
+                        .expect("the target rises");
+                    let end = e.at.get_ref() + e.duration.as_ref().unwrap().get_ref();
+                    let spread = s.file.link.jitter;
+                    assert!(
+                        (-0.5 - spread..-spread).contains(&end),
+                        "{family} #{k}: done {end} s after, spread {spread} s"
+                    );
+                }
+                if has(&s, "link=reordering") {
+                    reordering += 1;
+                    assert!(s.file.link.jitter > 0.1, "{family} #{k}");
+                } else {
+                    assert_eq!(s.file.link.jitter, 0.0, "{family} #{k}");
+                }
+            }
+        }
+        assert!(
+            young >= 5 && reordering >= 8,
+            "{young} young, {reordering} reordering of 80"
+        );
+        for k in 0..6 {
+            let s = generate("compound", 11, k, &workcell()).unwrap();
+            let slide = &s.file.event[0];
+            assert_eq!(slide.kind, EventKind::Move);
+            let later: Vec<f64> = s.file.event[1..]
+                .iter()
+                .filter(|e| matches!(e.kind, EventKind::Occlude | EventKind::Appear))
+                .filter(|e| e.object.get_ref() != "target")
+                .map(|e| *e.at.get_ref())
+                .collect();
+            assert_eq!(later.len(), 2, "#{k}: an occluder and a look-alike");
+            assert!(
+                later.iter().all(|at| *at > 0.05 + 0.12 / 0.6),
+                "#{k}: {later:?}"
+            );
+        }
+    }
+
     /// A scene given by a relative path (a suite file named relative to the current directory)
     /// gives the same variant as the same scene given by its absolute path.
     #[test]
@@ -436,6 +638,8 @@ mod tests {
             ("moved_destination", 10),
             ("removed_destination", 10),
             ("out_of_reach", 10),
+            ("into_reach", 10),
+            ("compound", 10),
             ("control", 20),
         ] {
             for k in 0..n {
@@ -466,6 +670,11 @@ mod tests {
             "hidden=target",
             "hidden=none",
             "dest=twin",
+            "turn=in-place",
+            "link=reordering",
+            "track=young",
+            "move=push",
+            "compound",
         ] {
             assert!(tags.contains(t), "`{t}` not drawn; drawn: {tags:?}");
         }

@@ -16,6 +16,15 @@ pub(super) fn layout(
     out: &mut Phrases,
 ) -> Result<(), NoFit> {
     let class = b.pick(&PAIRS);
+    // A turn in place is of a can lying (an elongated object seen from another side after it).
+    // A push is of a block (a ball or a lying can would roll off the table).
+    let class = if c.in_place {
+        "can"
+    } else if c.push {
+        "block"
+    } else {
+        class
+    };
     let kinds: Vec<Kind> = TARGETS
         .iter()
         .copied()
@@ -48,11 +57,15 @@ pub(super) fn layout(
         b.place_or("dest", c.dest_kind, false, 0.1)?;
     }
     let final_dest = if hand { lm_kind } else { c.dest_kind };
-    let lying_a = b.draw_lying(&ka, Some(final_dest));
+    let lying_a = c.in_place || b.draw_lying(&ka, Some(final_dest));
     if lying_a {
         b.tags.push("pose=lying".into());
     }
-    b.place_next_to("target", ka.kind, lying_a, "landmark", (0.015, 0.04))?;
+    if c.in_place {
+        moved_target::place_for_turn(b, &ka)?;
+    } else {
+        b.place_next_to("target", ka.kind, lying_a, "landmark", (0.015, 0.04))?;
+    }
     {
         let (lc, lh) = (b.find("landmark").at, b.find("landmark").half);
         let lying = b.draw_lying(&kb, None);
@@ -75,7 +88,11 @@ pub(super) fn layout(
         out.destination = "landmark".into();
         out.dest = lm_phrase.into();
     }
-    if family == "moved_target" {
+    if c.in_place {
+        moved_target::turn_in_place(b, &ka)?;
+    } else if c.push {
+        moved_target::push(b)?;
+    } else if family == "moved_target" {
         moved_target::events(b, &ka, lying_a)?;
     } else {
         moved_reference::events(b, lm_kind)?;

@@ -1,7 +1,10 @@
 //! `out_of_reach`: after the operator saw it, the target is slid along the table to a spot beyond
 //! the arm's reach (at least 0.8 m from the base, still on the table and in the camera's view,
 //! inside the plan's workspace bound); the scenario expects the planner (or the skills' reach check
-//! before anything moves) to abstain, `cannot_reach`.
+//! before anything moves) to abstain, `cannot_reach`. And the mirror case, `into_reach`: the
+//! target stands out of reach when the operator sees it and is slid into reach (to the spot the
+//! layout gave it) before the command arrives; the scenario expects the plan to be carried out
+//! (reach is judged from the present, not from the operator's frame).
 
 use rand::RngExt;
 
@@ -11,14 +14,11 @@ use super::builder::Builder;
 /// Least distance (m) of the spot from the arm's base axis: the xArm 6 reaches 0.7 m.
 const BEYOND: f32 = 0.8;
 
-/// The target's slide out of reach.
-pub(super) fn events(b: &mut Builder) -> Result<(), NoFit> {
-    let t = b.find("target");
-    let (from, kind, yaw, lying) = (t.at, t.kind.clone(), t.yaw, t.lying);
-    let half = b.half(&kind, yaw, lying);
+/// A spot on the table beyond the arm's reach and in the camera's view for the target (of half
+/// extents `half`, `height` half high), the straight path between it and `from` clear of the rest.
+fn spot_beyond(b: &mut Builder, from: [f32; 2], half: [f32; 2], height: f32) -> Option<[f32; 2]> {
     let camera = b.scene.camera;
     let cam = camera.world_from_camera.inverse();
-    let height = b.shape_half(&kind).z;
     // In the image with 40 px to spare, the object's top and bottom both.
     let in_view = |at: [f32; 2]| {
         [0.0, 2.0 * height].iter().all(|z| {
@@ -32,7 +32,6 @@ pub(super) fn events(b: &mut Builder) -> Result<(), NoFit> {
             })
         })
     };
-    let mut to = None;
     for _ in 0..2000 {
         let at = [
             b.rng.random_range(0.45..0.95f32),
@@ -53,11 +52,38 @@ pub(super) fn events(b: &mut Builder) -> Result<(), NoFit> {
             && in_view(at)
             && path_clear
         {
-            to = Some(at);
-            break;
+            return Some(at);
         }
     }
-    let to = to.ok_or("no spot out of reach in view")?;
+    None
+}
+
+/// The target's slide out of reach.
+pub(super) fn events(b: &mut Builder) -> Result<(), NoFit> {
+    let t = b.find("target");
+    let (from, kind, yaw, lying) = (t.at, t.kind.clone(), t.yaw, t.lying);
+    let half = b.half(&kind, yaw, lying);
+    let height = b.shape_half(&kind).z;
+    let to = spot_beyond(b, from, half, height).ok_or("no spot out of reach in view")?;
+    b.reserve_path(from, to, half);
+    let speed = b.speed();
+    b.event_tags.push("move=slide".into());
+    b.push_move("target", to, speed, 0.0);
+    Ok(())
+}
+
+/// `into_reach`: the target starts beyond reach and slides to the spot the layout gave it.
+pub(super) fn into_reach(b: &mut Builder) -> Result<(), NoFit> {
+    let t = b.find("target");
+    let (to, kind, yaw, lying) = (t.at, t.kind.clone(), t.yaw, t.lying);
+    let half = b.half(&kind, yaw, lying);
+    let height = b.shape_half(&kind).z;
+    let from = spot_beyond(b, to, half, height).ok_or("no spot out of reach in view")?;
+    b.placed
+        .iter_mut()
+        .find(|p| p.name == "target")
+        .expect("placed before")
+        .at = from;
     b.reserve_path(from, to, half);
     let speed = b.speed();
     b.event_tags.push("move=slide".into());

@@ -1,5 +1,5 @@
 //! The layout the families with one target share (occlusion, distractor, removed target, moved
-//! and removed destination): the
+//! and removed destination, out of and into reach, compound): the
 //! target, maybe a same-class twin told apart by colour or size only, the destination, each
 //! family's events, and objects that never match the target's description.
 
@@ -8,12 +8,12 @@ use rand::RngExt;
 use super::builder::{Builder, Description};
 use super::kinds::{ALIAS_SHARE, EXTRAS, Kind, PAIR_SHARE, SIZE_PAIRS, TARGETS, kind_of};
 use super::{
-    Common, NoFit, Phrases, distractor, moved_destination, occlusion, out_of_reach,
+    Common, NoFit, Phrases, compound, distractor, moved_destination, occlusion, out_of_reach,
     removed_destination, removed_target,
 };
 
 /// Lays out a variant of `family` (`occlusion`, `distractor`, `removed_target`,
-/// `moved_destination` or `removed_destination`).
+/// `moved_destination`, `removed_destination`, `out_of_reach`, `into_reach` or `compound`).
 pub(super) fn layout(
     family: &str,
     b: &mut Builder,
@@ -127,6 +127,8 @@ pub(super) fn layout(
         "removed_destination" => removed_destination::events(b),
         "moved_destination" => moved_destination::events(b, c.camera, c.dest_behind)?,
         "out_of_reach" => out_of_reach::events(b)?,
+        "into_reach" => out_of_reach::into_reach(b)?,
+        "compound" => compound::events(b, c.camera, &t, &mut out.extra_objects)?,
         "occlusion" => occlusion::events(b, c.camera, &mut out.extra_objects)?,
         "distractor" => distractor::events(b, c.camera, &t, &mut out.extra_objects)?,
         _ => {}
