@@ -132,12 +132,14 @@ pub const MOVING_WINDOW: f64 = 0.8;
 /// above what a centimetre of scatter gives over that window.
 pub const MOVING_SPEED: f32 = 0.03;
 
-/// Whether centres (newest first) step one way by more than a quarter of [`STILL_VIEWS_TOL`] in
-/// all: a drifting object; noise does not step one way.
+/// Whether centres (newest first) step one way across the table by more than a quarter of
+/// [`STILL_VIEWS_TOL`] in all: a drifting object; noise does not step one way. Horizontally: a
+/// box centre that sinks or rises as an occluder clips the object from below is no motion.
 fn steps_one_way(c: &[Vec3]) -> bool {
+    let flat = |v: Vec3| Vec3::new(v.x, v.y, 0.0);
     c.len() >= 2 && {
-        let d = c[0] - c[c.len() - 1];
-        d.length() > STILL_VIEWS_TOL / 4.0 && c.windows(2).all(|w| (w[0] - w[1]).dot(d) > 0.0)
+        let d = flat(c[0] - c[c.len() - 1]);
+        d.length() > STILL_VIEWS_TOL / 4.0 && c.windows(2).all(|w| flat(w[0] - w[1]).dot(d) > 0.0)
     }
 }
 
@@ -538,7 +540,9 @@ impl SceneGraph {
                 .collect();
             let drifted = full_before.len() >= 3
                 && steps_one_way(&full_before)
-                && full_before[0].distance(full_before[full_before.len() - 1])
+                && full_before[0]
+                    .truncate()
+                    .distance(full_before[full_before.len() - 1].truncate())
                     > STILL_VIEWS_TOL / 2.0;
             // ... or turning: an elongated view within MOVING_WINDOW before it lying more than
             // TURNED away from it (a can turned where it lies, seen whole on the way round).
@@ -1108,5 +1112,25 @@ mod tests {
         }
         let v = SceneGraph::new(frames).current_view(TrackId(1)).unwrap();
         assert_ne!(v.source, ViewSource::Latest, "{v:?}");
+    }
+
+    #[test]
+    fn a_box_centre_sinking_in_place_is_no_motion() {
+        // A ball seen whole, its full views' box centres sinking 3.5 mm a frame (as they do
+        // when an occluder starts to clip it from below), then hidden but for a sliver in place:
+        // it did not move on the table, so its last full view is where it is.
+        let mut frames: Vec<FrameGraph> = (0..6u64)
+            .map(|k| {
+                let mut n = node(1, 0.5, k as f64 * 0.1);
+                n.centroid.z = 0.05 - 0.0035 * k as f32;
+                frame(k, k as f64 * 0.1, 0.0, vec![n], vec![])
+            })
+            .collect();
+        let mut sliver = node(1, 0.505, 0.6);
+        sliver.size = Vec3::new(0.03, 0.02, 0.03);
+        sliver.centroid.z = 0.03;
+        frames.push(frame(6, 0.6, 0.0, vec![sliver], vec![]));
+        let v = SceneGraph::new(frames).current_view(TrackId(1)).unwrap();
+        assert_eq!(v.source, ViewSource::Earlier { frame: 5 }, "{v:?}");
     }
 }
