@@ -90,9 +90,10 @@ pub(crate) enum Command {
         /// the target and the destination, a tall one on the way).
         #[arg(long, value_enum, default_value = "sparse")]
         clutter: ClutterArg,
-        /// The scene model the executor checks its moves against: `none`, or `truth` (every
-        /// object's box from the simulator).
-        #[arg(long, default_value = "none", value_parser = SceneModelArg::parser(&["none", "truth"]))]
+        /// The scene model the executor checks its moves against: `truth` (every object's box
+        /// from the simulator; the default, as episodes check theirs against the perceived
+        /// scene), or `none` (the moves unchecked).
+        #[arg(long, default_value = "truth", value_parser = SceneModelArg::parser(&["none", "truth"]))]
         scene_model: SceneModelArg,
         /// Print one JSON object instead of a summary.
         #[arg(long)]
