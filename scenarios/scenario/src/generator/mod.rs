@@ -15,8 +15,8 @@
 //! that frames reach the operator out of order (`link=reordering`); and in 15 % the target has
 //! only just come into view when the operator sees it: it rises into its spot in 0.15 s, done
 //! 0.05–0.35 s before the frame the operator saw (before the oldest one a reordering link may
-//! have shown; `track=young`). Both are the variant's last
-//! draws, so the rest of it is as without them.
+//! have shown; `track=young`). Both are the variant's last draws, so the rest of it is as
+//! without them.
 //!
 //! Each variant's draws are its `tags` (`occluder=forearm-partial`, `speed=slow`, `pair=size`,
 //! `clutter`, …), which sweep summaries report success by; README lists them with their shares.
