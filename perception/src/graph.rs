@@ -219,29 +219,23 @@ fn half_turn_gap(a: f32, b: f32) -> f32 {
     d.min(std::f32::consts::PI - d)
 }
 
-/// The shape of a track (`shape`, its footprint from a full view) in the orientation of a view
-/// (`view`): its longer side along the view's longer side when the view shows one, else the shape
-/// as it was measured. With its world-axis box extents (x, y) at that orientation.
-fn turned_shape(shape: Footprint, view: Option<Footprint>) -> (Footprint, [f32; 2]) {
-    let f = match view.and_then(|v| long_side_yaw(&v)) {
-        Some(yaw) => {
-            let [a, b] = shape.extents;
-            let (long, short) = (a.max(b), a.min(b));
-            let q = std::f32::consts::FRAC_PI_2;
-            // Yaws are kept in [0, π/2): past a quarter turn, the longer side is the second axis.
-            if yaw < q {
-                Footprint {
-                    yaw,
-                    extents: [long, short],
-                }
-            } else {
-                Footprint {
-                    yaw: yaw - q,
-                    extents: [short, long],
-                }
-            }
+/// The shape of a track (`shape`, its footprint from a full view) turned to lie along a view's
+/// longer side (`long_yaw`, from [`long_side_yaw`]), with its world-axis box extents (x, y) then.
+fn turned_shape(shape: Footprint, long_yaw: f32) -> (Footprint, [f32; 2]) {
+    let [a, b] = shape.extents;
+    let (long, short) = (a.max(b), a.min(b));
+    let q = std::f32::consts::FRAC_PI_2;
+    // Yaws are kept in [0, π/2): past a quarter turn, the longer side is the second axis.
+    let f = if long_yaw < q {
+        Footprint {
+            yaw: long_yaw,
+            extents: [long, short],
         }
-        None => shape,
+    } else {
+        Footprint {
+            yaw: long_yaw - q,
+            extents: [short, long],
+        }
     };
     let (s, c) = f.yaw.sin_cos();
     let [a, b] = f.extents;
@@ -455,23 +449,25 @@ impl SceneGraph {
             let top = latest.centroid.z + latest.size.z / 2.0;
             node.size = largest.size;
             node.centroid.z = top - largest.size.z / 2.0;
-            node.footprint = match (largest.footprint, latest.footprint) {
-                // Elongated both, and lying another way now: the shape turned.
-                (Some(shape), Some(view))
-                    if long_side_yaw(&shape)
-                        .zip(long_side_yaw(&view))
-                        .is_some_and(|(a, b)| half_turn_gap(a, b) > TURNED) =>
-                {
-                    let (f, [x, y]) = turned_shape(shape, Some(view));
+            // Elongated both, and lying another way now: the shape turned, to this yaw.
+            let turned_to = largest
+                .footprint
+                .zip(latest.footprint)
+                .and_then(|(shape, view)| long_side_yaw(&shape).zip(long_side_yaw(&view)))
+                .filter(|(a, b)| half_turn_gap(*a, *b) > TURNED)
+                .map(|(_, b)| b);
+            node.footprint = match (largest.footprint, latest.footprint, turned_to) {
+                (Some(shape), _, Some(yaw)) => {
+                    let (f, [x, y]) = turned_shape(shape, yaw);
                     node.size.x = x;
                     node.size.y = y;
                     Some(f)
                 }
-                (Some(shape), Some(mut view)) => {
+                (Some(shape), Some(mut view), None) => {
                     view.extents = shape.extents;
                     Some(view)
                 }
-                (_, view) => view,
+                (_, view, _) => view,
             };
             CurrentView {
                 node,

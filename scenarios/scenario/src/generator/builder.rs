@@ -223,6 +223,16 @@ impl Builder<'_> {
         });
     }
 
+    /// Moves the placed object `name` to `at` (where the scenario file puts it, or where later
+    /// placements take it to be).
+    pub(super) fn move_to(&mut self, name: &str, at: [f32; 2]) {
+        self.placed
+            .iter_mut()
+            .find(|p| p.name == name)
+            .expect("placed before")
+            .at = at;
+    }
+
     /// Places `kind` anywhere clear of the rest by `min_gap`.
     pub(super) fn place_or(
         &mut self,

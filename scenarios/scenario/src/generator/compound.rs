@@ -7,7 +7,7 @@ use rand::RngExt;
 use super::NoFit;
 use super::builder::{Builder, box_gap};
 use super::kinds::Kind;
-use super::occluders::{board_occluder, forearm_occluder};
+use super::occluders::board_or_forearm;
 
 /// The slide, then the occluder and the look-alike once the target is at rest.
 pub(super) fn events(
@@ -34,16 +34,8 @@ pub(super) fn events(
     b.push_move("target", to, speed, 0.0);
     let rest = 0.05 + f64::from((to[0] - from[0]).hypot(to[1] - from[1])) / speed + 0.1;
     // The occluder hides the target where it rests: its shadow is computed from the placed spot.
-    b.placed
-        .iter_mut()
-        .find(|p| p.name == "target")
-        .expect("placed before")
-        .at = to;
-    let shadow = if b.rng.random_bool(0.5) {
-        board_occluder(b, camera, extra_objects)
-    } else {
-        forearm_occluder(b, camera, false, extra_objects)
-    };
+    b.move_to("target", to);
+    let shadow = board_or_forearm(b, camera, extra_objects);
     let occlude = b.events.last_mut().expect("the occluder's event");
     *occlude = occlude.replace("at = 0.05\n", &format!("at = {rest:.3}\n"));
     // The look-alike beside the spot the target left, in view past the occluder.

@@ -6,7 +6,7 @@ use rand::RngExt;
 use super::NoFit;
 use super::builder::Builder;
 use super::kinds::{Kind, NEAR_LOOKALIKE_SHARE};
-use super::occluders::{board_occluder, forearm_occluder};
+use super::occluders::board_or_forearm;
 
 /// The occluder, and the look-alike of `t` appearing in view past it.
 pub(super) fn events(
@@ -15,11 +15,7 @@ pub(super) fn events(
     t: &Kind,
     extra_objects: &mut String,
 ) -> Result<(), NoFit> {
-    let shadow = if b.rng.random_bool(0.5) {
-        board_occluder(b, camera, extra_objects)
-    } else {
-        forearm_occluder(b, camera, false, extra_objects)
-    };
+    let shadow = board_or_forearm(b, camera, extra_objects);
     // The look-alike, in view past the occluder: half the time far from
     // the target (beyond the tracker's d_max, 0.3 m), half the time within
     // association range of its spot (0.12–0.28 m), where a tracker may take it for

@@ -385,6 +385,15 @@ fn write(
 mod tests {
     use super::*;
 
+    /// The scenario's object `name`.
+    fn object<'a>(s: &'a Scenario, name: &str) -> &'a crate::scenario::ObjectSpec {
+        s.file
+            .object
+            .iter()
+            .find(|o| o.name.get_ref() == name)
+            .unwrap_or_else(|| panic!("no object `{name}`"))
+    }
+
     fn workcell() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes/workcell.toml")
     }
@@ -461,12 +470,7 @@ mod tests {
         for k in 0..8 {
             let s = generate("into_reach", 7, k, &workcell()).unwrap();
             assert_eq!(s.file.operator.expect, crate::Expect::Act, "#{k}");
-            let o = s
-                .file
-                .object
-                .iter()
-                .find(|o| o.name.get_ref() == "target")
-                .unwrap();
+            let o = object(&s, "target");
             let p = o.position.get_ref();
             assert!(p[0].hypot(p[1]) >= 0.8, "#{k}: starts at {p:?}");
             let [x, y] = end(&s, "target");
@@ -486,12 +490,7 @@ mod tests {
             }
             behind += 1;
             let d = glam::Vec2::from(end(&s, "dest"));
-            let o = s
-                .file
-                .object
-                .iter()
-                .find(|o| o.name.get_ref() == "target")
-                .unwrap();
+            let o = object(&s, "target");
             let t = glam::Vec2::new(o.position.get_ref()[0], o.position.get_ref()[1]);
             let u = (d - cam).normalize();
             assert!(
@@ -530,8 +529,8 @@ mod tests {
                 assert_eq!(k % 4, 1, "#{k}");
                 assert_eq!(events(&s, "target", EventKind::Push), 1, "#{k}");
                 assert_eq!(events(&s, "target", EventKind::Move), 0, "#{k}");
-                let t = s.file.object.iter().find(|o| o.name.get_ref() == "target");
-                assert!(t.unwrap().kind.get_ref().starts_with("block"), "#{k}");
+                let t = object(&s, "target");
+                assert!(t.kind.get_ref().starts_with("block"), "#{k}");
             }
             if has(&s, "turn=in-place") {
                 turns += 1;
@@ -546,12 +545,7 @@ mod tests {
                     (turn.abs() - std::f32::consts::FRAC_PI_2).abs() <= 0.25,
                     "#{k}"
                 );
-                let t = s
-                    .file
-                    .object
-                    .iter()
-                    .find(|o| o.name.get_ref() == "target")
-                    .unwrap();
+                let t = object(&s, "target");
                 let (p, q) = (t.position.get_ref(), &e.path.as_ref().unwrap().get_ref()[0]);
                 assert!((p[0] - q[0]).hypot(p[1] - q[1]) <= 0.03 + 1e-3, "#{k}");
             }

@@ -150,3 +150,16 @@ pub(super) fn forearm_occluder(
         glam::Vec3::new(c.x, c.z, c.y),
     )
 }
+
+/// A board or, half the time, a forearm hiding the target wholly.
+pub(super) fn board_or_forearm(
+    b: &mut Builder,
+    camera: glam::Vec3,
+    objects: &mut String,
+) -> Shadow {
+    if b.rng.random_bool(0.5) {
+        board_occluder(b, camera, objects)
+    } else {
+        forearm_occluder(b, camera, false, objects)
+    }
+}

@@ -60,33 +60,33 @@ fn spot_beyond(b: &mut Builder, from: [f32; 2], half: [f32; 2], height: f32) -> 
 
 /// The target's slide out of reach.
 pub(super) fn events(b: &mut Builder) -> Result<(), NoFit> {
-    let t = b.find("target");
-    let (from, kind, yaw, lying) = (t.at, t.kind.clone(), t.yaw, t.lying);
-    let half = b.half(&kind, yaw, lying);
-    let height = b.shape_half(&kind).z;
+    let from = b.find("target").at;
+    let (half, height) = target_size(b);
     let to = spot_beyond(b, from, half, height).ok_or("no spot out of reach in view")?;
-    b.reserve_path(from, to, half);
-    let speed = b.speed();
-    b.event_tags.push("move=slide".into());
-    b.push_move("target", to, speed, 0.0);
+    slide(b, from, to, half);
     Ok(())
 }
 
 /// `into_reach`: the target starts beyond reach and slides to the spot the layout gave it.
 pub(super) fn into_reach(b: &mut Builder) -> Result<(), NoFit> {
-    let t = b.find("target");
-    let (to, kind, yaw, lying) = (t.at, t.kind.clone(), t.yaw, t.lying);
-    let half = b.half(&kind, yaw, lying);
-    let height = b.shape_half(&kind).z;
+    let to = b.find("target").at;
+    let (half, height) = target_size(b);
     let from = spot_beyond(b, to, half, height).ok_or("no spot out of reach in view")?;
-    b.placed
-        .iter_mut()
-        .find(|p| p.name == "target")
-        .expect("placed before")
-        .at = from;
+    b.move_to("target", from);
+    slide(b, from, to, half);
+    Ok(())
+}
+
+/// The placed target's footprint half extents and its half height (m).
+fn target_size(b: &Builder) -> ([f32; 2], f32) {
+    let t = b.find("target");
+    (t.half, b.shape_half(&t.kind).z)
+}
+
+/// The target's slide (slow or fast) from `from` to `to`, its path kept free.
+fn slide(b: &mut Builder, from: [f32; 2], to: [f32; 2], half: [f32; 2]) {
     b.reserve_path(from, to, half);
     let speed = b.speed();
     b.event_tags.push("move=slide".into());
     b.push_move("target", to, speed, 0.0);
-    Ok(())
 }
